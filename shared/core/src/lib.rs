@@ -1,0 +1,37 @@
+//! # hrc-core: the math of human-robot shared-workspace collaboration
+//!
+//! Pure logic, no I/O, no clocks: every function takes the time and the measurements it needs.
+//! The services (and the simulated cell in `hrc-sim`) only decode, call and publish.
+//!
+//! | module | what it holds | paper |
+//! |---|---|---|
+//! | [`predict`] | [`predict::GoalPredictor`]: MaxEnt IOC goal prediction, Laplace approximation, one per human | §III-A |
+//! | [`cost`] | the Huber-like per-goal value `V_g(x)` and its gradient (Javdani et al.) | §III-B |
+//! | [`policy`] | the [`policy::Policy`] trait and `hindsight` (QMDP), `predict_then_act`, `control` | §III-B, §IV-C |
+//! | [`restrict`] | the goal restriction set R | §III |
+//! | [`task`] | the stamping action (reach, stamp, retract) that every policy drives | §IV-A |
+//! | [`metrics`] | the per-trial fluency and efficiency metrics | §IV-B |
+//! | [`rng`] | a small seeded PRNG whose output never changes across releases | — |
+//!
+//! Positions are metres in the robot's base frame (x towards the human, y to the robot's left,
+//! z up); times are seconds.
+
+pub mod cost;
+pub mod metrics;
+pub mod policy;
+pub mod predict;
+pub mod restrict;
+pub mod rng;
+pub mod task;
+
+/// A position or velocity in the robot's base frame (metres, metres per second).
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// `log(Σ exp(xᵢ))` over the finite entries, computed without overflow; `-∞` when there are none.
+pub fn log_sum_exp(xs: impl Iterator<Item = f64> + Clone) -> f64 {
+    let max = xs.clone().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return max;
+    }
+    max + xs.map(|x| (x - max).exp()).sum::<f64>().ln()
+}

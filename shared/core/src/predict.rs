@@ -1,0 +1,732 @@
+//! Human goal prediction (paper §III-A): MaxEnt inverse optimal control with the Laplace
+//! approximation of Dragan and Srinivasa, with Euclidean path length as the cost and straight lines
+//! as the optimal completions:
+//!
+//! `log P(g | ξ_{p0→p}) = log P(g) − β·[C(ξ_{p0→p}) + |p − g| − |p0 − g|] − log Z`
+//!
+//! Each sample costs O(goals): the path length is kept running and `|p0 − g|` is cached per segment.
+//!
+//! ## Beyond the paper: dwelling is evidence
+//!
+//! With path length alone, every goal that lies beyond `p` on the line from `p0` gets the same
+//! `|p − g| − |p0 − g|`, and a hand that stops at the nearer of two boxes in a row never says which
+//! one it stopped for. We add a goal-dependent cost: `κ` (metres of path per second) for every second
+//! the hand spends farther than `at_goal_radius` from the goal. While the hand travels it is the same
+//! for every goal and cancels; while it rests at a box the evidence for that box grows by `β·κ` nats
+//! per second. `dwell_cost = 0` gives the paper's predictor exactly.
+//!
+//! ## Reach segments: what `p0` is
+//!
+//! A person ties box after box, so one trajectory from the start of the trial would soon say
+//! nothing. A **segment** starts when the hand *departs from rest*: it stayed inside a ball of
+//! `rest_radius` around where it stopped for at least `rest_dwell` seconds, left the ball, and then
+//! got farther than `depart_distance` from where it rested. The new `p0` is the mean of the samples
+//! taken at rest (noise averages out), and the path so far is the straight line from it. The first
+//! sample of a trial also starts a segment.
+//!
+//! Stillness itself does not reset anything: while the person is tying at a box the belief stays on
+//! that box, which is exactly what the robot must know. Nor does a hand that leaves its rest ball
+//! without going anywhere (tying moves the hands; trackers are noisy): until it is `depart_distance`
+//! away the old segment's evidence stands. Removing a goal (it was achieved) renormalises over the
+//! rest without starting a segment; the person's next reach does that.
+//!
+//! ## Bad input
+//!
+//! Non-finite samples and samples not newer than the last one are rejected with a typed error and
+//! leave the state untouched.
+
+use crate::{Vec3, log_sum_exp};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+/// Tunables of the predictor.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictorConfig {
+    /// Rationality β, in 1/m: how sharply the belief follows efficiency. With goals 0.2 m apart,
+    /// β = 25/m gives odds of e⁵ ≈ 150:1 once the hand is at a box.
+    pub beta: f64,
+    /// Radius of the ball the hand must stay in to count as at rest, metres.
+    pub rest_radius: f64,
+    /// How long the hand must stay at rest before leaving it starts a new segment, seconds.
+    pub rest_dwell: f64,
+    /// How far from its rest point the hand must get for the departure to count, metres
+    /// (more than `rest_radius`).
+    pub depart_distance: f64,
+    /// κ: the cost, in metres of path per second, of time spent away from a goal (0: the paper's cost).
+    pub dwell_cost: f64,
+    /// Within this of a goal the hand is at it, for the dwell cost, metres.
+    pub at_goal_radius: f64,
+    /// Sample gaps longer than this count only this long toward the dwell cost, seconds.
+    pub max_gap: f64,
+}
+
+impl Default for PredictorConfig {
+    fn default() -> Self {
+        Self {
+            beta: 25.0,
+            rest_radius: 0.04,
+            rest_dwell: 0.3,
+            depart_distance: 0.08,
+            dwell_cost: 0.2,
+            at_goal_radius: 0.06,
+            max_gap: 0.2,
+        }
+    }
+}
+
+/// One hand position from a tracker.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct HandSample {
+    /// Seconds on the cell's clock.
+    pub t: f64,
+    pub position: Vec3,
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum PredictError {
+    #[error("hand sample has a non-finite {field} ({value})")]
+    NonFinite { field: &'static str, value: f64 },
+    #[error("hand sample at t = {t} s is not newer than the last one at t = {last} s")]
+    NotNewer { t: f64, last: f64 },
+    #[error("goal index {index} is outside the predictor's {len} goals")]
+    UnknownGoal { index: usize, len: usize },
+    #[error(
+        "prior has {got} entries for {want} goals, or an entry that is negative or not finite, or sums to zero"
+    )]
+    BadPrior { got: usize, want: usize },
+    #[error("the predictor's configuration is invalid: {0}")]
+    BadConfig(&'static str),
+}
+
+/// A probability per goal, in the order the goals were given; achieved (inactive) goals hold 0.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Belief {
+    probs: Vec<f64>,
+}
+
+impl Belief {
+    pub fn from_probs(probs: Vec<f64>) -> Self {
+        Self { probs }
+    }
+    pub fn probs(&self) -> &[f64] {
+        &self.probs
+    }
+    pub fn len(&self) -> usize {
+        self.probs.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.probs.is_empty()
+    }
+    /// The most likely goal and its probability, if any goal has mass.
+    pub fn argmax(&self) -> Option<(usize, f64)> {
+        self.probs
+            .iter()
+            .copied()
+            .enumerate()
+            .filter(|&(_, p)| p > 0.0)
+            .fold(None, |best, (i, p)| match best {
+                Some((_, bp)) if bp >= p => best,
+                _ => Some((i, p)),
+            })
+    }
+}
+
+/// Where the current reach segment started and how far the hand has gone since.
+#[derive(Clone, Copy, Debug)]
+struct Segment {
+    p0: Vec3,
+    path: f64,
+}
+
+/// Where the hand came to rest, for departure detection.
+#[derive(Clone, Copy, Debug)]
+struct Rest {
+    center: Vec3,
+    since: f64,
+    sum: Vec3,
+    n: u32,
+}
+
+impl Rest {
+    fn at(p: Vec3, t: f64) -> Self {
+        Self {
+            center: p,
+            since: t,
+            sum: p,
+            n: 1,
+        }
+    }
+    fn mean(&self) -> Vec3 {
+        self.sum / f64::from(self.n)
+    }
+}
+
+/// The belief over one human's goals, updated per hand sample.
+#[derive(Clone, Debug)]
+pub struct GoalPredictor {
+    config: PredictorConfig,
+    goals: Vec<Vec3>,
+    active: Vec<bool>,
+    log_prior: Vec<f64>,
+    /// `|p0 − g|` for the current segment.
+    start_dist: Vec<f64>,
+    /// Seconds of the current segment spent away from each goal.
+    away: Vec<f64>,
+    /// Unnormalised log-posterior scratch.
+    log_post: Vec<f64>,
+    belief: Belief,
+    segment: Option<Segment>,
+    rest: Option<Rest>,
+    /// Where the hand rested before it left its rest ball: the next segment's `p0` once the hand is
+    /// `depart_distance` away from it.
+    departing_from: Option<Vec3>,
+    last: Option<HandSample>,
+    segments_started: u64,
+}
+
+impl GoalPredictor {
+    /// A predictor over `goals` with a uniform prior.
+    pub fn new(config: PredictorConfig, goals: Vec<Vec3>) -> Result<Self, PredictError> {
+        let n = goals.len();
+        Self::with_prior(config, goals, vec![1.0; n])
+    }
+
+    /// A predictor with a prior (any positive weights; normalised here).
+    pub fn with_prior(
+        config: PredictorConfig,
+        goals: Vec<Vec3>,
+        prior: Vec<f64>,
+    ) -> Result<Self, PredictError> {
+        if !(config.beta.is_finite() && config.beta >= 0.0) {
+            return Err(PredictError::BadConfig(
+                "beta must be finite and non-negative",
+            ));
+        }
+        if !(config.rest_radius.is_finite() && config.rest_radius > 0.0) {
+            return Err(PredictError::BadConfig("rest_radius must be positive"));
+        }
+        if !(config.depart_distance.is_finite() && config.depart_distance >= config.rest_radius) {
+            return Err(PredictError::BadConfig(
+                "depart_distance must be at least rest_radius",
+            ));
+        }
+        let non_negative = [
+            config.rest_dwell,
+            config.dwell_cost,
+            config.at_goal_radius,
+            config.max_gap,
+        ];
+        if !non_negative.iter().all(|v| v.is_finite() && *v >= 0.0) {
+            return Err(PredictError::BadConfig(
+                "rest_dwell, dwell_cost, at_goal_radius and max_gap must be non-negative",
+            ));
+        }
+        if !(config.rest_dwell.is_finite() && config.rest_dwell >= 0.0) {
+            return Err(PredictError::BadConfig("rest_dwell must be non-negative"));
+        }
+        let n = goals.len();
+        let total: f64 = prior.iter().sum();
+        if prior.len() != n
+            || prior.iter().any(|p| !p.is_finite() || *p < 0.0)
+            || (n > 0 && total <= 0.0)
+        {
+            return Err(PredictError::BadPrior {
+                got: prior.len(),
+                want: n,
+            });
+        }
+        if let Some(g) = goals.iter().find(|g| !g.iter().all(|c| c.is_finite())) {
+            return Err(PredictError::NonFinite {
+                field: "goal position",
+                value: g
+                    .iter()
+                    .copied()
+                    .find(|c| !c.is_finite())
+                    .unwrap_or(f64::NAN),
+            });
+        }
+        let log_prior = prior.iter().map(|p| (p / total).ln()).collect();
+        let mut me = Self {
+            config,
+            active: vec![true; n],
+            log_prior,
+            start_dist: vec![0.0; n],
+            away: vec![0.0; n],
+            log_post: vec![0.0; n],
+            belief: Belief {
+                probs: vec![0.0; n],
+            },
+            goals,
+            segment: None,
+            rest: None,
+            departing_from: None,
+            last: None,
+            segments_started: 0,
+        };
+        me.recompute();
+        Ok(me)
+    }
+
+    pub fn config(&self) -> &PredictorConfig {
+        &self.config
+    }
+    pub fn belief(&self) -> &Belief {
+        &self.belief
+    }
+    pub fn goals(&self) -> &[Vec3] {
+        &self.goals
+    }
+    pub fn is_active(&self, goal: usize) -> bool {
+        self.active.get(goal).copied().unwrap_or(false)
+    }
+    /// The last accepted sample.
+    pub fn last_sample(&self) -> Option<HandSample> {
+        self.last
+    }
+    /// How many reach segments have started (the first sample starts one).
+    pub fn segments_started(&self) -> u64 {
+        self.segments_started
+    }
+    /// Where the current segment started, if any sample was seen.
+    pub fn segment_start(&self) -> Option<Vec3> {
+        self.segment.map(|s| s.p0)
+    }
+
+    /// Take one hand sample and return the updated belief.
+    pub fn observe(&mut self, sample: HandSample) -> Result<&Belief, PredictError> {
+        validate(&sample)?;
+        let p = sample.position;
+        match (self.last, self.segment, self.rest) {
+            (Some(last), Some(mut seg), Some(mut rest)) => {
+                if sample.t <= last.t {
+                    return Err(PredictError::NotNewer {
+                        t: sample.t,
+                        last: last.t,
+                    });
+                }
+                seg.path += (p - last.position).norm();
+                let dt = (sample.t - last.t).min(self.config.max_gap);
+                for (away, g) in self.away.iter_mut().zip(&self.goals) {
+                    if (p - g).norm() > self.config.at_goal_radius {
+                        *away += dt;
+                    }
+                }
+                if (p - rest.center).norm() <= self.config.rest_radius {
+                    rest.sum += p;
+                    rest.n += 1;
+                } else {
+                    if last.t - rest.since >= self.config.rest_dwell && rest.n > 1 {
+                        self.departing_from = Some(rest.mean());
+                    }
+                    rest = Rest::at(p, sample.t);
+                }
+                self.rest = Some(rest);
+                self.segment = Some(seg);
+                if let Some(p0) = self.departing_from
+                    && (p - p0).norm() > self.config.depart_distance
+                {
+                    self.departing_from = None;
+                    self.start_segment(p0, (p - p0).norm());
+                }
+            }
+            _ => {
+                self.start_segment(p, 0.0);
+                self.rest = Some(Rest::at(p, sample.t));
+            }
+        }
+        self.last = Some(sample);
+        self.recompute();
+        Ok(&self.belief)
+    }
+
+    /// Mark a goal achieved: it drops out and the belief renormalises over the rest.
+    pub fn remove_goal(&mut self, goal: usize) -> Result<&Belief, PredictError> {
+        self.set_active(goal, false)
+    }
+
+    /// Bring a goal back (or take it out); the belief renormalises.
+    pub fn set_active(&mut self, goal: usize, active: bool) -> Result<&Belief, PredictError> {
+        let len = self.goals.len();
+        let slot = self
+            .active
+            .get_mut(goal)
+            .ok_or(PredictError::UnknownGoal { index: goal, len })?;
+        if *slot != active {
+            *slot = active;
+            self.recompute();
+        }
+        Ok(&self.belief)
+    }
+
+    /// The unnormalised log-posterior of every active goal (`-∞` for inactive ones), for tests and tools.
+    pub fn log_posterior(&self) -> &[f64] {
+        &self.log_post
+    }
+
+    fn start_segment(&mut self, p0: Vec3, path: f64) {
+        for (d, g) in self.start_dist.iter_mut().zip(&self.goals) {
+            *d = (p0 - g).norm();
+        }
+        self.away.iter_mut().for_each(|a| *a = 0.0);
+        self.segment = Some(Segment { p0, path });
+        self.segments_started += 1;
+    }
+
+    fn recompute(&mut self) {
+        let beta = self.config.beta;
+        match (self.segment, self.last) {
+            (Some(seg), Some(last)) => {
+                let p = last.position;
+                let kappa = self.config.dwell_cost;
+                for i in 0..self.goals.len() {
+                    self.log_post[i] = if self.active[i] {
+                        let excess = seg.path + (p - self.goals[i]).norm() - self.start_dist[i]
+                            + kappa * self.away[i];
+                        self.log_prior[i] - beta * excess
+                    } else {
+                        f64::NEG_INFINITY
+                    };
+                }
+            }
+            _ => {
+                for i in 0..self.goals.len() {
+                    self.log_post[i] = if self.active[i] {
+                        self.log_prior[i]
+                    } else {
+                        f64::NEG_INFINITY
+                    };
+                }
+            }
+        }
+        let z = log_sum_exp(self.log_post.iter().copied());
+        for (p, lp) in self.belief.probs.iter_mut().zip(&self.log_post) {
+            *p = if z.is_finite() { (lp - z).exp() } else { 0.0 };
+        }
+    }
+}
+
+fn validate(s: &HandSample) -> Result<(), PredictError> {
+    let fields = [
+        ("t", s.t),
+        ("x", s.position.x),
+        ("y", s.position.y),
+        ("z", s.position.z),
+    ];
+    match fields.into_iter().find(|(_, v)| !v.is_finite()) {
+        Some((field, value)) => Err(PredictError::NonFinite { field, value }),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> Vec3 {
+        Vec3::new(x, y, z)
+    }
+    fn sample(t: f64, p: Vec3) -> HandSample {
+        HandSample { t, position: p }
+    }
+
+    /// The paper's Fig. 3: the hand moves from p0 towards g1; g2 lies off to the side.
+    #[test]
+    fn fig3_hand_computed_case() {
+        let g1 = v(1.0, 0.0, 0.0);
+        let g2 = v(1.0, 1.0, 0.0);
+        let cfg = PredictorConfig {
+            beta: 2.0,
+            dwell_cost: 0.0,
+            ..Default::default()
+        };
+        let mut pr = GoalPredictor::new(cfg, vec![g1, g2]).unwrap();
+        pr.observe(sample(0.0, v(0.0, 0.0, 0.0))).unwrap();
+        let b = pr.observe(sample(0.1, v(0.5, 0.0, 0.0))).unwrap().clone();
+        // By hand: C(ξ) = 0.5. g1: 0.5 + 0.5 − 1 = 0. g2: 0.5 + √(0.25 + 1) − √2.
+        let c2: f64 = 0.5 + 1.25f64.sqrt() - 2f64.sqrt();
+        let p1 = 1.0 / (1.0 + (-2.0 * c2).exp());
+        assert!(
+            (b.probs()[0] - p1).abs() < 1e-12,
+            "{} vs {p1}",
+            b.probs()[0]
+        );
+        assert!((b.probs()[1] - (1.0 - p1)).abs() < 1e-12);
+        assert!(b.probs()[0] > b.probs()[1]);
+    }
+
+    #[test]
+    fn moving_straight_at_a_goal_raises_it_monotonically() {
+        let goals = vec![
+            v(0.6, -0.3, -0.3),
+            v(0.6, -0.1, -0.3),
+            v(0.6, 0.1, -0.3),
+            v(0.6, 0.3, -0.3),
+        ];
+        let start = v(1.05, 0.0, -0.25);
+        for target in 0..goals.len() {
+            let mut pr = GoalPredictor::new(PredictorConfig::default(), goals.clone()).unwrap();
+            let mut prev = 0.0;
+            for k in 0..=30 {
+                let s = f64::from(k) / 30.0;
+                let p = start + (goals[target] - start) * s;
+                let b = pr.observe(sample(f64::from(k) / 30.0, p)).unwrap();
+                let sum: f64 = b.probs().iter().sum();
+                assert!((sum - 1.0).abs() < 1e-12);
+                if k > 0 {
+                    assert!(
+                        b.probs()[target] >= prev - 1e-12,
+                        "goal {target} fell at step {k}"
+                    );
+                }
+                prev = b.probs()[target];
+            }
+            assert!(prev > 0.9, "goal {target} only {prev} at arrival");
+        }
+    }
+
+    #[test]
+    fn beta_scales_confidence_and_zero_beta_is_the_prior() {
+        let goals = vec![v(1.0, 0.0, 0.0), v(1.0, 1.0, 0.0)];
+        let run = |beta: f64| {
+            let mut pr = GoalPredictor::new(
+                PredictorConfig {
+                    beta,
+                    dwell_cost: 0.0,
+                    ..Default::default()
+                },
+                goals.clone(),
+            )
+            .unwrap();
+            pr.observe(sample(0.0, Vec3::zeros())).unwrap();
+            pr.observe(sample(0.1, v(0.5, 0.0, 0.0))).unwrap().probs()[0]
+        };
+        assert_eq!(run(0.0), 0.5);
+        let (lo, mid, hi) = (run(1.0), run(5.0), run(50.0));
+        assert!(
+            0.5 < lo && lo < mid && mid < hi && hi <= 1.0,
+            "{lo} {mid} {hi}"
+        );
+        // log-odds are linear in β.
+        let lodds = |p: f64| (p / (1.0 - p)).ln();
+        assert!((lodds(mid) - 5.0 * lodds(lo)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn removing_a_goal_renormalises_over_the_rest() {
+        let goals = vec![v(1.0, 0.0, 0.0), v(1.0, 0.5, 0.0), v(1.0, -0.5, 0.0)];
+        let mut pr = GoalPredictor::new(PredictorConfig::default(), goals).unwrap();
+        pr.observe(sample(0.0, Vec3::zeros())).unwrap();
+        let before = pr.observe(sample(0.1, v(0.3, 0.1, 0.0))).unwrap().clone();
+        let after = pr.remove_goal(0).unwrap().clone();
+        assert_eq!(after.probs()[0], 0.0);
+        let rest = before.probs()[1] + before.probs()[2];
+        assert!((after.probs()[1] - before.probs()[1] / rest).abs() < 1e-12);
+        assert!((after.probs().iter().sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(matches!(
+            pr.remove_goal(9),
+            Err(PredictError::UnknownGoal { index: 9, len: 3 })
+        ));
+        pr.remove_goal(1).unwrap();
+        pr.remove_goal(2).unwrap();
+        assert!(pr.belief().probs().iter().all(|&p| p == 0.0));
+        assert_eq!(pr.belief().argmax(), None);
+    }
+
+    #[test]
+    fn non_finite_and_stale_samples_are_rejected_and_change_nothing() {
+        let mut pr = GoalPredictor::new(
+            PredictorConfig::default(),
+            vec![v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0)],
+        )
+        .unwrap();
+        pr.observe(sample(1.0, Vec3::zeros())).unwrap();
+        pr.observe(sample(1.1, v(0.2, 0.0, 0.0))).unwrap();
+        let before = pr.belief().clone();
+        let bad = [
+            sample(f64::NAN, v(0.3, 0.0, 0.0)),
+            sample(1.2, v(f64::NAN, 0.0, 0.0)),
+            sample(1.2, v(0.0, f64::INFINITY, 0.0)),
+            sample(1.2, v(0.0, 0.0, f64::NEG_INFINITY)),
+        ];
+        for s in bad {
+            assert!(
+                matches!(pr.observe(s), Err(PredictError::NonFinite { .. })),
+                "{s:?}"
+            );
+        }
+        assert_eq!(
+            pr.observe(sample(1.1, v(0.0, 1.0, 0.0))),
+            Err(PredictError::NotNewer { t: 1.1, last: 1.1 })
+        );
+        assert!(matches!(
+            pr.observe(sample(0.5, v(0.0, 1.0, 0.0))),
+            Err(PredictError::NotNewer { .. })
+        ));
+        assert_eq!(pr.belief(), &before);
+        assert_eq!(pr.last_sample().unwrap().t, 1.1);
+    }
+
+    #[test]
+    fn departure_from_rest_starts_a_new_segment_but_rest_does_not() {
+        let goals = vec![v(0.6, -0.1, -0.3), v(0.6, 0.1, -0.3)];
+        let mut pr = GoalPredictor::new(PredictorConfig::default(), goals.clone()).unwrap();
+        let start = v(1.0, 0.0, -0.3);
+        let mut t = 0.0;
+        for k in 0..=30 {
+            let p = start + (goals[0] - start) * (f64::from(k) / 30.0);
+            pr.observe(sample(t, p)).unwrap();
+            t += 1.0 / 30.0;
+        }
+        assert_eq!(pr.segments_started(), 1);
+        // Tying at goal 0 for two seconds: still one segment, belief stays on goal 0.
+        for k in 0..60 {
+            let jitter = v(0.0, 0.005 * (f64::from(k)).sin(), 0.0);
+            let b = pr.observe(sample(t, goals[0] + jitter)).unwrap();
+            assert!(b.probs()[0] > 0.9);
+            t += 1.0 / 30.0;
+        }
+        assert_eq!(pr.segments_started(), 1);
+        // Departure towards goal 1: a new segment from the rest point; goal 1 takes over quickly.
+        for k in 1..=10 {
+            let p = goals[0] + (goals[1] - goals[0]) * (f64::from(k) / 10.0);
+            pr.observe(sample(t, p)).unwrap();
+            t += 1.0 / 30.0;
+        }
+        assert_eq!(pr.segments_started(), 2);
+        assert!((pr.segment_start().unwrap() - goals[0]).norm() < 0.01);
+        assert!(pr.belief().probs()[1] > 0.95);
+    }
+
+    #[test]
+    fn resting_at_the_nearer_of_two_collinear_goals_is_evidence_for_it() {
+        // Boxes in a row: from box 0 to box 1, box 2 lies beyond on the same line.
+        let goals = vec![v(0.6, -0.1, -0.3), v(0.6, 0.1, -0.3), v(0.6, 0.3, -0.3)];
+        let run = |dwell_cost: f64| {
+            let mut pr = GoalPredictor::new(
+                PredictorConfig {
+                    dwell_cost,
+                    ..Default::default()
+                },
+                goals.clone(),
+            )
+            .unwrap();
+            let mut t = 0.0;
+            for k in 0..=20 {
+                pr.observe(sample(
+                    t,
+                    goals[0] + (goals[1] - goals[0]) * (f64::from(k) / 20.0),
+                ))
+                .unwrap();
+                t += 1.0 / 30.0;
+            }
+            let arrival = pr.belief().probs()[1];
+            for _ in 0..30 {
+                pr.observe(sample(t, goals[1])).unwrap();
+                t += 1.0 / 30.0;
+            }
+            (arrival, pr.belief().probs()[1])
+        };
+        let (arrive_paper, after_paper) = run(0.0);
+        assert!((arrive_paper - 0.5).abs() < 0.02, "{arrive_paper}");
+        assert!(
+            (after_paper - arrive_paper).abs() < 1e-12,
+            "the paper's cost learns nothing from dwelling"
+        );
+        let (_, after) = run(0.2);
+        // One second at the box: β·κ·1 s = 5 nats of evidence.
+        assert!(after > 0.99, "{after}");
+    }
+
+    #[test]
+    fn hands_busy_at_a_box_keep_the_belief_on_it() {
+        // Tying moves the hand by a few centimetres; excursions out of the rest ball are not reaches.
+        let goals = vec![v(0.6, -0.1, -0.3), v(0.6, 0.1, -0.3), v(0.6, 0.3, -0.3)];
+        let mut pr = GoalPredictor::new(PredictorConfig::default(), goals.clone()).unwrap();
+        let start = v(1.0, 0.0, -0.3);
+        let mut t = 0.0;
+        for k in 0..=30 {
+            pr.observe(sample(
+                t,
+                start + (goals[2] - start) * (f64::from(k) / 30.0),
+            ))
+            .unwrap();
+            t += 1.0 / 30.0;
+        }
+        for k in 0..900 {
+            let w = f64::from(k) * 0.7;
+            let wobble = v(
+                0.01 * w.cos(),
+                0.045 * (w * 0.3).sin(),
+                0.01 * (w * 1.7).sin(),
+            );
+            let b = pr.observe(sample(t, goals[2] + wobble)).unwrap();
+            assert!(b.probs()[2] > 0.8, "sample {k}: {:?}", b.probs());
+            t += 1.0 / 30.0;
+        }
+        assert_eq!(pr.segments_started(), 1);
+    }
+
+    #[test]
+    fn prior_is_used_and_bad_priors_rejected() {
+        let goals = vec![v(1.0, 0.0, 0.0), v(0.0, 1.0, 0.0)];
+        let pr =
+            GoalPredictor::with_prior(PredictorConfig::default(), goals.clone(), vec![3.0, 1.0])
+                .unwrap();
+        assert!((pr.belief().probs()[0] - 0.75).abs() < 1e-12);
+        for bad in [
+            vec![1.0],
+            vec![-1.0, 2.0],
+            vec![0.0, 0.0],
+            vec![f64::NAN, 1.0],
+        ] {
+            assert!(
+                GoalPredictor::with_prior(PredictorConfig::default(), goals.clone(), bad).is_err()
+            );
+        }
+        let bad_cfg = PredictorConfig {
+            beta: f64::NAN,
+            ..Default::default()
+        };
+        assert!(matches!(
+            GoalPredictor::new(bad_cfg, goals),
+            Err(PredictError::BadConfig(_))
+        ));
+    }
+
+    mod properties {
+        use super::*;
+        use proptest::prelude::*;
+
+        proptest! {
+            #[test]
+            fn probabilities_always_form_a_distribution(
+                goals in prop::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64), 1..12),
+                path in prop::collection::vec((-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64), 1..40),
+                beta in 0.0..200.0f64,
+                removed in prop::collection::vec(any::<prop::sample::Index>(), 0..4),
+            ) {
+                let goals: Vec<Vec3> = goals.into_iter().map(|(x, y, z)| v(x, y, z)).collect();
+                let n = goals.len();
+                let mut pr = GoalPredictor::new(PredictorConfig { beta, ..Default::default() }, goals).unwrap();
+                for ix in &removed {
+                    let _ = pr.remove_goal(ix.index(n));
+                }
+                let active = (0..n).filter(|&i| pr.is_active(i)).count();
+                for (k, (x, y, z)) in path.into_iter().enumerate() {
+                    let b = pr.observe(sample(k as f64 * 0.033, v(x, y, z))).unwrap().clone();
+                    let sum: f64 = b.probs().iter().sum();
+                    prop_assert!(b.probs().iter().all(|p| p.is_finite() && *p >= 0.0));
+                    if active > 0 {
+                        prop_assert!((sum - 1.0).abs() < 1e-9, "sum {}", sum);
+                    } else {
+                        prop_assert_eq!(sum, 0.0);
+                    }
+                    for i in 0..n {
+                        if !pr.is_active(i) { prop_assert_eq!(b.probs()[i], 0.0); }
+                    }
+                }
+            }
+        }
+    }
+}
