@@ -1,0 +1,235 @@
+//! The simulated WAM: velocity-controlled joints integrated at the control rate. A Cartesian velocity
+//! command for the tool point goes through damped least squares with a null-space pull toward a rest
+//! posture, then is scaled to the joint velocity and acceleration limits and stopped at the joint
+//! position limits. Link geometry as capsules gives the whole-arm distance to a hand.
+
+use crate::wam::{DOF, Frames, JOINT_LIMITS, Joints, VELOCITY_LIMITS, Wam};
+use hrc_core::Vec3;
+use nalgebra::{Matrix3, Point3};
+use parry3d::query::PointQuery;
+use parry3d::shape::Capsule;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ArmConfig {
+    /// Marker tip beyond the tool plate, m.
+    pub tool_length: f64,
+    /// Damping of the least-squares inverse, m.
+    pub damping: f64,
+    /// Gain of the null-space pull toward the rest posture, 1/s.
+    pub posture_gain: f64,
+    /// Joint acceleration limit, rad/s².
+    pub max_joint_accel: f64,
+    /// Capsule radii: upper arm, elbow, forearm, wrist and hand, m.
+    pub link_radii: [f64; 4],
+}
+
+impl Default for ArmConfig {
+    fn default() -> Self {
+        Self {
+            tool_length: 0.12,
+            damping: 0.02,
+            posture_gain: 1.0,
+            max_joint_accel: 6.0,
+            link_radii: [0.06, 0.05, 0.045, 0.04],
+        }
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct SimArm {
+    wam: Wam,
+    config: ArmConfig,
+    q: Joints,
+    qd: Joints,
+    rest: Joints,
+    frames: Frames,
+}
+
+/// A posture with the forearm reaching forward and down over the table.
+const SEED_POSTURE: [f64; DOF] = [0.0, 0.5, 0.0, 2.2, 0.0, 1.0, 0.0];
+
+impl SimArm {
+    /// An arm at rest with its tool at `home` (solved by damped least squares from a forward posture).
+    pub fn at(config: ArmConfig, home: Vec3) -> Result<Self, ArmError> {
+        let wam = Wam::new(config.tool_length);
+        let seed = Joints::from(SEED_POSTURE);
+        let mut arm = Self {
+            frames: wam.frames(&seed),
+            wam,
+            config,
+            q: seed,
+            qd: Joints::zeros(),
+            rest: seed,
+        };
+        for _ in 0..2000 {
+            let err = home - arm.frames.tool;
+            if err.norm() < 1e-6 {
+                break;
+            }
+            let dq = arm.dls(&(err * 0.5), &Joints::zeros());
+            arm.q = clamp_to_limits(arm.q + dq);
+            arm.frames = arm.wam.frames(&arm.q);
+        }
+        let err = (home - arm.frames.tool).norm();
+        if err > 1e-4 {
+            return Err(ArmError::Unreachable { home, error: err });
+        }
+        arm.rest = arm.q;
+        Ok(arm)
+    }
+
+    pub fn joints(&self) -> &Joints {
+        &self.q
+    }
+    pub fn joint_velocities(&self) -> &Joints {
+        &self.qd
+    }
+    pub fn tool(&self) -> Vec3 {
+        self.frames.tool
+    }
+    pub fn frames(&self) -> &Frames {
+        &self.frames
+    }
+
+    /// Track a tool velocity for `dt` seconds within the joint limits; returns the tool velocity achieved.
+    pub fn step(&mut self, v: Vec3, dt: f64) -> Vec3 {
+        let before = self.frames.tool;
+        let posture = (self.rest - self.q) * self.config.posture_gain;
+        let mut qd = self.dls(&v, &posture);
+        // Joint velocity limits: scale the whole vector, so the direction in task space is kept.
+        let over = (0..DOF)
+            .map(|i| qd[i].abs() / VELOCITY_LIMITS[i])
+            .fold(1.0, f64::max);
+        qd /= over;
+        // Acceleration limit, likewise.
+        let dqd = qd - self.qd;
+        let max_step = self.config.max_joint_accel * dt;
+        let over = dqd.amax() / max_step;
+        if over > 1.0 {
+            qd = self.qd + dqd / over;
+        }
+        // Position limits: stop a joint at its stop.
+        let mut q = self.q + qd * dt;
+        for i in 0..DOF {
+            let (lo, hi) = JOINT_LIMITS[i];
+            if q[i] <= lo || q[i] >= hi {
+                q[i] = q[i].clamp(lo, hi);
+                qd[i] = 0.0;
+            }
+        }
+        self.q = q;
+        self.qd = qd;
+        self.frames = self.wam.frames(&self.q);
+        (self.frames.tool - before) / dt
+    }
+
+    /// Minimum distance from `point` to the arm's surface (upper arm, elbow, forearm, wrist and tool).
+    pub fn distance_to(&self, point: &Vec3) -> f64 {
+        let o = &self.frames.origins;
+        let r = self.config.link_radii;
+        let segments = [
+            (o[0], o[3], r[0]),
+            (o[3], o[4], r[1]),
+            (o[4], o[5], r[2]),
+            (o[5], self.frames.tool, r[3]),
+        ];
+        let p = Point3::from(*point);
+        segments
+            .iter()
+            .map(|&(a, b, radius)| {
+                Capsule::new(Point3::from(a), Point3::from(b), radius)
+                    .distance_to_local_point(&p, true)
+            })
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Damped least squares, `J⁺v` with `J⁺ = Jᵀ(JJᵀ + μ²I)⁻¹`, plus the joint motion `posture`
+    /// projected into the (approximate) null space, `(I − J⁺J)·posture`, so it does not disturb the tool.
+    fn dls(&self, v: &Vec3, posture: &Joints) -> Joints {
+        let j = self.wam.position_jacobian(&self.frames);
+        let mu2 = self.config.damping * self.config.damping;
+        let m = j * j.transpose() + Matrix3::identity() * mu2;
+        // JJᵀ + μ²I is symmetric positive definite for μ > 0; the zero fallback (hold) is for μ = 0 at a singularity.
+        let m_inv = m.try_inverse().unwrap_or_else(Matrix3::zeros);
+        let pinv = j.transpose() * m_inv;
+        pinv * (v - j * posture) + posture
+    }
+}
+
+fn clamp_to_limits(mut q: Joints) -> Joints {
+    for i in 0..DOF {
+        q[i] = q[i].clamp(JOINT_LIMITS[i].0, JOINT_LIMITS[i].1);
+    }
+    q
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ArmError {
+    #[error("the arm cannot put its tool at home {home:?}: closest is {error:.3} m away")]
+    Unreachable { home: Vec3, error: f64 },
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn tracks_a_cartesian_velocity_within_limits() {
+        let home = Vec3::new(0.3, 0.0, 0.05);
+        let mut arm = SimArm::at(ArmConfig::default(), home).unwrap();
+        assert!((arm.tool() - home).norm() < 1e-4);
+        let goal = Vec3::new(0.6, 0.3, -0.3);
+        let mut max_qd: f64 = 0.0;
+        for _ in 0..1000 {
+            let err = goal - arm.tool();
+            let v = if err.norm() > 0.12 * 0.01 {
+                err.normalize() * 0.12
+            } else {
+                err / 0.01
+            };
+            arm.step(v, 0.01);
+            for i in 0..DOF {
+                max_qd = max_qd.max(arm.joint_velocities()[i].abs() / VELOCITY_LIMITS[i]);
+                assert!(
+                    arm.joints()[i] >= JOINT_LIMITS[i].0 && arm.joints()[i] <= JOINT_LIMITS[i].1
+                );
+            }
+        }
+        assert!(
+            (arm.tool() - goal).norm() < 2e-3,
+            "ended at {:?}",
+            arm.tool()
+        );
+        assert!(max_qd <= 1.0 + 1e-12);
+    }
+
+    #[test]
+    fn joint_velocity_limits_scale_a_too_fast_command() {
+        let mut arm = SimArm::at(
+            ArmConfig {
+                max_joint_accel: 1e6,
+                ..Default::default()
+            },
+            Vec3::new(0.3, 0.0, 0.05),
+        )
+        .unwrap();
+        arm.step(Vec3::new(0.0, 5.0, 0.0), 0.01);
+        let worst = (0..DOF)
+            .map(|i| arm.joint_velocities()[i].abs() / VELOCITY_LIMITS[i])
+            .fold(0.0, f64::max);
+        assert!((worst - 1.0).abs() < 1e-9, "{worst}");
+    }
+
+    #[test]
+    fn whole_arm_distance_sees_the_links_not_just_the_tool() {
+        let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
+        let elbow = arm.frames().origins[3];
+        // A point 10 cm from the elbow's axis is within 10 cm minus the radius of the arm.
+        let p = elbow + Vec3::new(0.0, 0.10, 0.0);
+        let d = arm.distance_to(&p);
+        assert!(d <= 0.10 - 0.045 + 1e-9, "{d}");
+        assert!(d < (p - arm.tool()).norm());
+    }
+}

@@ -1,0 +1,870 @@
+//! The simulated participant.
+//!
+//! A person at the far side of the table ties a ribbon around every box, in an order of their own:
+//!
+//! - **Reaches** are minimum-jerk (Flash and Hogan) with the participant's own average speed. A change
+//!   of mind mid-reach adds a second minimum-jerk submovement toward the new box on top of the first
+//!   (Flash and Henis), so the hand path stays smooth.
+//! - **Choosing the next box** follows a habit drawn per participant (left to right, right to left,
+//!   nearest first, or no pattern). A box the robot is at is skipped with the participant's
+//!   `avoid_prob`; otherwise they go there and wait.
+//! - **Tying** takes the participant's own time per box, with the hand moving a little around the
+//!   box. If the arm comes within `flinch_radius` of the hand, they pull back to a stand-off after their
+//!   reaction time and wait; the time already spent on the bow is kept.
+//! - **Waiting** (hands still, at the stand-off, until the robot leaves the box) is the idle time of
+//!   the paper.
+//! - Each participant gets a little faster from one trial to the next (`learning`), which is why the
+//!   study counterbalances the order of the algorithms.
+
+use hrc_core::Vec3;
+use hrc_core::rng::Rng;
+use serde::{Deserialize, Serialize};
+
+/// Where people stand and how they behave, and the ranges participants are drawn from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HumanConfig {
+    /// Where each person's hand rests before and after the task (one entry per person).
+    pub rest: Vec<[f64; 3]>,
+    /// Where the hand ties, relative to the box's top centre.
+    pub tie_offset: [f64; 3],
+    /// Where the hand waits, relative to the box's top centre (toward the person and up).
+    pub standoff_offset: [f64; 3],
+    /// The robot is "at" a box when its tool is within this of the box's top centre, m.
+    pub occupy_radius: f64,
+    /// A tying person pulls back when the tool comes this close to the hand, m.
+    pub flinch_radius: f64,
+    /// Amplitude of the hand's motion while tying, m.
+    pub tie_jitter: f64,
+    /// How far a reach between boxes bows toward the body and up at its middle, m.
+    pub reach_arc: f64,
+    /// A reach whose straight path would pass closer than this to the robot's tool bows around it, m.
+    pub tool_clearance: f64,
+    pub population: Population,
+}
+
+impl Default for HumanConfig {
+    fn default() -> Self {
+        Self {
+            rest: vec![[1.05, 0.0, -0.25]],
+            tie_offset: [0.03, 0.0, 0.0],
+            standoff_offset: [0.16, 0.0, 0.06],
+            occupy_radius: 0.12,
+            flinch_radius: 0.10,
+            tie_jitter: 0.01,
+            reach_arc: 0.04,
+            tool_clearance: 0.15,
+            population: Population::default(),
+        }
+    }
+}
+
+/// Ranges `[low, high]` that each participant's traits are drawn from uniformly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Population {
+    /// Average hand speed of a reach, m/s.
+    pub reach_speed: [f64; 2],
+    /// Mean time to tie one bow, s.
+    pub tie_time: [f64; 2],
+    /// Spread of tying time from box to box, as a fraction of the mean.
+    pub tie_spread: f64,
+    /// Reaction time, s.
+    pub reaction: [f64; 2],
+    /// Probability that a reach changes goal midway.
+    pub switch_prob: [f64; 2],
+    /// Probability of choosing another box over one the robot is at.
+    pub avoid_prob: [f64; 2],
+    /// Fractional speed-up of tying per trial already done.
+    pub learning: [f64; 2],
+}
+
+impl Default for Population {
+    fn default() -> Self {
+        Self {
+            reach_speed: [0.35, 0.7],
+            tie_time: [11.0, 16.0],
+            tie_spread: 0.12,
+            reaction: [0.2, 0.4],
+            switch_prob: [0.0, 0.25],
+            avoid_prob: [0.6, 1.0],
+            learning: [0.0, 0.08],
+        }
+    }
+}
+
+/// The order in which a participant likes to take the boxes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Habit {
+    Ascending,
+    Descending,
+    Nearest,
+    Unordered,
+}
+
+/// One participant's traits, drawn from the population with the study's seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Participant {
+    pub id: usize,
+    pub reach_speed: f64,
+    pub tie_time: f64,
+    pub tie_spread: f64,
+    pub reaction: f64,
+    pub switch_prob: f64,
+    pub avoid_prob: f64,
+    pub learning: f64,
+    pub habit: Habit,
+}
+
+impl Participant {
+    pub fn draw(id: usize, pop: &Population, rng: &mut Rng) -> Self {
+        let mut pick = |r: [f64; 2]| rng.range(r[0], r[1]);
+        let reach_speed = pick(pop.reach_speed);
+        let tie_time = pick(pop.tie_time);
+        let reaction = pick(pop.reaction);
+        let switch_prob = pick(pop.switch_prob);
+        let avoid_prob = pick(pop.avoid_prob);
+        let learning = pick(pop.learning);
+        let habit = [
+            Habit::Ascending,
+            Habit::Descending,
+            Habit::Nearest,
+            Habit::Unordered,
+        ][rng.below(4)];
+        Self {
+            id,
+            reach_speed,
+            tie_time,
+            tie_spread: pop.tie_spread,
+            reaction,
+            switch_prob,
+            avoid_prob,
+            learning,
+            habit,
+        }
+    }
+}
+
+/// What the person can see of the cell this tick.
+#[derive(Clone, Copy, Debug)]
+pub struct View<'a> {
+    pub t: f64,
+    /// The robot's tool.
+    pub tool: Vec3,
+    /// Box top centres.
+    pub boxes: &'a [Vec3],
+    /// Boxes with a bow already.
+    pub tied: &'a [bool],
+    /// Boxes another person is working at or heading for.
+    pub claimed: &'a [bool],
+}
+
+impl View<'_> {
+    fn robot_at(&self, b: usize, radius: f64) -> bool {
+        (self.tool - self.boxes[b]).norm() < radius
+    }
+}
+
+/// A minimum-jerk submovement: `disp` over `dur` seconds from `t0`, bowed by `arc` at its middle.
+#[derive(Clone, Copy, Debug)]
+struct Sub {
+    t0: f64,
+    dur: f64,
+    disp: Vec3,
+    arc: Vec3,
+}
+
+/// A bump that starts and ends with zero value and slope and peaks at 1 midway.
+fn bump(tau: f64) -> f64 {
+    let tau = tau.clamp(0.0, 1.0);
+    16.0 * tau * tau * (1.0 - tau) * (1.0 - tau)
+}
+
+/// The time fraction at which a minimum-jerk motion has covered `s` of its way (bisection).
+fn min_jerk_inverse(s: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..30 {
+        let mid = 0.5 * (lo + hi);
+        if min_jerk(mid) < s {
+            lo = mid
+        } else {
+            hi = mid
+        }
+    }
+    0.5 * (lo + hi)
+}
+
+fn min_jerk(tau: f64) -> f64 {
+    let tau = tau.clamp(0.0, 1.0);
+    tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
+}
+
+/// A hand motion: a start point plus superposed submovements.
+#[derive(Clone, Debug)]
+struct Motion {
+    start: Vec3,
+    subs: Vec<Sub>,
+}
+
+impl Motion {
+    fn still(at: Vec3) -> Self {
+        Self {
+            start: at,
+            subs: Vec::new(),
+        }
+    }
+    fn at(&self, t: f64) -> Vec3 {
+        self.subs.iter().fold(self.start, |p, s| {
+            let tau = (t - s.t0) / s.dur;
+            p + s.disp * min_jerk(tau) + s.arc * bump(tau)
+        })
+    }
+    fn end(&self) -> Vec3 {
+        self.subs.iter().fold(self.start, |p, s| p + s.disp)
+    }
+    fn finished(&self, t: f64) -> bool {
+        self.subs.iter().all(|s| t >= s.t0 + s.dur)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Purpose {
+    Tie,
+    Wait,
+    Rest,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum State {
+    Reach {
+        target: usize,
+        purpose: Purpose,
+        switch_at: Option<f64>,
+        reconsidered: bool,
+    },
+    Tie {
+        target: usize,
+        threat_since: Option<f64>,
+    },
+    Wait {
+        target: usize,
+        since: f64,
+        free_since: Option<f64>,
+        reconsidered: bool,
+    },
+    Done,
+}
+
+/// Something the person finished.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum HumanEvent {
+    Tied { goal: usize },
+    AllTied,
+}
+
+/// One simulated person.
+#[derive(Clone, Debug)]
+pub struct SimHuman {
+    who: Participant,
+    config: HumanConfig,
+    rest: Vec3,
+    rng: Rng,
+    motion: Motion,
+    state: State,
+    /// Tying time left per box, once started.
+    tie_left: Vec<Option<f64>>,
+    tie_scale: f64,
+    jitter_phase: f64,
+    hand: Vec3,
+    last_step: f64,
+}
+
+impl SimHuman {
+    /// Person `index` of the scene (their rest position), as participant `who`, on their `trial`-th
+    /// trial (0-based, for learning), with their own random stream.
+    pub fn new(
+        config: &HumanConfig,
+        index: usize,
+        who: Participant,
+        trial: usize,
+        boxes: usize,
+        mut rng: Rng,
+    ) -> Self {
+        let rest = Vec3::from(config.rest[index % config.rest.len()]);
+        let tie_scale = (1.0 - who.learning).powi(trial as i32);
+        let jitter_phase = rng.range(0.0, std::f64::consts::TAU);
+        Self {
+            who,
+            config: config.clone(),
+            rest,
+            rng,
+            motion: Motion::still(rest),
+            state: State::Done,
+            tie_left: vec![None; boxes],
+            tie_scale,
+            jitter_phase,
+            hand: rest,
+            last_step: 0.0,
+        }
+        .started()
+    }
+
+    fn started(mut self) -> Self {
+        // The first decision is made at t = 0 in `step`.
+        self.state = State::Wait {
+            target: usize::MAX,
+            since: 0.0,
+            free_since: None,
+            reconsidered: true,
+        };
+        self
+    }
+
+    /// The true hand position.
+    pub fn hand(&self) -> Vec3 {
+        self.hand
+    }
+    pub fn participant(&self) -> &Participant {
+        &self.who
+    }
+    /// Hands still, waiting for a box (the paper's idle time).
+    pub fn is_idle(&self) -> bool {
+        matches!(self.state, State::Wait { target, .. } if target != usize::MAX)
+    }
+    pub fn is_done(&self) -> bool {
+        self.state == State::Done
+            || matches!(
+                self.state,
+                State::Reach {
+                    purpose: Purpose::Rest,
+                    ..
+                }
+            )
+    }
+    /// The box the person is working at or heading for.
+    pub fn claim(&self) -> Option<usize> {
+        match self.state {
+            State::Reach {
+                target,
+                purpose: Purpose::Tie | Purpose::Wait,
+                ..
+            }
+            | State::Tie { target, .. } => Some(target),
+            State::Wait { target, .. } if target != usize::MAX => Some(target),
+            _ => None,
+        }
+    }
+
+    /// Advance to `view.t`; returns what the person finished.
+    pub fn step(&mut self, view: &View) -> Option<HumanEvent> {
+        let t = view.t;
+        let dt = (t - self.last_step).max(0.0);
+        self.last_step = t;
+        let mut event = None;
+        self.state = match self.state {
+            State::Wait {
+                target: usize::MAX, ..
+            } => self.choose_next(view),
+            State::Reach {
+                target,
+                purpose,
+                switch_at,
+                reconsidered,
+            } => self.reaching(view, target, purpose, switch_at, reconsidered),
+            State::Wait {
+                target,
+                since,
+                free_since,
+                reconsidered,
+            } => self.waiting(view, target, since, free_since, reconsidered),
+            State::Tie {
+                target,
+                threat_since,
+            } => {
+                let (state, done) = self.tying(view, target, threat_since, dt);
+                event = done;
+                state
+            }
+            State::Done => State::Done,
+        };
+        self.hand = match self.state {
+            State::Tie { target, .. } => {
+                let w = std::f64::consts::TAU * 0.8 * t + self.jitter_phase;
+                self.tie_point(view, target)
+                    + Vec3::new(0.3 * w.cos(), w.sin(), 0.5 * (2.0 * w).sin())
+                        * self.config.tie_jitter
+            }
+            _ => self.motion.at(t),
+        };
+        event
+    }
+
+    fn tie_point(&self, view: &View, b: usize) -> Vec3 {
+        view.boxes[b] + Vec3::from(self.config.tie_offset)
+    }
+    fn standoff(&self, view: &View, b: usize) -> Vec3 {
+        view.boxes[b] + Vec3::from(self.config.standoff_offset)
+    }
+
+    fn reach_duration(&mut self, distance: f64) -> f64 {
+        let spread = self.rng.range(0.9, 1.1);
+        (distance / self.who.reach_speed * spread).max(0.35)
+    }
+
+    /// Start a new motion from where the hand is now.
+    fn move_to(&mut self, t: f64, to: Vec3, tool: Vec3) {
+        let from = self.motion.at(t);
+        let dur = self.reach_duration((to - from).norm());
+        let arc = self.arc(from, to, tool);
+        self.motion = Motion {
+            start: from,
+            subs: vec![Sub {
+                t0: t,
+                dur,
+                disp: to - from,
+                arc,
+            }],
+        };
+    }
+
+    /// Redirect the current motion smoothly by superposing a submovement.
+    fn redirect(&mut self, t: f64, to: Vec3, tool: Vec3) {
+        let from = self.motion.end();
+        let disp = to - from;
+        let dur = self.reach_duration(disp.norm());
+        let arc = self.arc(self.motion.at(t), to, tool);
+        self.motion.subs.push(Sub {
+            t0: t,
+            dur,
+            disp,
+            arc,
+        });
+    }
+
+    /// How a reach from `from` to `to` bows: toward the body and up, by `reach_arc` for a reach of
+    /// 0.2 m or more, and enough to pass the tool with `tool_clearance` if the straight path would not.
+    fn arc(&self, from: Vec3, to: Vec3, tool: Vec3) -> Vec3 {
+        let disp = to - from;
+        let len = disp.norm();
+        if len < 1e-6 {
+            return Vec3::zeros();
+        }
+        let out = Vec3::new(1.0, 0.0, 1.0).normalize();
+        let mut size = self.config.reach_arc * (len / 0.2).min(1.0);
+        let s = ((tool - from).dot(&disp) / (len * len)).clamp(0.0, 1.0);
+        let closest = from + disp * s;
+        let gap = (tool - closest).norm();
+        let clearance = self.config.tool_clearance;
+        if gap < clearance && s > 0.0 && s < 1.0 {
+            // The bow at that point of the path is `bump` of the time there; the path is min-jerk in time.
+            let tau = min_jerk_inverse(s);
+            size = size.max((clearance - gap) / bump(tau).max(0.25) + size);
+        }
+        out * size
+    }
+
+    /// Untied, unclaimed boxes in the participant's order of preference.
+    fn preferences(&mut self, view: &View, except: Option<usize>) -> Vec<usize> {
+        let mut open: Vec<usize> = (0..view.boxes.len())
+            .filter(|&b| !view.tied[b] && !view.claimed[b] && Some(b) != except)
+            .collect();
+        match self.who.habit {
+            Habit::Ascending => {}
+            Habit::Descending => open.reverse(),
+            Habit::Nearest => {
+                let hand = self.motion.at(view.t);
+                open.sort_by(|&a, &b| {
+                    (view.boxes[a] - hand)
+                        .norm()
+                        .total_cmp(&(view.boxes[b] - hand).norm())
+                });
+            }
+            Habit::Unordered => self.rng.shuffle(&mut open),
+        }
+        open
+    }
+
+    fn choose_next(&mut self, view: &View) -> State {
+        let prefs = self.preferences(view, None);
+        let Some(&first) = prefs.first() else {
+            if view.tied.iter().all(|&x| x) {
+                let rest = self.rest;
+                self.move_to(view.t, rest, view.tool);
+                return State::Reach {
+                    target: usize::MAX,
+                    purpose: Purpose::Rest,
+                    switch_at: None,
+                    reconsidered: true,
+                };
+            }
+            // Everything left is someone else's for now: wait where we are.
+            return State::Wait {
+                target: usize::MAX,
+                since: view.t,
+                free_since: None,
+                reconsidered: true,
+            };
+        };
+        let mut target = first;
+        if view.robot_at(first, self.config.occupy_radius) && self.rng.chance(self.who.avoid_prob) {
+            if let Some(&free) = prefs
+                .iter()
+                .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
+            {
+                target = free;
+            }
+        }
+        let to = self.tie_point(view, target);
+        self.move_to(view.t, to, view.tool);
+        let dur = self.motion.subs[0].dur;
+        let switch_at = (prefs.len() > 1 && self.rng.chance(self.who.switch_prob))
+            .then(|| view.t + dur * self.rng.range(0.3, 0.6));
+        State::Reach {
+            target,
+            purpose: Purpose::Tie,
+            switch_at,
+            reconsidered: false,
+        }
+    }
+
+    fn reaching(
+        &mut self,
+        view: &View,
+        target: usize,
+        purpose: Purpose,
+        switch_at: Option<f64>,
+        reconsidered: bool,
+    ) -> State {
+        let t = view.t;
+        if purpose == Purpose::Rest {
+            return if self.motion.finished(t) {
+                State::Done
+            } else {
+                State::Reach {
+                    target,
+                    purpose,
+                    switch_at,
+                    reconsidered,
+                }
+            };
+        }
+        // A change of mind midway.
+        if let Some(at) = switch_at
+            && t >= at
+        {
+            let prefs = self.preferences(view, Some(target));
+            if let Some(&other) = prefs.first() {
+                let to = self.tie_point(view, other);
+                self.redirect(t, to, view.tool);
+                return State::Reach {
+                    target: other,
+                    purpose: Purpose::Tie,
+                    switch_at: None,
+                    reconsidered: false,
+                };
+            }
+        }
+        if view.tied[target] {
+            return self.choose_next(view);
+        }
+        // The robot went to our box: go elsewhere, or wait for it.
+        if purpose == Purpose::Tie
+            && !reconsidered
+            && view.robot_at(target, self.config.occupy_radius)
+        {
+            if self.rng.chance(self.who.avoid_prob) {
+                let prefs = self.preferences(view, Some(target));
+                if let Some(&free) = prefs
+                    .iter()
+                    .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
+                {
+                    let to = self.tie_point(view, free);
+                    self.redirect(t, to, view.tool);
+                    return State::Reach {
+                        target: free,
+                        purpose: Purpose::Tie,
+                        switch_at: None,
+                        reconsidered: false,
+                    };
+                }
+            }
+            let to = self.standoff(view, target);
+            self.redirect(t, to, view.tool);
+            return State::Reach {
+                target,
+                purpose: Purpose::Wait,
+                switch_at: None,
+                reconsidered: true,
+            };
+        }
+        if !self.motion.finished(t) {
+            return State::Reach {
+                target,
+                purpose,
+                switch_at,
+                reconsidered,
+            };
+        }
+        match purpose {
+            Purpose::Wait => State::Wait {
+                target,
+                since: t,
+                free_since: None,
+                reconsidered,
+            },
+            _ if view.robot_at(target, self.config.occupy_radius) => {
+                let to = self.standoff(view, target);
+                self.move_to(t, to, view.tool);
+                State::Reach {
+                    target,
+                    purpose: Purpose::Wait,
+                    switch_at: None,
+                    reconsidered: true,
+                }
+            }
+            _ => State::Tie {
+                target,
+                threat_since: None,
+            },
+        }
+    }
+
+    fn waiting(
+        &mut self,
+        view: &View,
+        target: usize,
+        since: f64,
+        free_since: Option<f64>,
+        reconsidered: bool,
+    ) -> State {
+        let t = view.t;
+        if view.tied[target] {
+            return self.choose_next(view);
+        }
+        if view.robot_at(target, self.config.occupy_radius) {
+            // After a moment, someone who avoids the robot may take another box instead.
+            if !reconsidered && t - since >= self.who.reaction {
+                if self.rng.chance(self.who.avoid_prob) {
+                    let prefs = self.preferences(view, Some(target));
+                    if let Some(&free) = prefs
+                        .iter()
+                        .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
+                    {
+                        let to = self.tie_point(view, free);
+                        self.move_to(t, to, view.tool);
+                        return State::Reach {
+                            target: free,
+                            purpose: Purpose::Tie,
+                            switch_at: None,
+                            reconsidered: false,
+                        };
+                    }
+                }
+                return State::Wait {
+                    target,
+                    since,
+                    free_since: None,
+                    reconsidered: true,
+                };
+            }
+            return State::Wait {
+                target,
+                since,
+                free_since: None,
+                reconsidered,
+            };
+        }
+        let free_since = free_since.unwrap_or(t);
+        if t - free_since >= self.who.reaction {
+            let to = self.tie_point(view, target);
+            self.move_to(t, to, view.tool);
+            return State::Reach {
+                target,
+                purpose: Purpose::Tie,
+                switch_at: None,
+                reconsidered: false,
+            };
+        }
+        State::Wait {
+            target,
+            since,
+            free_since: Some(free_since),
+            reconsidered,
+        }
+    }
+
+    fn tying(
+        &mut self,
+        view: &View,
+        target: usize,
+        threat_since: Option<f64>,
+        dt: f64,
+    ) -> (State, Option<HumanEvent>) {
+        let t = view.t;
+        let hand = self.tie_point(view, target);
+        if (view.tool - hand).norm() < self.config.flinch_radius {
+            let since = threat_since.unwrap_or(t);
+            if t - since >= self.who.reaction {
+                // Pull back and wait for the robot to leave.
+                self.motion = Motion::still(self.hand);
+                let to = self.standoff(view, target);
+                self.move_to(t, to, view.tool);
+                return (
+                    State::Reach {
+                        target,
+                        purpose: Purpose::Wait,
+                        switch_at: None,
+                        reconsidered: true,
+                    },
+                    None,
+                );
+            }
+            return (
+                State::Tie {
+                    target,
+                    threat_since: Some(since),
+                },
+                None,
+            );
+        }
+        let left = match self.tie_left[target] {
+            Some(left) => left,
+            None => {
+                let mean = self.who.tie_time * self.tie_scale;
+                (mean * (1.0 + self.who.tie_spread * self.rng.normal())).max(0.3 * mean)
+            }
+        } - dt;
+        if left > 0.0 {
+            self.tie_left[target] = Some(left);
+            return (
+                State::Tie {
+                    target,
+                    threat_since: None,
+                },
+                None,
+            );
+        }
+        self.tie_left[target] = Some(0.0);
+        self.motion = Motion::still(self.hand);
+        let mut tied = view.tied.to_vec();
+        tied[target] = true;
+        let next = self.choose_next(&View {
+            tied: &tied,
+            ..*view
+        });
+        let event = if tied.iter().all(|&x| x) {
+            HumanEvent::AllTied
+        } else {
+            HumanEvent::Tied { goal: target }
+        };
+        (next, Some(event))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn boxes() -> Vec<Vec3> {
+        [-0.3, -0.1, 0.1, 0.3]
+            .iter()
+            .map(|&y| Vec3::new(0.6, y, -0.3))
+            .collect()
+    }
+
+    fn person(seed: u64) -> SimHuman {
+        let cfg = HumanConfig::default();
+        let mut rng = Rng::new(seed);
+        let who = Participant::draw(0, &cfg.population, &mut rng);
+        SimHuman::new(&cfg, 0, who, 0, 4, rng)
+    }
+
+    /// Run one person alone with the robot parked far away; returns the tie events and times.
+    fn run_alone(h: &mut SimHuman, tool: Vec3) -> Vec<(f64, usize)> {
+        let boxes = boxes();
+        let mut tied = vec![false; 4];
+        let claimed = vec![false; 4];
+        let mut events = Vec::new();
+        let mut prev = h.hand();
+        for k in 0..30_000 {
+            let t = f64::from(k) * 0.01;
+            let view = View {
+                t,
+                tool,
+                boxes: &boxes,
+                tied: &tied,
+                claimed: &claimed,
+            };
+            match h.step(&view) {
+                Some(HumanEvent::Tied { goal }) => {
+                    tied[goal] = true;
+                    events.push((t, goal));
+                }
+                Some(HumanEvent::AllTied) => {
+                    let goal = (0..4).find(|&b| !tied[b]).unwrap();
+                    tied[goal] = true;
+                    events.push((t, goal));
+                }
+                None => {}
+            }
+            // Hands never teleport: at most 3 m/s between ticks.
+            assert!((h.hand() - prev).norm() < 0.03, "jump at t={t}");
+            prev = h.hand();
+            if h.state == State::Done {
+                break;
+            }
+        }
+        events
+    }
+
+    #[test]
+    fn alone_a_person_ties_every_box_once_and_goes_back_to_rest() {
+        for seed in 0..20 {
+            let mut h = person(seed);
+            let events = run_alone(&mut h, Vec3::new(0.0, 0.0, 1.0));
+            let mut goals: Vec<usize> = events.iter().map(|e| e.1).collect();
+            goals.sort_unstable();
+            assert_eq!(goals, vec![0, 1, 2, 3], "seed {seed}");
+            let took = events.last().unwrap().0;
+            assert!((20.0..90.0).contains(&took), "seed {seed}: {took} s");
+            assert!((h.hand() - Vec3::from(HumanConfig::default().rest[0])).norm() < 1e-9);
+            assert!(!h.is_idle());
+        }
+    }
+
+    #[test]
+    fn a_robot_parked_on_a_box_makes_people_avoid_it_or_wait() {
+        // The tool sits on box 0 for the whole run: nobody may tie box 0 while it is there.
+        let boxes = boxes();
+        for seed in 0..10 {
+            let mut h = person(seed);
+            let tied = vec![false; 4];
+            let claimed = vec![false; 4];
+            for k in 0..6000 {
+                let view = View {
+                    t: f64::from(k) * 0.01,
+                    tool: boxes[0],
+                    boxes: &boxes,
+                    tied: &tied,
+                    claimed: &claimed,
+                };
+                if let Some(HumanEvent::Tied { goal }) = h.step(&view) {
+                    assert_ne!(goal, 0);
+                }
+                assert!(
+                    (h.hand() - boxes[0]).norm() > 0.08,
+                    "seed {seed}: hand at the robot"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn same_seed_same_motion() {
+        let mut a = person(3);
+        let mut b = person(3);
+        let tool = Vec3::new(0.0, 0.0, 1.0);
+        assert_eq!(run_alone(&mut a, tool), run_alone(&mut b, tool));
+    }
+}

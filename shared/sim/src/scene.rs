@@ -1,0 +1,352 @@
+//! The scene: the boxes and everything about the cell, from a strict TOML file.
+//!
+//! A file with only `[[goals]]` (each a `name` and a `position = [x, y, z]` in metres, robot base
+//! frame) is a valid scene; every other section has defaults that reproduce the paper's cell.
+//! Unknown keys are errors that name the file, line and column.
+//!
+//! ```toml
+//! [[goals]]
+//! name = "box1"
+//! position = [0.60, -0.30, -0.30]
+//!
+//! restrictions = [["box1", "box1"]]    # (human goal, robot goal) pairs; default: each box with itself
+//!
+//! [predictor]                         # hrc_core::predict::PredictorConfig
+//! beta = 25.0
+//!
+//! [robot.task]                        # hrc_core::task::TaskConfig
+//! max_speed = 0.12
+//!
+//! [sim]
+//! seed = 1
+//! ```
+
+use crate::arm::ArmConfig;
+use crate::human::HumanConfig;
+use hrc_core::Vec3;
+use hrc_core::cost::{Attractor, Huber};
+use hrc_core::policy::{Control, Hindsight, HindsightConfig, Policy, PolicyKind, PredictThenAct};
+use hrc_core::predict::PredictorConfig;
+use hrc_core::restrict::RestrictionSet;
+use hrc_core::task::TaskConfig;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+use thiserror::Error;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Goal {
+    pub name: String,
+    pub position: [f64; 3],
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PredictThenActConfig {
+    /// Commit once a goal's probability reaches this.
+    pub threshold: f64,
+}
+
+impl Default for PredictThenActConfig {
+    fn default() -> Self {
+        Self { threshold: 0.5 }
+    }
+}
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotConfig {
+    pub task: TaskConfig,
+    pub cost: Huber,
+    pub hindsight: HindsightConfig,
+    pub predict_then_act: PredictThenActConfig,
+    pub arm: ArmConfig,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Control period, s.
+    pub dt: f64,
+    /// Hand tracker rate, Hz (a Kinect: 30).
+    pub tracker_rate: f64,
+    /// Tracker noise, standard deviation per axis, m.
+    pub tracker_noise: f64,
+    /// Hand to end-effector distance that counts as a collision, m.
+    pub collision_distance: f64,
+    /// A trial that has not finished by then is cut off and reported incomplete, s.
+    pub max_trial_time: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.01,
+            tracker_rate: 30.0,
+            tracker_noise: 0.004,
+            collision_distance: 0.08,
+            max_trial_time: 300.0,
+        }
+    }
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scene {
+    pub goals: Vec<Goal>,
+    /// (human goal, robot goal) pairs by name; absent: each goal restricted with itself.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub restrictions: Option<Vec<[String; 2]>>,
+    #[serde(default)]
+    pub predictor: PredictorConfig,
+    #[serde(default)]
+    pub robot: RobotConfig,
+    #[serde(default)]
+    pub human: HumanConfig,
+    #[serde(default)]
+    pub sim: SimConfig,
+}
+
+#[derive(Debug, Error)]
+pub enum SceneError {
+    #[error("cannot read scene {path}: {source}")]
+    Read {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("scene {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("scene {origin}: {message}")]
+    Invalid { origin: String, message: String },
+}
+
+/// The paper's cell: four boxes in a row on the table between the person and the robot.
+pub const DEFAULT_SCENE: &str = include_str!("../../../scenes/gift-wrapping.toml");
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene::from_toml(DEFAULT_SCENE, "built-in gift-wrapping scene")
+            .expect("the built-in scene is valid")
+    }
+}
+
+impl Scene {
+    pub fn load(path: &Path) -> Result<Self, SceneError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+            path: origin.clone(),
+            source,
+        })?;
+        Self::from_toml(&text, &origin)
+    }
+
+    /// Parse and validate; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Self, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse {
+            origin: origin.to_owned(),
+            message: e.to_string(),
+        })?;
+        scene.validate().map_err(|message| SceneError::Invalid {
+            origin: origin.to_owned(),
+            message,
+        })?;
+        Ok(scene)
+    }
+
+    fn validate(&self) -> Result<(), String> {
+        if self.goals.is_empty() {
+            return Err("a scene needs at least one [[goals]] entry".into());
+        }
+        for (i, g) in self.goals.iter().enumerate() {
+            if g.name.is_empty() {
+                return Err(format!("goal {} has an empty name", i + 1));
+            }
+            if self.goals[..i].iter().any(|o| o.name == g.name) {
+                return Err(format!("goal name {:?} is used twice", g.name));
+            }
+            if !g.position.iter().all(|c| c.is_finite()) {
+                return Err(format!("goal {:?} has a non-finite position", g.name));
+            }
+        }
+        if let Some(pairs) = &self.restrictions {
+            for [h, r] in pairs {
+                for name in [h, r] {
+                    if self.goal_index(name).is_none() {
+                        return Err(format!("restriction names unknown goal {name:?}"));
+                    }
+                }
+            }
+        }
+        let positive = [
+            ("predictor.rest_radius", self.predictor.rest_radius),
+            ("robot.task.max_speed", self.robot.task.max_speed),
+            (
+                "robot.task.arrive_tolerance",
+                self.robot.task.arrive_tolerance,
+            ),
+            ("robot.task.decisiveness", self.robot.task.decisiveness),
+            ("sim.dt", self.sim.dt),
+            ("sim.tracker_rate", self.sim.tracker_rate),
+            ("sim.collision_distance", self.sim.collision_distance),
+            ("sim.max_trial_time", self.sim.max_trial_time),
+        ];
+        let non_negative = [
+            ("predictor.beta", self.predictor.beta),
+            ("predictor.rest_dwell", self.predictor.rest_dwell),
+            ("robot.task.stamp_time", self.robot.task.stamp_time),
+            ("sim.tracker_noise", self.sim.tracker_noise),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} must be a positive number, got {v}"));
+            }
+        }
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(format!("{name} must be a non-negative number, got {v}"));
+            }
+        }
+        if !self.robot.task.home.iter().all(|c| c.is_finite()) {
+            return Err("robot.task.home must be finite".into());
+        }
+        if self.human.rest.is_empty() {
+            return Err("human.rest needs at least one position".into());
+        }
+        for (name, v) in [
+            (
+                "robot.predict_then_act.threshold",
+                self.robot.predict_then_act.threshold,
+            ),
+            (
+                "robot.hindsight.commit_threshold",
+                self.robot.hindsight.commit_threshold,
+            ),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(format!("{name} must be a probability, got {v}"));
+            }
+        }
+        Ok(())
+    }
+
+    pub fn goal_index(&self, name: &str) -> Option<usize> {
+        self.goals.iter().position(|g| g.name == name)
+    }
+
+    pub fn goal_positions(&self) -> Vec<Vec3> {
+        self.goals.iter().map(|g| Vec3::from(g.position)).collect()
+    }
+
+    pub fn restriction_set(&self) -> RestrictionSet {
+        let n = self.goals.len();
+        match &self.restrictions {
+            None => RestrictionSet::same_goal(n),
+            Some(pairs) => {
+                let mut r = RestrictionSet::none(n, n);
+                for [h, g] in pairs {
+                    // Validated at load.
+                    if let (Some(h), Some(g)) = (self.goal_index(h), self.goal_index(g)) {
+                        r.restrict(h, g);
+                    }
+                }
+                r
+            }
+        }
+    }
+
+    /// The first-order action of one goal, with the far-field speed from the task's decisiveness.
+    pub fn attractor(&self) -> Attractor {
+        Attractor::with_far_speed(
+            self.robot.cost,
+            self.robot.task.max_speed * self.robot.task.decisiveness,
+        )
+    }
+
+    /// The policy for `kind`; `seed` fixes the control condition's order.
+    pub fn policy(&self, kind: PolicyKind, seed: u64) -> Box<dyn Policy> {
+        let attractor = self.attractor();
+        match kind {
+            PolicyKind::Hindsight => {
+                Box::new(Hindsight::new(self.robot.hindsight.clone(), attractor))
+            }
+            PolicyKind::PredictThenAct => Box::new(PredictThenAct::new(
+                self.robot.predict_then_act.threshold,
+                attractor,
+            )),
+            PolicyKind::Control => Box::new(Control::seeded(self.goals.len(), seed, attractor)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scene_with_only_goals_is_valid_and_gets_defaults() {
+        let s = Scene::from_toml(
+            "[[goals]]\nname = \"a\"\nposition = [0.6, 0.0, -0.3]\n",
+            "t",
+        )
+        .unwrap();
+        assert_eq!(s.goals.len(), 1);
+        assert_eq!(s.sim, SimConfig::default());
+        assert!(s.restriction_set().is_restricted(0, 0));
+    }
+
+    #[test]
+    fn unknown_keys_are_errors_with_line_numbers() {
+        let text = "[[goals]]\nname = \"a\"\nposition = [0.6, 0.0, -0.3]\ncolour = \"red\"\n";
+        let err = Scene::from_toml(text, "bad.toml").unwrap_err().to_string();
+        assert!(
+            err.contains("bad.toml") && err.contains("line 4") && err.contains("colour"),
+            "{err}"
+        );
+        let text =
+            "[[goals]]\nname = \"a\"\nposition = [0.6, 0.0, -0.3]\n[robot.task]\nmax_sped = 1.0\n";
+        let err = Scene::from_toml(text, "bad.toml").unwrap_err().to_string();
+        assert!(err.contains("line 5") && err.contains("max_sped"), "{err}");
+    }
+
+    #[test]
+    fn semantic_errors_are_reported() {
+        let dup = "[[goals]]\nname = \"a\"\nposition = [0, 0, 0]\n[[goals]]\nname = \"a\"\nposition = [1, 0, 0]\n";
+        assert!(
+            Scene::from_toml(dup, "t")
+                .unwrap_err()
+                .to_string()
+                .contains("used twice")
+        );
+        let bad_r =
+            "restrictions = [[\"a\", \"zz\"]]\n[[goals]]\nname = \"a\"\nposition = [0, 0, 0]\n";
+        assert!(
+            Scene::from_toml(bad_r, "t")
+                .unwrap_err()
+                .to_string()
+                .contains("zz")
+        );
+        assert!(Scene::from_toml("goals = []\n", "t").is_err());
+        let neg = "[[goals]]\nname = \"a\"\nposition = [0, 0, 0]\n[sim]\ndt = -1.0\n";
+        assert!(
+            Scene::from_toml(neg, "t")
+                .unwrap_err()
+                .to_string()
+                .contains("sim.dt")
+        );
+    }
+
+    #[test]
+    fn every_shipped_scene_parses() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                n += 1;
+            }
+        }
+        assert!(n >= 2, "found {n} scenes in {}", dir.display());
+        assert_eq!(Scene::default().goals.len(), 4);
+    }
+}
