@@ -11,21 +11,25 @@
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
 
-/// The metrics of one trial. Field names are the keys of `summary.json` and the columns of `trials.csv`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TrialMetrics {
-    pub collision_time_pct: f64,
-    pub min_distance_m: f64,
-    pub arm_min_distance_m: f64,
-    pub robot_time_s: f64,
-    pub human_time_s: f64,
-    pub total_time_s: f64,
-    pub idle_time_s: f64,
-    pub idle_pct: f64,
-    pub boxes_completed: f64,
+/// The paper's metrics, one `T` each: `f64` for one trial ([`TrialMetrics`]), a mean and SD for a
+/// study. Field names are the keys of `summary.json` and the columns of `trials.csv`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Metrics<T> {
+    pub collision_time_pct: T,
+    pub min_distance_m: T,
+    pub arm_min_distance_m: T,
+    pub robot_time_s: T,
+    pub human_time_s: T,
+    pub total_time_s: T,
+    pub idle_time_s: T,
+    pub idle_pct: T,
+    pub boxes_completed: T,
 }
 
-impl TrialMetrics {
+/// The metrics of one trial.
+pub type TrialMetrics = Metrics<f64>;
+
+impl<T> Metrics<T> {
     /// Metric names in output order.
     pub const NAMES: [&'static str; 9] = [
         "collision_time_pct",
@@ -40,7 +44,7 @@ impl TrialMetrics {
     ];
 
     /// Values in the order of [`Self::NAMES`].
-    pub fn values(&self) -> [f64; 9] {
+    pub fn into_array(self) -> [T; 9] {
         [
             self.collision_time_pct,
             self.min_distance_m,
@@ -52,6 +56,37 @@ impl TrialMetrics {
             self.idle_pct,
             self.boxes_completed,
         ]
+    }
+
+    /// From values in the order of [`Self::NAMES`].
+    pub fn from_array(v: [T; 9]) -> Self {
+        let [
+            collision_time_pct,
+            min_distance_m,
+            arm_min_distance_m,
+            robot_time_s,
+            human_time_s,
+            total_time_s,
+            idle_time_s,
+            idle_pct,
+            boxes_completed,
+        ] = v;
+        Self {
+            collision_time_pct,
+            min_distance_m,
+            arm_min_distance_m,
+            robot_time_s,
+            human_time_s,
+            total_time_s,
+            idle_time_s,
+            idle_pct,
+            boxes_completed,
+        }
+    }
+
+    /// Build each metric from its index in [`Self::NAMES`].
+    pub fn from_fn(f: impl FnMut(usize) -> T) -> Self {
+        Self::from_array(std::array::from_fn(f))
     }
 }
 

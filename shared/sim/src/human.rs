@@ -507,13 +507,13 @@ impl SimHuman {
             };
         };
         let mut target = first;
-        if view.robot_at(first, self.config.occupy_radius) && self.rng.chance(self.who.avoid_prob) {
-            if let Some(&free) = prefs
+        if view.robot_at(first, self.config.occupy_radius)
+            && self.rng.chance(self.who.avoid_prob)
+            && let Some(&free) = prefs
                 .iter()
                 .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
-            {
-                target = free;
-            }
+        {
+            target = free;
         }
         let to = self.tie_point(view, target);
         self.move_to(view.t, to, view.tool);

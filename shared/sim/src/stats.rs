@@ -1,1 +1,262 @@
+//! The statistics of a within-subjects study: one-way repeated-measures ANOVA (the paper's test) and
+//! post-hoc paired t-tests with a Bonferroni correction, with the F and t distributions computed from
+//! the regularised incomplete beta function (Lentz's continued fraction).
 
+use serde::Serialize;
+
+/// Mean and sample standard deviation (n − 1).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct MeanSd {
+    pub mean: f64,
+    pub sd: f64,
+}
+
+pub fn mean_sd(xs: &[f64]) -> MeanSd {
+    let n = xs.len() as f64;
+    if xs.is_empty() {
+        return MeanSd {
+            mean: f64::NAN,
+            sd: f64::NAN,
+        };
+    }
+    let mean = xs.iter().sum::<f64>() / n;
+    let sd = if xs.len() > 1 {
+        (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    MeanSd { mean, sd }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Anova {
+    pub f: f64,
+    pub df_conditions: f64,
+    pub df_error: f64,
+    pub p: f64,
+}
+
+/// One-way repeated-measures ANOVA. `data[c][s]` is condition `c`, subject `s` (all conditions the
+/// same subjects). `None` when the error variance is zero (e.g. every value equal) or too few data.
+pub fn rm_anova(data: &[Vec<f64>]) -> Option<Anova> {
+    let k = data.len();
+    let n = data.first()?.len();
+    if k < 2 || n < 2 || data.iter().any(|c| c.len() != n) {
+        return None;
+    }
+    let grand = data.iter().flatten().sum::<f64>() / (k * n) as f64;
+    let cond_means: Vec<f64> = data
+        .iter()
+        .map(|c| c.iter().sum::<f64>() / n as f64)
+        .collect();
+    let subj_means: Vec<f64> = (0..n)
+        .map(|s| data.iter().map(|c| c[s]).sum::<f64>() / k as f64)
+        .collect();
+    let ss_total: f64 = data.iter().flatten().map(|x| (x - grand).powi(2)).sum();
+    let ss_cond: f64 = n as f64 * cond_means.iter().map(|m| (m - grand).powi(2)).sum::<f64>();
+    let ss_subj: f64 = k as f64 * subj_means.iter().map(|m| (m - grand).powi(2)).sum::<f64>();
+    let ss_err = (ss_total - ss_cond - ss_subj).max(0.0);
+    let df_c = (k - 1) as f64;
+    let df_e = ((k - 1) * (n - 1)) as f64;
+    if ss_err <= 1e-12 * ss_total.max(1e-300) || ss_total == 0.0 {
+        return None;
+    }
+    let f = (ss_cond / df_c) / (ss_err / df_e);
+    Some(Anova {
+        f,
+        df_conditions: df_c,
+        df_error: df_e,
+        p: f_sf(f, df_c, df_e),
+    })
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PairedT {
+    pub t: f64,
+    pub df: f64,
+    /// Two-sided p, uncorrected.
+    pub p: f64,
+    /// Two-sided p times the number of comparisons, capped at 1.
+    pub p_bonferroni: f64,
+}
+
+/// Paired t-test of `a − b`, Bonferroni-corrected for `comparisons`. `None` if the differences have
+/// no variance.
+pub fn paired_t(a: &[f64], b: &[f64], comparisons: usize) -> Option<PairedT> {
+    if a.len() != b.len() || a.len() < 2 {
+        return None;
+    }
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let MeanSd { mean, sd } = mean_sd(&d);
+    if sd <= 1e-12 * mean.abs().max(1e-300) || sd == 0.0 {
+        return None;
+    }
+    let n = d.len() as f64;
+    let t = mean / (sd / n.sqrt());
+    let df = n - 1.0;
+    let p = t_two_sided(t, df);
+    Some(PairedT {
+        t,
+        df,
+        p,
+        p_bonferroni: (p * comparisons as f64).min(1.0),
+    })
+}
+
+/// Survival function of the F distribution: P(F > f).
+pub fn f_sf(f: f64, d1: f64, d2: f64) -> f64 {
+    if f <= 0.0 {
+        return 1.0;
+    }
+    reg_inc_beta(d2 / 2.0, d1 / 2.0, d2 / (d2 + d1 * f))
+}
+
+/// Two-sided p of Student's t.
+pub fn t_two_sided(t: f64, df: f64) -> f64 {
+    reg_inc_beta(df / 2.0, 0.5, df / (df + t * t))
+}
+
+/// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9).
+pub fn ln_gamma(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        0.999_999_999_999_809_9,
+        676.520_368_121_885_1,
+        -1_259.139_216_722_402_8,
+        771.323_428_777_653_1,
+        -176.615_029_162_140_6,
+        12.507_343_278_686_905,
+        -0.138_571_095_265_720_12,
+        9.984_369_578_019_572e-6,
+        1.505_632_735_149_311_6e-7,
+    ];
+    if x < 0.5 {
+        // Reflection.
+        let pi = std::f64::consts::PI;
+        return (pi / (pi * x).sin()).ln() - ln_gamma(1.0 - x);
+    }
+    let x = x - 1.0;
+    let t = x + 7.5;
+    let sum = C[1..]
+        .iter()
+        .enumerate()
+        .fold(C[0], |acc, (i, c)| acc + c / (x + i as f64 + 1.0));
+    0.5 * (2.0 * std::f64::consts::PI).ln() + (x + 0.5) * t.ln() - t + sum.ln()
+}
+
+/// The regularised incomplete beta function I_x(a, b).
+pub fn reg_inc_beta(a: f64, b: f64, x: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
+    }
+    if x >= 1.0 {
+        return 1.0;
+    }
+    let ln_front = ln_gamma(a + b) - ln_gamma(a) - ln_gamma(b) + a * x.ln() + b * (1.0 - x).ln();
+    if x < (a + 1.0) / (a + b + 2.0) {
+        ln_front.exp() * beta_cf(a, b, x) / a
+    } else {
+        1.0 - ln_front.exp() * beta_cf(b, a, 1.0 - x) / b
+    }
+}
+
+/// The continued fraction of the incomplete beta function, by the modified Lentz method.
+fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
+    const TINY: f64 = 1e-300;
+    const EPS: f64 = 1e-15;
+    let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
+    let mut c = 1.0;
+    let mut d = 1.0 - qab * x / qap;
+    if d.abs() < TINY {
+        d = TINY;
+    }
+    d = 1.0 / d;
+    let mut h = d;
+    for m in 1..=500 {
+        let m = f64::from(m);
+        let m2 = 2.0 * m;
+        let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
+        d = 1.0 + aa * d;
+        d = if d.abs() < TINY { TINY } else { d };
+        c = 1.0 + aa / c;
+        c = if c.abs() < TINY { TINY } else { c };
+        d = 1.0 / d;
+        h *= d * c;
+        let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
+        d = 1.0 + aa * d;
+        d = if d.abs() < TINY { TINY } else { d };
+        c = 1.0 + aa / c;
+        c = if c.abs() < TINY { TINY } else { c };
+        d = 1.0 / d;
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < EPS {
+            break;
+        }
+    }
+    h
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn f_distribution_reproduces_the_papers_reported_p_values() {
+        // (F, df1, df2, p) as printed in §IV-E of the paper.
+        for (f, d1, d2, p) in [
+            (3.364, 2.0, 40.0, 0.045),
+            (1.405, 2.0, 40.0, 0.257),
+            (2.259, 2.0, 50.0, 0.115),
+            (4.887, 2.0, 50.0, 0.012),
+            (3.809, 2.0, 50.0, 0.029),
+            (3.258, 2.0, 50.0, 0.047),
+        ] {
+            let got = f_sf(f, d1, d2);
+            assert!(
+                (got - p).abs() < 0.0015,
+                "F({d1},{d2}) = {f}: p {got} vs paper {p}"
+            );
+        }
+        assert!(f_sf(79.653, 2.0, 50.0) < 0.005);
+    }
+
+    #[test]
+    fn t_distribution_known_values() {
+        // Critical values: t(10) = 2.228 at p = 0.05, t(27) = 2.052 at 0.05, t(5) = 4.032 at 0.01.
+        assert!((t_two_sided(2.228, 10.0) - 0.05).abs() < 2e-4);
+        assert!((t_two_sided(2.052, 27.0) - 0.05).abs() < 2e-4);
+        assert!((t_two_sided(4.032, 5.0) - 0.01).abs() < 2e-4);
+        assert!((t_two_sided(0.0, 8.0) - 1.0).abs() < 1e-12);
+        assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-12);
+        assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn rm_anova_by_hand() {
+        // Three subjects, three conditions; computed by hand: grand mean 5, condition means 4, 5, 6,
+        // subject means 4, 16/3, 17/3. SS_cond = 3·(1+0+1) = 6, SS_subj = 3·(1 + 1/9 + 4/9) = 14/3,
+        // SS_total = 12, SS_err = 4/3, F = (6/2)/((4/3)/4) = 9.
+        let data = vec![
+            vec![3.0, 4.0, 5.0],
+            vec![4.0, 6.0, 5.0],
+            vec![5.0, 6.0, 7.0],
+        ];
+        let a = rm_anova(&data).unwrap();
+        assert!((a.f - 9.0).abs() < 1e-12, "{a:?}");
+        assert_eq!((a.df_conditions, a.df_error), (2.0, 4.0));
+        // F(2, 4) survival has the closed form (1 + F/2)^-2.
+        assert!((a.p - (1.0f64 + 4.5).powi(-2)).abs() < 1e-12, "{}", a.p);
+        assert!(rm_anova(&[vec![0.0; 5], vec![0.0; 5], vec![0.0; 5]]).is_none());
+    }
+
+    #[test]
+    fn paired_t_by_hand_and_bonferroni() {
+        // Differences 1, 2, 3: mean 2, sd 1, t = 2/(1/√3) = 2√3.
+        let r = paired_t(&[2.0, 4.0, 6.0], &[1.0, 2.0, 3.0], 3).unwrap();
+        assert!((r.t - 2.0 * 3f64.sqrt()).abs() < 1e-12);
+        assert!((r.p_bonferroni - (3.0 * r.p).min(1.0)).abs() < 1e-15);
+        assert!(paired_t(&[1.0, 2.0], &[1.0, 2.0], 3).is_none());
+        let ms = mean_sd(&[1.0, 2.0, 3.0, 4.0]);
+        assert!((ms.mean - 2.5).abs() < 1e-15 && (ms.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);
+    }
+}

@@ -1,0 +1,54 @@
+//! The subcommands, one module each.
+
+mod predict;
+mod study;
+mod trial;
+
+use anyhow::Context as _;
+use clap::{Parser, Subcommand};
+use hrc_sim::scene::Scene;
+use std::path::{Path, PathBuf};
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hrc",
+    version,
+    about = "Human-robot shared-workspace collaboration via hindsight optimisation"
+)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// The paper's within-subjects study on the simulated cell (the default).
+    Study(study::Args),
+    /// Goal probabilities for a recorded hand track, as CSV on stdout.
+    Predict(predict::Args),
+    /// One simulated trial: its task events and metrics, optionally a per-tick trace.
+    Trial(trial::Args),
+}
+
+pub fn run(cli: Cli) -> anyhow::Result<()> {
+    match cli.command {
+        Some(Command::Study(args)) => study::run(args),
+        Some(Command::Predict(args)) => predict::run(args),
+        Some(Command::Trial(args)) => trial::run(args),
+        None => study::run(study::Args::default()),
+    }
+}
+
+/// The scene from `path`, or the built-in gift-wrapping cell.
+fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
+    match path {
+        Some(p) => Ok(Scene::load(p)?),
+        None => Ok(Scene::default()),
+    }
+}
+
+fn write_file(dir: &Path, name: &str, contents: &str) -> anyhow::Result<PathBuf> {
+    let path = dir.join(name);
+    std::fs::write(&path, contents).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(path)
+}

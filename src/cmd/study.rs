@@ -1,0 +1,94 @@
+//! `hrc study`: the paper's study on the simulated cell, with its table, files and figures.
+
+use super::{load_scene, write_file};
+use anyhow::Context as _;
+use hrc_sim::study::{StudyConfig, run_study};
+use std::io::{IsTerminal as _, Write as _};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Simulated participants (the paper had 28).
+    #[arg(long, default_value_t = 28)]
+    participants: usize,
+    /// Seed of everything random in the study.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Where summary.json, stats.json, trials.csv and the figures go.
+    #[arg(long, default_value = "out/study")]
+    out: PathBuf,
+    /// Worker threads; results do not depend on it. Default: every core.
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+impl Default for Args {
+    fn default() -> Self {
+        Self {
+            participants: 28,
+            seed: 1,
+            scene: None,
+            out: PathBuf::from("out/study"),
+            threads: None,
+        }
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(args.participants > 0, "--participants must be at least 1");
+    let scene = load_scene(args.scene.as_deref())?;
+    let threads = args
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    let config = StudyConfig {
+        participants: args.participants,
+        seed: args.seed,
+        threads,
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+
+    eprintln!(
+        "hrc study: {} participants × 3 algorithms, seed {}, {} threads",
+        args.participants, args.seed, threads
+    );
+    let tty = std::io::stderr().is_terminal();
+    let started = Instant::now();
+    let result = run_study(&scene, &config, |done, total| {
+        let mut err = std::io::stderr().lock();
+        if tty {
+            let _ = write!(err, "\r  participants done: {done}/{total}");
+            if done == total {
+                let _ = writeln!(err);
+            }
+        } else if done == total || done % (total / 4).max(1) == 0 {
+            let _ = writeln!(err, "  participants done: {done}/{total}");
+        }
+    })?;
+    let wall = started.elapsed().as_secs_f64();
+    let simulated: f64 = result.rows.iter().map(|r| r.sim_time).sum();
+
+    print!("{}", result.table());
+    println!(
+        "Simulated {simulated:.0} s in {wall:.2} s of wall time on {threads} threads ({:.0} simulated s per wall s).",
+        simulated / wall
+    );
+
+    let summary = serde_json::to_string_pretty(&result.summary())? + "\n";
+    let stats = serde_json::to_string_pretty(&result.analysis())? + "\n";
+    let mut written = vec![
+        write_file(&args.out, "summary.json", &summary)?,
+        write_file(&args.out, "stats.json", &stats)?,
+        write_file(&args.out, "trials.csv", &result.trials_csv())?,
+    ];
+    for (name, svg) in result.figures() {
+        written.push(write_file(&args.out, name, &svg)?);
+    }
+    let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    println!("Wrote {}.", names.join(", "));
+    Ok(())
+}

@@ -1,0 +1,232 @@
+//! The `hrc` binary as a user runs it.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn hrc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hrc"))
+        .args(args)
+        .output()
+        .expect("hrc runs")
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hrc-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
+    let (a, b, c) = (tmp("study-a"), tmp("study-b"), tmp("study-c"));
+    for (dir, seed, threads) in [(&a, "5", "1"), (&b, "5", "2"), (&c, "6", "2")] {
+        let out = hrc(&[
+            "study",
+            "--participants",
+            "6",
+            "--seed",
+            seed,
+            "--threads",
+            threads,
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            stdout.contains("F(2,10)") && stdout.contains("Robot time, hindsight / control"),
+            "{stdout}"
+        );
+    }
+    for file in [
+        "summary.json",
+        "trials.csv",
+        "stats.json",
+        "fig5_distance.svg",
+        "fig6_durations.svg",
+        "fig7_idle.svg",
+    ] {
+        assert_eq!(
+            read(&a.join(file)),
+            read(&b.join(file)),
+            "{file} differs between runs of the same seed"
+        );
+    }
+    assert_ne!(read(&a.join("trials.csv")), read(&c.join("trials.csv")));
+
+    let summary: serde_json::Value = serde_json::from_str(&read(&a.join("summary.json"))).unwrap();
+    assert_eq!(summary["participants"], 6);
+    assert_eq!(summary["seed"], 5);
+    let algorithms = summary["algorithms"].as_object().unwrap();
+    let mut names: Vec<&str> = algorithms.keys().map(String::as_str).collect();
+    names.sort_unstable();
+    assert_eq!(names, ["control", "hindsight", "predict_then_act"]);
+    let metrics = [
+        "collision_time_pct",
+        "min_distance_m",
+        "arm_min_distance_m",
+        "robot_time_s",
+        "human_time_s",
+        "total_time_s",
+        "idle_time_s",
+        "idle_pct",
+        "boxes_completed",
+    ];
+    // The file keeps the documented order.
+    let raw = read(&a.join("summary.json"));
+    let at: Vec<usize> = metrics
+        .iter()
+        .map(|m| raw.find(&format!("\"{m}\"")).unwrap())
+        .collect();
+    assert!(
+        at.windows(2).all(|w| w[0] < w[1]),
+        "metric order in summary.json"
+    );
+    for m in algorithms.values() {
+        let mut keys: Vec<&str> = m.as_object().unwrap().keys().map(String::as_str).collect();
+        keys.sort_unstable();
+        let mut want = metrics.to_vec();
+        want.sort_unstable();
+        assert_eq!(keys, want);
+        for v in m.as_object().unwrap().values() {
+            assert!(v["mean"].is_f64() && v["sd"].is_f64(), "{v}");
+        }
+    }
+    let csv = read(&a.join("trials.csv"));
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        "participant,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed"
+    );
+    assert_eq!(lines.count(), 18);
+}
+
+#[test]
+fn predict_writes_one_row_per_sample_and_follows_a_straight_reach() {
+    let dir = tmp("predict");
+    // From the person's rest straight to box3 at 30 Hz, with an extra column the reader must ignore.
+    let mut track = String::from("t,x,y,z,confidence\n");
+    let (from, to) = ([1.05, 0.0, -0.25], [0.60, 0.10, -0.30]);
+    for k in 0..=30 {
+        let s = f64::from(k) / 30.0;
+        let p: Vec<f64> = (0..3).map(|i| from[i] + (to[i] - from[i]) * s).collect();
+        track.push_str(&format!("{:.4},{},{},{},0.9\n", s, p[0], p[1], p[2]));
+    }
+    let path = dir.join("reach.csv");
+    std::fs::write(&path, &track).unwrap();
+    let out = hrc(&[
+        "predict",
+        "--scene",
+        "scenes/gift-wrapping.toml",
+        "--track",
+        path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8(out.stdout).unwrap();
+    let mut lines = text.lines();
+    assert_eq!(lines.next().unwrap(), "t,box1,box2,box3,box4");
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|f| f.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 31);
+    let mut prev = 0.0;
+    for r in &rows {
+        assert!((r[1..].iter().sum::<f64>() - 1.0).abs() < 1e-5, "{r:?}");
+        assert!(
+            r[3] >= prev - 1e-6,
+            "box3 must not fall on a straight reach to it: {r:?}"
+        );
+        prev = r[3];
+    }
+    assert!(prev > 0.5);
+
+    // β overrides the scene: a larger β is more confident at the same point.
+    let sharper = hrc(&["predict", "--track", path.to_str().unwrap(), "--beta", "80"]);
+    let last: Vec<f64> = String::from_utf8(sharper.stdout)
+        .unwrap()
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|f| f.parse().unwrap())
+        .collect();
+    assert!(last[3] > prev, "{} vs {prev}", last[3]);
+}
+
+#[test]
+fn predict_names_the_line_of_a_bad_row() {
+    let dir = tmp("predict-bad");
+    let path = dir.join("bad.csv");
+    std::fs::write(&path, "t,x,y,z\n0.0,1,0,0\n0.1,1,zero,0\n").unwrap();
+    let out = hrc(&["predict", "--track", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.csv:3") && err.contains("zero"), "{err}");
+
+    std::fs::write(&path, "t,x,y,z\n0.5,1,0,0\n0.1,1,0,0\n").unwrap();
+    let err = String::from_utf8_lossy(&hrc(&["predict", "--track", path.to_str().unwrap()]).stderr)
+        .into_owned();
+    assert!(
+        err.contains("bad.csv:3") && err.contains("not newer"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_bad_scene_is_reported_with_file_and_line() {
+    let dir = tmp("scene");
+    let path = dir.join("typo.toml");
+    std::fs::write(
+        &path,
+        "[[goals]]\nname = \"a\"\nposition = [0.6, 0, -0.3]\n\n[robot.task]\nmax_sped = 0.2\n",
+    )
+    .unwrap();
+    let out = hrc(&["trial", "--scene", path.to_str().unwrap()]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("typo.toml") && err.contains("line 6") && err.contains("max_sped"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_trial_prints_its_events_and_can_trace() {
+    let dir = tmp("trial");
+    let trace = dir.join("trace.csv");
+    let out = hrc(&[
+        "trial",
+        "--algorithm",
+        "control",
+        "--participant",
+        "2",
+        "--trace",
+        trace.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.contains("\"robot_done\"") && stdout.contains("completed"),
+        "{stdout}"
+    );
+    let text = read(&trace);
+    assert!(text.starts_with("t,tool_x,tool_y,tool_z,hand0_x,hand0_y,hand0_z,p0_box1,"));
+    assert!(text.lines().count() > 3000);
+}
