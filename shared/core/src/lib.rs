@@ -26,12 +26,3 @@ pub mod task;
 
 /// A position or velocity in the robot's base frame (metres, metres per second).
 pub type Vec3 = nalgebra::Vector3<f64>;
-
-/// `log(Σ exp(xᵢ))` over the finite entries, computed without overflow; `-∞` when there are none.
-pub fn log_sum_exp(xs: impl Iterator<Item = f64> + Clone) -> f64 {
-    let max = xs.clone().fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY {
-        return max;
-    }
-    max + xs.map(|x| (x - max).exp()).sum::<f64>().ln()
-}

@@ -35,7 +35,7 @@
 //! Non-finite samples and samples not newer than the last one are rejected with a typed error and
 //! leave the state untouched.
 
-use crate::{Vec3, log_sum_exp};
+use crate::Vec3;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -173,6 +173,8 @@ pub struct GoalPredictor {
     start_dist: Vec<f64>,
     /// Seconds of the current segment spent away from each goal.
     away: Vec<f64>,
+    /// `|p − g|` for the last sample.
+    dist: Vec<f64>,
     /// Unnormalised log-posterior scratch.
     log_post: Vec<f64>,
     belief: Belief,
@@ -253,6 +255,7 @@ impl GoalPredictor {
             log_prior,
             start_dist: vec![0.0; n],
             away: vec![0.0; n],
+            dist: vec![0.0; n],
             log_post: vec![0.0; n],
             belief: Belief {
                 probs: vec![0.0; n],
@@ -307,8 +310,9 @@ impl GoalPredictor {
                 }
                 seg.path += (p - last.position).norm();
                 let dt = (sample.t - last.t).min(self.config.max_gap);
-                for (away, g) in self.away.iter_mut().zip(&self.goals) {
-                    if (p - g).norm() > self.config.at_goal_radius {
+                self.measure(p);
+                for (away, d) in self.away.iter_mut().zip(&self.dist) {
+                    if *d > self.config.at_goal_radius {
                         *away += dt;
                     }
                 }
@@ -331,6 +335,7 @@ impl GoalPredictor {
                 }
             }
             _ => {
+                self.measure(p);
                 self.start_segment(p, 0.0);
                 self.rest = Some(Rest::at(p, sample.t));
             }
@@ -362,6 +367,12 @@ impl GoalPredictor {
     /// The unnormalised log-posterior of every active goal (`-∞` for inactive ones), for tests and tools.
     pub fn log_posterior(&self) -> &[f64] {
         &self.log_post
+    }
+
+    fn measure(&mut self, p: Vec3) {
+        for (d, g) in self.dist.iter_mut().zip(&self.goals) {
+            *d = (p - g).norm();
+        }
     }
 
     fn start_segment(&mut self, p0: Vec3, path: f64) {
@@ -399,10 +410,23 @@ impl GoalPredictor {
                 }
             }
         }
-        let z = log_sum_exp(self.log_post.iter().copied());
-        for (p, lp) in self.belief.probs.iter_mut().zip(&self.log_post) {
-            *p = if z.is_finite() { (lp - z).exp() } else { 0.0 };
+        // Normalise in one pass: exp(lp − max), then divide by the sum (log-sum-exp, unrolled).
+        let max = self
+            .log_post
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
+        if max == f64::NEG_INFINITY {
+            self.belief.probs.iter_mut().for_each(|p| *p = 0.0);
+            return;
         }
+        let mut sum = 0.0;
+        for (p, lp) in self.belief.probs.iter_mut().zip(&self.log_post) {
+            *p = (lp - max).exp();
+            sum += *p;
+        }
+        let inv = 1.0 / sum;
+        self.belief.probs.iter_mut().for_each(|p| *p *= inv);
     }
 }
 
