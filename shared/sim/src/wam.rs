@@ -184,6 +184,10 @@ mod tests {
     }
 
     #[test]
+    #[expect(
+        clippy::approx_constant,
+        reason = "libbarrett's home is the literal 3.14, and the reference vector was computed with it"
+    )]
     fn forward_kinematics_matches_the_reference_vectors() {
         let wam = Wam::new(0.0);
         let cases = [
