@@ -1,12 +1,12 @@
-//! `hrc trial`: one trial of one algorithm with one simulated participant; prints the task events and
-//! the metrics, and can write a per-tick trace.
+//! `hrc trial`: one trial of the study (the same participant, position and seed as in `hrc study`),
+//! its task events and metrics, and optionally a per-tick trace.
 
 use super::load_scene;
 use anyhow::Context as _;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
-use hrc_sim::study::participant;
-use hrc_sim::trial::{TrialSetup, run_trial_traced};
+use hrc_sim::study::trial_setup;
+use hrc_sim::trial::run_trial_traced;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -33,13 +33,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.participant > 0, "--participant is 1-based");
     let scene = load_scene(args.scene.as_deref())?;
-    let people = participant(&scene, args.seed, args.participant - 1);
-    let setup = TrialSetup {
-        algorithm: args.algorithm,
-        participants: people,
-        trial_index: 0,
-        seed: args.seed,
-    };
+    let setup = trial_setup(&scene, args.seed, args.participant - 1, args.algorithm);
 
     let mut trace = String::new();
     if args.trace.is_some() {

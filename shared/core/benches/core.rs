@@ -7,7 +7,7 @@
 use divan::{Bencher, black_box};
 use hrc_core::Vec3;
 use hrc_core::cost::{Attractor, Huber};
-use hrc_core::policy::{Hindsight, HindsightConfig, Policy, PolicyInput};
+use hrc_core::policy::{Hindsight, HindsightConfig, People, Policy, PolicyInput};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictorConfig};
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::rng::Rng;
@@ -131,10 +131,14 @@ fn hindsight_step(bencher: Bencher, n: usize) {
     let input = PolicyInput {
         t: 0.0,
         ee: Vec3::new(0.3, 0.0, 0.05),
-        beliefs: &c.beliefs,
+
         targets: &c.targets,
         achieved: &c.achieved,
-        human_open: &c.human_open,
+        people: People {
+            beliefs: &c.beliefs,
+            hands: &[],
+            open: &c.human_open,
+        },
         restrictions: &c.restrictions,
         home: Vec3::new(0.3, 0.0, 0.05),
     };
@@ -149,10 +153,14 @@ fn hindsight_step_humans(bencher: Bencher, humans: usize) {
     let input = PolicyInput {
         t: 0.0,
         ee: Vec3::new(0.3, 0.0, 0.05),
-        beliefs: &c.beliefs,
+
         targets: &c.targets,
         achieved: &c.achieved,
-        human_open: &c.human_open,
+        people: People {
+            beliefs: &c.beliefs,
+            hands: &[],
+            open: &c.human_open,
+        },
         restrictions: &c.restrictions,
         home: Vec3::new(0.3, 0.0, 0.05),
     };

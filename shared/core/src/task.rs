@@ -4,8 +4,7 @@
 
 use crate::Vec3;
 use crate::cost::{Attractor, clamp_speed};
-use crate::policy::{Policy, PolicyInput};
-use crate::predict::Belief;
+use crate::policy::{People, Policy, PolicyInput};
 use crate::restrict::RestrictionSet;
 use serde::{Deserialize, Serialize};
 
@@ -120,8 +119,7 @@ impl StampTask {
         &mut self,
         t: f64,
         ee: Vec3,
-        beliefs: &[Belief],
-        human_open: &[bool],
+        people: People,
         restrictions: &RestrictionSet,
         policy: &mut dyn Policy,
     ) -> (Vec3, Option<TaskEvent>) {
@@ -132,10 +130,9 @@ impl StampTask {
                 let input = PolicyInput {
                     t,
                     ee,
-                    beliefs,
+                    people,
                     targets: &self.targets,
                     achieved: &self.achieved,
-                    human_open,
                     restrictions,
                     home,
                 };

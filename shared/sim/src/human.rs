@@ -181,20 +181,6 @@ fn bump(tau: f64) -> f64 {
     16.0 * tau * tau * (1.0 - tau) * (1.0 - tau)
 }
 
-/// The time fraction at which a minimum-jerk motion has covered `s` of its way (bisection).
-fn min_jerk_inverse(s: f64) -> f64 {
-    let (mut lo, mut hi) = (0.0, 1.0);
-    for _ in 0..30 {
-        let mid = 0.5 * (lo + hi);
-        if min_jerk(mid) < s {
-            lo = mid
-        } else {
-            hi = mid
-        }
-    }
-    0.5 * (lo + hi)
-}
-
 fn min_jerk(tau: f64) -> f64 {
     let tau = tau.clamp(0.0, 1.0);
     tau * tau * tau * (10.0 + tau * (-15.0 + 6.0 * tau))
@@ -416,7 +402,7 @@ impl SimHuman {
     fn move_to(&mut self, t: f64, to: Vec3, tool: Vec3) {
         let from = self.motion.at(t);
         let dur = self.reach_duration((to - from).norm());
-        let arc = self.arc(from, to, tool);
+        let arc = self.base_arc(to - from);
         self.motion = Motion {
             start: from,
             subs: vec![Sub {
@@ -426,42 +412,77 @@ impl SimHuman {
                 arc,
             }],
         };
+        self.clear_tool(t, tool);
     }
 
-    /// Redirect the current motion smoothly by superposing a submovement.
+    /// Redirect the current motion smoothly by superposing a submovement; if the superposed path
+    /// would still pass the tool too closely, re-plan from where the hand is instead.
     fn redirect(&mut self, t: f64, to: Vec3, tool: Vec3) {
-        let from = self.motion.end();
-        let disp = to - from;
+        let disp = to - self.motion.end();
         let dur = self.reach_duration(disp.norm());
-        let arc = self.arc(self.motion.at(t), to, tool);
+        let arc = self.base_arc(to - self.motion.at(t));
         self.motion.subs.push(Sub {
             t0: t,
             dur,
             disp,
             arc,
         });
+        self.clear_tool(t, tool);
+        if !self.clears(t, tool) {
+            self.motion = Motion::still(self.motion.at(t));
+            self.move_to(t, to, tool);
+        }
     }
 
-    /// How a reach from `from` to `to` bows: toward the body and up, by `reach_arc` for a reach of
-    /// 0.2 m or more, and enough to pass the tool with `tool_clearance` if the straight path would not.
-    fn arc(&self, from: Vec3, to: Vec3, tool: Vec3) -> Vec3 {
-        let disp = to - from;
-        let len = disp.norm();
-        if len < 1e-6 {
-            return Vec3::zeros();
-        }
-        let out = Vec3::new(1.0, 0.0, 1.0).normalize();
-        let mut size = self.config.reach_arc * (len / 0.2).min(1.0);
-        let s = ((tool - from).dot(&disp) / (len * len)).clamp(0.0, 1.0);
-        let closest = from + disp * s;
-        let gap = (tool - closest).norm();
+    /// A reach bows toward the body and up, by `reach_arc` for a reach of 0.2 m or more.
+    fn base_arc(&self, disp: Vec3) -> Vec3 {
+        Vec3::new(1.0, 0.0, 1.0).normalize() * self.config.reach_arc * (disp.norm() / 0.2).min(1.0)
+    }
+
+    /// The closest the planned motion comes to the tool from `t` on, and when.
+    fn closest_to_tool(&self, t: f64, tool: Vec3) -> (f64, f64) {
+        let end = self
+            .motion
+            .subs
+            .iter()
+            .map(|s| s.t0 + s.dur)
+            .fold(t, f64::max);
+        (0..=32)
+            .map(|j| t + (end - t) * f64::from(j) / 32.0)
+            .map(|ts| ((self.motion.at(ts) - tool).norm(), ts))
+            .fold(
+                (f64::INFINITY, t),
+                |best, x| if x.0 < best.0 { x } else { best },
+            )
+    }
+
+    /// The planned motion keeps clear of the tool, or ends next to it (at the person's own box,
+    /// where bowing cannot help and the person waits or flinches instead).
+    fn clears(&self, t: f64, tool: Vec3) -> bool {
         let clearance = self.config.tool_clearance;
-        if gap < clearance && s > 0.0 && s < 1.0 {
-            // The bow at that point of the path is `bump` of the time there; the path is min-jerk in time.
-            let tau = min_jerk_inverse(s);
-            size = size.max((clearance - gap) / bump(tau).max(0.25) + size);
+        (self.motion.end() - tool).norm() < clearance
+            || self.closest_to_tool(t, tool).0 >= clearance
+    }
+
+    /// People plan around the arm: bow the newest submovement out until the planned path passes the
+    /// tool with `tool_clearance`.
+    fn clear_tool(&mut self, t: f64, tool: Vec3) {
+        let clearance = self.config.tool_clearance;
+        let out = Vec3::new(1.0, 0.0, 1.0).normalize();
+        for _ in 0..6 {
+            if self.clears(t, tool) {
+                return;
+            }
+            let (gap, at) = self.closest_to_tool(t, tool);
+            let Some(last) = self.motion.subs.last_mut() else {
+                return;
+            };
+            let tau = (at - last.t0) / last.dur;
+            if !(0.05..0.95).contains(&tau) {
+                return;
+            }
+            last.arc += out * ((clearance - gap) / bump(tau).max(0.25) + 0.01);
         }
-        out * size
     }
 
     /// Untied, unclaimed boxes in the participant's order of preference.

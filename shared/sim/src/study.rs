@@ -112,19 +112,25 @@ pub fn participant(scene: &Scene, seed: u64, i: usize) -> Vec<Participant> {
         .collect()
 }
 
+/// The study's trial of participant `i` (0-based) with `algorithm`: who, in which position of their
+/// sequence, with which seed.
+pub fn trial_setup(scene: &Scene, seed: u64, i: usize, algorithm: PolicyKind) -> TrialSetup {
+    let order = ORDERS[i % ORDERS.len()];
+    let pos = order.iter().position(|&k| k == algorithm).unwrap_or(0);
+    TrialSetup {
+        algorithm,
+        participants: participant(scene, seed, i),
+        trial_index: pos,
+        seed: Rng::derive(seed, "trial", (3 * i + pos) as u64).next_u64(),
+    }
+}
+
 fn run_participant(scene: &Scene, seed: u64, i: usize) -> Result<Vec<TrialRow>, TrialError> {
-    let people = participant(scene, seed, i);
     ORDERS[i % ORDERS.len()]
         .iter()
         .enumerate()
         .map(|(pos, &algorithm)| {
-            let trial_seed = Rng::derive(seed, "trial", (3 * i + pos) as u64).next_u64();
-            let setup = TrialSetup {
-                algorithm,
-                participants: people.clone(),
-                trial_index: pos,
-                seed: trial_seed,
-            };
+            let setup = trial_setup(scene, seed, i, algorithm);
             let out = run_trial(scene, &setup)?;
             Ok(TrialRow {
                 participant: i + 1,

@@ -10,7 +10,7 @@ use crate::human::{HumanEvent, Participant, SimHuman, View};
 use crate::scene::Scene;
 use hrc_core::Vec3;
 use hrc_core::metrics::{Tick, TrialMetrics, TrialRecorder};
-use hrc_core::policy::PolicyKind;
+use hrc_core::policy::{People, PolicyKind};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictError};
 use hrc_core::rng::Rng;
 use hrc_core::task::{Phase, StampTask, TaskEvent};
@@ -122,6 +122,7 @@ pub fn run_trial_traced(
     let mut tied = vec![false; n_boxes];
     let mut claimed = vec![false; n_boxes];
     let mut human_open = vec![true; n_boxes];
+    let mut tracked = humans.iter().map(|h| h.hand()).collect::<Vec<_>>();
     let mut hands = vec![Vec3::zeros(); humans.len()];
     let mut events = Vec::new();
     let mut robot_time = None;
@@ -185,6 +186,7 @@ pub fn run_trial_traced(
                 let noisy = hands[i]
                     + Vec3::new(noise.normal(), noise.normal(), noise.normal()) * sim.tracker_noise;
                 beliefs[i] = pred.observe(HandSample { t, position: noisy })?.clone();
+                tracked[i] = noisy;
             }
         }
 
@@ -193,14 +195,12 @@ pub fn run_trial_traced(
             .iter_mut()
             .zip(&tied)
             .for_each(|(open, &tied)| *open = !tied);
-        let (v, ev) = task.step(
-            t,
-            tool,
-            &beliefs,
-            &human_open,
-            &restrictions,
-            policy.as_mut(),
-        );
+        let people = People {
+            beliefs: &beliefs,
+            hands: &tracked,
+            open: &human_open,
+        };
+        let (v, ev) = task.step(t, tool, people, &restrictions, policy.as_mut());
         if let Some(ev) = ev {
             events.push(Event {
                 t,
@@ -329,5 +329,46 @@ mod tests {
             serde_json::to_string(&a).unwrap(),
             serde_json::to_string(&b).unwrap()
         );
+    }
+}
+
+#[cfg(test)]
+mod several_people {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn two_people_and_the_robot_finish_every_box_and_hindsight_keeps_clear_of_both() {
+        let scene = Scene::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/two-people.toml"),
+        )
+        .unwrap();
+        assert_eq!(scene.human.rest.len(), 2);
+        for seed in 0..4 {
+            let people = crate::study::participant(&scene, seed, 0);
+            assert_eq!(people.len(), 2);
+            let setup = TrialSetup {
+                algorithm: PolicyKind::Hindsight,
+                participants: people,
+                trial_index: 0,
+                seed,
+            };
+            let out = run_trial(&scene, &setup).unwrap();
+            assert!(out.completed, "seed {seed}: {:?}", out.metrics);
+            assert_eq!(out.metrics.boxes_completed, 6.0);
+            assert_eq!(
+                out.metrics.collision_time_pct, 0.0,
+                "seed {seed}: {:?}",
+                out.metrics
+            );
+            let tied_by = |h: usize| {
+                out.events
+                    .iter()
+                    .filter(|e| matches!(e.what, EventKind::Tied { human, .. } if human == h))
+                    .count()
+            };
+            assert!(tied_by(0) > 0 && tied_by(1) > 0, "both people work");
+            assert_eq!(tied_by(0) + tied_by(1), 6, "each box tied once");
+        }
     }
 }

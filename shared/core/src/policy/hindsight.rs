@@ -10,6 +10,10 @@
 //! A hypothesis under which no robot goal is allowed (the human is using the last open box) has home
 //! as its goal: the robot waits out of the way, not next to the box the person is about to use.
 //!
+//! A box with a tracked hand at it (within `occupied_radius`) is physically in use whatever the
+//! belief says about goals, so it is neither pursued nor committed to: a person may rest their hands
+//! at a box they have finished while the robot still has to stamp it.
+//!
 //! Beyond the paper, the per-goal value may prefer contended goals: `V_{g^r}` is lowered by
 //! `contention_preference` (metres of path) while a person still has to achieve a goal restricted
 //! with `g^r`. A goal the people are done with can be achieved at any time; leaving a contended one
@@ -39,6 +43,8 @@ pub struct HindsightConfig {
     pub prune_mass: f64,
     /// How much nearer, in metres, a goal that people still contend for looks (0: the paper's policy).
     pub contention_preference: f64,
+    /// A robot goal with a tracked hand within this distance is in use, m.
+    pub occupied_radius: f64,
 }
 
 impl Default for HindsightConfig {
@@ -48,6 +54,7 @@ impl Default for HindsightConfig {
             max_hypotheses: 4096,
             prune_mass: 1e-9,
             contention_preference: 0.1,
+            occupied_radius: 0.1,
         }
     }
 }
@@ -105,17 +112,23 @@ impl Hindsight {
 
         self.by_value.clear();
         let preference = self.config.contention_preference;
-        self.by_value.extend(input.open_goals().map(|r| {
-            let d = (input.ee - input.targets[r]).norm();
-            (
-                if input.contended(r) {
-                    d - preference
-                } else {
-                    d
-                },
-                r,
-            )
-        }));
+        let occupied = self.config.occupied_radius;
+        self.by_value.extend(
+            input
+                .open_goals()
+                .filter(|&r| !input.hand_at(r, occupied))
+                .map(|r| {
+                    let d = (input.ee - input.targets[r]).norm();
+                    (
+                        if input.contended(r) {
+                            d - preference
+                        } else {
+                            d
+                        },
+                        r,
+                    )
+                }),
+        );
         if self.by_value.is_empty() {
             return;
         }
@@ -167,9 +180,9 @@ impl Hindsight {
     }
 
     fn build_hypotheses(&mut self, input: &PolicyInput) {
-        let humans = input.beliefs.len();
+        let humans = input.people.beliefs.len();
         self.hypotheses.resize_with(humans, Vec::new);
-        for (list, belief) in self.hypotheses.iter_mut().zip(input.beliefs) {
+        for (list, belief) in self.hypotheses.iter_mut().zip(input.people.beliefs) {
             list.clear();
             list.extend(
                 belief
@@ -230,6 +243,7 @@ impl Policy for Hindsight {
 
     fn may_commit(&mut self, input: &PolicyInput, r: usize) -> bool {
         input.blocked_probability(r) < self.config.commit_threshold
+            && !input.hand_at(r, self.config.occupied_radius)
     }
 }
 
@@ -237,6 +251,7 @@ impl Policy for Hindsight {
 mod tests {
     use super::*;
     use crate::cost::Huber;
+    use crate::policy::People;
     use crate::predict::Belief;
     use crate::restrict::RestrictionSet;
 
@@ -296,10 +311,14 @@ mod tests {
             let input = PolicyInput {
                 t: 0.0,
                 ee: x,
-                beliefs: &beliefs,
+
                 targets: &targets,
                 achieved: &achieved,
-                human_open: &[true; 4],
+                people: People {
+                    beliefs: &beliefs,
+                    hands: &[],
+                    open: &[true; 4],
+                },
                 restrictions: &r_set,
                 home: Vec3::new(0.3, 0.0, 0.05),
             };
@@ -359,10 +378,14 @@ mod tests {
                 let input = PolicyInput {
                     t: 0.0,
                     ee: x,
-                    beliefs: &beliefs,
+
                     targets: &targets,
                     achieved: &achieved,
-                    human_open: &[true; 4],
+                    people: People {
+                        beliefs: &beliefs,
+                        hands: &[],
+                        open: &[true; 4],
+                    },
                     restrictions: &r_set,
                     home: Vec3::new(0.3, 0.0, 0.05),
                 };
@@ -380,10 +403,14 @@ mod tests {
             let input = PolicyInput {
                 t: 0.0,
                 ee: targets[g],
-                beliefs: &beliefs,
+
                 targets: &targets,
                 achieved: &achieved,
-                human_open: &[true; 4],
+                people: People {
+                    beliefs: &beliefs,
+                    hands: &[],
+                    open: &[true; 4],
+                },
                 restrictions: &r_set,
                 home: Vec3::new(0.3, 0.0, 0.05),
             };
@@ -401,10 +428,14 @@ mod tests {
         let input = PolicyInput {
             t: 0.0,
             ee: home,
-            beliefs: &beliefs,
+
             targets: &targets,
             achieved: &achieved,
-            human_open: &[true; 4],
+            people: People {
+                beliefs: &beliefs,
+                hands: &[],
+                open: &[true; 4],
+            },
             restrictions: &r_set,
             home,
         };
@@ -430,10 +461,14 @@ mod tests {
         let input = PolicyInput {
             t: 0.0,
             ee,
-            beliefs: &beliefs,
+
             targets: &targets,
             achieved: &achieved,
-            human_open: &human_open,
+            people: People {
+                beliefs: &beliefs,
+                hands: &[],
+                open: &human_open,
+            },
             restrictions: &r_set,
             home: Vec3::new(0.3, 0.0, 0.05),
         };
@@ -461,10 +496,14 @@ mod tests {
         let input = PolicyInput {
             t: 0.0,
             ee: Vec3::new(0.3, -0.02, 0.05),
-            beliefs: &beliefs,
+
             targets: &targets,
             achieved: &achieved,
-            human_open: &[true; 4],
+            people: People {
+                beliefs: &beliefs,
+                hands: &[],
+                open: &[true; 4],
+            },
             restrictions: &r_set,
             home: Vec3::new(0.3, 0.0, 0.05),
         };
@@ -478,11 +517,61 @@ mod tests {
             Belief::from_probs(vec![0.0, 0.0, 0.5, 0.5]),
         ];
         let input = PolicyInput {
-            beliefs: &beliefs,
+            people: People {
+                beliefs: &beliefs,
+                ..input.people
+            },
             ..input
         };
         let w = pol.goal_weights(&input).to_vec();
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_box_with_a_hand_resting_at_it_is_not_pursued_even_if_no_goal_says_so() {
+        // The person is done with box 2 (their belief is all on box 0) but their hand rests at box 2.
+        let targets = boxes();
+        let r_set = RestrictionSet::same_goal(4);
+        let achieved = [false, true, false, true];
+        let beliefs = [Belief::from_probs(vec![1.0, 0.0, 0.0, 0.0])];
+        let hands = [targets[2] + Vec3::new(0.03, 0.0, 0.0)];
+        let open = [true, false, false, false];
+        let input = PolicyInput {
+            t: 0.0,
+            ee: Vec3::new(0.45, 0.05, -0.1),
+            people: People {
+                beliefs: &beliefs,
+                hands: &hands,
+                open: &open,
+            },
+            targets: &targets,
+            achieved: &achieved,
+            restrictions: &r_set,
+            home: Vec3::new(0.3, 0.0, 0.05),
+        };
+        let mut pol = policy();
+        assert_eq!(pol.goal_weights(&input)[2], 0.0);
+        assert!(
+            (pol.wait_weight() - 1.0).abs() < 1e-12,
+            "box 0 is the person's, box 2 is under their hand: wait"
+        );
+        assert!(!pol.may_commit(
+            &PolicyInput {
+                ee: targets[2],
+                ..input
+            },
+            2
+        ));
+        // The hand leaves: box 2 is fair game again.
+        let away = [Vec3::new(1.0, 0.0, -0.25)];
+        let input = PolicyInput {
+            people: People {
+                hands: &away,
+                ..input.people
+            },
+            ..input
+        };
+        assert_eq!(pol.goal_weights(&input)[2], 1.0);
     }
 
     #[test]
@@ -498,10 +587,14 @@ mod tests {
         let input = PolicyInput {
             t: 0.0,
             ee: Vec3::new(0.3, 0.0, 0.05),
-            beliefs: &beliefs,
+
             targets: &targets,
             achieved: &achieved,
-            human_open: &[true; 4],
+            people: People {
+                beliefs: &beliefs,
+                hands: &[],
+                open: &[true; 4],
+            },
             restrictions: &r_set,
             home: Vec3::new(0.3, 0.0, 0.05),
         };

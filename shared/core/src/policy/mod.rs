@@ -22,6 +22,17 @@ use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::str::FromStr;
 
+/// What the robot knows about the people this tick.
+#[derive(Clone, Copy, Debug)]
+pub struct People<'a> {
+    /// One belief per person, over the human goals.
+    pub beliefs: &'a [Belief],
+    /// The latest tracked hand of each person (may be empty when no tracker reports positions).
+    pub hands: &'a [Vec3],
+    /// Human goals someone still has to achieve (the robot goals they restrict may be contended later).
+    pub open: &'a [bool],
+}
+
 /// What a policy sees each control tick.
 #[derive(Clone, Copy, Debug)]
 pub struct PolicyInput<'a> {
@@ -29,14 +40,11 @@ pub struct PolicyInput<'a> {
     pub t: f64,
     /// End-effector (marker tip) position.
     pub ee: Vec3,
-    /// One belief per human, over the human goals.
-    pub beliefs: &'a [Belief],
+    pub people: People<'a>,
     /// Where the robot must be to achieve each robot goal (the stamp point on each box).
     pub targets: &'a [Vec3],
     /// Robot goals already achieved.
     pub achieved: &'a [bool],
-    /// Human goals some person still has to achieve (the robot goals they restrict may be contended later).
-    pub human_open: &'a [bool],
     pub restrictions: &'a RestrictionSet,
     /// Where the robot is out of the way.
     pub home: Vec3,
@@ -48,9 +56,19 @@ impl PolicyInput<'_> {
         (0..self.targets.len()).filter(|&r| !self.achieved[r])
     }
 
+    /// Whether a tracked hand is within `radius` of robot goal `r`: the box is physically in use,
+    /// whatever the belief says about goals (a person may rest their hands at a box they are done with).
+    pub fn hand_at(&self, r: usize, radius: f64) -> bool {
+        self.people
+            .hands
+            .iter()
+            .any(|h| (h - self.targets[r]).norm() < radius)
+    }
+
     /// Whether some person still has a goal that robot goal `r` conflicts with.
     pub fn contended(&self, r: usize) -> bool {
-        self.human_open
+        self.people
+            .open
             .iter()
             .enumerate()
             .any(|(h, &open)| open && self.restrictions.is_restricted(h, r))
@@ -60,6 +78,7 @@ impl PolicyInput<'_> {
     /// (humans independent).
     pub fn blocked_probability(&self, r: usize) -> f64 {
         1.0 - self
+            .people
             .beliefs
             .iter()
             .map(|b| 1.0 - self.restrictions.blocked_probability(b.probs(), r).min(1.0))

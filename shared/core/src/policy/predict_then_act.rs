@@ -24,8 +24,8 @@ impl PredictThenAct {
 
     fn choose(&self, input: &PolicyInput) -> Option<usize> {
         // Every human must be predicted confidently; a human with no goal left restricts nothing.
-        let mut predicted = Vec::with_capacity(input.beliefs.len());
-        for b in input.beliefs {
+        let mut predicted = Vec::with_capacity(input.people.beliefs.len());
+        for b in input.people.beliefs {
             match b.argmax() {
                 Some((g, p)) if p >= self.threshold => predicted.push(g),
                 Some(_) => return None,
