@@ -10,6 +10,16 @@ fn hrc(args: &[&str]) -> Output {
         .expect("hrc runs")
 }
 
+/// Stdout of a run that must succeed.
+fn ok(out: Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 output")
+}
+
 fn tmp(name: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("hrc-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
@@ -25,7 +35,7 @@ fn read(p: &Path) -> String {
 fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
     let (a, b, c) = (tmp("study-a"), tmp("study-b"), tmp("study-c"));
     for (dir, seed, threads) in [(&a, "5", "1"), (&b, "5", "2"), (&c, "6", "2")] {
-        let out = hrc(&[
+        let stdout = ok(hrc(&[
             "study",
             "--participants",
             "6",
@@ -35,13 +45,7 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
             threads,
             "--out",
             dir.to_str().unwrap(),
-        ]);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let stdout = String::from_utf8_lossy(&out.stdout);
+        ]));
         assert!(
             stdout.contains("F(2,10)") && stdout.contains("Robot time, hindsight / control"),
             "{stdout}"
@@ -123,19 +127,13 @@ fn predict_writes_one_row_per_sample_and_follows_a_straight_reach() {
     }
     let path = dir.join("reach.csv");
     std::fs::write(&path, &track).unwrap();
-    let out = hrc(&[
+    let text = ok(hrc(&[
         "predict",
         "--scene",
         "scenes/gift-wrapping.toml",
         "--track",
         path.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8(out.stdout).unwrap();
+    ]));
     let mut lines = text.lines();
     assert_eq!(lines.next().unwrap(), "t,box1,box2,box3,box4");
     let rows: Vec<Vec<f64>> = lines
@@ -207,7 +205,7 @@ fn a_bad_scene_is_reported_with_file_and_line() {
 fn a_trial_prints_its_events_and_can_trace() {
     let dir = tmp("trial");
     let trace = dir.join("trace.csv");
-    let out = hrc(&[
+    let stdout = ok(hrc(&[
         "trial",
         "--algorithm",
         "control",
@@ -215,13 +213,7 @@ fn a_trial_prints_its_events_and_can_trace() {
         "2",
         "--trace",
         trace.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    ]));
     assert!(
         stdout.contains("\"robot_done\"") && stdout.contains("completed"),
         "{stdout}"

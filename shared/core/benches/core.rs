@@ -119,6 +119,24 @@ fn policy_case(humans: usize, n: usize) -> PolicyCase {
     }
 }
 
+impl PolicyCase {
+    fn input(&self) -> PolicyInput<'_> {
+        PolicyInput {
+            t: 0.0,
+            ee: Vec3::new(0.3, 0.0, 0.05),
+            people: People {
+                beliefs: &self.beliefs,
+                hands: &[],
+                open: &self.human_open,
+            },
+            targets: &self.targets,
+            achieved: &self.achieved,
+            restrictions: &self.restrictions,
+            home: Vec3::new(0.3, 0.0, 0.05),
+        }
+    }
+}
+
 fn attractor() -> Attractor {
     Attractor::with_far_speed(Huber::default(), 0.24)
 }
@@ -128,20 +146,7 @@ fn attractor() -> Attractor {
 fn hindsight_step(bencher: Bencher, n: usize) {
     let c = policy_case(1, n);
     let mut policy = Hindsight::new(HindsightConfig::default(), attractor());
-    let input = PolicyInput {
-        t: 0.0,
-        ee: Vec3::new(0.3, 0.0, 0.05),
-
-        targets: &c.targets,
-        achieved: &c.achieved,
-        people: People {
-            beliefs: &c.beliefs,
-            hands: &[],
-            open: &c.human_open,
-        },
-        restrictions: &c.restrictions,
-        home: Vec3::new(0.3, 0.0, 0.05),
-    };
+    let input = c.input();
     bencher.bench_local(|| black_box(policy.reach(black_box(&input))));
 }
 
@@ -150,20 +155,7 @@ fn hindsight_step(bencher: Bencher, n: usize) {
 fn hindsight_step_humans(bencher: Bencher, humans: usize) {
     let c = policy_case(humans, 4);
     let mut policy = Hindsight::new(HindsightConfig::default(), attractor());
-    let input = PolicyInput {
-        t: 0.0,
-        ee: Vec3::new(0.3, 0.0, 0.05),
-
-        targets: &c.targets,
-        achieved: &c.achieved,
-        people: People {
-            beliefs: &c.beliefs,
-            hands: &[],
-            open: &c.human_open,
-        },
-        restrictions: &c.restrictions,
-        home: Vec3::new(0.3, 0.0, 0.05),
-    };
+    let input = c.input();
     bencher.bench_local(|| black_box(policy.reach(black_box(&input))));
 }
 

@@ -506,6 +506,26 @@ impl SimHuman {
         open
     }
 
+    /// With the participant's `avoid_prob`, another open box the robot is not at, instead of `target`.
+    fn avoid_robot(&mut self, view: &View, target: usize) -> Option<usize> {
+        if !self.rng.chance(self.who.avoid_prob) {
+            return None;
+        }
+        let radius = self.config.occupy_radius;
+        self.preferences(view, Some(target))
+            .into_iter()
+            .find(|&b| !view.robot_at(b, radius))
+    }
+
+    fn reach_to_tie(target: usize) -> State {
+        State::Reach {
+            target,
+            purpose: Purpose::Tie,
+            switch_at: None,
+            reconsidered: false,
+        }
+    }
+
     fn choose_next(&mut self, view: &View) -> State {
         let prefs = self.preferences(view, None);
         let Some(&first) = prefs.first() else {
@@ -594,21 +614,10 @@ impl SimHuman {
             && !reconsidered
             && view.robot_at(target, self.config.occupy_radius)
         {
-            if self.rng.chance(self.who.avoid_prob) {
-                let prefs = self.preferences(view, Some(target));
-                if let Some(&free) = prefs
-                    .iter()
-                    .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
-                {
-                    let to = self.tie_point(view, free);
-                    self.redirect(t, to, view.tool);
-                    return State::Reach {
-                        target: free,
-                        purpose: Purpose::Tie,
-                        switch_at: None,
-                        reconsidered: false,
-                    };
-                }
+            if let Some(free) = self.avoid_robot(view, target) {
+                let to = self.tie_point(view, free);
+                self.redirect(t, to, view.tool);
+                return Self::reach_to_tie(free);
             }
             let to = self.standoff(view, target);
             self.redirect(t, to, view.tool);
@@ -666,21 +675,10 @@ impl SimHuman {
         if view.robot_at(target, self.config.occupy_radius) {
             // After a moment, someone who avoids the robot may take another box instead.
             if !reconsidered && t - since >= self.who.reaction {
-                if self.rng.chance(self.who.avoid_prob) {
-                    let prefs = self.preferences(view, Some(target));
-                    if let Some(&free) = prefs
-                        .iter()
-                        .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
-                    {
-                        let to = self.tie_point(view, free);
-                        self.move_to(t, to, view.tool);
-                        return State::Reach {
-                            target: free,
-                            purpose: Purpose::Tie,
-                            switch_at: None,
-                            reconsidered: false,
-                        };
-                    }
+                if let Some(free) = self.avoid_robot(view, target) {
+                    let to = self.tie_point(view, free);
+                    self.move_to(t, to, view.tool);
+                    return Self::reach_to_tie(free);
                 }
                 return State::Wait {
                     target,
