@@ -1,0 +1,198 @@
+//! Validated ids. An id is 1 to 64 characters of `a-z`, `0-9`, `_` and `-`, starting with a letter
+//! or digit: it can never smuggle a key separator (`/`), a wildcard (`*`, `$*`), a selector (`?`,
+//! `#`) or zenoh's hermetic prefix (`@`) into a key. One type per kind, so a human id cannot be
+//! passed where an arm id belongs.
+
+use serde::{Deserialize, Deserializer, Serialize};
+use std::fmt;
+use std::str::FromStr;
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq, Eq)]
+#[error("invalid {kind} id {value:?}: {reason}")]
+pub struct IdError {
+    pub kind: &'static str,
+    pub value: String,
+    pub reason: &'static str,
+}
+
+fn validate(kind: &'static str, value: &str) -> Result<(), IdError> {
+    let err = |reason| {
+        Err(IdError {
+            kind,
+            value: value.to_owned(),
+            reason,
+        })
+    };
+    if value.is_empty() {
+        return err("it is empty");
+    }
+    if value.len() > 64 {
+        return err("it is longer than 64 characters");
+    }
+    if !value.as_bytes()[0].is_ascii_alphanumeric() {
+        return err("it must start with a letter or digit");
+    }
+    if !value
+        .bytes()
+        .all(|b| b.is_ascii_lowercase() || b.is_ascii_digit() || b == b'_' || b == b'-')
+    {
+        return err("only a-z, 0-9, '_' and '-' are allowed");
+    }
+    Ok(())
+}
+
+macro_rules! id_type {
+    ($(#[$doc:meta])* $name:ident, $kind:literal) => {
+        $(#[$doc])*
+        #[derive(Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+        #[serde(transparent)]
+        pub struct $name(String);
+
+        impl $name {
+            pub fn new(value: impl Into<String>) -> Result<Self, IdError> {
+                let value = value.into();
+                validate($kind, &value)?;
+                Ok(Self(value))
+            }
+            pub fn as_str(&self) -> &str {
+                &self.0
+            }
+        }
+
+        impl FromStr for $name {
+            type Err = IdError;
+            fn from_str(s: &str) -> Result<Self, IdError> {
+                Self::new(s)
+            }
+        }
+
+        impl fmt::Display for $name {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(&self.0)
+            }
+        }
+
+        /// Deserialising validates, so a decoded message never carries a bad id.
+        impl<'de> Deserialize<'de> for $name {
+            fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+                let s = String::deserialize(d)?;
+                Self::new(s).map_err(serde::de::Error::custom)
+            }
+        }
+    };
+}
+
+id_type!(
+    /// A work cell: one table, one router, one set of services.
+    CellId,
+    "cell"
+);
+id_type!(
+    /// A person in the cell.
+    HumanId,
+    "human"
+);
+id_type!(
+    /// A robot arm in the cell.
+    ArmId,
+    "arm"
+);
+id_type!(
+    /// A goal (a box): its name in the scene.
+    GoalId,
+    "goal"
+);
+id_type!(
+    /// One running instance of a service (a host name, a container name).
+    InstanceId,
+    "instance"
+);
+
+/// The services of the stack.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Service {
+    Perception,
+    Intent,
+    Planner,
+    ArmDriver,
+}
+
+impl Service {
+    pub const ALL: [Service; 4] = [
+        Service::Perception,
+        Service::Intent,
+        Service::Planner,
+        Service::ArmDriver,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Service::Perception => "perception",
+            Service::Intent => "intent",
+            Service::Planner => "planner",
+            Service::ArmDriver => "arm-driver",
+        }
+    }
+}
+
+impl fmt::Display for Service {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Service {
+    type Err = IdError;
+    fn from_str(s: &str) -> Result<Self, IdError> {
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == s)
+            .ok_or_else(|| IdError {
+                kind: "service",
+                value: s.to_owned(),
+                reason: "expected perception, intent, planner or arm-driver",
+            })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ids_reject_anything_that_could_change_a_key() {
+        for bad in [
+            "",
+            "a/b",
+            "*",
+            "**",
+            "$*",
+            "a?b",
+            "a#b",
+            "@ros",
+            "Cell",
+            "-x",
+            "_x",
+            "a b",
+            "é",
+            &"x".repeat(65),
+        ] {
+            assert!(CellId::new(bad).is_err(), "{bad:?} accepted");
+        }
+        for good in ["cell1", "lab-a", "herb_left", "0", &"x".repeat(64)] {
+            assert_eq!(CellId::new(good).unwrap().as_str(), good);
+        }
+        let err = HumanId::new("a/b").unwrap_err().to_string();
+        assert!(err.contains("human") && err.contains("a/b"), "{err}");
+    }
+
+    #[test]
+    fn deserialising_validates() {
+        assert!(serde_json::from_str::<ArmId>("\"wam\"").is_ok());
+        assert!(serde_json::from_str::<ArmId>("\"w/am\"").is_err());
+        assert_eq!("arm-driver".parse::<Service>().unwrap(), Service::ArmDriver);
+        assert!("driver".parse::<Service>().is_err());
+    }
+}

@@ -1,0 +1,161 @@
+//! Every key expression of the stack, built from validated ids, and parsed back.
+//!
+//! | key | from → to | message |
+//! |---|---|---|
+//! | `hrc/{cell}/human/{human}/hand` | perception → intent, observers | [`HandSample`](crate::msg::HandSample) |
+//! | `hrc/{cell}/tracker/{human}/hand` | an external tracker → perception | JSON, [`TrackerJson`](crate::msg::TrackerJson) |
+//! | `hrc/{cell}/scene/goals` | scene → all (late joiners get the last) | [`GoalSet`](crate::msg::GoalSet) |
+//! | `hrc/{cell}/belief/{human}` | intent → planner, observers; also a queryable | [`BeliefMsg`](crate::msg::BeliefMsg) |
+//! | `hrc/{cell}/robot/{arm}/state` | arm driver → planner, perception, observers | [`RobotState`](crate::msg::RobotState) |
+//! | `hrc/{cell}/robot/{arm}/cmd` | planner → arm driver | [`ArmCommand`](crate::msg::ArmCommand) |
+//! | `hrc/{cell}/task/events` | planner, perception → observers | [`TaskEventMsg`](crate::msg::TaskEventMsg) |
+//! | `hrc/{cell}/clock` | the clock source → all (accelerated simulation time) | [`ClockTick`](crate::msg::ClockTick) |
+//! | `hrc/{cell}/alive/{service}/{instance}` | liveliness tokens | — |
+
+use crate::ids::{ArmId, CellId, HumanId, InstanceId, Service};
+
+/// The keys of one cell.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Keys {
+    cell: CellId,
+    prefix: String,
+}
+
+/// A parsed key of this cell.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Key {
+    Hand(HumanId),
+    Tracker(HumanId),
+    Goals,
+    Belief(HumanId),
+    RobotState(ArmId),
+    RobotCmd(ArmId),
+    TaskEvents,
+    Clock,
+    Alive(Service, InstanceId),
+}
+
+impl Keys {
+    pub fn new(cell: &CellId) -> Self {
+        Self {
+            cell: cell.clone(),
+            prefix: format!("hrc/{cell}"),
+        }
+    }
+
+    pub fn cell(&self) -> &CellId {
+        &self.cell
+    }
+
+    pub fn hand(&self, human: &HumanId) -> String {
+        format!("{}/human/{human}/hand", self.prefix)
+    }
+    /// Every person's hand.
+    pub fn hands(&self) -> String {
+        format!("{}/human/*/hand", self.prefix)
+    }
+    pub fn tracker(&self, human: &HumanId) -> String {
+        format!("{}/tracker/{human}/hand", self.prefix)
+    }
+    pub fn trackers(&self) -> String {
+        format!("{}/tracker/*/hand", self.prefix)
+    }
+    pub fn goals(&self) -> String {
+        format!("{}/scene/goals", self.prefix)
+    }
+    pub fn belief(&self, human: &HumanId) -> String {
+        format!("{}/belief/{human}", self.prefix)
+    }
+    pub fn beliefs(&self) -> String {
+        format!("{}/belief/*", self.prefix)
+    }
+    pub fn robot_state(&self, arm: &ArmId) -> String {
+        format!("{}/robot/{arm}/state", self.prefix)
+    }
+    pub fn robot_states(&self) -> String {
+        format!("{}/robot/*/state", self.prefix)
+    }
+    pub fn robot_cmd(&self, arm: &ArmId) -> String {
+        format!("{}/robot/{arm}/cmd", self.prefix)
+    }
+    pub fn task_events(&self) -> String {
+        format!("{}/task/events", self.prefix)
+    }
+    pub fn clock(&self) -> String {
+        format!("{}/clock", self.prefix)
+    }
+    pub fn alive(&self, service: Service, instance: &InstanceId) -> String {
+        format!("{}/alive/{service}/{instance}", self.prefix)
+    }
+    /// Every instance of one service.
+    pub fn alive_service(&self, service: Service) -> String {
+        format!("{}/alive/{service}/*", self.prefix)
+    }
+    pub fn alive_all(&self) -> String {
+        format!("{}/alive/**", self.prefix)
+    }
+
+    /// What a concrete key of this cell is; `None` for another cell's keys, wildcards and anything
+    /// not in the table.
+    pub fn parse(&self, key: &str) -> Option<Key> {
+        let rest = key.strip_prefix(self.prefix.as_str())?.strip_prefix('/')?;
+        let parts: Vec<&str> = rest.split('/').collect();
+        Some(match parts.as_slice() {
+            ["human", h, "hand"] => Key::Hand(h.parse().ok()?),
+            ["tracker", h, "hand"] => Key::Tracker(h.parse().ok()?),
+            ["scene", "goals"] => Key::Goals,
+            ["belief", h] => Key::Belief(h.parse().ok()?),
+            ["robot", a, "state"] => Key::RobotState(a.parse().ok()?),
+            ["robot", a, "cmd"] => Key::RobotCmd(a.parse().ok()?),
+            ["task", "events"] => Key::TaskEvents,
+            ["clock"] => Key::Clock,
+            ["alive", s, i] => Key::Alive(s.parse().ok()?, i.parse().ok()?),
+            _ => return None,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_key_parses_back_and_other_cells_do_not() {
+        let keys = Keys::new(&"lab-a".parse().unwrap());
+        let h: HumanId = "h1".parse().unwrap();
+        let a: ArmId = "wam".parse().unwrap();
+        let i: InstanceId = "host-2".parse().unwrap();
+        let cases = [
+            (keys.hand(&h), Key::Hand(h.clone())),
+            (keys.tracker(&h), Key::Tracker(h.clone())),
+            (keys.goals(), Key::Goals),
+            (keys.belief(&h), Key::Belief(h.clone())),
+            (keys.robot_state(&a), Key::RobotState(a.clone())),
+            (keys.robot_cmd(&a), Key::RobotCmd(a.clone())),
+            (keys.task_events(), Key::TaskEvents),
+            (keys.clock(), Key::Clock),
+            (
+                keys.alive(Service::ArmDriver, &i),
+                Key::Alive(Service::ArmDriver, i.clone()),
+            ),
+        ];
+        for (key, want) in cases {
+            assert_eq!(keys.parse(&key), Some(want), "{key}");
+        }
+        assert_eq!(keys.hand(&h), "hrc/lab-a/human/h1/hand");
+        assert_eq!(
+            keys.alive(Service::ArmDriver, &i),
+            "hrc/lab-a/alive/arm-driver/host-2"
+        );
+        let other = Keys::new(&"lab-b".parse().unwrap());
+        assert_eq!(other.parse(&keys.hand(&h)), None);
+        assert_eq!(keys.parse("hrc/lab-a2/clock"), None);
+        assert_eq!(
+            keys.parse(&keys.hands()),
+            None,
+            "wildcards are not concrete keys"
+        );
+        assert_eq!(keys.parse("hrc/lab-a/human/H!/hand"), None);
+        assert_eq!(keys.parse("hrc/lab-a/robot/wam/state/extra"), None);
+    }
+}

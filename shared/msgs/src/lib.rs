@@ -1,0 +1,22 @@
+//! # hrc-msgs: what travels on the bus
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`ids`] | validated ids (cell, human, arm, instance) and the service names |
+//! | [`keys`] | every key expression, built here and nowhere else, and parsed back |
+//! | [`msg`] | the message types |
+//! | [`codec`] | the one codec: postcard in a versioned envelope; JSON for query replies |
+//!
+//! Wire format, version 1: two bytes `[WIRE_VERSION, kind]`, then postcard of
+//! `{seq: u64 (varint), stamp: f64, body}`. Trailing bytes are an error. Each message kind has its own
+//! zenoh Encoding string (`application/x-hrc-<kind>;v1`) so other tools know what a sample holds.
+//! The bytes of every message are pinned by a golden vector in `codec`'s tests.
+
+pub mod codec;
+pub mod ids;
+pub mod keys;
+pub mod msg;
+
+pub use codec::{DecodeError, Envelope, WIRE_VERSION, decode, encode, to_json};
+pub use ids::{ArmId, CellId, GoalId, HumanId, IdError, InstanceId, Service};
+pub use keys::Keys;
