@@ -96,33 +96,33 @@ impl SimArm {
     /// Track a tool velocity for `dt` seconds within the joint limits; returns the tool velocity achieved.
     pub fn step(&mut self, v: Vec3, dt: f64) -> Vec3 {
         let before = self.frames.tool;
-        let posture = (self.rest - self.q) * self.config.posture_gain;
-        let mut qd = self.dls(&v, &posture);
-        // Joint velocity limits: scale the whole vector, so the direction in task space is kept.
-        let over = (0..DOF)
-            .map(|i| qd[i].abs() / VELOCITY_LIMITS[i])
-            .fold(1.0, f64::max);
-        qd /= over;
-        // Acceleration limit, likewise.
-        let dqd = qd - self.qd;
-        let max_step = self.config.max_joint_accel * dt;
-        let over = dqd.amax() / max_step;
-        if over > 1.0 {
-            qd = self.qd + dqd / over;
-        }
-        // Position limits: stop a joint at its stop.
-        let mut q = self.q + qd * dt;
-        for i in 0..DOF {
-            let (lo, hi) = JOINT_LIMITS[i];
-            if q[i] <= lo || q[i] >= hi {
-                q[i] = q[i].clamp(lo, hi);
-                qd[i] = 0.0;
-            }
-        }
+        let qd = self.controller().joint_velocity(&self.frames, &self.q, &v);
+        let (q, qd) = self.limiter().apply(&self.q, &self.qd, qd, dt);
         self.q = q;
         self.qd = qd;
         self.frames = self.wam.frames(&self.q);
         (self.frames.tool - before) / dt
+    }
+
+    /// The Cartesian controller of this arm (damped least squares toward its rest posture).
+    pub fn controller(&self) -> CartesianController<'_> {
+        CartesianController {
+            wam: &self.wam,
+            damping: self.config.damping,
+            posture_gain: self.config.posture_gain,
+            rest: self.rest,
+        }
+    }
+
+    /// The joint limits every command goes through.
+    pub fn limiter(&self) -> JointLimiter {
+        JointLimiter {
+            max_accel: self.config.max_joint_accel,
+        }
+    }
+
+    pub fn rest(&self) -> &Joints {
+        &self.rest
     }
 
     /// Minimum distance from `point` to the arm's surface (upper arm, elbow, forearm, wrist and tool).
@@ -145,16 +145,76 @@ impl SimArm {
             .fold(f64::INFINITY, f64::min)
     }
 
+    fn dls(&self, v: &Vec3, posture: &Joints) -> Joints {
+        self.controller().dls(&self.frames, v, posture)
+    }
+}
+
+/// Tool velocity to joint velocity for a WAM: damped least squares with a null-space pull toward a
+/// rest posture. Shared by the simulated arm and the arm driver, whatever the backend.
+#[derive(Clone, Copy, Debug)]
+pub struct CartesianController<'a> {
+    pub wam: &'a Wam,
+    pub damping: f64,
+    pub posture_gain: f64,
+    pub rest: Joints,
+}
+
+impl CartesianController<'_> {
+    /// The joint velocity that tracks tool velocity `v` from configuration `q` (with its `frames`).
+    pub fn joint_velocity(&self, frames: &Frames, q: &Joints, v: &Vec3) -> Joints {
+        let posture = (self.rest - q) * self.posture_gain;
+        self.dls(frames, v, &posture)
+    }
+
     /// Damped least squares, `J⁺v` with `J⁺ = Jᵀ(JJᵀ + μ²I)⁻¹`, plus the joint motion `posture`
     /// projected into the (approximate) null space, `(I − J⁺J)·posture`, so it does not disturb the tool.
-    fn dls(&self, v: &Vec3, posture: &Joints) -> Joints {
-        let j = self.wam.position_jacobian(&self.frames);
-        let mu2 = self.config.damping * self.config.damping;
+    pub fn dls(&self, frames: &Frames, v: &Vec3, posture: &Joints) -> Joints {
+        let j = self.wam.position_jacobian(frames);
+        let mu2 = self.damping * self.damping;
         let m = j * j.transpose() + Matrix3::identity() * mu2;
         // JJᵀ + μ²I is symmetric positive definite for μ > 0; the zero fallback (hold) is for μ = 0 at a singularity.
         let m_inv = m.try_inverse().unwrap_or_else(Matrix3::zeros);
         let pinv = j.transpose() * m_inv;
         pinv * (v - j * posture) + posture
+    }
+}
+
+/// The WAM's joint limits, applied to every joint velocity command whatever produced it.
+#[derive(Clone, Copy, Debug)]
+pub struct JointLimiter {
+    /// rad/s².
+    pub max_accel: f64,
+}
+
+impl JointLimiter {
+    /// From configuration `q`, moving at `prev`, asked for `qd` for `dt` seconds: the velocity is
+    /// scaled into the velocity limits (keeping its direction), then its change into the acceleration
+    /// limit, and a joint that reaches a position limit stops there. Returns the next configuration and
+    /// the velocity applied.
+    pub fn apply(&self, q: &Joints, prev: &Joints, mut qd: Joints, dt: f64) -> (Joints, Joints) {
+        if !qd.iter().all(|x| x.is_finite()) {
+            qd = Joints::zeros();
+        }
+        let over = (0..DOF)
+            .map(|i| qd[i].abs() / VELOCITY_LIMITS[i])
+            .fold(1.0, f64::max);
+        qd /= over;
+        let dqd = qd - prev;
+        let max_step = self.max_accel * dt;
+        let over = dqd.amax() / max_step;
+        if over > 1.0 {
+            qd = prev + dqd / over;
+        }
+        let mut next = q + qd * dt;
+        for i in 0..DOF {
+            let (lo, hi) = JOINT_LIMITS[i];
+            if next[i] <= lo || next[i] >= hi {
+                next[i] = next[i].clamp(lo, hi);
+                qd[i] = 0.0;
+            }
+        }
+        (next, qd)
     }
 }
 
