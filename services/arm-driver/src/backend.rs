@@ -1,0 +1,43 @@
+//! The arm behind a trait. The driver computes joint velocities (through the Cartesian controller and
+//! the joint limiter, the same for every backend); a backend only applies them.
+
+use hrc_sim::wam::Joints;
+
+pub trait ArmBackend: Send {
+    /// Measured joint positions and velocities.
+    fn joints(&self) -> (Joints, Joints);
+    /// Apply joint velocity `qd` (already within every limit) for `dt` seconds, which should take the
+    /// arm to `q_next`.
+    fn apply(&mut self, qd: &Joints, q_next: &Joints, dt: f64);
+    /// A short name for logs.
+    fn name(&self) -> &'static str;
+}
+
+/// A simulated WAM: it goes exactly where it is told.
+#[derive(Clone, Debug)]
+pub struct SimWam {
+    q: Joints,
+    qd: Joints,
+}
+
+impl SimWam {
+    pub fn at(q: Joints) -> Self {
+        Self {
+            q,
+            qd: Joints::zeros(),
+        }
+    }
+}
+
+impl ArmBackend for SimWam {
+    fn joints(&self) -> (Joints, Joints) {
+        (self.q, self.qd)
+    }
+    fn apply(&mut self, qd: &Joints, q_next: &Joints, _dt: f64) {
+        self.q = *q_next;
+        self.qd = *qd;
+    }
+    fn name(&self) -> &'static str {
+        "simulated WAM"
+    }
+}

@@ -1,0 +1,322 @@
+//! The driver's state and logic, with no I/O: commands in, ticks of the control loop, state out.
+//!
+//! Every tick: the latest command is applied if it is fresh (not past its `expires`, and no older than
+//! the watchdog time); otherwise the arm makes a controlled stop (tool speed ramped down at
+//! `stop_decel`, IEC 60204-1 stop category 2) and holds. Commands that are not newer than the last
+//! one, or already expired on arrival, are refused.
+
+use crate::backend::ArmBackend;
+use hrc_core::Vec3;
+use hrc_core::cost::clamp_speed;
+use hrc_msgs::Envelope;
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, RobotState};
+use hrc_sim::arm::{ArmConfig, CartesianController, JointLimiter};
+use hrc_sim::wam::{Joints, Wam};
+use thiserror::Error;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriverConfig {
+    /// Control loop rate, Hz.
+    pub rate_hz: f64,
+    /// Robot state publication rate, Hz.
+    pub state_rate_hz: f64,
+    /// No fresh command for this long stops the arm, s.
+    pub watchdog: f64,
+    /// Deceleration of the tool in a controlled stop, m/s².
+    pub stop_decel: f64,
+    /// Acceleration of the tool toward a commanded velocity, m/s².
+    pub accel: f64,
+    /// Commanded tool speeds are clamped to this, m/s.
+    pub max_speed: f64,
+    pub arm: ArmConfig,
+}
+
+impl Default for DriverConfig {
+    fn default() -> Self {
+        Self {
+            rate_hz: 500.0,
+            state_rate_hz: 100.0,
+            watchdog: 0.05,
+            stop_decel: 2.0,
+            accel: 2.0,
+            max_speed: 0.5,
+            arm: ArmConfig::default(),
+        }
+    }
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum CommandReject {
+    #[error("command {seq} is not newer than command {last}")]
+    NotNewer { seq: u64, last: u64 },
+    #[error("command {seq} expired at {expires:.3} s, before it arrived at {now:.3} s")]
+    Expired { seq: u64, expires: f64, now: f64 },
+}
+
+pub struct Driver<B> {
+    backend: B,
+    config: DriverConfig,
+    wam: Wam,
+    rest: Joints,
+    /// The latest accepted command and the cell time it arrived.
+    command: Option<(Envelope<ArmCommand>, f64)>,
+    /// The tool velocity the driver is applying (ramped toward the command).
+    velocity: Vec3,
+    mode: ArmMode,
+    reason: Option<String>,
+}
+
+impl<B: ArmBackend> Driver<B> {
+    /// A driver for `backend`, whose present posture becomes the rest posture of the controller.
+    pub fn new(backend: B, config: DriverConfig) -> Self {
+        let (q, _) = backend.joints();
+        let wam = Wam::new(config.arm.tool_length);
+        Self {
+            backend,
+            wam,
+            rest: q,
+            config,
+            command: None,
+            velocity: Vec3::zeros(),
+            mode: ArmMode::Holding,
+            reason: Some("no command yet".into()),
+        }
+    }
+
+    pub fn config(&self) -> &DriverConfig {
+        &self.config
+    }
+    pub fn mode(&self) -> ArmMode {
+        self.mode
+    }
+    pub fn tool(&self) -> Vec3 {
+        self.wam.tool(&self.backend.joints().0)
+    }
+
+    /// Take a command that arrived at cell time `now`.
+    pub fn command(&mut self, now: f64, env: Envelope<ArmCommand>) -> Result<(), CommandReject> {
+        if let Some((last, _)) = &self.command
+            && env.seq <= last.seq
+        {
+            return Err(CommandReject::NotNewer {
+                seq: env.seq,
+                last: last.seq,
+            });
+        }
+        if env.body.expires < now {
+            return Err(CommandReject::Expired {
+                seq: env.seq,
+                expires: env.body.expires,
+                now,
+            });
+        }
+        self.command = Some((env, now));
+        Ok(())
+    }
+
+    /// One control period of `dt` seconds ending at cell time `now`.
+    pub fn tick(&mut self, now: f64, dt: f64) {
+        let fresh = match &self.command {
+            Some((env, arrived))
+                if env.body.expires >= now && now - arrived <= self.config.watchdog =>
+            {
+                Some(env.body.action)
+            }
+            _ => None,
+        };
+        let (target, mode) = match fresh {
+            Some(ArmAction::Velocity(v)) => (
+                clamp_speed(Vec3::from(v), self.config.max_speed),
+                ArmMode::Moving,
+            ),
+            Some(ArmAction::Hold) => (Vec3::zeros(), ArmMode::Holding),
+            None => (Vec3::zeros(), ArmMode::Stopping),
+        };
+        // Why the arm is not following commands: decided when it stops following, kept until a fresh one.
+        if fresh.is_some() {
+            self.reason = None;
+        } else if self.reason.is_none() {
+            self.reason = Some(match &self.command {
+                Some((env, _)) if env.body.expires < now => format!("command {} expired", env.seq),
+                Some((_, arrived)) => format!("no command for {:.0} ms", 1000.0 * (now - arrived)),
+                None => "no command yet".to_owned(),
+            });
+        }
+        // Ramp the tool velocity: stops at the stop deceleration, speed-ups at the acceleration.
+        let change = target - self.velocity;
+        let limit = if target.norm() < self.velocity.norm() {
+            self.config.stop_decel
+        } else {
+            self.config.accel
+        } * dt;
+        self.velocity += clamp_speed(change, limit);
+        self.mode = if mode == ArmMode::Stopping && self.velocity.norm() == 0.0 {
+            ArmMode::Holding
+        } else {
+            mode
+        };
+
+        let (q, qd_prev) = self.backend.joints();
+        // Stopping and holding stop every joint, not only the tool: no posture motion then.
+        let qd = if self.mode == ArmMode::Moving || self.velocity.norm() > 0.0 {
+            let frames = self.wam.frames(&q);
+            let posture_gain = if self.mode == ArmMode::Moving {
+                self.config.arm.posture_gain
+            } else {
+                0.0
+            };
+            let controller = CartesianController {
+                wam: &self.wam,
+                damping: self.config.arm.damping,
+                posture_gain,
+                rest: self.rest,
+            };
+            controller.joint_velocity(&frames, &q, &self.velocity)
+        } else {
+            Joints::zeros()
+        };
+        let (q_next, qd) = JointLimiter {
+            max_accel: self.config.arm.max_joint_accel,
+        }
+        .apply(&q, &qd_prev, qd, dt);
+        self.backend.apply(&qd, &q_next, dt);
+    }
+
+    pub fn state(&self) -> RobotState {
+        let (q, qd) = self.backend.joints();
+        let frames = self.wam.frames(&q);
+        let j = self.wam.position_jacobian(&frames);
+        let tool_v = j * qd;
+        RobotState {
+            joints: q.into(),
+            joint_velocities: qd.into(),
+            tool: frames.tool.into(),
+            tool_velocity: tool_v.into(),
+            mode: self.mode,
+            fault: self.reason.clone(),
+            cmd_seq: self.command.as_ref().map_or(0, |(c, _)| c.seq),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::backend::SimWam;
+    use hrc_sim::arm::SimArm;
+    use hrc_sim::wam::{JOINT_LIMITS, VELOCITY_LIMITS};
+
+    fn driver() -> Driver<SimWam> {
+        let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
+        Driver::new(SimWam::at(*arm.joints()), DriverConfig::default())
+    }
+
+    fn cmd(seq: u64, stamp: f64, v: [f64; 3]) -> Envelope<ArmCommand> {
+        Envelope {
+            seq,
+            stamp,
+            body: ArmCommand {
+                action: ArmAction::Velocity(v),
+                expires: stamp + 0.05,
+                hand_seq: None,
+            },
+        }
+    }
+
+    #[test]
+    fn follows_fresh_commands_and_stops_within_the_watchdog_when_they_stop() {
+        let mut d = driver();
+        let dt = 1.0 / 500.0;
+        let start = d.tool();
+        // 1 s of commands at 100 Hz, ticks at 500 Hz.
+        let mut t: f64 = 0.0;
+        let mut seq = 0;
+        while t < 1.0 {
+            // A command every 5 ticks: 100 Hz.
+            if seq == 0 || ((t * 500.0).round() as u64).is_multiple_of(5) {
+                seq += 1;
+                d.command(t, cmd(seq, t, [0.1, 0.0, 0.0])).unwrap();
+            }
+            t += dt;
+            d.tick(t, dt);
+        }
+        assert_eq!(d.mode(), ArmMode::Moving);
+        let moved = d.tool() - start;
+        assert!(moved.x > 0.08 && moved.x < 0.11, "{moved:?}");
+        // The planner goes silent: within watchdog + stopping time the arm is still.
+        let silent_at = t;
+        let mut stopped_at = None;
+        while t < silent_at + 0.5 {
+            t += dt;
+            d.tick(t, dt);
+            if stopped_at.is_none() && d.state().joint_velocities.iter().all(|&v| v == 0.0) {
+                stopped_at = Some(t);
+            }
+        }
+        let stopped = stopped_at.unwrap() - silent_at;
+        // 50 ms watchdog + 0.1 m/s at 2 m/s² = 50 ms of deceleration, then the joints' own ramp to
+        // zero at the joint acceleration limit (a few ticks).
+        assert!(
+            stopped <= 0.05 + 0.05 + 10.0 * dt,
+            "stopped after {stopped} s"
+        );
+        assert!(
+            stopped >= 0.05,
+            "stopped before the watchdog expired: {stopped} s"
+        );
+        assert_eq!(d.mode(), ArmMode::Holding);
+        // These commands expire when the watchdog fires (both 50 ms): either reason is right.
+        let why = d.state().fault.unwrap();
+        assert!(
+            why.contains("no command") || why.contains("expired"),
+            "{why}"
+        );
+    }
+
+    #[test]
+    fn stale_and_out_of_order_commands_are_refused() {
+        let mut d = driver();
+        d.command(1.0, cmd(5, 1.0, [0.0; 3])).unwrap();
+        assert_eq!(
+            d.command(1.0, cmd(5, 1.0, [0.0; 3])),
+            Err(CommandReject::NotNewer { seq: 5, last: 5 })
+        );
+        assert!(matches!(
+            d.command(1.0, cmd(3, 1.0, [0.0; 3])),
+            Err(CommandReject::NotNewer { .. })
+        ));
+        assert!(matches!(
+            d.command(2.0, cmd(6, 1.0, [0.0; 3])),
+            Err(CommandReject::Expired { .. })
+        ));
+        assert_eq!(d.state().cmd_seq, 5);
+    }
+
+    #[test]
+    fn limits_hold_whatever_the_command() {
+        let mut d = driver();
+        let dt = 1.0 / 500.0;
+        let mut t = 0.0;
+        for seq in 1..=3000 {
+            // A hostile planner: huge, changing velocities.
+            let v = if seq % 200 < 100 {
+                [50.0, -30.0, 80.0]
+            } else {
+                [-60.0, 40.0, -90.0]
+            };
+            d.command(t, cmd(seq, t, v)).unwrap();
+            t += dt;
+            d.tick(t, dt);
+            let s = d.state();
+            for i in 0..7 {
+                assert!(s.joint_velocities[i].abs() <= VELOCITY_LIMITS[i] + 1e-9);
+                assert!(s.joints[i] >= JOINT_LIMITS[i].0 && s.joints[i] <= JOINT_LIMITS[i].1);
+            }
+            assert!(
+                Vec3::from(s.tool_velocity).norm() <= 0.5 + 0.05,
+                "{:?}",
+                s.tool_velocity
+            );
+        }
+    }
+}

@@ -1,0 +1,100 @@
+//! # hrc-arm-driver
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`backend`] | [`backend::ArmBackend`], and the simulated WAM |
+//! | [`driver`] | [`driver::Driver`]: commands, the control tick, the watchdog, robot state. No I/O |
+//! | this file | [`run`]: the service loop that feeds the driver from the bus and publishes its state |
+//!
+//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd`; publishes `hrc/{cell}/robot/{arm}/state`; holds
+//! `hrc/{cell}/alive/arm-driver/{instance}`.
+
+pub mod backend;
+pub mod driver;
+
+use backend::ArmBackend;
+use driver::Driver;
+use hrc_msgs::ArmId;
+use hrc_msgs::msg::{ArmCommand, RobotState};
+use hrc_node::wire::{Qos, decode};
+use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
+use std::future::Future;
+use std::sync::Arc;
+
+/// What the driver refused, for logs, status and tests.
+#[derive(Debug)]
+pub struct Counters {
+    /// Samples on the command key that are not a valid command (bytes, version, kind, NaN).
+    pub malformed: Rejects,
+    /// Valid commands refused: out of order or expired on arrival.
+    pub refused: Rejects,
+}
+
+impl Default for Counters {
+    fn default() -> Self {
+        Self {
+            malformed: Rejects::new("malformed arm command"),
+            refused: Rejects::new("arm command"),
+        }
+    }
+}
+
+/// Drive `arm` from the bus until `stop` resolves.
+pub async fn run<B: ArmBackend>(
+    node: &Node,
+    arm: &ArmId,
+    mut driver: Driver<B>,
+    mut clock: Clock,
+    counters: Arc<Counters>,
+    stop: impl Future<Output = ()>,
+) -> Result<(), NodeError> {
+    let commands = node
+        .session
+        .declare_subscriber(node.keys.robot_cmd(arm))
+        .await
+        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    let mut state: Publisher<RobotState> =
+        Publisher::declare(&node.session, node.keys.robot_state(arm), Qos::State).await?;
+    let period = 1.0 / driver.config().rate_hz;
+    let every = (driver.config().rate_hz / driver.config().state_rate_hz)
+        .round()
+        .max(1.0) as u64;
+    tracing::info!(arm = %arm, rate_hz = driver.config().rate_hz, watchdog_ms = driver.config().watchdog * 1e3, "arm driver up");
+
+    let mut next = clock.now() + period;
+    let mut ticks: u64 = 0;
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            biased;
+            _ = &mut stop => break,
+            sample = commands.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<ArmCommand>(&sample) {
+                    Ok(env) => {
+                        if let Err(e) = driver.command(clock.now(), env) {
+                            counters.refused.reject(sample.key_expr().as_str(), e);
+                        }
+                    }
+                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            _ = clock.sleep_until(next) => {
+                driver.tick(next, period);
+                ticks += 1;
+                if ticks.is_multiple_of(every) {
+                    state.put(next, driver.state()).await?;
+                }
+                next += period;
+                // After a stall (a suspended process, a slow machine), do not replay missed ticks.
+                let now = clock.now();
+                if next < now - 10.0 * period {
+                    next = now + period;
+                }
+            }
+        }
+    }
+    // Leave the arm held: the last state says so.
+    state.put(clock.now(), driver.state()).await?;
+    Ok(())
+}

@@ -1,0 +1,181 @@
+//! The arm driver on a real zenoh session (in-process, no network): commands in, state out, the
+//! watchdog, and bad input.
+
+use hrc_arm_driver::backend::SimWam;
+use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_arm_driver::{Counters, run};
+use hrc_core::Vec3;
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, RobotState};
+use hrc_msgs::{ArmId, Envelope, Service};
+use hrc_node::session::zenoh_config;
+use hrc_node::wire::{Publisher, Qos, decode};
+use hrc_node::{Clock, CommonArgs, Node};
+use hrc_sim::arm::{ArmConfig, SimArm};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// The next robot state; the subscriber keeps only the latest (a ring channel), so this is fresh.
+async fn next_state(
+    sub: &zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>,
+) -> RobotState {
+    let sample = tokio::time::timeout(Duration::from_secs(5), sub.recv_async())
+        .await
+        .expect("robot state within 5 s")
+        .expect("subscriber open");
+    decode::<RobotState>(&sample)
+        .expect("valid robot state")
+        .body
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
+    let args = CommonArgs::local("drv-test".parse().unwrap());
+    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
+    let node = Node::on(session.clone(), &args, Service::ArmDriver)
+        .await
+        .unwrap();
+    let keys = node.keys.clone();
+    let arm: ArmId = "wam".parse().unwrap();
+    let clock = Clock::wall();
+    let counters = Arc::new(Counters::default());
+    let sim = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
+    let driver = Driver::new(SimWam::at(*sim.joints()), DriverConfig::default());
+
+    let states = session
+        .declare_subscriber(keys.robot_state(&arm))
+        .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let task = {
+        let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
+        tokio::spawn(async move {
+            run(&node, &arm, driver, clock, counters, async {
+                let _ = stop_rx.await;
+            })
+            .await
+        })
+    };
+    let start = next_state(&states).await;
+    assert_eq!(start.mode, ArmMode::Holding);
+
+    // 0.5 s of commands at 100 Hz toward +x at 0.1 m/s.
+    let mut cmds: Publisher<ArmCommand> =
+        Publisher::declare(&session, keys.robot_cmd(&arm), Qos::Command)
+            .await
+            .unwrap();
+    let mut interval = tokio::time::interval(Duration::from_millis(10));
+    for _ in 0..50 {
+        interval.tick().await;
+        let now = clock.now();
+        cmds.put(
+            now,
+            ArmCommand {
+                action: ArmAction::Velocity([0.1, 0.0, 0.0]),
+                expires: now + 0.1,
+                hand_seq: None,
+            },
+        )
+        .await
+        .unwrap();
+    }
+    let moving = next_state(&states).await;
+    assert_eq!(moving.mode, ArmMode::Moving, "{moving:?}");
+    assert!(
+        moving.tool[0] - start.tool[0] > 0.02,
+        "moved only {:?} -> {:?}",
+        start.tool,
+        moving.tool
+    );
+
+    // Silence: the watchdog stops the arm (50 ms + 50 ms of deceleration; a loaded machine gets slack).
+    let silent = Instant::now();
+    let held = loop {
+        let s = next_state(&states).await;
+        if s.mode == ArmMode::Holding && Vec3::from(s.tool_velocity).norm() < 1e-9 {
+            break s;
+        }
+        assert!(
+            silent.elapsed() < Duration::from_secs(2),
+            "arm still moving 2 s after the last command: {s:?}"
+        );
+    };
+    assert!(
+        held.fault.as_deref().unwrap_or("").contains("no command"),
+        "{held:?}"
+    );
+
+    // Bad input: garbage bytes, a wrong message kind, a NaN velocity, an out-of-order and an expired command.
+    for _ in 0..10 {
+        session
+            .put(keys.robot_cmd(&arm), b"garbage".to_vec())
+            .await
+            .unwrap();
+    }
+    let wrong_kind = hrc_msgs::encode(&Envelope {
+        seq: 1,
+        stamp: 0.0,
+        body: hrc_msgs::msg::ClockTick {
+            time: 0.0,
+            rate: 1.0,
+        },
+    })
+    .unwrap();
+    session.put(keys.robot_cmd(&arm), wrong_kind).await.unwrap();
+    let nan = hrc_msgs::encode(&Envelope {
+        seq: 999,
+        stamp: 0.0,
+        body: ArmCommand {
+            action: ArmAction::Velocity([f64::NAN, 0.0, 0.0]),
+            expires: 1e9,
+            hand_seq: None,
+        },
+    })
+    .unwrap();
+    session.put(keys.robot_cmd(&arm), nan).await.unwrap();
+    let old = hrc_msgs::encode(&Envelope {
+        seq: 3,
+        stamp: 0.0,
+        body: ArmCommand {
+            action: ArmAction::Velocity([0.1, 0.0, 0.0]),
+            expires: 1e9,
+            hand_seq: None,
+        },
+    })
+    .unwrap();
+    session.put(keys.robot_cmd(&arm), old).await.unwrap();
+    let expired = hrc_msgs::encode(&Envelope {
+        seq: 1000,
+        stamp: 0.0,
+        body: ArmCommand {
+            action: ArmAction::Velocity([0.1, 0.0, 0.0]),
+            expires: 0.001,
+            hand_seq: None,
+        },
+    })
+    .unwrap();
+    session.put(keys.robot_cmd(&arm), expired).await.unwrap();
+
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while (counters.malformed.count() < 12 || counters.refused.count() < 2)
+        && Instant::now() < deadline
+    {
+        let _ = next_state(&states).await;
+    }
+    assert_eq!(
+        counters.malformed.count(),
+        12,
+        "10 garbage, 1 wrong kind, 1 NaN"
+    );
+    assert_eq!(counters.refused.count(), 2, "1 out of order, 1 expired");
+    let after = next_state(&states).await;
+    assert_eq!(
+        after.mode,
+        ArmMode::Holding,
+        "bad input never moves the arm: {after:?}"
+    );
+    assert!(Vec3::from(after.tool_velocity).norm() < 1e-9);
+
+    stop_tx.send(()).unwrap();
+    task.await.unwrap().unwrap();
+}

@@ -1,0 +1,48 @@
+//! One set of arguments for every service (after the zenoh examples' `CommonArgs`).
+
+use hrc_msgs::{CellId, InstanceId};
+
+#[derive(clap::Args, Clone, Debug, PartialEq)]
+pub struct CommonArgs {
+    /// A zenoh configuration file (JSON5); the flags below override it.
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<std::path::PathBuf>,
+    /// The work cell: all keys live under hrc/{cell}/.
+    #[arg(long, default_value = "cell1")]
+    pub cell: CellId,
+    /// This instance's name in liveliness tokens (default: the host name, or the process id).
+    #[arg(long)]
+    pub instance: Option<InstanceId>,
+    /// zenoh mode: peer, client or router.
+    #[arg(long, value_parser = ["peer", "client", "router"])]
+    pub mode: Option<String>,
+    /// Endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable).
+    #[arg(long, short = 'e', value_name = "ENDPOINT")]
+    pub connect: Vec<String>,
+    /// Endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
+    #[arg(long, short = 'l', value_name = "ENDPOINT")]
+    pub listen: Vec<String>,
+    /// Any zenoh setting as KEY:VALUE, the value in JSON5, e.g. transport/link/tx/lease:3000 (repeatable).
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    pub cfg: Vec<String>,
+    /// Turn multicast scouting on (off by default: unreliable in containers and CI).
+    #[arg(long)]
+    pub multicast: bool,
+}
+
+impl CommonArgs {
+    /// Arguments for an in-process session with no network at all (tests, the embedded stack): a
+    /// peer that listens nowhere, connects nowhere and does not scout.
+    pub fn local(cell: CellId) -> Self {
+        Self {
+            config: None,
+            cell,
+            instance: None,
+            mode: Some("peer".into()),
+            connect: vec![],
+            listen: vec![],
+            cfg: vec!["listen/endpoints:[]".into()],
+            multicast: false,
+        }
+    }
+}

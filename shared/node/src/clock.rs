@@ -1,0 +1,126 @@
+//! The cell's clock. By default it is wall time since the service started. For tests and demos every
+//! service can follow one accelerated simulation clock instead (like ROS's `use_sim_time`): a
+//! [`ClockSource`] publishes [`ClockTick`]s on `hrc/{cell}/clock` with `time = rate × wall elapsed`, and
+//! each follower takes the latest tick as now. Timers (`sleep_until`) then run in cell time, so a
+//! trial at rate 10 takes a tenth of its simulated length.
+
+use crate::session::NodeError;
+use crate::wire::{Publisher, Qos, Rejects, decode};
+use hrc_msgs::Keys;
+use hrc_msgs::msg::ClockTick;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+use tokio::sync::watch;
+
+#[derive(Clone, Debug)]
+pub enum Clock {
+    Wall { start: Instant },
+    Sim { rx: watch::Receiver<f64> },
+}
+
+impl Clock {
+    pub fn wall() -> Self {
+        Clock::Wall {
+            start: Instant::now(),
+        }
+    }
+
+    /// Follow the simulation clock of the cell; ticks that fail to decode are counted in `rejects`.
+    pub async fn follow(
+        session: &zenoh::Session,
+        keys: &Keys,
+        rejects: Arc<Rejects>,
+    ) -> Result<Self, NodeError> {
+        let (tx, rx) = watch::channel(0.0);
+        let sub = session
+            .declare_subscriber(keys.clock())
+            .with(zenoh::handlers::RingChannel::new(1))
+            .await
+            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        tokio::spawn(async move {
+            while let Ok(sample) = sub.recv_async().await {
+                match decode::<ClockTick>(&sample) {
+                    // Time never runs backwards for a follower, even if a restarted source starts at 0.
+                    Ok(env) => {
+                        tx.send_if_modified(|t| {
+                            let newer = env.body.time > *t;
+                            if newer {
+                                *t = env.body.time;
+                            }
+                            newer
+                        });
+                    }
+                    Err(e) => rejects.reject(sample.key_expr().as_str(), e),
+                }
+                if tx.is_closed() {
+                    break;
+                }
+            }
+        });
+        Ok(Clock::Sim { rx })
+    }
+
+    /// Cell time, seconds.
+    pub fn now(&self) -> f64 {
+        match self {
+            Clock::Wall { start } => start.elapsed().as_secs_f64(),
+            Clock::Sim { rx } => *rx.borrow(),
+        }
+    }
+
+    /// Wait until cell time reaches `t`.
+    pub async fn sleep_until(&mut self, t: f64) {
+        match self {
+            Clock::Wall { start } => {
+                tokio::time::sleep_until((*start + Duration::from_secs_f64(t.max(0.0))).into())
+                    .await
+            }
+            Clock::Sim { rx } => {
+                // A dropped source freezes time: waiting forever is right, the service is idle.
+                let _ = rx.wait_for(|now| *now >= t).await;
+            }
+        }
+    }
+}
+
+/// Publishes the simulation clock: `rate` cell seconds per wall second, a tick every `period`.
+pub struct ClockSource {
+    publisher: Publisher<ClockTick>,
+    rate: f64,
+    period: Duration,
+}
+
+impl ClockSource {
+    pub async fn new(
+        session: &zenoh::Session,
+        keys: &Keys,
+        rate: f64,
+        period: Duration,
+    ) -> Result<Self, NodeError> {
+        Ok(Self {
+            publisher: Publisher::declare(session, keys.clock(), Qos::State).await?,
+            rate,
+            period,
+        })
+    }
+
+    /// Tick until `stop` resolves.
+    pub async fn run(
+        mut self,
+        stop: impl std::future::Future<Output = ()>,
+    ) -> Result<(), NodeError> {
+        let start = Instant::now();
+        let mut interval = tokio::time::interval(self.period);
+        interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        tokio::pin!(stop);
+        loop {
+            tokio::select! {
+                _ = &mut stop => return Ok(()),
+                _ = interval.tick() => {
+                    let time = start.elapsed().as_secs_f64() * self.rate;
+                    self.publisher.put(time, ClockTick { time, rate: self.rate }).await?;
+                }
+            }
+        }
+    }
+}

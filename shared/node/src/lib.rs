@@ -1,0 +1,22 @@
+//! # hrc-node: what every service binary shares
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`args`] | [`CommonArgs`], flattened into every binary: config file, cell, mode, endpoints, `--cfg` |
+//! | [`session`] | the zenoh configuration built from them, and [`Node`]: session, keys, liveliness token |
+//! | [`wire`] | typed publishing ([`Publisher`]) and decoding with counted, rate-limited rejects ([`Rejects`]) |
+//! | [`clock`] | the cell's clock: wall time, or the shared accelerated simulation clock |
+//! | [`shutdown`] | SIGINT/SIGTERM as a future |
+//! | [`log`] | tracing, filtered by `RUST_LOG` |
+
+pub mod args;
+pub mod clock;
+pub mod log;
+pub mod session;
+pub mod shutdown;
+pub mod wire;
+
+pub use args::CommonArgs;
+pub use clock::Clock;
+pub use session::{Node, NodeError};
+pub use wire::{Publisher, Rejects};

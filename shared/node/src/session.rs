@@ -1,0 +1,173 @@
+//! The zenoh session of a service: configuration from [`CommonArgs`], and [`Node`].
+
+use crate::args::CommonArgs;
+use hrc_msgs::{InstanceId, Keys, Service};
+use thiserror::Error;
+use zenoh::Config;
+
+#[derive(Debug, Error)]
+pub enum NodeError {
+    #[error("zenoh configuration {what}: {reason}")]
+    Config { what: String, reason: String },
+    #[error("cannot open the zenoh session: {0}")]
+    Open(String),
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+}
+
+/// The zenoh configuration for these arguments: the file (or defaults), then mode, endpoints,
+/// scouting and `--cfg`, in that order, so the command line wins.
+pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
+    let mut c = match &args.config {
+        Some(path) => Config::from_file(path).map_err(|e| NodeError::Config {
+            what: path.display().to_string(),
+            reason: e.to_string(),
+        })?,
+        None => Config::default(),
+    };
+    let mut set = |key: &str, value: String| {
+        c.insert_json5(key, &value).map_err(|e| NodeError::Config {
+            what: format!("{key} = {value}"),
+            reason: e.to_string(),
+        })
+    };
+    if let Some(mode) = &args.mode {
+        set("mode", json_string(mode))?;
+    }
+    if !args.connect.is_empty() {
+        set("connect/endpoints", json_list(&args.connect))?;
+    }
+    if !args.listen.is_empty() {
+        set("listen/endpoints", json_list(&args.listen))?;
+    }
+    set("scouting/multicast/enabled", args.multicast.to_string())?;
+    for kv in &args.cfg {
+        let (key, value) = kv.split_once(':').ok_or_else(|| NodeError::Config {
+            what: kv.clone(),
+            reason: "expected KEY:VALUE".into(),
+        })?;
+        set(key, value.to_owned())?;
+    }
+    Ok(c)
+}
+
+fn json_string(s: &str) -> String {
+    format!("\"{}\"", s.replace('\\', "\\\\").replace('"', "\\\""))
+}
+
+fn json_list(items: &[String]) -> String {
+    format!(
+        "[{}]",
+        items
+            .iter()
+            .map(|s| json_string(s))
+            .collect::<Vec<_>>()
+            .join(",")
+    )
+}
+
+/// A service's place on the bus: its session, the cell's keys, and its liveliness token.
+pub struct Node {
+    pub session: zenoh::Session,
+    pub keys: Keys,
+    pub service: Service,
+    pub instance: InstanceId,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl Node {
+    /// Open a session for `service` and declare its liveliness token `hrc/{cell}/alive/{service}/{instance}`.
+    pub async fn open(args: &CommonArgs, service: Service) -> Result<Self, NodeError> {
+        let session = zenoh::open(zenoh_config(args)?)
+            .await
+            .map_err(|e| NodeError::Open(e.to_string()))?;
+        Self::on(session, args, service).await
+    }
+
+    /// Join an existing session (several services in one process share one).
+    pub async fn on(
+        session: zenoh::Session,
+        args: &CommonArgs,
+        service: Service,
+    ) -> Result<Self, NodeError> {
+        let keys = Keys::new(&args.cell);
+        let instance = match &args.instance {
+            Some(i) => i.clone(),
+            None => default_instance(),
+        };
+        let token = session
+            .liveliness()
+            .declare_token(keys.alive(service, &instance))
+            .await
+            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        Ok(Self {
+            session,
+            keys,
+            service,
+            instance,
+            _token: token,
+        })
+    }
+}
+
+/// The host name when it is a valid id, else `pid-<pid>`.
+fn default_instance() -> InstanceId {
+    let host = std::fs::read_to_string("/etc/hostname")
+        .unwrap_or_default()
+        .trim()
+        .to_lowercase();
+    host.parse()
+        .or_else(|_| InstanceId::new(format!("pid-{}", std::process::id())))
+        .expect("pid-<digits> is a valid id")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args() -> CommonArgs {
+        CommonArgs::local("c".parse().unwrap())
+    }
+
+    #[test]
+    fn flags_reach_the_config() {
+        let mut a = args();
+        a.mode = Some("client".into());
+        a.connect = vec!["tcp/127.0.0.1:7447".into()];
+        a.cfg = vec!["transport/link/tx/lease:3000".into()];
+        let c = zenoh_config(&a).unwrap();
+        let json = format!("{c}");
+        assert!(
+            json.contains("client") && json.contains("tcp/127.0.0.1:7447"),
+            "{json}"
+        );
+        assert!(json.contains("3000"), "{json}");
+    }
+
+    #[test]
+    fn bad_settings_say_what_is_wrong() {
+        let mut a = args();
+        a.cfg = vec!["no-colon".into()];
+        assert!(
+            zenoh_config(&a)
+                .unwrap_err()
+                .to_string()
+                .contains("KEY:VALUE")
+        );
+        a.cfg = vec!["transport/link/tx/lease:\"soon\"".into()];
+        assert!(
+            zenoh_config(&a)
+                .unwrap_err()
+                .to_string()
+                .contains("transport/link/tx/lease")
+        );
+        a.cfg = vec![];
+        a.config = Some("/nonexistent/zenoh.json5".into());
+        assert!(
+            zenoh_config(&a)
+                .unwrap_err()
+                .to_string()
+                .contains("/nonexistent/zenoh.json5")
+        );
+    }
+}
