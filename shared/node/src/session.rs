@@ -66,17 +66,16 @@ fn json_list(items: &[String]) -> String {
     )
 }
 
-/// A service's place on the bus: its session, the cell's keys, and its liveliness token.
+/// A service's place on the bus: its session, the cell's keys, its name.
 pub struct Node {
     pub session: zenoh::Session,
     pub keys: Keys,
     pub service: Service,
     pub instance: InstanceId,
-    _token: zenoh::liveliness::LivelinessToken,
 }
 
 impl Node {
-    /// Open a session for `service` and declare its liveliness token `hrc/{cell}/alive/{service}/{instance}`.
+    /// Open a session for `service`.
     pub async fn open(args: &CommonArgs, service: Service) -> Result<Self, NodeError> {
         let session = zenoh::open(zenoh_config(args)?)
             .await
@@ -95,18 +94,23 @@ impl Node {
             Some(i) => i.clone(),
             None => default_instance(),
         };
-        let token = session
-            .liveliness()
-            .declare_token(keys.alive(service, &instance))
-            .await
-            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
         Ok(Self {
             session,
             keys,
             service,
             instance,
-            _token: token,
         })
+    }
+
+    /// Declare the liveliness token `hrc/{cell}/alive/{service}/{instance}`: call it once every
+    /// subscription and queryable is declared, so "alive" means "ready". The token is withdrawn when
+    /// the returned handle drops (and by zenoh when the process dies).
+    pub async fn announce(&self) -> Result<zenoh::liveliness::LivelinessToken, NodeError> {
+        self.session
+            .liveliness()
+            .declare_token(self.keys.alive(self.service, &self.instance))
+            .await
+            .map_err(|e| NodeError::Zenoh(e.to_string()))
     }
 }
 

@@ -72,6 +72,17 @@ impl<M: Message> Publisher<M> {
         Ok(self.seq)
     }
 
+    /// Publish an envelope whose sequence number the caller chose (e.g. a belief carries the seq of
+    /// the hand sample it came from).
+    pub async fn put_envelope(&mut self, env: &Envelope<M>) -> Result<(), NodeError> {
+        self.seq = env.seq;
+        let bytes = hrc_msgs::encode(env).map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        self.inner
+            .put(bytes)
+            .await
+            .map_err(|e| NodeError::Zenoh(e.to_string()))
+    }
+
     pub fn key(&self) -> &str {
         self.inner.key_expr().as_str()
     }

@@ -1,0 +1,209 @@
+//! # hrc-intent
+//!
+//! | module | what it holds |
+//! |---|---|
+//! | [`state`] | [`state::Intent`]: a goal predictor per person, the goal set, bounded histories. No I/O |
+//! | this file | [`run`]: the service loop, and the belief queryable |
+//!
+//! Keys: subscribes `hrc/{cell}/human/*/hand`, `hrc/{cell}/scene/goals`, `hrc/{cell}/task/events`;
+//! publishes `hrc/{cell}/belief/{human}` on every hand sample (its seq is the hand sample's);
+//! answers queries on `hrc/{cell}/belief/*`:
+//!
+//! - `hrc/{cell}/belief/{human}`: the current belief, postcard (Encoding `application/x-hrc-belief;v1`);
+//! - `?format=json`: the same as JSON, `{"seq", "stamp", "body": {"human", "goals": [{"goal", "p"}], "hand_seq", "hand"}}`;
+//! - `?history=SECONDS`: every belief of the last SECONDS, one reply each, oldest first. The replies
+//!   share one key, so ask with `ConsolidationMode::None` (Python: `consolidation=zenoh.ConsolidationMode.NONE`),
+//!   or zenoh hands you only the latest.
+
+pub mod state;
+
+use hrc_msgs::keys::Key;
+use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg};
+use hrc_msgs::{Envelope, HumanId};
+use hrc_node::wire::{Qos, decode};
+use hrc_node::{Node, NodeError, Publisher, Rejects};
+use state::Intent;
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::sync::Arc;
+use zenoh::bytes::Encoding;
+use zenoh::key_expr::KeyExpr;
+
+#[derive(Debug)]
+pub struct Counters {
+    pub malformed: Rejects,
+    pub refused_hands: Rejects,
+    pub refused_goals: Rejects,
+    pub refused_events: Rejects,
+    pub bad_queries: Rejects,
+}
+
+impl Default for Counters {
+    fn default() -> Self {
+        Self {
+            malformed: Rejects::new("malformed sample"),
+            refused_hands: Rejects::new("hand sample"),
+            refused_goals: Rejects::new("goal set"),
+            refused_events: Rejects::new("task event"),
+            bad_queries: Rejects::new("belief query"),
+        }
+    }
+}
+
+fn zerr(e: impl std::fmt::Display) -> NodeError {
+    NodeError::Zenoh(e.to_string())
+}
+
+/// Serve beliefs until `stop` resolves.
+pub async fn run(
+    node: &Node,
+    mut intent: Intent,
+    counters: Arc<Counters>,
+    stop: impl Future<Output = ()>,
+) -> Result<(), NodeError> {
+    let keys = &node.keys;
+    let hands = node
+        .session
+        .declare_subscriber(keys.hands())
+        .await
+        .map_err(zerr)?;
+    let goals = node
+        .session
+        .declare_subscriber(keys.goals())
+        .await
+        .map_err(zerr)?;
+    let events = node
+        .session
+        .declare_subscriber(keys.task_events())
+        .await
+        .map_err(zerr)?;
+    let queries = node
+        .session
+        .declare_queryable(keys.beliefs())
+        .await
+        .map_err(zerr)?;
+    let mut publishers: BTreeMap<HumanId, Publisher<BeliefMsg>> = BTreeMap::new();
+    let _alive = node.announce().await?;
+    tracing::info!(goals = intent.has_goals(), "intent up");
+
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            biased;
+            _ = &mut stop => break,
+            sample = goals.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<GoalSet>(&sample) {
+                    Ok(env) => if let Err(e) = intent.set_goals(&env.body) { counters.refused_goals.reject(sample.key_expr().as_str(), e) },
+                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            sample = events.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<TaskEventMsg>(&sample) {
+                    Ok(env) => if let Err(e) = intent.on_event(&env.body.event) { counters.refused_events.reject(sample.key_expr().as_str(), e) },
+                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            sample = hands.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let key = sample.key_expr().as_str();
+                let Some(Key::Hand(human)) = keys.parse(key) else {
+                    counters.malformed.reject(key, "not a hand key of this cell");
+                    continue;
+                };
+                let env = match decode::<HandSample>(&sample) {
+                    Ok(env) => env,
+                    Err(e) => { counters.malformed.reject(key, e); continue; }
+                };
+                match intent.on_hand(&human, &env) {
+                    Ok(belief) => {
+                        if !publishers.contains_key(&human) {
+                            let p = Publisher::declare(&node.session, keys.belief(&human), Qos::State).await?;
+                            publishers.insert(human.clone(), p);
+                        }
+                        if let Some(p) = publishers.get_mut(&human) {
+                            p.put_envelope(&belief).await?;
+                        }
+                    }
+                    Err(e) => counters.refused_hands.reject(key, e),
+                }
+            }
+            query = queries.recv_async() => {
+                let Ok(query) = query else { break };
+                answer(node, &intent, &counters, &query).await;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Answer one belief query (see the crate docs for the forms).
+async fn answer(node: &Node, intent: &Intent, counters: &Counters, query: &zenoh::query::Query) {
+    let params = query.parameters();
+    let json = match params.get("format") {
+        None | Some("postcard") => false,
+        Some("json") => true,
+        Some(other) => {
+            return refuse(
+                counters,
+                query,
+                format!("unknown format {other:?}: postcard or json"),
+            )
+            .await;
+        }
+    };
+    let history = match params.get("history").map(str::parse::<f64>) {
+        None => None,
+        Some(Ok(s)) if s.is_finite() && s >= 0.0 => Some(s),
+        Some(_) => {
+            return refuse(
+                counters,
+                query,
+                "history must be a number of seconds, e.g. ?history=5".into(),
+            )
+            .await;
+        }
+    };
+    for human in intent.people() {
+        let key = node.keys.belief(human);
+        let Ok(ke) = KeyExpr::try_from(key.as_str()) else {
+            continue;
+        };
+        if !query.key_expr().intersects(&ke) {
+            continue;
+        }
+        let beliefs: Vec<&Envelope<BeliefMsg>> = match history {
+            Some(s) => intent.history(human, s),
+            None => intent.current(human).into_iter().collect(),
+        };
+        for b in beliefs {
+            let result = if json {
+                query
+                    .reply(ke.clone(), hrc_msgs::to_json(b))
+                    .encoding(Encoding::APPLICATION_JSON)
+                    .await
+            } else {
+                match hrc_msgs::encode(b) {
+                    Ok(bytes) => {
+                        query
+                            .reply(ke.clone(), bytes)
+                            .encoding(Encoding::from(BeliefMsg::ENCODING))
+                            .await
+                    }
+                    Err(e) => return refuse(counters, query, e.to_string()).await,
+                }
+            };
+            if let Err(e) = result {
+                tracing::debug!("belief reply failed: {e}");
+            }
+        }
+    }
+}
+
+async fn refuse(counters: &Counters, query: &zenoh::query::Query, why: String) {
+    counters.bad_queries.reject(query.key_expr().as_str(), &why);
+    if let Err(e) = query.reply_err(why).await {
+        tracing::debug!("error reply failed: {e}");
+    }
+}

@@ -1,0 +1,77 @@
+//! `hrc-intent`: the intent service.
+
+use clap::Parser;
+use hrc_core::predict::PredictorConfig;
+use hrc_intent::state::Intent;
+use hrc_intent::{Counters, run};
+use hrc_msgs::Service;
+use hrc_msgs::msg::{GoalSet, GoalState};
+use hrc_node::{CommonArgs, Node};
+use hrc_sim::scene::Scene;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hrc-intent",
+    version,
+    about = "hrc intent: beliefs over each person's goals"
+)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Scene with the goals and the predictor's settings; goal sets on the bus replace its goals.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// How much belief history to keep for ?history= queries, s.
+    #[arg(long, default_value_t = 60.0)]
+    history_seconds: f64,
+}
+
+/// A scene's goals as a goal set, nothing done yet.
+fn goal_set(scene: &Scene) -> anyhow::Result<GoalSet> {
+    let goals = scene
+        .goals
+        .iter()
+        .map(|g| {
+            Ok(GoalState {
+                id: g.name.parse()?,
+                position: g.position,
+                human_done: false,
+                robot_done: false,
+            })
+        })
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    Ok(GoalSet { goals })
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> anyhow::Result<()> {
+    hrc_node::log::init();
+    let args = Args::parse();
+    anyhow::ensure!(
+        args.history_seconds >= 0.0 && args.history_seconds.is_finite(),
+        "--history-seconds must be a non-negative number"
+    );
+    let scene = match &args.scene {
+        Some(p) => Some(Scene::load(p)?),
+        None => None,
+    };
+    let config = scene
+        .as_ref()
+        .map_or_else(PredictorConfig::default, |s| s.predictor.clone());
+    let mut intent = Intent::new(config, args.history_seconds);
+    if let Some(scene) = &scene {
+        intent.set_goals(&goal_set(scene)?)?;
+    }
+    let node = Node::open(&args.common, Service::Intent).await?;
+    run(
+        &node,
+        intent,
+        Arc::new(Counters::default()),
+        hrc_node::shutdown::signal(),
+    )
+    .await?;
+    tracing::info!("intent stopped");
+    Ok(())
+}

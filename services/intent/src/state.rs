@@ -1,0 +1,332 @@
+//! The intent service's state and logic, with no I/O: goal sets, hand samples and task events in,
+//! beliefs out, a bounded history per person.
+
+use hrc_core::Vec3;
+use hrc_core::predict::{GoalPredictor, HandSample, PredictError, PredictorConfig};
+use hrc_msgs::Envelope;
+use hrc_msgs::msg::{BeliefMsg, GoalProb, GoalSet, HandSample as HandMsg, TaskEvent};
+use hrc_msgs::{GoalId, HumanId};
+use std::collections::{BTreeMap, VecDeque};
+use thiserror::Error;
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum HandReject {
+    #[error("no goal set yet")]
+    NoGoals,
+    #[error("predictor: {0}")]
+    Predictor(#[from] PredictError),
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EventReject {
+    #[error("unknown goal {0}")]
+    UnknownGoal(GoalId),
+}
+
+struct Person {
+    predictor: GoalPredictor,
+    history: VecDeque<Envelope<BeliefMsg>>,
+    last: Option<Envelope<BeliefMsg>>,
+}
+
+/// Beliefs for every person seen, over the cell's goals.
+pub struct Intent {
+    config: PredictorConfig,
+    goal_ids: Vec<GoalId>,
+    positions: Vec<Vec3>,
+    /// Goals some person already achieved: out of every person's belief.
+    done: Vec<bool>,
+    people: BTreeMap<HumanId, Person>,
+    history_seconds: f64,
+    history_max: usize,
+}
+
+impl Intent {
+    pub fn new(config: PredictorConfig, history_seconds: f64) -> Self {
+        Self {
+            config,
+            goal_ids: vec![],
+            positions: vec![],
+            done: vec![],
+            people: BTreeMap::new(),
+            history_seconds,
+            history_max: 8192,
+        }
+    }
+
+    pub fn has_goals(&self) -> bool {
+        !self.goal_ids.is_empty()
+    }
+
+    /// Take a goal set. New goals (ids or positions changed) restart every person's predictor;
+    /// otherwise only the done flags are applied.
+    pub fn set_goals(&mut self, goals: &GoalSet) -> Result<(), PredictError> {
+        let ids: Vec<GoalId> = goals.goals.iter().map(|g| g.id.clone()).collect();
+        let positions: Vec<Vec3> = goals.goals.iter().map(|g| Vec3::from(g.position)).collect();
+        if ids != self.goal_ids || positions != self.positions {
+            // Validate before changing anything.
+            GoalPredictor::new(self.config.clone(), positions.clone())?;
+            self.goal_ids = ids;
+            self.positions = positions;
+            self.done = vec![false; self.goal_ids.len()];
+            self.people.clear();
+        }
+        for (i, g) in goals.goals.iter().enumerate() {
+            if g.human_done {
+                self.mark_done(i);
+            }
+        }
+        Ok(())
+    }
+
+    /// Task events that change what people may still do.
+    pub fn on_event(&mut self, event: &TaskEvent) -> Result<(), EventReject> {
+        if let TaskEvent::Tied { goal, .. } = event {
+            let i = self
+                .goal_ids
+                .iter()
+                .position(|g| g == goal)
+                .ok_or_else(|| EventReject::UnknownGoal(goal.clone()))?;
+            self.mark_done(i);
+        }
+        Ok(())
+    }
+
+    fn mark_done(&mut self, i: usize) {
+        self.done[i] = true;
+        for p in self.people.values_mut() {
+            // In range by construction.
+            let _ = p.predictor.remove_goal(i);
+        }
+    }
+
+    /// A hand sample of `human`: the belief it gives.
+    pub fn on_hand(
+        &mut self,
+        human: &HumanId,
+        env: &Envelope<HandMsg>,
+    ) -> Result<Envelope<BeliefMsg>, HandReject> {
+        if self.goal_ids.is_empty() {
+            return Err(HandReject::NoGoals);
+        }
+        if !self.people.contains_key(human) {
+            let mut predictor = GoalPredictor::new(self.config.clone(), self.positions.clone())?;
+            for (i, done) in self.done.iter().enumerate() {
+                if *done {
+                    let _ = predictor.remove_goal(i);
+                }
+            }
+            self.people.insert(
+                human.clone(),
+                Person {
+                    predictor,
+                    history: VecDeque::new(),
+                    last: None,
+                },
+            );
+        }
+        let person = self.people.get_mut(human).ok_or(HandReject::NoGoals)?;
+        let belief = person.predictor.observe(HandSample {
+            t: env.stamp,
+            position: Vec3::from(env.body.position),
+        })?;
+        let goals = self
+            .goal_ids
+            .iter()
+            .zip(belief.probs())
+            .zip(&self.done)
+            .filter(|(_, done)| !**done)
+            .map(|((goal, &p), _)| GoalProb {
+                goal: goal.clone(),
+                p,
+            })
+            .collect();
+        let msg = Envelope {
+            seq: env.seq,
+            stamp: env.stamp,
+            body: BeliefMsg {
+                human: human.clone(),
+                goals,
+                hand_seq: env.seq,
+                hand: env.body.position,
+            },
+        };
+        person.history.push_back(msg.clone());
+        while person.history.len() > self.history_max
+            || person
+                .history
+                .front()
+                .is_some_and(|b| b.stamp < env.stamp - self.history_seconds)
+        {
+            person.history.pop_front();
+        }
+        person.last = Some(msg.clone());
+        Ok(msg)
+    }
+
+    pub fn people(&self) -> impl Iterator<Item = &HumanId> {
+        self.people.keys()
+    }
+
+    pub fn current(&self, human: &HumanId) -> Option<&Envelope<BeliefMsg>> {
+        self.people.get(human)?.last.as_ref()
+    }
+
+    /// The beliefs of the last `seconds` (by stamp, up to the latest), oldest first.
+    pub fn history(&self, human: &HumanId, seconds: f64) -> Vec<&Envelope<BeliefMsg>> {
+        let Some(p) = self.people.get(human) else {
+            return vec![];
+        };
+        let Some(latest) = p.last.as_ref().map(|b| b.stamp) else {
+            return vec![];
+        };
+        p.history
+            .iter()
+            .filter(|b| b.stamp >= latest - seconds)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hrc_msgs::msg::GoalState;
+
+    fn goals() -> GoalSet {
+        let g = |id: &str, y: f64| GoalState {
+            id: id.parse().unwrap(),
+            position: [0.6, y, -0.3],
+            human_done: false,
+            robot_done: false,
+        };
+        GoalSet {
+            goals: vec![
+                g("box1", -0.3),
+                g("box2", -0.1),
+                g("box3", 0.1),
+                g("box4", 0.3),
+            ],
+        }
+    }
+
+    fn hand(seq: u64, t: f64, p: [f64; 3]) -> Envelope<HandMsg> {
+        Envelope {
+            seq,
+            stamp: t,
+            body: HandMsg {
+                position: p,
+                confidence: 1.0,
+            },
+        }
+    }
+
+    #[test]
+    fn beliefs_equal_the_core_predictor_and_follow_goal_events() {
+        let mut intent = Intent::new(PredictorConfig::default(), 60.0);
+        let h: HumanId = "h1".parse().unwrap();
+        assert_eq!(
+            intent.on_hand(&h, &hand(1, 0.0, [1.0, 0.0, -0.25])),
+            Err(HandReject::NoGoals)
+        );
+        intent.set_goals(&goals()).unwrap();
+        let positions: Vec<Vec3> = goals()
+            .goals
+            .iter()
+            .map(|g| Vec3::from(g.position))
+            .collect();
+        let mut reference = GoalPredictor::new(PredictorConfig::default(), positions).unwrap();
+        for k in 0..30u32 {
+            let s = f64::from(k) / 29.0;
+            let p = [1.0 - 0.4 * s, 0.1 * s, -0.25 - 0.05 * s];
+            let t = f64::from(k) / 30.0;
+            let b = intent.on_hand(&h, &hand(u64::from(k) + 1, t, p)).unwrap();
+            let r = reference
+                .observe(HandSample {
+                    t,
+                    position: Vec3::from(p),
+                })
+                .unwrap();
+            let probs: Vec<f64> = b.body.goals.iter().map(|g| g.p).collect();
+            assert_eq!(probs, r.probs(), "sample {k}");
+            assert_eq!(b.body.hand_seq, u64::from(k) + 1);
+        }
+        // box3 is tied: it leaves the belief, which renormalises.
+        intent
+            .on_event(&TaskEvent::Tied {
+                human: h.clone(),
+                goal: "box3".parse().unwrap(),
+            })
+            .unwrap();
+        let b = intent
+            .on_hand(&h, &hand(100, 1.1, [0.6, 0.1, -0.3]))
+            .unwrap();
+        assert_eq!(b.body.goals.len(), 3);
+        assert!(b.body.goals.iter().all(|g| g.goal.as_str() != "box3"));
+        assert!((b.body.goals.iter().map(|g| g.p).sum::<f64>() - 1.0).abs() < 1e-12);
+        assert!(matches!(
+            intent.on_event(&TaskEvent::Tied {
+                human: h.clone(),
+                goal: "box9".parse().unwrap()
+            }),
+            Err(EventReject::UnknownGoal(_))
+        ));
+        // A person who appears later starts without box3 too.
+        let late: HumanId = "h2".parse().unwrap();
+        assert_eq!(
+            intent
+                .on_hand(&late, &hand(1, 1.2, [1.0, 0.0, -0.25]))
+                .unwrap()
+                .body
+                .goals
+                .len(),
+            3
+        );
+    }
+
+    #[test]
+    fn bad_samples_are_refused_and_change_nothing() {
+        let mut intent = Intent::new(PredictorConfig::default(), 60.0);
+        intent.set_goals(&goals()).unwrap();
+        let h: HumanId = "h1".parse().unwrap();
+        let good = intent
+            .on_hand(&h, &hand(1, 1.0, [1.0, 0.0, -0.25]))
+            .unwrap();
+        assert!(matches!(
+            intent.on_hand(&h, &hand(2, 0.5, [0.9, 0.0, -0.25])),
+            Err(HandReject::Predictor(PredictError::NotNewer { .. }))
+        ));
+        assert!(matches!(
+            intent.on_hand(&h, &hand(3, 2.0, [f64::NAN, 0.0, -0.25])),
+            Err(HandReject::Predictor(PredictError::NonFinite { .. }))
+        ));
+        assert_eq!(intent.current(&h), Some(&good));
+    }
+
+    #[test]
+    fn history_is_bounded_by_time() {
+        let mut intent = Intent::new(PredictorConfig::default(), 2.0);
+        intent.set_goals(&goals()).unwrap();
+        let h: HumanId = "h1".parse().unwrap();
+        for k in 0..300u32 {
+            intent
+                .on_hand(
+                    &h,
+                    &hand(u64::from(k) + 1, f64::from(k) / 30.0, [1.0, 0.0, -0.25]),
+                )
+                .unwrap();
+        }
+        let all = intent.history(&h, 100.0);
+        assert!(
+            all.len() <= 61 && all.len() >= 59,
+            "{} kept for 2 s at 30 Hz",
+            all.len()
+        );
+        let last_second = intent.history(&h, 1.0);
+        assert!(
+            (30..=31).contains(&last_second.len()),
+            "{}",
+            last_second.len()
+        );
+        assert!(last_second.windows(2).all(|w| w[0].stamp < w[1].stamp));
+    }
+}
