@@ -1,0 +1,86 @@
+//! `hrc-planner`: the planner service.
+
+use clap::Parser;
+use hrc_core::policy::PolicyKind;
+use hrc_msgs::{ArmId, Service};
+use hrc_node::{Clock, CommonArgs, Node, Rejects};
+use hrc_planner::state::{Planner, PlannerConfig};
+use hrc_planner::{Counters, run};
+use hrc_sim::scene::Scene;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hrc-planner",
+    version,
+    about = "hrc planner: the robot policy over the bus"
+)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Scene (goals, robot task and policy settings); the built-in gift-wrapping cell if absent.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// hindsight, predict_then_act or control.
+    #[arg(long, default_value = "hindsight")]
+    algorithm: PolicyKind,
+    /// Seed of the control condition's order.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long, default_value = "wam")]
+    arm: ArmId,
+    /// Control rate, Hz.
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// Hold the arm when no belief is newer than this, s.
+    #[arg(long, default_value_t = 0.5)]
+    belief_timeout: f64,
+    /// Follow the cell's simulation clock instead of wall time.
+    #[arg(long)]
+    sim_clock: bool,
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> anyhow::Result<()> {
+    hrc_node::log::init();
+    let args = Args::parse();
+    anyhow::ensure!(
+        args.rate > 0.0 && args.rate.is_finite(),
+        "--rate must be positive"
+    );
+    let scene = match &args.scene {
+        Some(p) => Scene::load(p)?,
+        None => Scene::default(),
+    };
+    let config = PlannerConfig {
+        algorithm: args.algorithm,
+        seed: args.seed,
+        rate_hz: args.rate,
+        belief_timeout: args.belief_timeout,
+        ..PlannerConfig::default()
+    };
+    let planner = Planner::new(&scene, config)?;
+    let node = Node::open(&args.common, Service::Planner).await?;
+    let clock = if args.sim_clock {
+        Clock::follow(
+            &node.session,
+            &node.keys,
+            Arc::new(Rejects::new("clock tick")),
+        )
+        .await?
+    } else {
+        Clock::wall()
+    };
+    run(
+        &node,
+        &args.arm,
+        planner,
+        clock,
+        Arc::new(Counters::default()),
+        hrc_node::shutdown::signal(),
+    )
+    .await?;
+    tracing::info!("planner stopped; arm told to hold");
+    Ok(())
+}

@@ -1,0 +1,372 @@
+//! The planner's state and logic, with no I/O: beliefs, robot state, task events and intent's
+//! presence in; one arm command (and any task events) out per control tick.
+//!
+//! Safe hold: with no robot state yet, with intent's liveliness token gone, or with no belief newer
+//! than `belief_timeout` for a person who was seen, the planner commands `Hold` instead of asking the
+//! policy, and resumes when that is over.
+
+use hrc_core::Vec3;
+use hrc_core::policy::{People, Policy, PolicyKind};
+use hrc_core::predict::Belief;
+use hrc_core::restrict::RestrictionSet;
+use hrc_core::task::{StampTask, TaskEvent as CoreEvent};
+use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, RobotState, TaskEvent};
+use hrc_msgs::{Envelope, GoalId, HumanId};
+use hrc_sim::scene::Scene;
+use std::collections::BTreeMap;
+use thiserror::Error;
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlannerConfig {
+    pub algorithm: PolicyKind,
+    /// Seeds the control condition's order.
+    pub seed: u64,
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// A belief older than this (cell time) is stale, s.
+    pub belief_timeout: f64,
+    /// How long a command stays valid after it is sent, s.
+    pub command_ttl: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            algorithm: PolicyKind::Hindsight,
+            seed: 1,
+            rate_hz: 100.0,
+            belief_timeout: 0.5,
+            command_ttl: 0.1,
+        }
+    }
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum InputReject {
+    #[error("belief of {human} names goal {goal}, which is not in the scene")]
+    UnknownGoal { human: HumanId, goal: GoalId },
+    #[error("belief of {human} at {stamp} s is not newer than the last one")]
+    NotNewer { human: HumanId, stamp: f64 },
+}
+
+/// Why the planner is holding the arm, if it is.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Hold {
+    NoRobotState,
+    IntentDown,
+    StaleBelief(HumanId),
+}
+
+struct PersonView {
+    belief: Belief,
+    hand: Vec3,
+    hand_seq: u64,
+    stamp: f64,
+}
+
+pub struct Planner {
+    config: PlannerConfig,
+    goal_ids: Vec<GoalId>,
+    restrictions: RestrictionSet,
+    task: StampTask,
+    policy: Box<dyn Policy>,
+    people: BTreeMap<HumanId, PersonView>,
+    human_open: Vec<bool>,
+    tool: Option<Vec3>,
+    intent_alive: bool,
+    hold: Option<Hold>,
+    // Scratch for the policy input, in person order.
+    beliefs: Vec<Belief>,
+    hands: Vec<Vec3>,
+}
+
+impl Planner {
+    pub fn new(scene: &Scene, config: PlannerConfig) -> Result<Self, hrc_msgs::IdError> {
+        let goal_ids = scene
+            .goals
+            .iter()
+            .map(|g| g.name.parse())
+            .collect::<Result<Vec<GoalId>, _>>()?;
+        let n = goal_ids.len();
+        Ok(Self {
+            task: StampTask::new(
+                scene.robot.task.clone(),
+                scene.goal_positions(),
+                scene.attractor(),
+            ),
+            policy: scene.policy(config.algorithm, config.seed),
+            restrictions: scene.restriction_set(),
+            config,
+            goal_ids,
+            people: BTreeMap::new(),
+            human_open: vec![true; n],
+            tool: None,
+            intent_alive: false,
+            hold: Some(Hold::NoRobotState),
+            beliefs: vec![],
+            hands: vec![],
+        })
+    }
+
+    pub fn config(&self) -> &PlannerConfig {
+        &self.config
+    }
+    pub fn hold(&self) -> Option<&Hold> {
+        self.hold.as_ref()
+    }
+    pub fn is_done(&self) -> bool {
+        self.task.is_done()
+    }
+    pub fn goal_ids(&self) -> &[GoalId] {
+        &self.goal_ids
+    }
+
+    pub fn set_intent_alive(&mut self, alive: bool) {
+        self.intent_alive = alive;
+    }
+
+    pub fn on_robot_state(&mut self, env: &Envelope<RobotState>) {
+        self.tool = Some(Vec3::from(env.body.tool));
+    }
+
+    pub fn on_belief(&mut self, env: &Envelope<BeliefMsg>) -> Result<(), InputReject> {
+        let b = &env.body;
+        let mut probs = vec![0.0; self.goal_ids.len()];
+        for g in &b.goals {
+            let i = self
+                .goal_ids
+                .iter()
+                .position(|id| *id == g.goal)
+                .ok_or_else(|| InputReject::UnknownGoal {
+                    human: b.human.clone(),
+                    goal: g.goal.clone(),
+                })?;
+            probs[i] = g.p;
+        }
+        if let Some(prev) = self.people.get(&b.human)
+            && env.stamp <= prev.stamp
+        {
+            return Err(InputReject::NotNewer {
+                human: b.human.clone(),
+                stamp: env.stamp,
+            });
+        }
+        self.people.insert(
+            b.human.clone(),
+            PersonView {
+                belief: Belief::from_probs(probs),
+                hand: Vec3::from(b.hand),
+                hand_seq: b.hand_seq,
+                stamp: env.stamp,
+            },
+        );
+        Ok(())
+    }
+
+    /// Task events from elsewhere (a person tied a box).
+    pub fn on_event(&mut self, event: &TaskEvent) {
+        if let TaskEvent::Tied { goal, .. } = event
+            && let Some(i) = self.goal_ids.iter().position(|id| id == goal)
+        {
+            self.human_open[i] = false;
+        }
+    }
+
+    /// One control tick at cell time `now`: the command to send, and what happened.
+    pub fn tick(&mut self, now: f64) -> (ArmCommand, Option<TaskEvent>) {
+        let expires = now + self.config.command_ttl;
+        self.hold = self.hold_reason(now);
+        let (Some(tool), None) = (self.tool, &self.hold) else {
+            return (
+                ArmCommand {
+                    action: ArmAction::Hold,
+                    expires,
+                    hand_seq: None,
+                },
+                None,
+            );
+        };
+        self.beliefs.clear();
+        self.hands.clear();
+        for p in self.people.values() {
+            self.beliefs.push(p.belief.clone());
+            self.hands.push(p.hand);
+        }
+        let hand_seq = self.people.values().map(|p| p.hand_seq).max();
+        let people = People {
+            beliefs: &self.beliefs,
+            hands: &self.hands,
+            open: &self.human_open,
+        };
+        let (v, event) =
+            self.task
+                .step(now, tool, people, &self.restrictions, self.policy.as_mut());
+        let event = event.map(|e| match e {
+            CoreEvent::Committed { goal } => TaskEvent::Committed {
+                goal: self.goal_ids[goal].clone(),
+            },
+            CoreEvent::StampStarted { goal } => TaskEvent::StampStarted {
+                goal: self.goal_ids[goal].clone(),
+            },
+            CoreEvent::Stamped { goal } => TaskEvent::Stamped {
+                goal: self.goal_ids[goal].clone(),
+            },
+            CoreEvent::RobotDone => TaskEvent::RobotDone,
+        });
+        (
+            ArmCommand {
+                action: ArmAction::Velocity(v.into()),
+                expires,
+                hand_seq,
+            },
+            event,
+        )
+    }
+
+    fn hold_reason(&self, now: f64) -> Option<Hold> {
+        if self.tool.is_none() {
+            return Some(Hold::NoRobotState);
+        }
+        // Every policy holds without intent, control included: it does not use beliefs, but a cell
+        // whose inference is down is not one to move an arm in.
+        if !self.intent_alive {
+            return Some(Hold::IntentDown);
+        }
+        self.people
+            .iter()
+            .find(|(_, p)| now - p.stamp > self.config.belief_timeout)
+            .map(|(h, _)| Hold::StaleBelief(h.clone()))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use hrc_msgs::msg::GoalProb;
+    use hrc_sim::arm::SimArm;
+
+    fn belief(seq: u64, stamp: f64, probs: [f64; 4], hand: [f64; 3]) -> Envelope<BeliefMsg> {
+        let goals = probs
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| GoalProb {
+                goal: format!("box{}", i + 1).parse().unwrap(),
+                p,
+            })
+            .collect();
+        Envelope {
+            seq,
+            stamp,
+            body: BeliefMsg {
+                human: "h1".parse().unwrap(),
+                goals,
+                hand_seq: seq,
+                hand,
+            },
+        }
+    }
+
+    /// The planner and a simulated arm in a loop, no bus: the person works at box2 the whole time.
+    #[test]
+    fn stamps_every_other_box_and_leaves_the_persons_box() {
+        let scene = Scene::default();
+        let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
+        let mut arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
+        planner.set_intent_alive(true);
+        let box2 = scene.goal_positions()[1];
+        let mut stamped = vec![];
+        let dt = 0.01;
+        for k in 0..6000u32 {
+            let t = f64::from(k) * dt;
+            let state = Envelope {
+                seq: u64::from(k) + 1,
+                stamp: t,
+                body: robot_state(arm.tool()),
+            };
+            planner.on_robot_state(&state);
+            if k % 3 == 0 {
+                planner
+                    .on_belief(&belief(
+                        u64::from(k) + 1,
+                        t,
+                        [0.0, 1.0, 0.0, 0.0],
+                        (box2 + Vec3::new(0.03, 0.0, 0.0)).into(),
+                    ))
+                    .unwrap();
+            }
+            let (cmd, event) = planner.tick(t);
+            if let Some(TaskEvent::Stamped { goal }) = event {
+                stamped.push(goal.to_string());
+            }
+            let ArmAction::Velocity(v) = cmd.action else {
+                panic!("held at {t}: {:?}", planner.hold())
+            };
+            arm.step(Vec3::from(v), dt);
+            assert!(
+                (arm.tool() - box2).norm() > 0.1,
+                "came within 10 cm of the person's box at t = {t}"
+            );
+        }
+        stamped.sort();
+        assert_eq!(
+            stamped,
+            ["box1", "box3", "box4"],
+            "box2 is the person's until they leave it"
+        );
+        assert!(!planner.is_done());
+    }
+
+    #[test]
+    fn holds_without_robot_state_without_intent_and_on_stale_beliefs_then_resumes() {
+        let scene = Scene::default();
+        let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
+        let hold = |p: &mut Planner, t: f64| matches!(p.tick(t).0.action, ArmAction::Hold);
+        assert!(hold(&mut planner, 0.0));
+        assert_eq!(planner.hold(), Some(&Hold::NoRobotState));
+        planner.on_robot_state(&Envelope {
+            seq: 1,
+            stamp: 0.0,
+            body: robot_state(scene.robot.task.home()),
+        });
+        assert!(hold(&mut planner, 0.01));
+        assert_eq!(planner.hold(), Some(&Hold::IntentDown));
+        planner.set_intent_alive(true);
+        planner
+            .on_belief(&belief(1, 0.0, [0.25; 4], [1.0, 0.0, -0.25]))
+            .unwrap();
+        assert!(!hold(&mut planner, 0.02));
+        // No belief for longer than the timeout: hold; a fresh one: resume.
+        assert!(hold(&mut planner, 0.6));
+        assert!(matches!(planner.hold(), Some(Hold::StaleBelief(_))));
+        planner
+            .on_belief(&belief(2, 0.6, [0.25; 4], [1.0, 0.0, -0.25]))
+            .unwrap();
+        assert!(!hold(&mut planner, 0.61));
+        // Intent's token goes: hold at once.
+        planner.set_intent_alive(false);
+        assert!(hold(&mut planner, 0.62));
+        // Bad beliefs are refused.
+        assert!(matches!(
+            planner.on_belief(&belief(3, 0.5, [0.25; 4], [1.0, 0.0, -0.25])),
+            Err(InputReject::NotNewer { .. })
+        ));
+        let mut odd = belief(4, 0.7, [0.25; 4], [1.0, 0.0, -0.25]);
+        odd.body.goals[0].goal = "box9".parse().unwrap();
+        assert!(matches!(
+            planner.on_belief(&odd),
+            Err(InputReject::UnknownGoal { .. })
+        ));
+    }
+
+    fn robot_state(tool: Vec3) -> RobotState {
+        RobotState {
+            joints: [0.0; 7],
+            joint_velocities: [0.0; 7],
+            tool: tool.into(),
+            tool_velocity: [0.0; 3],
+            mode: hrc_msgs::msg::ArmMode::Moving,
+            fault: None,
+            cmd_seq: 0,
+        }
+    }
+}

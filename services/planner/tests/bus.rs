@@ -1,0 +1,189 @@
+//! Planner and arm driver on one real zenoh session (in-process), the test playing intent: the arm
+//! moves off toward a box the person is not at; when intent's token goes, the planner holds the arm;
+//! when it comes back, the arm moves again.
+
+use hrc_arm_driver::backend::SimWam;
+use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_core::Vec3;
+use hrc_msgs::msg::{ArmMode, BeliefMsg, GoalProb, RobotState};
+use hrc_msgs::{ArmId, HumanId, InstanceId, Service};
+use hrc_node::session::zenoh_config;
+use hrc_node::wire::{Publisher, Qos, decode};
+use hrc_node::{Clock, CommonArgs, Node};
+use hrc_planner::state::{Planner, PlannerConfig};
+use hrc_sim::arm::SimArm;
+use hrc_sim::scene::Scene;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+type Ring = zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
+
+async fn state(sub: &Ring) -> RobotState {
+    let s = tokio::time::timeout(Duration::from_secs(5), sub.recv_async())
+        .await
+        .expect("robot state within 5 s")
+        .unwrap();
+    decode::<RobotState>(&s).unwrap().body
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
+    let args = CommonArgs::local("plan-test".parse().unwrap());
+    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
+    let scene = Scene::default();
+    let arm_id: ArmId = "wam".parse().unwrap();
+    let clock = Clock::wall();
+    let keys = hrc_msgs::Keys::new(&args.cell);
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|s| *s).await;
+    };
+
+    // The arm driver.
+    let sim = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
+    let driver = Driver::new(SimWam::at(*sim.joints()), DriverConfig::default());
+    let drv_node = Node::on(session.clone(), &args, Service::ArmDriver)
+        .await
+        .unwrap();
+    let drv = {
+        let (arm, clock, stop) = (arm_id.clone(), clock.clone(), stopped(stop_rx.clone()));
+        tokio::spawn(async move {
+            hrc_arm_driver::run(
+                &drv_node,
+                &arm,
+                driver,
+                clock,
+                Arc::new(hrc_arm_driver::Counters::default()),
+                stop,
+            )
+            .await
+        })
+    };
+    // The planner.
+    let planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
+    let plan_node = Node::on(session.clone(), &args, Service::Planner)
+        .await
+        .unwrap();
+    let plan = {
+        let (arm, clock, stop) = (arm_id.clone(), clock.clone(), stopped(stop_rx.clone()));
+        tokio::spawn(async move {
+            hrc_planner::run(
+                &plan_node,
+                &arm,
+                planner,
+                clock,
+                Arc::new(hrc_planner::Counters::default()),
+                stop,
+            )
+            .await
+        })
+    };
+
+    let states: Ring = session
+        .declare_subscriber(keys.robot_state(&arm_id))
+        .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .unwrap();
+    let home = Vec3::from(state(&states).await.tool);
+
+    // The test plays intent: a token, and the person's belief at 30 Hz, all on box2.
+    let h: HumanId = "h1".parse().unwrap();
+    let box2 = scene.goal_positions()[1];
+    let belief_task = {
+        let (session, keys, clock, h) = (session.clone(), keys.clone(), clock.clone(), h.clone());
+        let mut stop = stop_rx.clone();
+        tokio::spawn(async move {
+            let mut beliefs: Publisher<BeliefMsg> =
+                Publisher::declare(&session, keys.belief(&h), Qos::State)
+                    .await
+                    .unwrap();
+            let mut tick = tokio::time::interval(Duration::from_millis(33));
+            while !*stop.borrow_and_update() {
+                tick.tick().await;
+                let goals = (1..=4)
+                    .map(|i| GoalProb {
+                        goal: format!("box{i}").parse().unwrap(),
+                        p: if i == 2 { 1.0 } else { 0.0 },
+                    })
+                    .collect();
+                let body = BeliefMsg {
+                    human: h.clone(),
+                    goals,
+                    hand_seq: 0,
+                    hand: (box2 + Vec3::new(0.03, 0.0, 0.0)).into(),
+                };
+                beliefs.put(clock.now(), body).await.unwrap();
+            }
+        })
+    };
+    let intent = session
+        .liveliness()
+        .declare_token(keys.alive(Service::Intent, &"fake".parse::<InstanceId>().unwrap()))
+        .await
+        .unwrap();
+
+    // The arm sets off, away from box2.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let moving = loop {
+        let s = state(&states).await;
+        if (Vec3::from(s.tool) - home).norm() > 0.05 {
+            break s;
+        }
+        assert!(Instant::now() < deadline, "the arm never left home: {s:?}");
+    };
+    assert_eq!(moving.mode, ArmMode::Moving);
+    let tool = Vec3::from(moving.tool);
+    assert!(
+        (tool - box2).norm() > (home - box2).norm() - 0.05,
+        "heading for the person's box: {tool:?}"
+    );
+
+    // Intent disappears: the arm holds.
+    drop(intent);
+    let gone = Instant::now();
+    let held = loop {
+        let s = state(&states).await;
+        if s.mode == ArmMode::Holding && Vec3::from(s.tool_velocity).norm() < 1e-9 {
+            break s;
+        }
+        assert!(
+            gone.elapsed() < Duration::from_secs(3),
+            "arm not held 3 s after intent went: {s:?}"
+        );
+    };
+    let hold_time = gone.elapsed();
+    // It stays put while intent is down.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let still = state(&states).await;
+    assert!(
+        (Vec3::from(still.tool) - Vec3::from(held.tool)).norm() < 1e-6,
+        "moved while intent was down"
+    );
+
+    // Intent is back: motion resumes.
+    let _intent = session
+        .liveliness()
+        .declare_token(keys.alive(Service::Intent, &"fake".parse::<InstanceId>().unwrap()))
+        .await
+        .unwrap();
+    let back = Instant::now();
+    loop {
+        let s = state(&states).await;
+        if s.mode == ArmMode::Moving && (Vec3::from(s.tool) - Vec3::from(held.tool)).norm() > 0.01 {
+            break;
+        }
+        assert!(
+            back.elapsed() < Duration::from_secs(5),
+            "did not resume: {s:?}"
+        );
+    }
+    eprintln!(
+        "held {:.0} ms after intent's token went",
+        hold_time.as_secs_f64() * 1e3
+    );
+
+    stop_tx.send(true).unwrap();
+    belief_task.await.unwrap();
+    plan.await.unwrap().unwrap();
+    drv.await.unwrap().unwrap();
+}
