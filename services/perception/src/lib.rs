@@ -1,0 +1,215 @@
+//! # hrc-perception
+//!
+//! Hand samples for `hrc/{cell}/human/{human}/hand`, from one of three sources chosen at start-up
+//! (swap sources by restarting perception alone; nothing else notices):
+//!
+//! - **sim** ([`sim::SimPeople`]): the scene's simulated people, who see the arm through
+//!   `hrc/{cell}/robot/{arm}/state`; hands at the tracker rate with its noise; ties published as
+//!   `tied` events on `hrc/{cell}/task/events`. People are `h1`, `h2`, … in scene order.
+//! - **replay** ([`run_replay`]): a track file (CSV `t,x,y,z` or JSON Lines), at recorded speed or
+//!   scaled, optionally looping. Stamps are the track's own times (plus the loop offset), so intent
+//!   computes exactly what `hrc predict` computes on the same file.
+//! - **external** ([`run_external`]): a tracker outside our code puts JSON on
+//!   `hrc/{cell}/tracker/{human}/hand`, `{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25}` with an optional
+//!   `"confidence"` in [0, 1]; perception validates it and republishes it, stamped with the cell clock.
+//!   Malformed or non-finite messages are counted and dropped.
+
+pub mod sim;
+
+use hrc_core::Vec3;
+use hrc_msgs::keys::Key;
+use hrc_msgs::msg::{HandSample, RobotState, TaskEventMsg, TrackerJson};
+use hrc_msgs::{ArmId, HumanId};
+use hrc_node::wire::{Qos, decode};
+use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
+use hrc_sim::track::TrackSample;
+use std::collections::BTreeMap;
+use std::future::Future;
+use std::sync::Arc;
+
+#[derive(Debug)]
+pub struct Counters {
+    pub malformed: Rejects,
+}
+
+impl Default for Counters {
+    fn default() -> Self {
+        Self {
+            malformed: Rejects::new("malformed sample"),
+        }
+    }
+}
+
+fn zerr(e: impl std::fmt::Display) -> NodeError {
+    NodeError::Zenoh(e.to_string())
+}
+
+/// Before the arm reports where it is, the simulated people see it far away, above its base.
+const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
+
+/// Run the simulated people at `rate_hz` (cell time) until `stop`.
+pub async fn run_sim(
+    node: &Node,
+    arm: &ArmId,
+    mut people: sim::SimPeople,
+    rate_hz: f64,
+    mut clock: Clock,
+    counters: Arc<Counters>,
+    stop: impl Future<Output = ()>,
+) -> Result<(), NodeError> {
+    let keys = &node.keys;
+    let states = node
+        .session
+        .declare_subscriber(keys.robot_state(arm))
+        .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .map_err(zerr)?;
+    let mut hands = BTreeMap::new();
+    for id in people.people() {
+        hands.insert(
+            id.clone(),
+            Publisher::<HandSample>::declare(&node.session, keys.hand(id), Qos::Stream).await?,
+        );
+    }
+    let mut events: Publisher<TaskEventMsg> =
+        Publisher::declare(&node.session, keys.task_events(), Qos::State).await?;
+    let _alive = node.announce().await?;
+    let period = 1.0 / rate_hz;
+    let mut tool = Vec3::from(TOOL_UNKNOWN);
+    let mut next = clock.now();
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            biased;
+            _ = &mut stop => break,
+            sample = states.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<RobotState>(&sample) {
+                    Ok(env) => tool = Vec3::from(env.body.tool),
+                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            _ = clock.sleep_until(next) => {
+                let out = people.step(next, tool);
+                for (id, sample) in out.samples {
+                    if let Some(p) = hands.get_mut(&id) {
+                        p.put(next, sample).await?;
+                    }
+                }
+                for event in out.events {
+                    tracing::info!(?event, "person");
+                    events.put(next, TaskEventMsg { event }).await?;
+                }
+                next += period;
+                let now = clock.now();
+                if next < now - 10.0 * period {
+                    next = now + period;
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Replay `samples` as `human`'s hand, `speed` times recorded speed, looping if asked, until `stop`
+/// (or the end of the track).
+pub async fn run_replay(
+    node: &Node,
+    human: &HumanId,
+    samples: &[TrackSample],
+    speed: f64,
+    looping: bool,
+    mut clock: Clock,
+    stop: impl Future<Output = ()>,
+) -> Result<(), NodeError> {
+    let mut hands: Publisher<HandSample> =
+        Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?;
+    let _alive = node.announce().await?;
+    let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
+        return Ok(());
+    };
+    let span = last.sample.t - first.sample.t;
+    // Between loops, one typical sample gap, so stamps keep increasing.
+    let gap = if samples.len() > 1 {
+        span / (samples.len() - 1) as f64
+    } else {
+        1.0
+    };
+    let start = clock.now();
+    tokio::pin!(stop);
+    for lap in 0u64.. {
+        let offset = lap as f64 * (span + gap);
+        for s in samples {
+            let t = s.sample.t + offset;
+            let due = start + (t - first.sample.t) / speed;
+            tokio::select! {
+                biased;
+                _ = &mut stop => return Ok(()),
+                _ = clock.sleep_until(due) => {}
+            }
+            let p = s.sample.position;
+            // Numbered by line, plus a stride per lap, so seqs keep rising across laps.
+            let seq = lap * LAP_STRIDE + s.line as u64;
+            hands
+                .put_envelope(&hrc_msgs::Envelope {
+                    seq,
+                    stamp: t,
+                    body: HandSample {
+                        position: [p.x, p.y, p.z],
+                        confidence: 1.0,
+                    },
+                })
+                .await?;
+        }
+        if !looping {
+            break;
+        }
+    }
+    Ok(())
+}
+
+const LAP_STRIDE: u64 = 1 << 32;
+
+/// Validate and republish an external tracker's JSON until `stop`.
+pub async fn run_external(
+    node: &Node,
+    clock: Clock,
+    counters: Arc<Counters>,
+    stop: impl Future<Output = ()>,
+) -> Result<(), NodeError> {
+    let keys = &node.keys;
+    let tracker = node
+        .session
+        .declare_subscriber(keys.trackers())
+        .await
+        .map_err(zerr)?;
+    let mut hands: BTreeMap<HumanId, Publisher<HandSample>> = BTreeMap::new();
+    let _alive = node.announce().await?;
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            biased;
+            _ = &mut stop => break,
+            sample = tracker.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let key = sample.key_expr().as_str();
+                let Some(Key::Tracker(human)) = keys.parse(key) else {
+                    counters.malformed.reject(key, "not a tracker key of this cell");
+                    continue;
+                };
+                let m = match TrackerJson::parse(&sample.payload().to_bytes()) {
+                    Ok(m) => m,
+                    Err(e) => { counters.malformed.reject(key, e); continue; }
+                };
+                if !hands.contains_key(&human) {
+                    let p = Publisher::declare(&node.session, keys.hand(&human), Qos::Stream).await?;
+                    hands.insert(human.clone(), p);
+                }
+                if let Some(p) = hands.get_mut(&human) {
+                    p.put(clock.now(), HandSample { position: [m.x, m.y, m.z], confidence: m.confidence }).await?;
+                }
+            }
+        }
+    }
+    Ok(())
+}

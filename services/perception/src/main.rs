@@ -1,0 +1,110 @@
+//! `hrc-perception`: hand samples from the simulated people, a recorded track, or an external tracker.
+
+use clap::{Parser, ValueEnum};
+use hrc_msgs::{ArmId, HumanId, Service};
+use hrc_node::{Clock, CommonArgs, Node, Rejects};
+use hrc_perception::{Counters, run_external, run_replay, run_sim, sim::SimPeople};
+use hrc_sim::scene::Scene;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Source {
+    Sim,
+    Replay,
+    External,
+}
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "hrc-perception",
+    version,
+    about = "hrc perception: hand samples on the bus"
+)]
+struct Args {
+    #[command(flatten)]
+    common: CommonArgs,
+    /// Where hand samples come from.
+    #[arg(long, value_enum, default_value = "sim")]
+    source: Source,
+    /// sim: the scene of the simulated people; the built-in gift-wrapping cell if absent.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// sim: which participant of the study (1-based) and the study's seed.
+    #[arg(long, default_value_t = 1)]
+    participant: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// sim: the arm the people watch.
+    #[arg(long, default_value = "wam")]
+    arm: ArmId,
+    /// replay: the track file (CSV t,x,y,z or .jsonl).
+    #[arg(long)]
+    track: Option<PathBuf>,
+    /// replay: whose hand it is.
+    #[arg(long, default_value = "h1")]
+    human: HumanId,
+    /// replay: times recorded speed.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// replay: start again at the end.
+    #[arg(long = "loop")]
+    looping: bool,
+    /// Follow the cell's simulation clock instead of wall time.
+    #[arg(long)]
+    sim_clock: bool,
+}
+
+#[tokio::main(flavor = "multi_thread", worker_threads = 2)]
+async fn main() -> anyhow::Result<()> {
+    hrc_node::log::init();
+    let args = Args::parse();
+    let node = Node::open(&args.common, Service::Perception).await?;
+    let clock = if args.sim_clock {
+        Clock::follow(
+            &node.session,
+            &node.keys,
+            Arc::new(Rejects::new("clock tick")),
+        )
+        .await?
+    } else {
+        Clock::wall()
+    };
+    let counters = Arc::new(Counters::default());
+    let stop = hrc_node::shutdown::signal();
+    match args.source {
+        Source::Sim => {
+            anyhow::ensure!(args.participant > 0, "--participant is 1-based");
+            let scene = match &args.scene {
+                Some(p) => Scene::load(p)?,
+                None => Scene::default(),
+            };
+            let people = SimPeople::new(&scene, args.seed, args.participant - 1)?;
+            let rate = 1.0 / scene.sim.dt;
+            run_sim(&node, &args.arm, people, rate, clock, counters, stop).await?;
+        }
+        Source::Replay => {
+            let Some(track) = &args.track else {
+                anyhow::bail!("--source replay needs --track FILE")
+            };
+            anyhow::ensure!(
+                args.speed > 0.0 && args.speed.is_finite(),
+                "--speed must be positive"
+            );
+            let samples = hrc_sim::track::load(track)?;
+            run_replay(
+                &node,
+                &args.human,
+                &samples,
+                args.speed,
+                args.looping,
+                clock,
+                stop,
+            )
+            .await?;
+        }
+        Source::External => run_external(&node, clock, counters, stop).await?,
+    }
+    tracing::info!("perception stopped");
+    Ok(())
+}

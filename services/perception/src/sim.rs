@@ -1,0 +1,162 @@
+//! The simulated source: the scene's people (as the study draws them), seeing the arm through robot
+//! state, their hands sampled at the tracker rate with the tracker's noise. No I/O.
+
+use hrc_core::Vec3;
+use hrc_core::rng::Rng;
+use hrc_msgs::msg::{HandSample, TaskEvent};
+use hrc_msgs::{GoalId, HumanId};
+use hrc_sim::human::{HumanEvent, SimHuman, View};
+use hrc_sim::scene::Scene;
+
+pub struct SimPeople {
+    humans: Vec<(HumanId, SimHuman)>,
+    boxes: Vec<Vec3>,
+    goal_ids: Vec<GoalId>,
+    tied: Vec<bool>,
+    claimed: Vec<bool>,
+    noise: Rng,
+    noise_sd: f64,
+    period: f64,
+    next_sample: f64,
+}
+
+/// What one step produced.
+#[derive(Debug, Default)]
+pub struct Output {
+    pub samples: Vec<(HumanId, HandSample)>,
+    pub events: Vec<TaskEvent>,
+}
+
+impl SimPeople {
+    /// The people of `scene` as participant `participant` (0-based) of the study with `seed`.
+    pub fn new(scene: &Scene, seed: u64, participant: usize) -> Result<Self, hrc_msgs::IdError> {
+        let setup = hrc_sim::study::trial_setup(
+            scene,
+            seed,
+            participant,
+            hrc_core::policy::PolicyKind::Hindsight,
+        );
+        let n = scene.goals.len();
+        let humans = setup
+            .participants
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let id: HumanId = format!("h{}", i + 1).parse()?;
+                Ok((
+                    id,
+                    SimHuman::new(
+                        &scene.human,
+                        i,
+                        p.clone(),
+                        0,
+                        n,
+                        Rng::derive(setup.seed, "human", i as u64),
+                    ),
+                ))
+            })
+            .collect::<Result<Vec<_>, hrc_msgs::IdError>>()?;
+        Ok(Self {
+            humans,
+            boxes: scene.goal_positions(),
+            goal_ids: scene
+                .goals
+                .iter()
+                .map(|g| g.name.parse())
+                .collect::<Result<_, _>>()?,
+            tied: vec![false; n],
+            claimed: vec![false; n],
+            noise: Rng::derive(setup.seed, "tracker", 0),
+            noise_sd: scene.sim.tracker_noise,
+            period: 1.0 / scene.sim.tracker_rate,
+            next_sample: 0.0,
+        })
+    }
+
+    pub fn all_tied(&self) -> bool {
+        self.tied.iter().all(|&t| t)
+    }
+
+    pub fn people(&self) -> impl Iterator<Item = &HumanId> {
+        self.humans.iter().map(|(id, _)| id)
+    }
+
+    /// Advance everyone to cell time `t`, the arm's tool at `tool`.
+    pub fn step(&mut self, t: f64, tool: Vec3) -> Output {
+        let mut out = Output::default();
+        for i in 0..self.humans.len() {
+            self.claimed.iter_mut().for_each(|c| *c = false);
+            for (j, (_, other)) in self.humans.iter().enumerate() {
+                if j != i
+                    && let Some(b) = other.claim()
+                {
+                    self.claimed[b] = true;
+                }
+            }
+            let view = View {
+                t,
+                tool,
+                boxes: &self.boxes,
+                tied: &self.tied,
+                claimed: &self.claimed,
+            };
+            let (id, human) = &mut self.humans[i];
+            if let Some(ev) = human.step(&view) {
+                let goal = match ev {
+                    HumanEvent::Tied { goal } => goal,
+                    HumanEvent::AllTied => {
+                        (0..self.tied.len()).find(|&b| !self.tied[b]).unwrap_or(0)
+                    }
+                };
+                self.tied[goal] = true;
+                out.events.push(TaskEvent::Tied {
+                    human: id.clone(),
+                    goal: self.goal_ids[goal].clone(),
+                });
+            }
+        }
+        if t + 1e-9 >= self.next_sample {
+            self.next_sample += self.period;
+            for (id, human) in &self.humans {
+                let n = Vec3::new(
+                    self.noise.normal(),
+                    self.noise.normal(),
+                    self.noise.normal(),
+                ) * self.noise_sd;
+                out.samples.push((
+                    id.clone(),
+                    HandSample {
+                        position: (human.hand() + n).into(),
+                        confidence: 1.0,
+                    },
+                ));
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn people_reach_tie_every_box_and_are_sampled_at_the_tracker_rate() {
+        let scene = Scene::default();
+        let mut sim = SimPeople::new(&scene, 1, 0).unwrap();
+        let far = Vec3::new(0.0, 0.0, 1.0);
+        let (mut samples, mut ties) = (0, vec![]);
+        for k in 0..12_000u32 {
+            let out = sim.step(f64::from(k) * 0.01, far);
+            samples += out.samples.len();
+            ties.extend(out.events);
+            if sim.all_tied() {
+                break;
+            }
+        }
+        assert!(sim.all_tied());
+        assert_eq!(ties.len(), 4);
+        // 30 Hz from the first tick.
+        assert!(samples > 30 * 20, "{samples}");
+    }
+}
