@@ -222,3 +222,78 @@ fn a_trial_prints_its_events_and_can_trace() {
     assert!(text.starts_with("t,tool_x,tool_y,tool_z,hand0_x,hand0_y,hand0_z,p0_box1,"));
     assert!(text.lines().count() > 3000);
 }
+
+#[test]
+fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
+    let stdout = ok(hrc(&["run", "--algorithm", "hindsight", "--speed", "20"]));
+    assert!(stdout.contains("completed in"), "{stdout}");
+    let metric = |name: &str| -> f64 {
+        let line = stdout
+            .lines()
+            .find(|l| l.starts_with(name))
+            .unwrap_or_else(|| panic!("no {name} in {stdout}"));
+        line.split_whitespace().nth(1).unwrap().parse().unwrap()
+    };
+    assert_eq!(metric("boxes_completed"), 4.0);
+    assert_eq!(metric("collision_time_pct"), 0.0);
+    assert!(
+        stdout.contains("robot done") && stdout.contains("h1 tied"),
+        "{stdout}"
+    );
+}
+
+/// `hrc run --listen` in one process, `hrc belief --connect` from another, over loopback TCP.
+#[test]
+fn the_belief_can_be_queried_from_another_process_mid_trial() {
+    let port = 20_000 + std::process::id() % 20_000;
+    let endpoint = format!("tcp/127.0.0.1:{port}");
+    let mut stack = Command::new(env!("CARGO_BIN_EXE_hrc"))
+        .args([
+            "run",
+            "--algorithm",
+            "hindsight",
+            "--speed",
+            "2",
+            "--listen",
+            &endpoint,
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(20);
+    let answer = loop {
+        let out = hrc(&[
+            "belief",
+            "--connect",
+            &endpoint,
+            "--human",
+            "h1",
+            "--json",
+            "--timeout-ms",
+            "500",
+        ]);
+        if out.status.success() {
+            break String::from_utf8(out.stdout).unwrap();
+        }
+        assert!(
+            std::time::Instant::now() < deadline,
+            "no belief within 20 s: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        std::thread::sleep(std::time::Duration::from_millis(200));
+    };
+    let _ = stack.kill();
+    let _ = stack.wait();
+    let v: serde_json::Value = serde_json::from_str(answer.lines().next().unwrap()).unwrap();
+    assert_eq!(v["body"]["human"], "h1");
+    let goals = v["body"]["goals"].as_array().unwrap();
+    assert!(!goals.is_empty() && goals.len() <= 4);
+    let total: f64 = goals.iter().map(|g| g["p"].as_f64().unwrap()).sum();
+    assert!((total - 1.0).abs() < 1e-9, "{answer}");
+    assert!(
+        goals
+            .iter()
+            .all(|g| (0.0..=1.0).contains(&g["p"].as_f64().unwrap()))
+    );
+}

@@ -1,6 +1,8 @@
 //! The subcommands, one module each.
 
+mod belief;
 mod predict;
+mod run;
 mod study;
 mod trial;
 
@@ -22,20 +24,26 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// The paper's within-subjects study on the simulated cell (the default).
+    /// The whole stack in one process on the simulated cell (the default): one trial per algorithm.
+    Run(run::Args),
+    /// The paper's within-subjects study on the simulated cell.
     Study(study::Args),
     /// Goal probabilities for a recorded hand track, as CSV on stdout.
     Predict(predict::Args),
     /// One simulated trial: its task events and metrics, optionally a per-tick trace.
     Trial(trial::Args),
+    /// The current belief over a person's goals, from the bus.
+    Belief(belief::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
+        Some(Command::Run(args)) => run::run(args),
         Some(Command::Study(args)) => study::run(args),
         Some(Command::Predict(args)) => predict::run(args),
         Some(Command::Trial(args)) => trial::run(args),
-        None => study::run(study::Args::default()),
+        Some(Command::Belief(args)) => belief::run(args),
+        None => run::run(run::Args::default()),
     }
 }
 

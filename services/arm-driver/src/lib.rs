@@ -59,6 +59,7 @@ pub async fn run<B: ArmBackend>(
     let every = (driver.config().rate_hz / driver.config().state_rate_hz)
         .round()
         .max(1.0) as u64;
+    let _alive = node.announce().await?;
     tracing::info!(arm = %arm, rate_hz = driver.config().rate_hz, watchdog_ms = driver.config().watchdog * 1e3, "arm driver up");
 
     let mut next = clock.now() + period;

@@ -58,6 +58,17 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
     };
     let start = next_state(&states).await;
     assert_eq!(start.mode, ArmMode::Holding);
+    // It announced itself.
+    let alive = session
+        .liveliness()
+        .get(keys.alive_service(Service::ArmDriver))
+        .timeout(Duration::from_secs(2))
+        .await
+        .unwrap();
+    assert!(
+        alive.recv_async().await.is_ok_and(|r| r.result().is_ok()),
+        "the arm driver's liveliness token"
+    );
 
     // 0.5 s of commands at 100 Hz toward +x at 0.1 m/s.
     let mut cmds: Publisher<ArmCommand> =

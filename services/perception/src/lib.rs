@@ -18,7 +18,7 @@ pub mod sim;
 
 use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{HandSample, RobotState, TaskEventMsg, TrackerJson};
+use hrc_msgs::msg::{HandSample, RobotState, TaskEvent, TaskEventMsg, TrackerJson};
 use hrc_msgs::{ArmId, HumanId};
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
@@ -47,7 +47,8 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
 /// Before the arm reports where it is, the simulated people see it far away, above its base.
 const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
 
-/// Run the simulated people at `rate_hz` (cell time) until `stop`.
+/// Run the simulated people at `rate_hz` (cell time) until `stop`; returns them, with the trial's
+/// ground-truth metrics.
 pub async fn run_sim(
     node: &Node,
     arm: &ArmId,
@@ -56,12 +57,17 @@ pub async fn run_sim(
     mut clock: Clock,
     counters: Arc<Counters>,
     stop: impl Future<Output = ()>,
-) -> Result<(), NodeError> {
+) -> Result<sim::SimPeople, NodeError> {
     let keys = &node.keys;
     let states = node
         .session
         .declare_subscriber(keys.robot_state(arm))
         .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .map_err(zerr)?;
+    let robot_events = node
+        .session
+        .declare_subscriber(keys.task_events())
         .await
         .map_err(zerr)?;
     let mut hands = BTreeMap::new();
@@ -85,7 +91,21 @@ pub async fn run_sim(
             sample = states.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode::<RobotState>(&sample) {
-                    Ok(env) => tool = Vec3::from(env.body.tool),
+                    Ok(env) => {
+                        tool = Vec3::from(env.body.tool);
+                        people.set_joints(env.body.joints);
+                    }
+                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            sample = robot_events.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<TaskEventMsg>(&sample) {
+                    Ok(env) => match &env.body.event {
+                        TaskEvent::Stamped { goal } => people.on_robot_event(Some(goal), env.stamp),
+                        TaskEvent::RobotDone => people.on_robot_event(None, env.stamp),
+                        _ => {}
+                    },
                     Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
                 }
             }
@@ -108,7 +128,7 @@ pub async fn run_sim(
             }
         }
     }
-    Ok(())
+    Ok(people)
 }
 
 /// Replay `samples` as `human`'s hand, `speed` times recorded speed, looping if asked, until `stop`

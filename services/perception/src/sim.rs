@@ -2,11 +2,14 @@
 //! state, their hands sampled at the tracker rate with the tracker's noise. No I/O.
 
 use hrc_core::Vec3;
+use hrc_core::metrics::{Tick, TrialMetrics, TrialRecorder};
 use hrc_core::rng::Rng;
 use hrc_msgs::msg::{HandSample, TaskEvent};
 use hrc_msgs::{GoalId, HumanId};
+use hrc_sim::arm::distance_to_arm;
 use hrc_sim::human::{HumanEvent, SimHuman, View};
 use hrc_sim::scene::Scene;
+use hrc_sim::wam::{Joints, Wam};
 
 pub struct SimPeople {
     humans: Vec<(HumanId, SimHuman)>,
@@ -18,6 +21,15 @@ pub struct SimPeople {
     noise_sd: f64,
     period: f64,
     next_sample: f64,
+    // Ground truth for the paper's metrics: only the simulation knows true hands and who is idle.
+    recorder: TrialRecorder,
+    wam: Wam,
+    link_radii: [f64; 4],
+    joints: Option<Joints>,
+    last_t: Option<f64>,
+    robot_done: Option<f64>,
+    human_done: Option<f64>,
+    stamped: Vec<bool>,
 }
 
 /// What one step produced.
@@ -70,7 +82,48 @@ impl SimPeople {
             noise_sd: scene.sim.tracker_noise,
             period: 1.0 / scene.sim.tracker_rate,
             next_sample: 0.0,
+            recorder: TrialRecorder::new(scene.sim.collision_distance),
+            wam: Wam::new(scene.robot.arm.tool_length),
+            link_radii: scene.robot.arm.link_radii,
+            joints: None,
+            last_t: None,
+            robot_done: None,
+            human_done: None,
+            stamped: vec![false; n],
         })
+    }
+
+    /// The arm's joints, from robot state (for the whole-arm distance).
+    pub fn set_joints(&mut self, q: [f64; 7]) {
+        self.joints = Some(Joints::from(q));
+    }
+
+    /// A box was stamped; or the robot finished (`goal = None`) at `t`.
+    pub fn on_robot_event(&mut self, goal: Option<&GoalId>, t: f64) {
+        match goal {
+            Some(g) => {
+                if let Some(i) = self.goal_ids.iter().position(|id| id == g) {
+                    self.stamped[i] = true;
+                }
+            }
+            None => self.robot_done = Some(self.robot_done.unwrap_or(t)),
+        }
+    }
+
+    pub fn robot_done(&self) -> bool {
+        self.robot_done.is_some()
+    }
+
+    /// The paper's metrics so far (a trial cut off at `t` counts its times up to `t`).
+    pub fn metrics(&self, t: f64) -> TrialMetrics {
+        let done = (0..self.tied.len())
+            .filter(|&b| self.tied[b] && self.stamped[b])
+            .count();
+        self.recorder.finish(
+            self.robot_done.unwrap_or(t),
+            self.human_done.unwrap_or(t),
+            done,
+        )
     }
 
     pub fn all_tied(&self) -> bool {
@@ -115,6 +168,30 @@ impl SimPeople {
                 });
             }
         }
+        if self.all_tied() && self.human_done.is_none() {
+            self.human_done = Some(t);
+        }
+        let hands: Vec<Vec3> = self.humans.iter().map(|(_, h)| h.hand()).collect();
+        let arm_distance = match &self.joints {
+            Some(q) => {
+                let frames = self.wam.frames(q);
+                hands
+                    .iter()
+                    .map(|h| distance_to_arm(&frames, self.link_radii, h))
+                    .fold(f64::INFINITY, f64::min)
+            }
+            None => f64::INFINITY,
+        };
+        let dt = self.last_t.map_or(0.0, |last| t - last);
+        self.last_t = Some(t);
+        self.recorder.record(&Tick {
+            dt,
+            hands: &hands,
+            ee: tool,
+            arm_distance,
+            idle_humans: self.humans.iter().filter(|(_, h)| h.is_idle()).count(),
+            robot_working: self.robot_done.is_none(),
+        });
         if t + 1e-9 >= self.next_sample {
             self.next_sample += self.period;
             for (id, human) in &self.humans {

@@ -218,6 +218,25 @@ impl JointLimiter {
     }
 }
 
+/// Minimum distance from `point` to an arm in the pose `frames`, its links capsules of `radii`
+/// (upper arm, elbow, forearm, wrist and tool).
+pub fn distance_to_arm(frames: &Frames, radii: [f64; 4], point: &Vec3) -> f64 {
+    let o = &frames.origins;
+    let segments = [
+        (o[0], o[3], radii[0]),
+        (o[3], o[4], radii[1]),
+        (o[4], o[5], radii[2]),
+        (o[5], frames.tool, radii[3]),
+    ];
+    let p = Point3::from(*point);
+    segments
+        .iter()
+        .map(|&(a, b, radius)| {
+            Capsule::new(Point3::from(a), Point3::from(b), radius).distance_to_local_point(&p, true)
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 fn clamp_to_limits(mut q: Joints) -> Joints {
     for i in 0..DOF {
         q[i] = q[i].clamp(JOINT_LIMITS[i].0, JOINT_LIMITS[i].1);

@@ -1,0 +1,105 @@
+//! `hrc belief`: the current belief of a person (or everyone), from any machine that can reach the bus.
+
+use hrc_msgs::msg::BeliefMsg;
+use hrc_msgs::{CellId, HumanId, Keys};
+use hrc_node::CommonArgs;
+use hrc_node::session::zenoh_config;
+use std::time::Duration;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[arg(long, default_value = "cell1")]
+    cell: CellId,
+    /// Whose belief; everyone's if absent.
+    #[arg(long)]
+    human: Option<HumanId>,
+    /// Print the service's JSON as it comes (one object per line).
+    #[arg(long)]
+    json: bool,
+    /// Where the bus is, e.g. tcp/127.0.0.1:7447 (a router, or `hrc run --listen`).
+    #[arg(long, short = 'e')]
+    connect: Vec<String>,
+    /// How long to wait for answers, ms.
+    #[arg(long, default_value_t = 2000)]
+    timeout_ms: u64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(query(args))
+}
+
+async fn query(args: Args) -> anyhow::Result<()> {
+    hrc_node::log::init_with_default("warn");
+    let mut common = CommonArgs::local(args.cell.clone());
+    common.mode = Some("client".into());
+    common.connect = args.connect.clone();
+    common.cfg.clear();
+    anyhow::ensure!(
+        !common.connect.is_empty(),
+        "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
+    );
+    let session = zenoh::open(zenoh_config(&common)?)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot reach the bus at {}: {e}", args.connect.join(", ")))?;
+    let keys = Keys::new(&args.cell);
+    let key = args
+        .human
+        .as_ref()
+        .map_or_else(|| keys.beliefs(), |h| keys.belief(h));
+    let selector = if args.json {
+        format!("{key}?format=json")
+    } else {
+        key
+    };
+    let replies = session
+        .get(&selector)
+        .timeout(Duration::from_millis(args.timeout_ms))
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut answered = 0;
+    while let Ok(reply) = replies.recv_async().await {
+        match reply.result() {
+            Ok(sample) if args.json => {
+                println!(
+                    "{}",
+                    sample
+                        .payload()
+                        .try_to_string()
+                        .map_err(|e| anyhow::anyhow!("{e}"))?
+                );
+                answered += 1;
+            }
+            Ok(sample) => {
+                let env = hrc_msgs::decode::<BeliefMsg>(&sample.payload().to_bytes())?;
+                let b = &env.body;
+                let goals: Vec<String> = b
+                    .goals
+                    .iter()
+                    .map(|g| format!("{} {:.3}", g.goal, g.p))
+                    .collect();
+                println!(
+                    "{} at {:.2} s (hand sample {}): {}",
+                    b.human,
+                    env.stamp,
+                    b.hand_seq,
+                    goals.join(", ")
+                );
+                answered += 1;
+            }
+            Err(e) => anyhow::bail!(
+                "intent refused the query: {}",
+                e.payload().try_to_string().unwrap_or_default()
+            ),
+        }
+    }
+    anyhow::ensure!(
+        answered > 0,
+        "no belief for {selector}: is intent running on cell {} and has it seen a hand?",
+        args.cell
+    );
+    Ok(())
+}

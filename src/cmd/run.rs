@@ -1,0 +1,329 @@
+//! `hrc run`: the whole stack in one process — perception (simulated people), intent, planner and the
+//! arm driver (simulated WAM), each its own service on one in-process zenoh session, all following one
+//! accelerated simulation clock. One trial per algorithm, live task events, the paper's metrics.
+//! `--listen tcp/127.0.0.1:7447` lets outside clients (`hrc belief`, Python) join the same bus.
+
+use super::load_scene;
+use anyhow::Context as _;
+use hrc_arm_driver::backend::SimWam;
+use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_core::metrics::TrialMetrics;
+use hrc_core::policy::PolicyKind;
+use hrc_intent::state::Intent;
+use hrc_msgs::msg::{GoalSet, GoalState, TaskEvent, TaskEventMsg};
+use hrc_msgs::{ArmId, CellId, Keys, Service};
+use hrc_node::clock::ClockSource;
+use hrc_node::session::zenoh_config;
+use hrc_node::wire::decode;
+use hrc_node::{Clock, CommonArgs, Node, Rejects};
+use hrc_perception::sim::SimPeople;
+use hrc_planner::state::{Planner, PlannerConfig};
+use hrc_sim::arm::SimArm;
+use hrc_sim::scene::Scene;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// One algorithm (hindsight, predict_then_act, control); all three if absent.
+    #[arg(long)]
+    algorithm: Option<PolicyKind>,
+    /// Which simulated participant of the study (1-based), and the study's seed.
+    #[arg(long, default_value_t = 1)]
+    participant: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 10.0)]
+    speed: f64,
+    /// The cell's id on the bus.
+    #[arg(long, default_value = "cell1")]
+    cell: CellId,
+    /// Also listen on these endpoints so outside clients can join, e.g. tcp/127.0.0.1:7447.
+    #[arg(long)]
+    listen: Vec<String>,
+}
+
+impl Default for Args {
+    fn default() -> Self {
+        Self {
+            algorithm: None,
+            participant: 1,
+            seed: 1,
+            scene: None,
+            speed: 10.0,
+            cell: "cell1".parse().expect("valid id"),
+            listen: vec![],
+        }
+    }
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(args.participant > 0, "--participant is 1-based");
+    anyhow::ensure!(
+        args.speed > 0.0 && args.speed.is_finite(),
+        "--speed must be positive"
+    );
+    let scene = load_scene(args.scene.as_deref())?;
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(run_all(args, scene))
+}
+
+async fn run_all(args: Args, scene: Scene) -> anyhow::Result<()> {
+    // The terminal shows the trial; the services' own logs only when something is wrong (or RUST_LOG).
+    hrc_node::log::init_with_default("warn");
+    let mut common = CommonArgs::local(args.cell.clone());
+    if !args.listen.is_empty() {
+        common.listen = args.listen.clone();
+        common.cfg.clear();
+    }
+    let session = zenoh::open(zenoh_config(&common)?)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    let algorithms = args.algorithm.map_or(PolicyKind::ALL.to_vec(), |a| vec![a]);
+    println!(
+        "hrc run: perception, intent, planner and arm driver on one zenoh session, cell {}, participant {} (seed {}), {}× real time{}",
+        args.cell,
+        args.participant,
+        args.seed,
+        args.speed,
+        if args.listen.is_empty() {
+            String::new()
+        } else {
+            format!(", listening on {}", args.listen.join(", "))
+        }
+    );
+    let mut results = vec![];
+    for algorithm in algorithms {
+        println!("\n{algorithm}:");
+        let (metrics, completed, wall) = trial(&session, &common, &scene, &args, algorithm).await?;
+        println!(
+            "  {} in {wall:.1} s of wall time",
+            if completed {
+                "completed"
+            } else {
+                "NOT completed before the time limit"
+            }
+        );
+        results.push((algorithm, metrics));
+    }
+    println!(
+        "\n{:<20} {}",
+        "metric",
+        results
+            .iter()
+            .map(|(a, _)| format!("{:>17}", a.name()))
+            .collect::<String>()
+    );
+    for (i, name) in TrialMetrics::NAMES.iter().enumerate() {
+        println!(
+            "{name:<20} {}",
+            results
+                .iter()
+                .map(|(_, m)| format!("{:>17.3}", m.into_array()[i]))
+                .collect::<String>()
+        );
+    }
+    Ok(())
+}
+
+fn goal_set(scene: &Scene) -> anyhow::Result<GoalSet> {
+    let goals = scene
+        .goals
+        .iter()
+        .map(|g| {
+            Ok(GoalState {
+                id: g.name.parse()?,
+                position: g.position,
+                human_done: false,
+                robot_done: false,
+            })
+        })
+        .collect::<anyhow::Result<_>>()?;
+    Ok(GoalSet { goals })
+}
+
+/// One trial: fresh services on the shared session, a fresh clock from 0.
+async fn trial(
+    session: &zenoh::Session,
+    common: &CommonArgs,
+    scene: &Scene,
+    args: &Args,
+    algorithm: PolicyKind,
+) -> anyhow::Result<(TrialMetrics, bool, f64)> {
+    let keys = Keys::new(&common.cell);
+    let arm: ArmId = "wam".parse()?;
+    let (stop_tx, stop_rx) = tokio::sync::watch::channel(false);
+    let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
+        let _ = rx.wait_for(|s| *s).await;
+    };
+    let clock_rejects = Arc::new(Rejects::new("clock tick"));
+    let follow = || Clock::follow(session, &keys, clock_rejects.clone());
+
+    // The arm driver.
+    let sim_arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home())
+        .context("placing the simulated arm")?;
+    let driver = Driver::new(
+        SimWam::at(*sim_arm.joints()),
+        DriverConfig {
+            arm: scene.robot.arm.clone(),
+            ..DriverConfig::default()
+        },
+    );
+    let node = Node::on(session.clone(), common, Service::ArmDriver).await?;
+    let (a, clock, stop) = (arm.clone(), follow().await?, stopped(stop_rx.clone()));
+    let driver_task = tokio::spawn(async move {
+        hrc_arm_driver::run(
+            &node,
+            &a,
+            driver,
+            clock,
+            Arc::new(hrc_arm_driver::Counters::default()),
+            stop,
+        )
+        .await
+    });
+
+    // Intent.
+    let mut intent = Intent::new(scene.predictor.clone(), 60.0);
+    intent.set_goals(&goal_set(scene)?)?;
+    let node = Node::on(session.clone(), common, Service::Intent).await?;
+    let stop = stopped(stop_rx.clone());
+    let intent_task = tokio::spawn(async move {
+        hrc_intent::run(
+            &node,
+            intent,
+            Arc::new(hrc_intent::Counters::default()),
+            stop,
+        )
+        .await
+    });
+
+    // The planner.
+    let planner = Planner::new(
+        scene,
+        PlannerConfig {
+            algorithm,
+            seed: args.seed,
+            rate_hz: 1.0 / scene.sim.dt,
+            ..PlannerConfig::default()
+        },
+    )?;
+    let node = Node::on(session.clone(), common, Service::Planner).await?;
+    let (a, clock, stop) = (arm.clone(), follow().await?, stopped(stop_rx.clone()));
+    let planner_task = tokio::spawn(async move {
+        hrc_planner::run(
+            &node,
+            &a,
+            planner,
+            clock,
+            Arc::new(hrc_planner::Counters::default()),
+            stop,
+        )
+        .await
+    });
+
+    // Perception: the simulated people.
+    let people = SimPeople::new(scene, args.seed, args.participant - 1)?;
+    let node = Node::on(session.clone(), common, Service::Perception).await?;
+    let (a, clock, stop, rate) = (
+        arm.clone(),
+        follow().await?,
+        stopped(stop_rx.clone()),
+        1.0 / scene.sim.dt,
+    );
+    let perception_task = tokio::spawn(async move {
+        hrc_perception::run_sim(
+            &node,
+            &a,
+            people,
+            rate,
+            clock,
+            Arc::new(hrc_perception::Counters::default()),
+            stop,
+        )
+        .await
+    });
+
+    // Wait until every service is up (its liveliness token answers), then start the clock.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let mut up = std::collections::BTreeSet::new();
+        let replies = session
+            .liveliness()
+            .get(keys.alive_all())
+            .timeout(Duration::from_millis(500))
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        while let Ok(reply) = replies.recv_async().await {
+            if let Ok(token) = reply.result()
+                && let Some(hrc_msgs::keys::Key::Alive(service, _)) =
+                    keys.parse(token.key_expr().as_str())
+            {
+                up.insert(service);
+            }
+        }
+        if up.len() == Service::ALL.len() {
+            break;
+        }
+        anyhow::ensure!(
+            Instant::now() < deadline,
+            "services did not come up: only {up:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    let events = session
+        .declare_subscriber(keys.task_events())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let now = follow().await?;
+    let source = ClockSource::new(session, &keys, args.speed, Duration::from_millis(1)).await?;
+    let clock_task = tokio::spawn(source.run(stopped(stop_rx.clone())));
+    let started = Instant::now();
+
+    let goals = scene.goals.len();
+    let (mut tied, mut robot_done) = (0, false);
+    let limit = scene.sim.max_trial_time;
+    while !(robot_done && tied >= goals) && now.now() < limit {
+        let Ok(sample) =
+            tokio::time::timeout(Duration::from_millis(200), events.recv_async()).await
+        else {
+            continue;
+        };
+        let Ok(sample) = sample else { break };
+        let Ok(env) = decode::<TaskEventMsg>(&sample) else {
+            continue;
+        };
+        let line = match &env.body.event {
+            TaskEvent::Committed { goal } => format!("robot heads for {goal}"),
+            TaskEvent::StampStarted { goal } => format!("robot stamps {goal}"),
+            TaskEvent::Stamped { goal } => format!("{goal} stamped"),
+            TaskEvent::RobotDone => {
+                robot_done = true;
+                "robot done".to_owned()
+            }
+            TaskEvent::Tied { human, goal } => {
+                tied += 1;
+                format!("{human} tied {goal}")
+            }
+            other => format!("{other:?}"),
+        };
+        println!("  {:7.2} s  {line}", env.stamp);
+    }
+    let end = now.now();
+    let wall = started.elapsed().as_secs_f64();
+    stop_tx.send(true)?;
+    let people = perception_task.await??;
+    planner_task.await??;
+    intent_task.await??;
+    driver_task.await??;
+    clock_task.await??;
+    Ok((people.metrics(end), robot_done && tied >= goals, wall))
+}
