@@ -225,7 +225,7 @@ fn a_trial_prints_its_events_and_can_trace() {
 
 #[test]
 fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
-    let stdout = ok(hrc(&["run", "--algorithm", "hindsight", "--speed", "20"]));
+    let stdout = ok(hrc(&["run", "--algorithm", "hindsight", "--speed", "10"]));
     assert!(stdout.contains("completed in"), "{stdout}");
     let metric = |name: &str| -> f64 {
         let line = stdout

@@ -1,7 +1,9 @@
 //! The subcommands, one module each.
 
 mod belief;
+mod clock;
 mod predict;
+mod router;
 mod run;
 mod study;
 mod trial;
@@ -34,6 +36,10 @@ enum Command {
     Trial(trial::Args),
     /// The current belief over a person's goals, from the bus.
     Belief(belief::Args),
+    /// A zenoh router for a cell whose services run as separate processes.
+    Router(router::Args),
+    /// Publish the cell's accelerated simulation clock.
+    Clock(clock::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -43,6 +49,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Predict(args)) => predict::run(args),
         Some(Command::Trial(args)) => trial::run(args),
         Some(Command::Belief(args)) => belief::run(args),
+        Some(Command::Router(args)) => router::run(args),
+        Some(Command::Clock(args)) => clock::run(args),
         None => run::run(run::Args::default()),
     }
 }

@@ -5,7 +5,9 @@
 //!
 //! - **sim** ([`sim::SimPeople`]): the scene's simulated people, who see the arm through
 //!   `hrc/{cell}/robot/{arm}/state`; hands at the tracker rate with its noise; ties published as
-//!   `tied` events on `hrc/{cell}/task/events`. People are `h1`, `h2`, … in scene order.
+//!   `tied` events on `hrc/{cell}/task/events`, and the goal set with its done flags on
+//!   `hrc/{cell}/scene/goals` on every tie and once a second, so a restarted intent catches up.
+//!   People are `h1`, `h2`, … in scene order.
 //! - **replay** ([`run_replay`]): a track file (CSV `t,x,y,z` or JSON Lines), at recorded speed or
 //!   scaled, optionally looping. Stamps are the track's own times (plus the loop offset), so intent
 //!   computes exactly what `hrc predict` computes on the same file.
@@ -79,8 +81,11 @@ pub async fn run_sim(
     }
     let mut events: Publisher<TaskEventMsg> =
         Publisher::declare(&node.session, keys.task_events(), Qos::State).await?;
+    let mut goals: Publisher<hrc_msgs::msg::GoalSet> =
+        Publisher::declare(&node.session, keys.goals(), Qos::State).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / rate_hz;
+    let mut next_goals = clock.now();
     let mut tool = Vec3::from(TOOL_UNKNOWN);
     let mut next = clock.now();
     tokio::pin!(stop);
@@ -116,9 +121,14 @@ pub async fn run_sim(
                         p.put(next, sample).await?;
                     }
                 }
+                let tied = !out.events.is_empty();
                 for event in out.events {
                     tracing::info!(?event, "person");
                     events.put(next, TaskEventMsg { event }).await?;
+                }
+                if tied || next >= next_goals {
+                    goals.put(next, people.goal_set()).await?;
+                    next_goals = next + 1.0;
                 }
                 next += period;
                 let now = clock.now();

@@ -110,6 +110,20 @@ impl SimPeople {
         }
     }
 
+    /// The goals as the simulation knows them: who is done with which box.
+    pub fn goal_set(&self) -> hrc_msgs::msg::GoalSet {
+        hrc_msgs::msg::GoalSet {
+            goals: (0..self.goal_ids.len())
+                .map(|i| hrc_msgs::msg::GoalState {
+                    id: self.goal_ids[i].clone(),
+                    position: self.boxes[i].into(),
+                    human_done: self.tied[i],
+                    robot_done: self.stamped[i],
+                })
+                .collect(),
+        }
+    }
+
     pub fn robot_done(&self) -> bool {
         self.robot_done.is_some()
     }

@@ -64,18 +64,16 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
     let plan_node = Node::on(session.clone(), &args, Service::Planner)
         .await
         .unwrap();
+    let plan_counters = Arc::new(hrc_planner::Counters::default());
     let plan = {
-        let (arm, clock, stop) = (arm_id.clone(), clock.clone(), stopped(stop_rx.clone()));
+        let (arm, clock, stop, counters) = (
+            arm_id.clone(),
+            clock.clone(),
+            stopped(stop_rx.clone()),
+            plan_counters.clone(),
+        );
         tokio::spawn(async move {
-            hrc_planner::run(
-                &plan_node,
-                &arm,
-                planner,
-                clock,
-                Arc::new(hrc_planner::Counters::default()),
-                stop,
-            )
-            .await
+            hrc_planner::run(&plan_node, &arm, planner, clock, counters, stop).await
         })
     };
 
@@ -136,6 +134,71 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
     assert!(
         (tool - box2).norm() > (home - box2).norm() - 0.05,
         "heading for the person's box: {tool:?}"
+    );
+
+    // Bad input on every key the planner reads: garbage, a wrong kind, a NaN belief, an unknown goal.
+    for _ in 0..5 {
+        session
+            .put(keys.belief(&h), b"garbage".to_vec())
+            .await
+            .unwrap();
+        session
+            .put(keys.robot_state(&arm_id), b"\x01\x04".to_vec())
+            .await
+            .unwrap();
+        session.put(keys.task_events(), b"".to_vec()).await.unwrap();
+    }
+    let mut nan = BeliefMsg {
+        human: h.clone(),
+        goals: vec![GoalProb {
+            goal: "box1".parse().unwrap(),
+            p: 1.0,
+        }],
+        hand_seq: 0,
+        hand: [f64::NAN, 0.0, 0.0],
+    };
+    session
+        .put(
+            keys.belief(&h),
+            hrc_msgs::encode(&hrc_msgs::Envelope {
+                seq: 1,
+                stamp: clock.now(),
+                body: nan.clone(),
+            })
+            .unwrap(),
+        )
+        .await
+        .unwrap();
+    nan.hand = [1.0, 0.0, -0.25];
+    nan.goals[0].goal = "box9".parse().unwrap();
+    let unknown = hrc_msgs::Envelope {
+        seq: 2,
+        stamp: clock.now() + 1.0,
+        body: nan,
+    };
+    session
+        .put(keys.belief(&h), hrc_msgs::encode(&unknown).unwrap())
+        .await
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(5);
+    // Robot state is a latest-value stream (a ring of one): garbage there may be overwritten by the next
+    // good state before the planner reads it, so only beliefs and events are counted exactly.
+    while (plan_counters.malformed.count() < 11 || plan_counters.refused_beliefs.count() < 1)
+        && Instant::now() < deadline
+    {
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    let malformed = plan_counters.malformed.count();
+    assert!(
+        (11..=16).contains(&malformed),
+        "5 beliefs + 1 NaN + 5 events, and up to 5 states: {malformed}"
+    );
+    assert_eq!(plan_counters.refused_beliefs.count(), 1, "the unknown goal");
+    let still = state(&states).await;
+    assert_eq!(
+        still.mode,
+        ArmMode::Moving,
+        "bad input does not stop the planner: {still:?}"
     );
 
     // Intent disappears: the arm holds.

@@ -1,0 +1,50 @@
+//! `hrc clock`: publish the cell's accelerated simulation clock, for services started with `--sim-clock`.
+
+use hrc_msgs::{CellId, Keys};
+use hrc_node::CommonArgs;
+use hrc_node::clock::ClockSource;
+use hrc_node::session::zenoh_config;
+use std::time::Duration;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[arg(long, default_value = "cell1")]
+    cell: CellId,
+    /// Simulated seconds per wall second.
+    #[arg(long, default_value_t = 10.0)]
+    speed: f64,
+    /// Where the bus is, e.g. tcp/127.0.0.1:7447.
+    #[arg(long, short = 'e')]
+    connect: Vec<String>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.speed > 0.0 && args.speed.is_finite(),
+        "--speed must be positive"
+    );
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        hrc_node::log::init();
+        let mut common = CommonArgs::local(args.cell.clone());
+        common.mode = Some("client".into());
+        common.connect = args.connect.clone();
+        common.cfg = vec!["connect/timeout_ms:-1".into()];
+        let session = zenoh::open(zenoh_config(&common)?)
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let source = ClockSource::new(
+            &session,
+            &Keys::new(&args.cell),
+            args.speed,
+            Duration::from_millis(1),
+        )
+        .await?;
+        tracing::info!(speed = args.speed, "clock running");
+        source.run(hrc_node::shutdown::signal()).await?;
+        Ok(())
+    })
+}

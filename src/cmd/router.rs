@@ -1,0 +1,38 @@
+//! `hrc router`: a zenoh router, for a cell whose services run as separate processes or hosts.
+//! Ours rather than `zenohd`: the same zenoh build as the services, no plugins to load, nothing more
+//! to install.
+
+use hrc_node::CommonArgs;
+use hrc_node::session::zenoh_config;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Where to listen, e.g. tcp/0.0.0.0:7447 (repeatable).
+    #[arg(long, short = 'l', default_value = "tcp/127.0.0.1:7447")]
+    listen: Vec<String>,
+    /// Any zenoh setting as KEY:VALUE (repeatable).
+    #[arg(long = "cfg", value_name = "KEY:VALUE")]
+    cfg: Vec<String>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let runtime = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?;
+    runtime.block_on(async {
+        hrc_node::log::init();
+        let mut common = CommonArgs::local("router".parse()?);
+        common.mode = Some("router".into());
+        common.listen = args.listen.clone();
+        common.cfg = args.cfg.clone();
+        let session = zenoh::open(zenoh_config(&common)?)
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot start the router: {e}"))?;
+        tracing::info!(listen = ?args.listen, zid = %session.zid(), "router up");
+        hrc_node::shutdown::signal().await;
+        tracing::info!("router stopping");
+        session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(())
+    })
+}

@@ -1,0 +1,272 @@
+//! The stack as a lab runs it: `hrc router`, the four service binaries and `hrc clock`, each its own
+//! OS process, clients of the router on loopback TCP, on a 5× simulation clock. This test watches
+//! from its own zenoh session. It checks a full hindsight trial (every box stamped and tied, no hand
+//! sample within 8 cm of the tool, a belief queried mid-trial is a distribution over the open boxes)
+//! and the faults: intent killed mid-trial holds the arm, and after intent restarts the trial
+//! completes; the planner killed lets the arm driver's watchdog stop the arm.
+
+use hrc_core::Vec3;
+use hrc_msgs::Keys;
+use hrc_msgs::keys::Key;
+use hrc_msgs::msg::{ArmMode, BeliefMsg, HandSample, RobotState, TaskEvent, TaskEventMsg};
+use hrc_node::CommonArgs;
+use hrc_node::session::zenoh_config;
+use hrc_node::wire::decode;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// A child process that is killed when the test is done with it, whatever happens.
+struct Proc(Child);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The service binaries live beside `hrc` in the target directory; build them if they are not there.
+fn service_bin(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_BIN_EXE_hrc"))
+        .parent()
+        .unwrap()
+        .to_path_buf();
+    let path = dir.join(name);
+    if !path.exists() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args([
+                "build",
+                "-p",
+                "hrc-perception",
+                "-p",
+                "hrc-intent",
+                "-p",
+                "hrc-planner",
+                "-p",
+                "hrc-arm-driver",
+            ])
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building the service binaries failed");
+    }
+    path
+}
+
+fn spawn(program: PathBuf, args: &[&str], log: &str) -> Proc {
+    let log = std::fs::File::create(
+        std::env::temp_dir().join(format!("hrc-stack-{}-{log}.log", std::process::id())),
+    )
+    .unwrap();
+    Proc(
+        Command::new(program)
+            .args(args)
+            .stdout(Stdio::null())
+            .stderr(log)
+            .spawn()
+            .unwrap(),
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn separate_processes_through_a_router_with_faults() {
+    let port = 30_000 + std::process::id() % 10_000;
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let cell = "stack";
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/gift-wrapping.toml");
+    let bus = [
+        "--mode",
+        "client",
+        "--connect",
+        ep.as_str(),
+        "--cell",
+        cell,
+        "--cfg",
+        "connect/timeout_ms:-1",
+    ];
+    let with = |extra: &[&str]| -> Vec<String> {
+        bus.iter().chain(extra).map(|s| s.to_string()).collect()
+    };
+    let svc = |name: &str, extra: &[&str], log: &str| {
+        let args = with(extra);
+        spawn(
+            service_bin(name),
+            &args.iter().map(String::as_str).collect::<Vec<_>>(),
+            log,
+        )
+    };
+
+    let _router = spawn(
+        PathBuf::from(env!("CARGO_BIN_EXE_hrc")),
+        &["router", "--listen", &ep],
+        "router",
+    );
+    let _driver = svc("hrc-arm-driver", &["--sim-clock"], "driver");
+    let mut intent = Some(svc("hrc-intent", &["--scene", scene], "intent"));
+    let mut planner = Some(svc(
+        "hrc-planner",
+        &["--scene", scene, "--algorithm", "hindsight", "--sim-clock"],
+        "planner",
+    ));
+    let _perception = svc(
+        "hrc-perception",
+        &["--scene", scene, "--sim-clock"],
+        "perception",
+    );
+
+    // Watch from our own session.
+    let mut me = CommonArgs::local(cell.parse().unwrap());
+    me.mode = Some("client".into());
+    me.connect = vec![ep.clone()];
+    me.cfg = vec!["connect/timeout_ms:-1".into()];
+    let session = zenoh::open(zenoh_config(&me).unwrap()).await.unwrap();
+    let keys = Keys::new(&cell.parse().unwrap());
+    let alive_services = || async {
+        let mut up = std::collections::BTreeSet::new();
+        let replies = session
+            .liveliness()
+            .get(keys.alive_all())
+            .timeout(Duration::from_millis(500))
+            .await
+            .unwrap();
+        while let Ok(r) = replies.recv_async().await {
+            if let Ok(s) = r.result()
+                && let Some(Key::Alive(service, _)) = keys.parse(s.key_expr().as_str())
+            {
+                up.insert(service);
+            }
+        }
+        up
+    };
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while alive_services().await.len() < 4 {
+        assert!(
+            Instant::now() < deadline,
+            "services did not come up: {:?}",
+            alive_services().await
+        );
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let events = session
+        .declare_subscriber(keys.task_events())
+        .await
+        .unwrap();
+    let states = session
+        .declare_subscriber(keys.robot_state(&"wam".parse().unwrap()))
+        .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .unwrap();
+    let hands = session
+        .declare_subscriber(keys.hands())
+        .with(zenoh::handlers::RingChannel::new(4))
+        .await
+        .unwrap();
+    let _clock = spawn(
+        PathBuf::from(env!("CARGO_BIN_EXE_hrc")),
+        &["clock", "--speed", "5", "--cell", cell, "--connect", &ep],
+        "clock",
+    );
+
+    let (mut tied, mut stamped, mut robot_done) = (0usize, 0usize, false);
+    let mut tool: Option<Vec3> = None;
+    let mut hand: Option<Vec3> = None;
+    let mut min_distance = f64::INFINITY;
+    let mut belief_checked = false;
+    let mut hold_after_intent_killed: Option<Duration> = None;
+    let mut killed_at: Option<Instant> = None;
+    let started = Instant::now();
+    while !(robot_done && tied == 4) {
+        assert!(
+            started.elapsed() < Duration::from_secs(120),
+            "trial not done after 120 s: {stamped} stamped, {tied} tied"
+        );
+        tokio::select! {
+            s = events.recv_async() => {
+                let env = decode::<TaskEventMsg>(&s.unwrap()).unwrap();
+                match env.body.event {
+                    TaskEvent::Stamped { .. } => stamped += 1,
+                    TaskEvent::Tied { .. } => tied += 1,
+                    TaskEvent::RobotDone => robot_done = true,
+                    _ => {}
+                }
+            }
+            s = states.recv_async() => {
+                let st: RobotState = decode::<RobotState>(&s.unwrap()).unwrap().body;
+                tool = Some(Vec3::from(st.tool));
+                if let (Some(at), None) = (killed_at, hold_after_intent_killed)
+                    && st.mode == ArmMode::Holding
+                    && Vec3::from(st.tool_velocity).norm() < 1e-9
+                {
+                    hold_after_intent_killed = Some(at.elapsed());
+                    // Bring intent back: the trial must still complete.
+                    intent = Some(svc("hrc-intent", &["--scene", scene], "intent2"));
+                }
+            }
+            s = hands.recv_async() => {
+                hand = Some(Vec3::from(decode::<HandSample>(&s.unwrap()).unwrap().body.position));
+            }
+        }
+        if let (Some(t), Some(h)) = (tool, hand) {
+            min_distance = min_distance.min((t - h).norm());
+        }
+        // Mid-trial, after the first stamp: a belief from the test process.
+        if stamped >= 1 && !belief_checked {
+            let replies = session
+                .get(keys.belief(&"h1".parse().unwrap()))
+                .timeout(Duration::from_secs(2))
+                .await
+                .unwrap();
+            let reply = replies.recv_async().await.expect("intent answers");
+            let b = hrc_msgs::decode::<BeliefMsg>(&reply.result().unwrap().payload().to_bytes())
+                .unwrap()
+                .body;
+            let total: f64 = b.goals.iter().map(|g| g.p).sum();
+            assert!(
+                (total - 1.0).abs() < 1e-9 && b.goals.len() == 4 - tied,
+                "{b:?} with {tied} tied"
+            );
+            belief_checked = true;
+        }
+        // After the second stamp: kill intent.
+        if stamped >= 2 && killed_at.is_none() {
+            drop(intent.take());
+            killed_at = Some(Instant::now());
+        }
+    }
+    assert!(belief_checked);
+    let hold = hold_after_intent_killed.expect("the arm was held after intent was killed");
+    assert!(hold < Duration::from_secs(5), "held only after {hold:?}");
+    assert!(
+        min_distance > 0.08,
+        "a hand sample came within {min_distance:.3} m of the tool"
+    );
+    assert_eq!((stamped, tied), (4, 4));
+
+    // Kill the planner: no more commands, the driver's watchdog stops and holds the arm.
+    drop(planner.take());
+    let gone = Instant::now();
+    loop {
+        let st = decode::<RobotState>(&states.recv_async().await.unwrap())
+            .unwrap()
+            .body;
+        if st.mode == ArmMode::Holding
+            && st
+                .fault
+                .as_deref()
+                .is_some_and(|f| f.contains("no command") || f.contains("expired"))
+        {
+            break;
+        }
+        assert!(
+            gone.elapsed() < Duration::from_secs(5),
+            "arm not stopped 5 s after the planner died: {st:?}"
+        );
+    }
+    eprintln!(
+        "trial done in {:.1} s wall; held {:.0} ms after intent was killed; watchdog stop {:.0} ms after the planner was killed; closest hand sample {:.3} m",
+        started.elapsed().as_secs_f64(),
+        hold.as_secs_f64() * 1e3,
+        gone.elapsed().as_secs_f64() * 1e3,
+        min_distance
+    );
+}
