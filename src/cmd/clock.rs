@@ -23,10 +23,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.speed > 0.0 && args.speed.is_finite(),
         "--speed must be positive"
     );
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
+    let runtime = super::runtime()?;
     runtime.block_on(async {
         hrc_node::log::init();
         let mut common = CommonArgs::local(args.cell.clone());

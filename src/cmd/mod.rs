@@ -55,6 +55,14 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// The async runtime of the commands that talk on the bus (zenoh needs a multi-thread runtime).
+fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
+    Ok(tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()?)
+}
+
 /// The scene from `path`, or the built-in gift-wrapping cell.
 fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
     match path {

@@ -10,7 +10,7 @@ use hrc_arm_driver::driver::{Driver, DriverConfig};
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
 use hrc_intent::state::Intent;
-use hrc_msgs::msg::{GoalSet, GoalState, TaskEvent, TaskEventMsg};
+use hrc_msgs::msg::{TaskEvent, TaskEventMsg};
 use hrc_msgs::{ArmId, CellId, Keys, Service};
 use hrc_node::clock::ClockSource;
 use hrc_node::session::zenoh_config;
@@ -69,10 +69,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         "--speed must be positive"
     );
     let scene = load_scene(args.scene.as_deref())?;
-    let runtime = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()?;
+    let runtime = super::runtime()?;
     runtime.block_on(run_all(args, scene))
 }
 
@@ -134,22 +131,6 @@ async fn run_all(args: Args, scene: Scene) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn goal_set(scene: &Scene) -> anyhow::Result<GoalSet> {
-    let goals = scene
-        .goals
-        .iter()
-        .map(|g| {
-            Ok(GoalState {
-                id: g.name.parse()?,
-                position: g.position,
-                human_done: false,
-                robot_done: false,
-            })
-        })
-        .collect::<anyhow::Result<_>>()?;
-    Ok(GoalSet { goals })
-}
-
 /// One trial: fresh services on the shared session, a fresh clock from 0.
 async fn trial(
     session: &zenoh::Session,
@@ -193,7 +174,7 @@ async fn trial(
 
     // Intent.
     let mut intent = Intent::new(scene.predictor.clone(), 60.0);
-    intent.set_goals(&goal_set(scene)?)?;
+    intent.set_goals(&hrc_intent::goal_set(scene)?)?;
     let node = Node::on(session.clone(), common, Service::Intent).await?;
     let stop = stopped(stop_rx.clone());
     let intent_task = tokio::spawn(async move {

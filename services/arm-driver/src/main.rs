@@ -63,16 +63,7 @@ async fn main() -> anyhow::Result<()> {
 
     let node = Node::open(&args.common, Service::ArmDriver).await?;
     let counters = Arc::new(Counters::default());
-    let clock = if args.sim_clock {
-        Clock::follow(
-            &node.session,
-            &node.keys,
-            Arc::new(hrc_node::Rejects::new("clock tick")),
-        )
-        .await?
-    } else {
-        Clock::wall()
-    };
+    let clock = Clock::for_node(&node, args.sim_clock).await?;
     run(
         &node,
         &args.arm,

@@ -54,6 +54,23 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
     NodeError::Zenoh(e.to_string())
 }
 
+/// A scene's goals as a goal set, nothing done yet.
+pub fn goal_set(scene: &hrc_sim::scene::Scene) -> Result<GoalSet, hrc_msgs::IdError> {
+    let goals = scene
+        .goals
+        .iter()
+        .map(|g| {
+            Ok(hrc_msgs::msg::GoalState {
+                id: g.name.parse()?,
+                position: g.position,
+                human_done: false,
+                robot_done: false,
+            })
+        })
+        .collect::<Result<Vec<_>, hrc_msgs::IdError>>()?;
+    Ok(GoalSet { goals })
+}
+
 /// Serve beliefs until `stop` resolves.
 pub async fn run(
     node: &Node,

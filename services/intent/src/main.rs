@@ -5,7 +5,6 @@ use hrc_core::predict::PredictorConfig;
 use hrc_intent::state::Intent;
 use hrc_intent::{Counters, run};
 use hrc_msgs::Service;
-use hrc_msgs::msg::{GoalSet, GoalState};
 use hrc_node::{CommonArgs, Node};
 use hrc_sim::scene::Scene;
 use std::path::PathBuf;
@@ -28,23 +27,6 @@ struct Args {
     history_seconds: f64,
 }
 
-/// A scene's goals as a goal set, nothing done yet.
-fn goal_set(scene: &Scene) -> anyhow::Result<GoalSet> {
-    let goals = scene
-        .goals
-        .iter()
-        .map(|g| {
-            Ok(GoalState {
-                id: g.name.parse()?,
-                position: g.position,
-                human_done: false,
-                robot_done: false,
-            })
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    Ok(GoalSet { goals })
-}
-
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
 async fn main() -> anyhow::Result<()> {
     hrc_node::log::init();
@@ -62,7 +44,7 @@ async fn main() -> anyhow::Result<()> {
         .map_or_else(PredictorConfig::default, |s| s.predictor.clone());
     let mut intent = Intent::new(config, args.history_seconds);
     if let Some(scene) = &scene {
-        intent.set_goals(&goal_set(scene)?)?;
+        intent.set_goals(&hrc_intent::goal_set(scene)?)?;
     }
     let node = Node::open(&args.common, Service::Intent).await?;
     run(

@@ -2,7 +2,7 @@
 
 use clap::{Parser, ValueEnum};
 use hrc_msgs::{ArmId, HumanId, Service};
-use hrc_node::{Clock, CommonArgs, Node, Rejects};
+use hrc_node::{Clock, CommonArgs, Node};
 use hrc_perception::{Counters, run_external, run_replay, run_sim, sim::SimPeople};
 use hrc_sim::scene::Scene;
 use std::path::PathBuf;
@@ -60,16 +60,7 @@ async fn main() -> anyhow::Result<()> {
     hrc_node::log::init();
     let args = Args::parse();
     let node = Node::open(&args.common, Service::Perception).await?;
-    let clock = if args.sim_clock {
-        Clock::follow(
-            &node.session,
-            &node.keys,
-            Arc::new(Rejects::new("clock tick")),
-        )
-        .await?
-    } else {
-        Clock::wall()
-    };
+    let clock = Clock::for_node(&node, args.sim_clock).await?;
     let counters = Arc::new(Counters::default());
     let stop = hrc_node::shutdown::signal();
     match args.source {

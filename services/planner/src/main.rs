@@ -3,7 +3,7 @@
 use clap::Parser;
 use hrc_core::policy::PolicyKind;
 use hrc_msgs::{ArmId, Service};
-use hrc_node::{Clock, CommonArgs, Node, Rejects};
+use hrc_node::{Clock, CommonArgs, Node};
 use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_planner::{Counters, run};
 use hrc_sim::scene::Scene;
@@ -62,16 +62,7 @@ async fn main() -> anyhow::Result<()> {
     };
     let planner = Planner::new(&scene, config)?;
     let node = Node::open(&args.common, Service::Planner).await?;
-    let clock = if args.sim_clock {
-        Clock::follow(
-            &node.session,
-            &node.keys,
-            Arc::new(Rejects::new("clock tick")),
-        )
-        .await?
-    } else {
-        Clock::wall()
-    };
+    let clock = Clock::for_node(&node, args.sim_clock).await?;
     run(
         &node,
         &args.arm,

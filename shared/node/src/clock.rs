@@ -60,6 +60,20 @@ impl Clock {
         Ok(Clock::Sim { rx })
     }
 
+    /// The clock a service runs on: the cell's simulation clock with `--sim-clock`, else wall time.
+    pub async fn for_node(node: &crate::Node, sim_clock: bool) -> Result<Self, NodeError> {
+        if sim_clock {
+            Self::follow(
+                &node.session,
+                &node.keys,
+                Arc::new(Rejects::new("clock tick")),
+            )
+            .await
+        } else {
+            Ok(Self::wall())
+        }
+    }
+
     /// Cell time, seconds.
     pub fn now(&self) -> f64 {
         match self {
