@@ -294,7 +294,11 @@ async fn trial(
                 tied += 1;
                 format!("{human} tied {goal}")
             }
-            other => format!("{other:?}"),
+            TaskEvent::TrialStarted { algorithm } => format!("trial started ({algorithm})"),
+            TaskEvent::TrialEnded { completed } => format!(
+                "trial ended{}",
+                if *completed { "" } else { " (incomplete)" }
+            ),
         };
         println!("  {:7.2} s  {line}", env.stamp);
     }

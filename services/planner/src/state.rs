@@ -75,6 +75,8 @@ pub struct Planner {
     tool: Option<Vec3>,
     intent_alive: bool,
     hold: Option<Hold>,
+    started: bool,
+    ended: bool,
     // Scratch for the policy input, in person order.
     beliefs: Vec<Belief>,
     hands: Vec<Vec3>,
@@ -103,6 +105,8 @@ impl Planner {
             tool: None,
             intent_alive: false,
             hold: Some(Hold::NoRobotState),
+            started: false,
+            ended: false,
             beliefs: vec![],
             hands: vec![],
         })
@@ -172,20 +176,32 @@ impl Planner {
         }
     }
 
-    /// One control tick at cell time `now`: the command to send, and what happened.
+    /// One control tick at cell time `now`: the command to send, and what happened. The trial starts
+    /// at the first tick the planner can act, and ends when the robot is done and every box is tied.
     pub fn tick(&mut self, now: f64) -> (ArmCommand, Option<TaskEvent>) {
         let expires = now + self.config.command_ttl;
+        let hold = ArmCommand {
+            action: ArmAction::Hold,
+            expires,
+            hand_seq: None,
+        };
         self.hold = self.hold_reason(now);
         let (Some(tool), None) = (self.tool, &self.hold) else {
-            return (
-                ArmCommand {
-                    action: ArmAction::Hold,
-                    expires,
-                    hand_seq: None,
-                },
-                None,
-            );
+            return (hold, None);
         };
+        if !self.started {
+            self.started = true;
+            return (
+                hold,
+                Some(TaskEvent::TrialStarted {
+                    algorithm: self.config.algorithm.name().to_owned(),
+                }),
+            );
+        }
+        if self.task.is_done() && !self.ended && self.human_open.iter().all(|open| !open) {
+            self.ended = true;
+            return (hold, Some(TaskEvent::TrialEnded { completed: true }));
+        }
         self.beliefs.clear();
         self.hands.clear();
         for p in self.people.values() {
@@ -295,8 +311,13 @@ mod tests {
                     .unwrap();
             }
             let (cmd, event) = planner.tick(t);
-            if let Some(TaskEvent::Stamped { goal }) = event {
-                stamped.push(goal.to_string());
+            match event {
+                Some(TaskEvent::Stamped { goal }) => stamped.push(goal.to_string()),
+                Some(TaskEvent::TrialStarted { algorithm }) => {
+                    assert_eq!((k, algorithm.as_str()), (0, "hindsight"));
+                    continue;
+                }
+                _ => {}
             }
             let ArmAction::Velocity(v) = cmd.action else {
                 panic!("held at {t}: {:?}", planner.hold())
@@ -334,6 +355,11 @@ mod tests {
         planner
             .on_belief(&belief(1, 0.0, [0.25; 4], [1.0, 0.0, -0.25]))
             .unwrap();
+        // The first tick it can act announces the trial; from the next one it moves.
+        assert!(matches!(
+            planner.tick(0.015).1,
+            Some(TaskEvent::TrialStarted { .. })
+        ));
         assert!(!hold(&mut planner, 0.02));
         // No belief for longer than the timeout: hold; a fresh one: resume.
         assert!(hold(&mut planner, 0.6));
