@@ -3,7 +3,7 @@
 
 use hrc_core::predict::GoalPredictor;
 use hrc_intent::state::Intent;
-use hrc_msgs::msg::{BeliefMsg, GoalSet, GoalState, HandSample};
+use hrc_msgs::msg::{BeliefMsg, HandSample};
 use hrc_msgs::{HumanId, Service};
 use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
@@ -13,21 +13,6 @@ use hrc_sim::scene::Scene;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
-
-fn goal_set(scene: &Scene) -> GoalSet {
-    GoalSet {
-        goals: scene
-            .goals
-            .iter()
-            .map(|g| GoalState {
-                id: g.name.parse().unwrap(),
-                position: g.position,
-                human_done: false,
-                robot_done: false,
-            })
-            .collect(),
-    }
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
@@ -48,7 +33,9 @@ async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
 
     // Intent with the scene's goals and predictor.
     let mut intent = Intent::new(scene.predictor.clone(), 60.0);
-    intent.set_goals(&goal_set(&scene)).unwrap();
+    intent
+        .set_goals(&hrc_intent::goal_set(&scene).unwrap())
+        .unwrap();
     let intent_node = Node::on(session.clone(), &args, Service::Intent)
         .await
         .unwrap();

@@ -5,7 +5,6 @@
 
 use hrc_intent::state::Intent;
 use hrc_msgs::Service;
-use hrc_msgs::msg::{GoalSet, GoalState};
 use hrc_node::session::zenoh_config;
 use hrc_node::{CommonArgs, Node};
 use hrc_sim::scene::Scene;
@@ -61,18 +60,7 @@ async fn a_python_tracker_feeds_perception_and_reads_the_belief_back() {
     let scene = Scene::default();
     let mut intent = Intent::new(scene.predictor.clone(), 60.0);
     intent
-        .set_goals(&GoalSet {
-            goals: scene
-                .goals
-                .iter()
-                .map(|g| GoalState {
-                    id: g.name.parse().unwrap(),
-                    position: g.position,
-                    human_done: false,
-                    robot_done: false,
-                })
-                .collect(),
-        })
+        .set_goals(&hrc_intent::goal_set(&scene).unwrap())
         .unwrap();
     let node = Node::on(session.clone(), &router, Service::Intent)
         .await
