@@ -53,7 +53,4 @@ impl Policy for Control {
     fn may_commit(&mut self, input: &PolicyInput, r: usize) -> bool {
         self.next(input) == Some(r)
     }
-    fn committed(&self) -> Option<usize> {
-        None
-    }
 }

@@ -95,10 +95,6 @@ pub trait Policy: Send {
     fn may_commit(&mut self, input: &PolicyInput, r: usize) -> bool;
     /// The robot finished robot goal `r`.
     fn on_achieved(&mut self, _r: usize) {}
-    /// The robot goal it is heading for, if it has committed to one (for events and displays).
-    fn committed(&self) -> Option<usize> {
-        None
-    }
 }
 
 /// The three algorithms of the study, by their names on the command line and in files.

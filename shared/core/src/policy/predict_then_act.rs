@@ -62,7 +62,4 @@ impl Policy for PredictThenAct {
             self.target = None;
         }
     }
-    fn committed(&self) -> Option<usize> {
-        self.target
-    }
 }
