@@ -297,3 +297,29 @@ fn the_belief_can_be_queried_from_another_process_mid_trial() {
             .all(|g| (0.0..=1.0).contains(&g["p"].as_f64().unwrap()))
     );
 }
+
+#[test]
+fn bench_study_reports_its_speed_as_json() {
+    let stdout = ok(hrc(&[
+        "bench",
+        "study",
+        "--participants",
+        "2",
+        "--repeat",
+        "1",
+        "--json",
+    ]));
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    assert_eq!(v["participants"], 2);
+    for key in [
+        "simulated_s",
+        "sim_s_per_wall_s_one_thread",
+        "sim_s_per_wall_s_all_cores",
+        "speedup",
+    ] {
+        assert!(
+            v[key].as_f64().is_some_and(|x| x > 0.0),
+            "{key} in {stdout}"
+        );
+    }
+}

@@ -1,6 +1,7 @@
 //! The subcommands, one module each.
 
 mod belief;
+mod bench;
 mod clock;
 mod predict;
 mod router;
@@ -40,6 +41,9 @@ enum Command {
     Router(router::Args),
     /// Publish the cell's accelerated simulation clock.
     Clock(clock::Args),
+    /// The project's own benchmarks.
+    #[command(subcommand)]
+    Bench(bench::Bench),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -51,6 +55,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Belief(args)) => belief::run(args),
         Some(Command::Router(args)) => router::run(args),
         Some(Command::Clock(args)) => clock::run(args),
+        Some(Command::Bench(b)) => bench::run(b),
         None => run::run(run::Args::default()),
     }
 }

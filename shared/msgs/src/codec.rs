@@ -47,13 +47,13 @@ pub struct EncodeError {
 /// Encode one message. Postcard cannot fail on these types; the error is there so that a future type
 /// that could is handled, not unwrapped.
 pub fn encode<M: Message>(env: &Envelope<M>) -> Result<Vec<u8>, EncodeError> {
-    let mut out = vec![WIRE_VERSION, M::KIND];
-    let body = postcard::to_allocvec(env).map_err(|e| EncodeError {
+    // One allocation: the header, then postcard straight behind it.
+    let mut out = Vec::with_capacity(64);
+    out.extend_from_slice(&[WIRE_VERSION, M::KIND]);
+    postcard::to_extend(env, out).map_err(|e| EncodeError {
         name: M::NAME,
         reason: e.to_string(),
-    })?;
-    out.extend_from_slice(&body);
-    Ok(out)
+    })
 }
 
 pub fn decode<M: Message>(bytes: &[u8]) -> Result<Envelope<M>, DecodeError> {

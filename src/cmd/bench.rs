@@ -1,0 +1,83 @@
+//! `hrc bench`: the project's own benchmarks that need more than one function call.
+//!
+//! - `hrc bench study`: the study's speed, simulated seconds per wall second, on one thread and on
+//!   every core, in the same run (so the speed-up is a ratio of two measurements taken side by side).
+
+use super::load_scene;
+use hrc_sim::study::{StudyConfig, run_study};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(clap::Subcommand, Debug)]
+pub enum Bench {
+    /// The study's speed on one thread and on every core.
+    Study(StudyArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct StudyArgs {
+    #[arg(long, default_value_t = 28)]
+    participants: usize,
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Repetitions of each measurement; the best is reported (the least disturbed by other work).
+    #[arg(long, default_value_t = 3)]
+    repeat: usize,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+pub fn run(bench: Bench) -> anyhow::Result<()> {
+    match bench {
+        Bench::Study(args) => study(args),
+    }
+}
+
+fn study(args: StudyArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.participants > 0 && args.repeat > 0,
+        "--participants and --repeat must be at least 1"
+    );
+    let scene = load_scene(args.scene.as_deref())?;
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let measure = |threads: usize| -> anyhow::Result<(f64, f64)> {
+        let config = StudyConfig {
+            participants: args.participants,
+            seed: args.seed,
+            threads,
+        };
+        let mut best = f64::INFINITY;
+        let mut simulated = 0.0;
+        for _ in 0..args.repeat {
+            let started = Instant::now();
+            let result = run_study(&scene, &config, |_, _| {})?;
+            best = best.min(started.elapsed().as_secs_f64());
+            simulated = result.rows.iter().map(|r| r.sim_time).sum();
+        }
+        Ok((simulated, best))
+    };
+    let (simulated, one) = measure(1)?;
+    let (_, all) = measure(cores)?;
+    let (rate_one, rate_all) = (simulated / one, simulated / all);
+    if args.json {
+        println!(
+            "{{\"participants\":{},\"simulated_s\":{simulated:.1},\"cores\":{cores},\"wall_s_one_thread\":{one:.4},\"wall_s_all_cores\":{all:.4},\"sim_s_per_wall_s_one_thread\":{rate_one:.0},\"sim_s_per_wall_s_all_cores\":{rate_all:.0},\"speedup\":{:.2}}}",
+            args.participants,
+            rate_all / rate_one
+        );
+    } else {
+        println!(
+            "study of {} participants: {simulated:.0} simulated s (best of {})",
+            args.participants, args.repeat
+        );
+        println!("  1 thread:   {one:.3} s wall, {rate_one:>8.0} simulated s per wall s");
+        println!(
+            "  {cores} threads:  {all:.3} s wall, {rate_all:>8.0} simulated s per wall s ({:.2}× one thread)",
+            rate_all / rate_one
+        );
+    }
+    Ok(())
+}
