@@ -7,7 +7,6 @@
 
 use hrc_core::Vec3;
 use hrc_msgs::Keys;
-use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{ArmMode, BeliefMsg, HandSample, RobotState, TaskEvent, TaskEventMsg};
 use hrc_node::CommonArgs;
 use hrc_node::session::zenoh_config;
@@ -122,21 +121,9 @@ async fn separate_processes_through_a_router_with_faults() {
     let session = zenoh::open(zenoh_config(&me).unwrap()).await.unwrap();
     let keys = Keys::new(&cell.parse().unwrap());
     let alive_services = || async {
-        let mut up = std::collections::BTreeSet::new();
-        let replies = session
-            .liveliness()
-            .get(keys.alive_all())
-            .timeout(Duration::from_millis(500))
+        hrc_node::session::alive_services(&session, &keys, Duration::from_millis(500))
             .await
-            .unwrap();
-        while let Ok(r) = replies.recv_async().await {
-            if let Ok(s) = r.result()
-                && let Some(Key::Alive(service, _)) = keys.parse(s.key_expr().as_str())
-            {
-                up.insert(service);
-            }
-        }
-        up
+            .unwrap()
     };
     let deadline = Instant::now() + Duration::from_secs(60);
     while alive_services().await.len() < 4 {

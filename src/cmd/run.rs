@@ -236,21 +236,8 @@ async fn trial(
     // Wait until every service is up (its liveliness token answers), then start the clock.
     let deadline = Instant::now() + Duration::from_secs(10);
     loop {
-        let mut up = std::collections::BTreeSet::new();
-        let replies = session
-            .liveliness()
-            .get(keys.alive_all())
-            .timeout(Duration::from_millis(500))
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        while let Ok(reply) = replies.recv_async().await {
-            if let Ok(token) = reply.result()
-                && let Some(hrc_msgs::keys::Key::Alive(service, _)) =
-                    keys.parse(token.key_expr().as_str())
-            {
-                up.insert(service);
-            }
-        }
+        let up =
+            hrc_node::session::alive_services(session, &keys, Duration::from_millis(500)).await?;
         if up.len() == Service::ALL.len() {
             break;
         }

@@ -16,6 +16,7 @@ use backend::ArmBackend;
 use driver::Driver;
 use hrc_msgs::ArmId;
 use hrc_msgs::msg::{ArmCommand, RobotState};
+use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
 use std::future::Future;
@@ -62,7 +63,7 @@ pub async fn run<B: ArmBackend>(
     let _alive = node.announce().await?;
     tracing::info!(arm = %arm, rate_hz = driver.config().rate_hz, watchdog_ms = driver.config().watchdog * 1e3, "arm driver up");
 
-    let mut next = clock.now() + period;
+    let mut ticker = Ticker::new(clock.now() + period, period);
     let mut ticks: u64 = 0;
     tokio::pin!(stop);
     loop {
@@ -80,18 +81,14 @@ pub async fn run<B: ArmBackend>(
                     Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
                 }
             }
-            _ = clock.sleep_until(next) => {
-                driver.tick(next, period);
+            _ = clock.sleep_until(ticker.due()) => {
+                let now = ticker.due();
+                driver.tick(now, period);
                 ticks += 1;
                 if ticks.is_multiple_of(every) {
-                    state.put(next, driver.state()).await?;
+                    state.put(now, driver.state()).await?;
                 }
-                next += period;
-                // After a stall (a suspended process, a slow machine), do not replay missed ticks.
-                let now = clock.now();
-                if next < now - 10.0 * period {
-                    next = now + period;
-                }
+                ticker.advance(clock.now());
             }
         }
     }

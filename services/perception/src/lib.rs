@@ -22,6 +22,7 @@ use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{HandSample, RobotState, TaskEvent, TaskEventMsg, TrackerJson};
 use hrc_msgs::{ArmId, HumanId};
+use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
 use hrc_sim::track::TrackSample;
@@ -87,7 +88,7 @@ pub async fn run_sim(
     let period = 1.0 / rate_hz;
     let mut next_goals = clock.now();
     let mut tool = Vec3::from(TOOL_UNKNOWN);
-    let mut next = clock.now();
+    let mut ticker = Ticker::new(clock.now(), period);
     tokio::pin!(stop);
     loop {
         tokio::select! {
@@ -114,27 +115,24 @@ pub async fn run_sim(
                     Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
                 }
             }
-            _ = clock.sleep_until(next) => {
-                let out = people.step(next, tool);
+            _ = clock.sleep_until(ticker.due()) => {
+                let now = ticker.due();
+                let out = people.step(now, tool);
                 for (id, sample) in out.samples {
                     if let Some(p) = hands.get_mut(&id) {
-                        p.put(next, sample).await?;
+                        p.put(now, sample).await?;
                     }
                 }
                 let tied = !out.events.is_empty();
                 for event in out.events {
                     tracing::info!(?event, "person");
-                    events.put(next, TaskEventMsg { event }).await?;
+                    events.put(now, TaskEventMsg { event }).await?;
                 }
-                if tied || next >= next_goals {
-                    goals.put(next, people.goal_set()).await?;
-                    next_goals = next + 1.0;
+                if tied || now >= next_goals {
+                    goals.put(now, people.goal_set()).await?;
+                    next_goals = now + 1.0;
                 }
-                next += period;
-                let now = clock.now();
-                if next < now - 10.0 * period {
-                    next = now + period;
-                }
+                ticker.advance(clock.now());
             }
         }
     }

@@ -13,6 +13,7 @@ pub mod state;
 
 use hrc_msgs::msg::{ArmCommand, BeliefMsg, RobotState, TaskEventMsg};
 use hrc_msgs::{ArmId, Service};
+use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
 use state::Planner;
@@ -82,7 +83,7 @@ pub async fn run(
     tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().rate_hz, "planner up");
 
     let mut intents: BTreeSet<String> = BTreeSet::new();
-    let mut next = clock.now() + period;
+    let mut ticker = Ticker::new(clock.now() + period, period);
     let mut held: Option<state::Hold> = None;
     tokio::pin!(stop);
     loop {
@@ -119,12 +120,13 @@ pub async fn run(
                     Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
                 }
             }
-            _ = clock.sleep_until(next) => {
-                let (cmd, event) = planner.tick(next);
-                commands.put(next, cmd).await?;
+            _ = clock.sleep_until(ticker.due()) => {
+                let now = ticker.due();
+                let (cmd, event) = planner.tick(now);
+                commands.put(now, cmd).await?;
                 if let Some(event) = event {
                     tracing::info!(?event, "task");
-                    events.put(next, TaskEventMsg { event }).await?;
+                    events.put(now, TaskEventMsg { event }).await?;
                 }
                 if planner.hold() != held.as_ref() {
                     held = planner.hold().cloned();
@@ -133,11 +135,7 @@ pub async fn run(
                         None => tracing::info!("resuming"),
                     }
                 }
-                next += period;
-                let now = clock.now();
-                if next < now - 10.0 * period {
-                    next = now + period;
-                }
+                ticker.advance(clock.now());
             }
         }
     }

@@ -202,10 +202,11 @@ impl Planner {
             self.ended = true;
             return (hold, Some(TaskEvent::TrialEnded { completed: true }));
         }
-        self.beliefs.clear();
+        // Copy into the reused scratch: no allocation per tick once the people are known.
+        self.beliefs.resize_with(self.people.len(), Belief::default);
         self.hands.clear();
-        for p in self.people.values() {
-            self.beliefs.push(p.belief.clone());
+        for (dst, p) in self.beliefs.iter_mut().zip(self.people.values()) {
+            dst.clone_from(&p.belief);
             self.hands.push(p.hand);
         }
         let hand_seq = self.people.values().map(|p| p.hand_seq).max();

@@ -100,9 +100,21 @@ pub enum PredictError {
 }
 
 /// A probability per goal, in the order the goals were given; achieved (inactive) goals hold 0.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Debug, Default, PartialEq)]
 pub struct Belief {
     probs: Vec<f64>,
+}
+
+/// `clone_from` reuses the buffer: control loops copy beliefs every tick without allocating.
+impl Clone for Belief {
+    fn clone(&self) -> Self {
+        Self {
+            probs: self.probs.clone(),
+        }
+    }
+    fn clone_from(&mut self, source: &Self) {
+        self.probs.clone_from(&source.probs);
+    }
 }
 
 impl Belief {

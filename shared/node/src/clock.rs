@@ -97,6 +97,41 @@ impl Clock {
     }
 }
 
+/// The cadence of a control loop in cell time: the time of the next tick, and what to do after one.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ticker {
+    next: f64,
+    period: f64,
+}
+
+impl Ticker {
+    /// Ticks every `period` seconds, the first at `first`.
+    pub fn new(first: f64, period: f64) -> Self {
+        Self {
+            next: first,
+            period,
+        }
+    }
+
+    /// Cell time of the next tick.
+    pub fn due(&self) -> f64 {
+        self.next
+    }
+
+    pub fn period(&self) -> f64 {
+        self.period
+    }
+
+    /// The tick at [`Self::due`] ran and it is now `now`: move to the next. After a stall of more than
+    /// ten periods (a suspended process, a slow machine) skip ahead instead of replaying missed ticks.
+    pub fn advance(&mut self, now: f64) {
+        self.next += self.period;
+        if self.next < now - 10.0 * self.period {
+            self.next = now + self.period;
+        }
+    }
+}
+
 /// Publishes the simulation clock: `rate` cell seconds per wall second, a tick every `period`.
 pub struct ClockSource {
     publisher: Publisher<ClockTick>,
@@ -136,5 +171,23 @@ impl ClockSource {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ticker_keeps_its_cadence_and_skips_after_a_stall() {
+        let mut t = Ticker::new(1.0, 0.01);
+        t.advance(1.0);
+        assert!((t.due() - 1.01).abs() < 1e-12);
+        // Five periods late: catch up tick by tick.
+        t.advance(1.06);
+        assert!((t.due() - 1.02).abs() < 1e-12);
+        // A second late: skip ahead rather than replay a hundred ticks.
+        t.advance(2.0);
+        assert!((t.due() - 2.01).abs() < 1e-12);
     }
 }

@@ -114,6 +114,30 @@ impl Node {
     }
 }
 
+/// The services of the cell whose liveliness token answers now (waiting at most `timeout`).
+pub async fn alive_services(
+    session: &zenoh::Session,
+    keys: &Keys,
+    timeout: std::time::Duration,
+) -> Result<std::collections::BTreeSet<Service>, NodeError> {
+    let replies = session
+        .liveliness()
+        .get(keys.alive_all())
+        .timeout(timeout)
+        .await
+        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    let mut up = std::collections::BTreeSet::new();
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(token) = reply.result()
+            && let Some(hrc_msgs::keys::Key::Alive(service, _)) =
+                keys.parse(token.key_expr().as_str())
+        {
+            up.insert(service);
+        }
+    }
+    Ok(up)
+}
+
 /// The host name when it is a valid id, else `pid-<pid>`.
 fn default_instance() -> InstanceId {
     let host = std::fs::read_to_string("/etc/hostname")

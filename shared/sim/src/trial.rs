@@ -166,7 +166,7 @@ pub fn run_trial_traced(
                 });
                 // Everyone's predictor learns that the box needs no more work from a person.
                 for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
-                    *belief = pred.remove_goal(goal)?.clone();
+                    belief.clone_from(pred.remove_goal(goal)?);
                 }
             }
             if !human_done[i] && tied.iter().all(|&x| x) {
@@ -185,7 +185,7 @@ pub fn run_trial_traced(
             for (i, pred) in predictors.iter_mut().enumerate() {
                 let noisy = hands[i]
                     + Vec3::new(noise.normal(), noise.normal(), noise.normal()) * sim.tracker_noise;
-                beliefs[i] = pred.observe(HandSample { t, position: noisy })?.clone();
+                beliefs[i].clone_from(pred.observe(HandSample { t, position: noisy })?);
                 tracked[i] = noisy;
             }
         }

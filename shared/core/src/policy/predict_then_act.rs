@@ -5,6 +5,7 @@
 use super::{Policy, PolicyInput, PolicyKind, closest};
 use crate::Vec3;
 use crate::cost::Attractor;
+use crate::predict::Belief;
 
 #[derive(Clone, Debug)]
 pub struct PredictThenAct {
@@ -23,19 +24,19 @@ impl PredictThenAct {
     }
 
     fn choose(&self, input: &PolicyInput) -> Option<usize> {
-        // Every human must be predicted confidently; a human with no goal left restricts nothing.
-        let mut predicted = Vec::with_capacity(input.people.beliefs.len());
-        for b in input.people.beliefs {
-            match b.argmax() {
-                Some((g, p)) if p >= self.threshold => predicted.push(g),
-                Some(_) => return None,
-                None => {}
-            }
+        // Every person must be predicted confidently; a person with no goal left restricts nothing.
+        let beliefs = input.people.beliefs;
+        if beliefs
+            .iter()
+            .any(|b| b.argmax().is_some_and(|(_, p)| p < self.threshold))
+        {
+            return None;
         }
         let allowed = input.open_goals().filter(|&r| {
-            predicted
+            beliefs
                 .iter()
-                .all(|&g| !input.restrictions.is_restricted(g, r))
+                .filter_map(Belief::argmax)
+                .all(|(g, _)| !input.restrictions.is_restricted(g, r))
         });
         closest(&input.ee, input.targets, allowed)
     }
