@@ -257,3 +257,61 @@ async fn separate_processes_through_a_router_with_faults() {
         min_distance
     );
 }
+
+/// `hrc bench latency` with the services beside `hrc`: every sample in the window becomes a command
+/// that names it, through both chains, and the JSON has the documented keys.
+#[test]
+fn bench_latency_measures_both_chains_and_loses_nothing() {
+    for name in [
+        "hrc-perception",
+        "hrc-intent",
+        "hrc-planner",
+        "hrc-arm-driver",
+    ] {
+        service_bin(name);
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
+        .args([
+            "bench",
+            "latency",
+            "--rate",
+            "100",
+            "--seconds",
+            "2",
+            "--json",
+        ])
+        .env("RUST_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "rate_hz",
+        "samples",
+        "p50_us",
+        "p99_us",
+        "max_us",
+        "raw_p50_us",
+        "raw_p99_us",
+        "ratio_p50",
+        "ratio_p99",
+        "lost",
+    ] {
+        assert!(v[key].is_number(), "{key} missing in {v}");
+    }
+    // 2 s at 100 Hz: about 200 samples each, none lost on an idle loopback.
+    assert!(v["samples"].as_u64().unwrap() >= 150, "{v}");
+    assert!(v["raw_samples"].as_u64().unwrap() >= 150, "{v}");
+    assert_eq!(v["lost"], 0, "{v}");
+    assert_eq!(v["raw_lost"], 0, "{v}");
+    let (p50, p99, max) = (
+        v["p50_us"].as_f64().unwrap(),
+        v["p99_us"].as_f64().unwrap(),
+        v["max_us"].as_f64().unwrap(),
+    );
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{v}");
+}

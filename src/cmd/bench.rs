@@ -2,6 +2,8 @@
 //!
 //! - `hrc bench study`: the study's speed, simulated seconds per wall second, on one thread and on
 //!   every core, in the same run (so the speed-up is a ratio of two measurements taken side by side).
+//! - `hrc bench latency`: hand sample to arm command through the services, against raw zenoh
+//!   relays in the same run ([`super::latency`]).
 
 use super::load_scene;
 use hrc_sim::study::{StudyConfig, run_study};
@@ -12,6 +14,11 @@ use std::time::Instant;
 pub enum Bench {
     /// The study's speed on one thread and on every core.
     Study(StudyArgs),
+    /// Hand sample to arm command through the services as processes, against raw zenoh relays.
+    Latency(super::latency::LatencyArgs),
+    /// One process of the raw relay chain (started by `hrc bench latency`).
+    #[command(hide = true)]
+    Relay(super::latency::RelayArgs),
 }
 
 #[derive(clap::Args, Debug)]
@@ -33,6 +40,8 @@ pub struct StudyArgs {
 pub fn run(bench: Bench) -> anyhow::Result<()> {
     match bench {
         Bench::Study(args) => study(args),
+        Bench::Latency(args) => super::latency::latency(args),
+        Bench::Relay(args) => super::latency::relay(args),
     }
 }
 

@@ -3,6 +3,7 @@
 mod belief;
 mod bench;
 mod clock;
+mod latency;
 mod predict;
 mod router;
 mod run;

@@ -56,19 +56,7 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
 
 /// A scene's goals as a goal set, nothing done yet.
 pub fn goal_set(scene: &hrc_sim::scene::Scene) -> Result<GoalSet, hrc_msgs::IdError> {
-    let goals = scene
-        .goals
-        .iter()
-        .map(|g| {
-            Ok(hrc_msgs::msg::GoalState {
-                id: g.name.parse()?,
-                position: g.position,
-                human_done: false,
-                robot_done: false,
-            })
-        })
-        .collect::<Result<Vec<_>, hrc_msgs::IdError>>()?;
-    Ok(GoalSet { goals })
+    GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position)))
 }
 
 /// Serve beliefs until `stop` resolves.

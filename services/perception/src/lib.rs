@@ -15,12 +15,14 @@
 //!   `hrc/{cell}/tracker/{human}/hand`, `{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25}` with an optional
 //!   `"confidence"` in [0, 1]; perception validates it and republishes it, stamped with the cell clock.
 //!   Malformed or non-finite messages are counted and dropped.
+//! - **synthetic** ([`run_synthetic`]): one hand going from box to box at any rate, stamped when it is
+//!   published; the source of `hrc bench latency`.
 
 pub mod sim;
 
 use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{HandSample, RobotState, TaskEvent, TaskEventMsg, TrackerJson};
+use hrc_msgs::msg::{GoalSet, HandSample, RobotState, TaskEvent, TaskEventMsg, TrackerJson};
 use hrc_msgs::{ArmId, HumanId};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
@@ -198,6 +200,67 @@ pub async fn run_replay(
 
 const LAP_STRIDE: u64 = 1 << 32;
 
+/// Seconds the synthetic hand takes from one box to the next.
+const SYNTHETIC_LEG: f64 = 2.0;
+
+/// Where the synthetic hand is at `t` seconds after it started: from box to box in order, easing in
+/// and out, and round again.
+pub fn synthetic_hand(boxes: &[Vec3], t: f64) -> Vec3 {
+    let Some(&first) = boxes.first() else {
+        return Vec3::zeros();
+    };
+    let legs = t.max(0.0) / SYNTHETIC_LEG;
+    let leg = legs.floor();
+    let from = boxes[leg as usize % boxes.len()];
+    let to = boxes
+        .get((leg as usize + 1) % boxes.len())
+        .copied()
+        .unwrap_or(first);
+    let s = legs - leg;
+    let ease = s * s * (3.0 - 2.0 * s);
+    from + (to - from) * ease
+}
+
+/// Publish `human`'s synthetic hand at `rate_hz` until `stop`, among the goals of `goals`, which are
+/// published too (at the start and once a second). Each sample is stamped with the clock just before
+/// it is put, so a subscriber on a synchronised clock can tell how long it travelled.
+pub async fn run_synthetic(
+    node: &Node,
+    human: &HumanId,
+    goals: GoalSet,
+    rate_hz: f64,
+    mut clock: Clock,
+    stop: impl Future<Output = ()>,
+) -> Result<(), NodeError> {
+    let mut hands: Publisher<HandSample> =
+        Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?;
+    let mut goal_pub: Publisher<GoalSet> =
+        Publisher::declare(&node.session, node.keys.goals(), Qos::State).await?;
+    let boxes: Vec<Vec3> = goals.goals.iter().map(|g| Vec3::from(g.position)).collect();
+    let _alive = node.announce().await?;
+    let start = clock.now();
+    let mut next_goals = start;
+    let mut ticker = Ticker::new(start, 1.0 / rate_hz);
+    tokio::pin!(stop);
+    loop {
+        tokio::select! {
+            biased;
+            _ = &mut stop => break,
+            _ = clock.sleep_until(ticker.due()) => {
+                let now = clock.now();
+                if now >= next_goals {
+                    goal_pub.put(now, goals.clone()).await?;
+                    next_goals = now + 1.0;
+                }
+                let p = synthetic_hand(&boxes, now - start);
+                hands.put(clock.now(), HandSample { position: p.into(), confidence: 1.0 }).await?;
+                ticker.advance(clock.now());
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Validate and republish an external tracker's JSON until `stop`.
 pub async fn run_external(
     node: &Node,
@@ -240,4 +303,29 @@ pub async fn run_external(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_synthetic_hand_goes_from_box_to_box_and_round_again() {
+        let boxes = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+        ];
+        let at = |t: f64| synthetic_hand(&boxes, t);
+        assert!((at(0.0) - boxes[0]).norm() < 1e-12);
+        assert!((at(SYNTHETIC_LEG) - boxes[1]).norm() < 1e-12);
+        assert!((at(3.0 * SYNTHETIC_LEG) - boxes[0]).norm() < 1e-12);
+        // Continuous: no jumps between samples at 1 kHz.
+        let mut t = 0.0;
+        while t < 4.0 * SYNTHETIC_LEG {
+            assert!((at(t + 1e-3) - at(t)).norm() < 2e-3, "jump at {t}");
+            t += 1e-3;
+        }
+        assert_eq!(synthetic_hand(&[], 1.0), Vec3::zeros());
+    }
 }

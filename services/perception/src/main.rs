@@ -1,9 +1,10 @@
 //! `hrc-perception`: hand samples from the simulated people, a recorded track, or an external tracker.
 
 use clap::{Parser, ValueEnum};
+use hrc_msgs::msg::GoalSet;
 use hrc_msgs::{ArmId, HumanId, Service};
 use hrc_node::{Clock, CommonArgs, Node};
-use hrc_perception::{Counters, run_external, run_replay, run_sim, sim::SimPeople};
+use hrc_perception::{Counters, run_external, run_replay, run_sim, run_synthetic, sim::SimPeople};
 use hrc_sim::scene::Scene;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -13,6 +14,7 @@ enum Source {
     Sim,
     Replay,
     External,
+    Synthetic,
 }
 
 #[derive(Parser, Debug)]
@@ -27,7 +29,7 @@ struct Args {
     /// Where hand samples come from.
     #[arg(long, value_enum, default_value = "sim")]
     source: Source,
-    /// sim: the scene of the simulated people; the built-in gift-wrapping cell if absent.
+    /// sim, synthetic: the scene of the simulated people (or of the boxes); the built-in gift-wrapping cell if absent.
     #[arg(long)]
     scene: Option<PathBuf>,
     /// sim: which participant of the study (1-based) and the study's seed.
@@ -41,7 +43,10 @@ struct Args {
     /// replay: the track file (CSV t,x,y,z or .jsonl).
     #[arg(long)]
     track: Option<PathBuf>,
-    /// replay: whose hand it is.
+    /// synthetic: samples per second.
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// replay, synthetic: whose hand it is.
     #[arg(long, default_value = "h1")]
     human: HumanId,
     /// replay: times recorded speed.
@@ -95,6 +100,18 @@ async fn main() -> anyhow::Result<()> {
             .await?;
         }
         Source::External => run_external(&node, clock, counters, stop).await?,
+        Source::Synthetic => {
+            anyhow::ensure!(
+                args.rate > 0.0 && args.rate <= 10_000.0,
+                "--rate must be in (0, 10000] Hz"
+            );
+            let scene = match &args.scene {
+                Some(p) => Scene::load(p)?,
+                None => Scene::default(),
+            };
+            let goals = GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position)))?;
+            run_synthetic(&node, &args.human, goals, args.rate, clock, stop).await?;
+        }
     }
     tracing::info!("perception stopped");
     Ok(())

@@ -27,6 +27,8 @@ pub struct SimPeople {
     link_radii: [f64; 4],
     joints: Option<Joints>,
     last_t: Option<f64>,
+    // Cell time of the first step: the people's trial starts there (the wall clock is UNIX time).
+    origin: Option<f64>,
     robot_done: Option<f64>,
     human_done: Option<f64>,
     stamped: Vec<bool>,
@@ -87,6 +89,7 @@ impl SimPeople {
             link_radii: scene.robot.arm.link_radii,
             joints: None,
             last_t: None,
+            origin: None,
             robot_done: None,
             human_done: None,
             stamped: vec![false; n],
@@ -100,6 +103,7 @@ impl SimPeople {
 
     /// A box was stamped; or the robot finished (`goal = None`) at `t`.
     pub fn on_robot_event(&mut self, goal: Option<&GoalId>, t: f64) {
+        let t = self.trial_time(t);
         match goal {
             Some(g) => {
                 if let Some(i) = self.goal_ids.iter().position(|id| id == g) {
@@ -124,12 +128,18 @@ impl SimPeople {
         }
     }
 
+    /// Cell time `t` as time since the people's first step.
+    fn trial_time(&self, t: f64) -> f64 {
+        self.origin.map_or(0.0, |o| t - o)
+    }
+
     pub fn robot_done(&self) -> bool {
         self.robot_done.is_some()
     }
 
     /// The paper's metrics so far (a trial cut off at `t` counts its times up to `t`).
     pub fn metrics(&self, t: f64) -> TrialMetrics {
+        let t = self.trial_time(t);
         let done = (0..self.tied.len())
             .filter(|&b| self.tied[b] && self.stamped[b])
             .count();
@@ -150,6 +160,7 @@ impl SimPeople {
 
     /// Advance everyone to cell time `t`, the arm's tool at `tool`.
     pub fn step(&mut self, t: f64, tool: Vec3) -> Output {
+        let t = t - *self.origin.get_or_insert(t);
         let mut out = Output::default();
         for i in 0..self.humans.len() {
             self.claimed.iter_mut().for_each(|c| *c = false);
@@ -249,5 +260,37 @@ mod tests {
         assert_eq!(ties.len(), 4);
         // 30 Hz from the first tick.
         assert!(samples > 30 * 20, "{samples}");
+    }
+
+    #[test]
+    fn the_trial_starts_at_the_first_step_whatever_the_clock_reads() {
+        // On the wall clock cell time is UNIX time: the people must behave as they do from zero (up
+        // to the coarser rounding of times near 1.8e9 s, 0.24 µs, which can shift a decision a tick).
+        let scene = Scene::default();
+        let far = Vec3::new(0.0, 0.0, 1.0);
+        let run = |t0: f64| {
+            let mut sim = SimPeople::new(&scene, 1, 0).unwrap();
+            let (mut samples, mut ties) = (0usize, 0usize);
+            let mut k = 0u32;
+            while !sim.all_tied() && k < 12_000 {
+                let out = sim.step(t0 + f64::from(k) * 0.01, far);
+                samples += out.samples.len();
+                ties += out.events.len();
+                k += 1;
+            }
+            (
+                samples,
+                ties,
+                sim.metrics(t0 + f64::from(k) * 0.01).human_time_s,
+            )
+        };
+        let (samples0, ties0, time0) = run(0.0);
+        let (samples1, ties1, time1) = run(1.8e9);
+        assert_eq!((ties0, ties1), (4, 4));
+        assert!((time0 - time1).abs() < 1.0, "{time0} vs {time1}");
+        // 30 Hz in both, not a sample per step.
+        let rate = |n: usize, t: f64| n as f64 / t;
+        assert!((rate(samples0, time0) - 30.0).abs() < 1.0);
+        assert!((rate(samples1, time1) - 30.0).abs() < 1.0);
     }
 }

@@ -8,6 +8,10 @@
 //! Keys: subscribes `hrc/{cell}/belief/*`, `hrc/{cell}/robot/{arm}/state`, `hrc/{cell}/task/events`
 //! and the liveliness of `hrc/{cell}/alive/intent/*`; publishes `hrc/{cell}/robot/{arm}/cmd` every
 //! tick (CongestionControl::Block, RealTime) and `hrc/{cell}/task/events`.
+//!
+//! It plans on every fresh belief at once, and at least once a control period: a command then answers
+//! the hand sample it names (`hand_seq`) within microseconds of the belief arriving, instead of
+//! waiting up to a period for the next tick.
 
 pub mod state;
 
@@ -109,7 +113,14 @@ pub async fn run(
             sample = beliefs.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode::<BeliefMsg>(&sample) {
-                    Ok(env) => if let Err(e) = planner.on_belief(&env) { counters.refused_beliefs.reject(sample.key_expr().as_str(), e) },
+                    Ok(env) => match planner.on_belief(&env) {
+                        Ok(()) => {
+                            let now = clock.now();
+                            step(&mut planner, now, &mut commands, &mut events, &mut held).await?;
+                            ticker = Ticker::new(now + period, period);
+                        }
+                        Err(e) => counters.refused_beliefs.reject(sample.key_expr().as_str(), e),
+                    },
                     Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
                 }
             }
@@ -121,20 +132,7 @@ pub async fn run(
                 }
             }
             _ = clock.sleep_until(ticker.due()) => {
-                let now = ticker.due();
-                let (cmd, event) = planner.tick(now);
-                commands.put(now, cmd).await?;
-                if let Some(event) = event {
-                    tracing::info!(?event, "task");
-                    events.put(now, TaskEventMsg { event }).await?;
-                }
-                if planner.hold() != held.as_ref() {
-                    held = planner.hold().cloned();
-                    match &held {
-                        Some(why) => tracing::warn!(?why, "holding the arm"),
-                        None => tracing::info!("resuming"),
-                    }
-                }
+                step(&mut planner, ticker.due(), &mut commands, &mut events, &mut held).await?;
                 ticker.advance(clock.now());
             }
         }
@@ -151,5 +149,30 @@ pub async fn run(
             },
         )
         .await?;
+    Ok(())
+}
+
+/// One control step at cell time `now`: the command, any task event, and a log line when the hold
+/// state changes.
+async fn step(
+    planner: &mut Planner,
+    now: f64,
+    commands: &mut Publisher<ArmCommand>,
+    events: &mut Publisher<TaskEventMsg>,
+    held: &mut Option<state::Hold>,
+) -> Result<(), NodeError> {
+    let (cmd, event) = planner.tick(now);
+    commands.put(now, cmd).await?;
+    if let Some(event) = event {
+        tracing::info!(?event, "task");
+        events.put(now, TaskEventMsg { event }).await?;
+    }
+    if planner.hold() != held.as_ref() {
+        *held = planner.hold().cloned();
+        match held {
+            Some(why) => tracing::warn!(?why, "holding the arm"),
+            None => tracing::info!("resuming"),
+        }
+    }
     Ok(())
 }

@@ -74,6 +74,24 @@ pub struct GoalSet {
 }
 
 impl GoalSet {
+    /// Goals named and placed as given, nothing done yet (a scene's goals at the start of a trial).
+    pub fn fresh<'a>(
+        goals: impl IntoIterator<Item = (&'a str, [f64; 3])>,
+    ) -> Result<Self, crate::IdError> {
+        let goals = goals
+            .into_iter()
+            .map(|(name, position)| {
+                Ok(GoalState {
+                    id: name.parse()?,
+                    position,
+                    human_done: false,
+                    robot_done: false,
+                })
+            })
+            .collect::<Result<_, crate::IdError>>()?;
+        Ok(Self { goals })
+    }
+
     fn check(&self) -> Result<(), String> {
         for (i, g) in self.goals.iter().enumerate() {
             finite(&format!("goal {} position", g.id), &g.position)?;

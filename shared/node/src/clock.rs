@@ -1,4 +1,6 @@
-//! The cell's clock. By default it is wall time since the service started. For tests and demos every
+//! The cell's clock. By default it is wall time: seconds since the UNIX epoch, so services on one host,
+//! or on hosts whose clocks are synchronised (NTP, PTP), agree on stamps, command expiry and staleness.
+//! For tests and demos every
 //! service can follow one accelerated simulation clock instead (like ROS's `use_sim_time`): a
 //! [`ClockSource`] publishes [`ClockTick`]s on `hrc/{cell}/clock` with `time = rate × wall elapsed`, and
 //! each follower takes the latest tick as now. Timers (`sleep_until`) then run in cell time, so a
@@ -9,20 +11,21 @@ use crate::wire::{Publisher, Qos, Rejects, decode};
 use hrc_msgs::Keys;
 use hrc_msgs::msg::ClockTick;
 use std::sync::Arc;
-use std::time::{Duration, Instant};
+use std::time::{Duration, SystemTime};
 use tokio::sync::watch;
 
 #[derive(Clone, Debug)]
 pub enum Clock {
-    Wall { start: Instant },
-    Sim { rx: watch::Receiver<f64> },
+    /// The system's real-time clock.
+    Wall,
+    Sim {
+        rx: watch::Receiver<f64>,
+    },
 }
 
 impl Clock {
     pub fn wall() -> Self {
-        Clock::Wall {
-            start: Instant::now(),
-        }
+        Clock::Wall
     }
 
     /// Follow the simulation clock of the cell; ticks that fail to decode are counted in `rejects`.
@@ -77,7 +80,7 @@ impl Clock {
     /// Cell time, seconds.
     pub fn now(&self) -> f64 {
         match self {
-            Clock::Wall { start } => start.elapsed().as_secs_f64(),
+            Clock::Wall => unix_now(),
             Clock::Sim { rx } => *rx.borrow(),
         }
     }
@@ -85,9 +88,11 @@ impl Clock {
     /// Wait until cell time reaches `t`.
     pub async fn sleep_until(&mut self, t: f64) {
         match self {
-            Clock::Wall { start } => {
-                tokio::time::sleep_until((*start + Duration::from_secs_f64(t.max(0.0))).into())
-                    .await
+            Clock::Wall => {
+                let left = t - unix_now();
+                if left > 0.0 {
+                    tokio::time::sleep(Duration::from_secs_f64(left)).await
+                }
             }
             Clock::Sim { rx } => {
                 // A dropped source freezes time: waiting forever is right, the service is idle.
@@ -95,6 +100,13 @@ impl Clock {
             }
         }
     }
+}
+
+/// Seconds since the UNIX epoch (0 on a clock set before 1970).
+pub fn unix_now() -> f64 {
+    SystemTime::now()
+        .duration_since(SystemTime::UNIX_EPOCH)
+        .map_or(0.0, |d| d.as_secs_f64())
 }
 
 /// The cadence of a control loop in cell time: the time of the next tick, and what to do after one.
@@ -158,7 +170,7 @@ impl ClockSource {
         mut self,
         stop: impl std::future::Future<Output = ()>,
     ) -> Result<(), NodeError> {
-        let start = Instant::now();
+        let start = std::time::Instant::now();
         let mut interval = tokio::time::interval(self.period);
         interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         tokio::pin!(stop);

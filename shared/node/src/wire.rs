@@ -23,6 +23,17 @@ pub enum Qos {
     Command,
 }
 
+impl Qos {
+    /// The zenoh settings of this kind of stream: congestion control, priority, express (no batching).
+    pub fn zenoh(self) -> (CongestionControl, Priority, bool) {
+        match self {
+            Qos::Stream => (CongestionControl::Drop, Priority::DataHigh, true),
+            Qos::State => (CongestionControl::Block, Priority::Data, false),
+            Qos::Command => (CongestionControl::Block, Priority::RealTime, true),
+        }
+    }
+}
+
 /// A publisher of one message type on one key, numbering its messages.
 pub struct Publisher<M> {
     inner: zenoh::pubsub::Publisher<'static>,
@@ -36,11 +47,7 @@ impl<M: Message> Publisher<M> {
         key: String,
         qos: Qos,
     ) -> Result<Self, NodeError> {
-        let (cc, prio, express) = match qos {
-            Qos::Stream => (CongestionControl::Drop, Priority::DataHigh, true),
-            Qos::State => (CongestionControl::Block, Priority::Data, false),
-            Qos::Command => (CongestionControl::Block, Priority::RealTime, true),
-        };
+        let (cc, prio, express) = qos.zenoh();
         let inner = session
             .declare_publisher(key)
             .encoding(Encoding::from(M::ENCODING))

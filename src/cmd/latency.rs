@@ -1,0 +1,513 @@
+//! `hrc bench latency`: how long a hand sample takes to become an arm command, through the services
+//! as separate processes on TCP loopback and a router, against a raw zenoh relay chain of the same
+//! shape measured in the same run.
+//!
+//! | phase | first hop | second hop | third hop |
+//! |---|---|---|---|
+//! | services | `hrc-perception --source synthetic` puts a hand sample | `hrc-intent` puts the belief | `hrc-planner` puts the command |
+//! | raw | a source process puts bytes | a relay forwards them | a relay forwards them |
+//!
+//! Every hop goes through the router, with the QoS of the stream it stands for. `hrc-arm-driver` runs
+//! too (the planner holds without robot state) but is not on the measured path. This process is the
+//! probe: it subscribes to the first key (seq → the stamp the sample was published with) and to the
+//! last (the command names the sample's seq), and takes `arrival − stamp` on the system clock that
+//! every process shares. Samples stamped during the first second are a warm-up and not counted; a
+//! sample counted but never named by a command by the end is lost.
+
+use hrc_msgs::msg::{ArmCommand, HandSample};
+use hrc_msgs::{ArmId, CellId, HumanId, Keys, Service};
+use hrc_node::CommonArgs;
+use hrc_node::clock::{Ticker, unix_now};
+use hrc_node::session::{alive_services, zenoh_config};
+use hrc_node::wire::Qos;
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::{Child, Command, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug)]
+pub struct LatencyArgs {
+    /// Hand samples per second.
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// How long each phase measures, s (after a 1 s warm-up).
+    #[arg(long, default_value_t = 10.0)]
+    seconds: f64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// A process of the raw chain (started by `hrc bench latency`, not by hand).
+#[derive(clap::Args, Debug)]
+pub struct RelayArgs {
+    /// The router.
+    #[arg(long)]
+    connect: String,
+    /// Forward what arrives on this key; without it, be the source.
+    #[arg(long)]
+    from: Option<String>,
+    /// Where to put.
+    #[arg(long)]
+    to: String,
+    /// The QoS of the stream this hop stands for.
+    #[arg(long, value_parser = ["stream", "state", "command"])]
+    qos: String,
+    /// Source: messages per second.
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// The liveliness token to declare once ready.
+    #[arg(long)]
+    token: String,
+}
+
+const WARMUP: f64 = 1.0;
+/// After the window, how long a late command may still arrive.
+const GRACE: f64 = 0.5;
+/// The raw chain's payload: seq, stamp, and padding to a hand sample's size on the wire.
+const RAW_PAYLOAD: usize = 44;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Phase {
+    samples: usize,
+    lost: usize,
+    p50_us: f64,
+    p99_us: f64,
+    max_us: f64,
+}
+
+pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.rate > 0.0 && args.rate <= 10_000.0,
+        "--rate must be in (0, 10000] Hz"
+    );
+    anyhow::ensure!(
+        args.seconds > 0.0 && args.seconds <= 600.0,
+        "--seconds must be in (0, 600]"
+    );
+    let bin_dir = std::env::current_exe()?
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| anyhow::anyhow!("no directory for the hrc binary"))?;
+    for name in SERVICES {
+        anyhow::ensure!(
+            bin_dir.join(name).exists(),
+            "{name} is not beside hrc in {}: build every binary first (cargo build --release --workspace)",
+            bin_dir.display()
+        );
+    }
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+    let _router = Proc::spawn(
+        &std::env::current_exe()?,
+        &["router", "--listen", &endpoint],
+    )?;
+    super::runtime()?.block_on(async {
+        let session = client(&endpoint).await?;
+        let raw = raw_phase(&session, &endpoint, &args).await?;
+        let services = services_phase(&session, &bin_dir, &endpoint, &args).await?;
+        report(&args, &services, &raw);
+        Ok(())
+    })
+}
+
+const SERVICES: [&str; 4] = [
+    "hrc-perception",
+    "hrc-intent",
+    "hrc-planner",
+    "hrc-arm-driver",
+];
+
+fn report(args: &LatencyArgs, s: &Phase, raw: &Phase) {
+    let (r50, r99) = (s.p50_us / raw.p50_us, s.p99_us / raw.p99_us);
+    if args.json {
+        println!(
+            "{{\"rate_hz\":{},\"samples\":{},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1},\"raw_p50_us\":{:.1},\"raw_p99_us\":{:.1},\"ratio_p50\":{r50:.3},\"ratio_p99\":{r99:.3},\"lost\":{},\"raw_samples\":{},\"raw_lost\":{}}}",
+            args.rate,
+            s.samples,
+            s.p50_us,
+            s.p99_us,
+            s.max_us,
+            raw.p50_us,
+            raw.p99_us,
+            s.lost,
+            raw.samples,
+            raw.lost
+        );
+        return;
+    }
+    println!(
+        "hand sample → arm command, {} Hz for {} s, three hops through a router on TCP loopback",
+        args.rate, args.seconds
+    );
+    for (name, p) in [("services", s), ("raw zenoh relays", raw)] {
+        println!(
+            "  {name:<17} {:>6} samples, {} lost: p50 {:>7.1} µs, p99 {:>7.1} µs, max {:>8.1} µs",
+            p.samples, p.lost, p.p50_us, p.p99_us, p.max_us
+        );
+    }
+    println!("  services / raw:   p50 {r50:.2}×, p99 {r99:.2}×");
+}
+
+/// The raw chain: source → relay → relay, each a process of its own.
+async fn raw_phase(
+    session: &zenoh::Session,
+    endpoint: &str,
+    args: &LatencyArgs,
+) -> anyhow::Result<Phase> {
+    let run = format!("hrc-bench/{}", std::process::id());
+    let key = |k: &str| format!("{run}/{k}");
+    let probe = Probe::new();
+    let _first = probe
+        .subscribe(session, &key("hand"), End::First, raw_decode)
+        .await?;
+    let _last = probe
+        .subscribe(session, &key("cmd"), End::Last, raw_decode)
+        .await?;
+    let hrc = std::env::current_exe()?;
+    let relay = |from: Option<&str>, to: &str, qos: &str, name: &str| {
+        let mut a = vec![
+            "bench".to_owned(),
+            "relay".to_owned(),
+            "--connect".to_owned(),
+            endpoint.to_owned(),
+            "--to".to_owned(),
+            key(to),
+            "--qos".to_owned(),
+            qos.to_owned(),
+            "--rate".to_owned(),
+            args.rate.to_string(),
+            "--token".to_owned(),
+            key(&format!("alive/{name}")),
+        ];
+        if let Some(from) = from {
+            a.extend(["--from".to_owned(), key(from)]);
+        }
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        Proc::spawn(&hrc, &a)
+    };
+    let _b = relay(Some("belief"), "cmd", "command", "b")?;
+    let _a = relay(Some("hand"), "belief", "state", "a")?;
+    wait_for_tokens(session, &key("alive/*"), 2).await?;
+    let _source = relay(None, "hand", "stream", "source")?;
+    probe.measure(args).await
+}
+
+/// The services: perception (synthetic hand), intent, planner, arm driver.
+async fn services_phase(
+    session: &zenoh::Session,
+    bin_dir: &Path,
+    endpoint: &str,
+    args: &LatencyArgs,
+) -> anyhow::Result<Phase> {
+    let cell: CellId = format!("bench{}", std::process::id()).parse()?;
+    let keys = Keys::new(&cell);
+    let human: HumanId = "h1".parse()?;
+    let arm: ArmId = "wam".parse()?;
+    let probe = Probe::new();
+    let _first = probe
+        .subscribe(session, &keys.hand(&human), End::First, |bytes| {
+            hrc_msgs::decode::<HandSample>(bytes)
+                .ok()
+                .map(|e| (e.seq, e.stamp))
+        })
+        .await?;
+    let _last = probe
+        .subscribe(session, &keys.robot_cmd(&arm), End::Last, |bytes| {
+            let env = hrc_msgs::decode::<ArmCommand>(bytes).ok()?;
+            env.body.hand_seq.map(|s| (s, env.stamp))
+        })
+        .await?;
+    let bus = [
+        "--mode".to_owned(),
+        "client".to_owned(),
+        "--connect".to_owned(),
+        endpoint.to_owned(),
+        "--cell".to_owned(),
+        cell.to_string(),
+        "--cfg".to_owned(),
+        "connect/timeout_ms:-1".to_owned(),
+    ];
+    let svc = |name: &str, extra: &[&str]| {
+        let a: Vec<&str> = bus
+            .iter()
+            .map(String::as_str)
+            .chain(extra.iter().copied())
+            .collect();
+        Proc::spawn(&bin_dir.join(name), &a)
+    };
+    let _driver = svc("hrc-arm-driver", &[])?;
+    let _intent = svc("hrc-intent", &[])?;
+    let _planner = svc("hrc-planner", &["--algorithm", "hindsight"])?;
+    let keys2 = keys.clone();
+    wait_until(Duration::from_secs(30), || async {
+        let up = alive_services(session, &keys2, Duration::from_millis(300)).await?;
+        Ok(up.len() == 3)
+    })
+    .await?;
+    let rate = args.rate.to_string();
+    let _perception = svc(
+        "hrc-perception",
+        &["--source", "synthetic", "--rate", &rate],
+    )?;
+    let phase = probe.measure(args).await?;
+    let up = alive_services(session, &keys, Duration::from_millis(300)).await?;
+    anyhow::ensure!(
+        up.contains(&Service::Planner) && up.contains(&Service::Intent),
+        "a service died during the measurement: {up:?} are up"
+    );
+    Ok(phase)
+}
+
+fn raw_decode(bytes: &[u8]) -> Option<(u64, f64)> {
+    let seq = u64::from_le_bytes(bytes.get(0..8)?.try_into().ok()?);
+    let stamp = f64::from_le_bytes(bytes.get(8..16)?.try_into().ok()?);
+    Some((seq, stamp))
+}
+
+/// The probe's record: for each seq, when it was published (from the first key) and when the first
+/// command naming it arrived (on the last key).
+#[derive(Default)]
+struct Record {
+    stamps: BTreeMap<u64, f64>,
+    arrivals: BTreeMap<u64, f64>,
+}
+
+/// Which end of the chain a subscription watches.
+#[derive(Clone, Copy)]
+enum End {
+    First,
+    Last,
+}
+
+#[derive(Clone)]
+struct Probe(Arc<Mutex<Record>>);
+
+impl Probe {
+    fn new() -> Self {
+        Probe(Arc::new(Mutex::new(Record::default())))
+    }
+
+    /// Record what arrives on `key`: `decode` gives (seq, stamp). On the first key the stamp is the
+    /// publication time; on the last the arrival time is taken here, in zenoh's callback, before
+    /// any queue.
+    async fn subscribe(
+        &self,
+        session: &zenoh::Session,
+        key: &str,
+        end: End,
+        decode: fn(&[u8]) -> Option<(u64, f64)>,
+    ) -> anyhow::Result<zenoh::pubsub::Subscriber<()>> {
+        let record = self.0.clone();
+        session
+            .declare_subscriber(key.to_owned())
+            .callback(move |sample| {
+                let now = unix_now();
+                let Some((seq, stamp)) = decode(&sample.payload().to_bytes()) else {
+                    return;
+                };
+                let mut r = record.lock().unwrap_or_else(|e| e.into_inner());
+                match end {
+                    End::First => {
+                        r.stamps.insert(seq, stamp);
+                    }
+                    End::Last => {
+                        r.arrivals.entry(seq).or_insert(now);
+                    }
+                }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))
+    }
+
+    /// Wait for the first sample, then measure: samples stamped within `seconds` after a warm-up.
+    async fn measure(&self, args: &LatencyArgs) -> anyhow::Result<Phase> {
+        let record = self.0.clone();
+        wait_until(Duration::from_secs(30), || {
+            let r = record.clone();
+            async move {
+                Ok(!r
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .arrivals
+                    .is_empty())
+            }
+        })
+        .await?;
+        let from = unix_now() + WARMUP;
+        let to = from + args.seconds;
+        tokio::time::sleep(Duration::from_secs_f64(WARMUP + args.seconds + GRACE)).await;
+        let r = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        let window: Vec<(u64, f64)> = r
+            .stamps
+            .iter()
+            .filter(|&(_, &t)| t >= from && t < to)
+            .map(|(&s, &t)| (s, t))
+            .collect();
+        // Seqs missing from the first key's record (dropped before the probe saw them) are lost too.
+        let gaps = match (window.first(), window.last()) {
+            (Some(a), Some(b)) => (b.0 - a.0 + 1) as usize - window.len(),
+            _ => 0,
+        };
+        let mut us: Vec<f64> = window
+            .iter()
+            .filter_map(|(s, t)| r.arrivals.get(s).map(|a| (a - t) * 1e6))
+            .collect();
+        anyhow::ensure!(!us.is_empty(), "no sample went through in the window");
+        us.sort_by(f64::total_cmp);
+        let pick = |q: f64| us[((us.len() - 1) as f64 * q).round() as usize];
+        Ok(Phase {
+            samples: us.len(),
+            lost: window.len() - us.len() + gaps,
+            p50_us: pick(0.5),
+            p99_us: pick(0.99),
+            max_us: us[us.len() - 1],
+        })
+    }
+}
+
+/// `hrc bench relay`: one process of the raw chain.
+pub fn relay(args: RelayArgs) -> anyhow::Result<()> {
+    super::runtime()?.block_on(async {
+        let session = client(&args.connect).await?;
+        let qos = match args.qos.as_str() {
+            "stream" => Qos::Stream,
+            "state" => Qos::State,
+            _ => Qos::Command,
+        };
+        let (cc, prio, express) = qos.zenoh();
+        let publisher = session
+            .declare_publisher(args.to.clone())
+            .congestion_control(cc)
+            .priority(prio)
+            .express(express)
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let stop = hrc_node::shutdown::signal();
+        tokio::pin!(stop);
+        match &args.from {
+            Some(from) => {
+                let sub = session
+                    .declare_subscriber(from.clone())
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))?;
+                let _token = token(&session, &args.token).await?;
+                loop {
+                    tokio::select! {
+                        _ = &mut stop => break,
+                        sample = sub.recv_async() => {
+                            let Ok(sample) = sample else { break };
+                            publisher.put(sample.payload().clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                        }
+                    }
+                }
+            }
+            None => {
+                let _token = token(&session, &args.token).await?;
+                let mut ticker = Ticker::new(unix_now(), 1.0 / args.rate);
+                let mut clock = hrc_node::Clock::wall();
+                for seq in 1u64.. {
+                    tokio::select! {
+                        _ = &mut stop => break,
+                        _ = clock.sleep_until(ticker.due()) => {}
+                    }
+                    let mut bytes = [0u8; RAW_PAYLOAD];
+                    bytes[0..8].copy_from_slice(&seq.to_le_bytes());
+                    bytes[8..16].copy_from_slice(&unix_now().to_le_bytes());
+                    publisher
+                        .put(bytes.to_vec())
+                        .await
+                        .map_err(|e| anyhow::anyhow!("{e}"))?;
+                    ticker.advance(unix_now());
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+async fn token(
+    session: &zenoh::Session,
+    key: &str,
+) -> anyhow::Result<zenoh::liveliness::LivelinessToken> {
+    session
+        .liveliness()
+        .declare_token(key.to_owned())
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+/// A client session of the router at `endpoint`, waiting for it.
+async fn client(endpoint: &str) -> anyhow::Result<zenoh::Session> {
+    let mut common = CommonArgs::local("bench".parse()?);
+    common.mode = Some("client".into());
+    common.connect = vec![endpoint.to_owned()];
+    common.cfg = vec!["connect/timeout_ms:-1".into()];
+    zenoh::open(zenoh_config(&common)?)
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))
+}
+
+async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyhow::Result<()> {
+    wait_until(Duration::from_secs(30), || async {
+        let replies = session
+            .liveliness()
+            .get(key.to_owned())
+            .timeout(Duration::from_millis(300))
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let mut count = 0;
+        while let Ok(reply) = replies.recv_async().await {
+            count += usize::from(reply.result().is_ok());
+        }
+        Ok(count >= n)
+    })
+    .await
+}
+
+async fn wait_until<F, Fut>(limit: Duration, mut ready: F) -> anyhow::Result<()>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = anyhow::Result<bool>>,
+{
+    let started = Instant::now();
+    while !ready().await? {
+        anyhow::ensure!(
+            started.elapsed() < limit,
+            "not ready after {} s",
+            limit.as_secs()
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    Ok(())
+}
+
+/// A port the kernel just gave out, free again for the router to take.
+fn free_port() -> anyhow::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
+
+/// A child process, killed when dropped. Its logs go to stderr at warning level.
+struct Proc(Child);
+
+impl Proc {
+    fn spawn(program: &Path, args: &[&str]) -> anyhow::Result<Self> {
+        let child = Command::new(program)
+            .args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .spawn()
+            .map_err(|e| anyhow::anyhow!("starting {}: {e}", program.display()))?;
+        Ok(Proc(child))
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
