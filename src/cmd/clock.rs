@@ -8,14 +8,17 @@ use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    #[arg(long, default_value = "cell1")]
+    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
     cell: CellId,
     /// Simulated seconds per wall second.
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(long, default_value_t = 10.0, env = "HRC_SPEED")]
     speed: f64,
     /// Where the bus is, e.g. tcp/127.0.0.1:7447.
-    #[arg(long, short = 'e')]
+    #[arg(long, short = 'e', env = "HRC_CONNECT", value_delimiter = ',')]
     connect: Vec<String>,
+    /// A zenoh configuration file for this client (credentials, TLS).
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
+    config: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -29,6 +32,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let mut common = CommonArgs::local(args.cell.clone());
         common.mode = Some("client".into());
         common.connect = args.connect.clone();
+        common.config = args.config.clone();
         common.cfg = vec!["connect/timeout_ms:-1".into()];
         let session = zenoh::open(zenoh_config(&common)?)
             .await

@@ -52,7 +52,7 @@ pub struct RelayArgs {
     #[arg(long)]
     to: String,
     /// The QoS of the stream this hop stands for.
-    #[arg(long, value_parser = ["stream", "state", "command"])]
+    #[arg(long, value_parser = ["stream", "latest", "command"])]
     qos: String,
     /// Source: messages per second.
     #[arg(long, default_value_t = 100.0)]
@@ -187,7 +187,7 @@ async fn raw_phase(
         Proc::spawn(&hrc, &a)
     };
     let _b = relay(Some("belief"), "cmd", "command", "b")?;
-    let _a = relay(Some("hand"), "belief", "state", "a")?;
+    let _a = relay(Some("hand"), "belief", "latest", "a")?;
     wait_for_tokens(session, &key("alive/*"), 2).await?;
     let _source = relay(None, "hand", "stream", "source")?;
     probe.measure(args).await
@@ -372,7 +372,7 @@ pub fn relay(args: RelayArgs) -> anyhow::Result<()> {
         let session = client(&args.connect).await?;
         let qos = match args.qos.as_str() {
             "stream" => Qos::Stream,
-            "state" => Qos::State,
+            "latest" => Qos::Latest,
             _ => Qos::Command,
         };
         let (cc, prio, express) = qos.zenoh();

@@ -3,6 +3,7 @@
 mod belief;
 mod bench;
 mod clock;
+mod health;
 mod latency;
 mod predict;
 mod router;
@@ -40,6 +41,8 @@ enum Command {
     Belief(belief::Args),
     /// A zenoh router for a cell whose services run as separate processes.
     Router(router::Args),
+    /// Is the bus up, and which services are on it (exit 1 if a required one is not).
+    Health(health::Args),
     /// Publish the cell's accelerated simulation clock.
     Clock(clock::Args),
     /// The project's own benchmarks.
@@ -56,6 +59,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Belief(args)) => belief::run(args),
         Some(Command::Router(args)) => router::run(args),
         Some(Command::Clock(args)) => clock::run(args),
+        Some(Command::Health(args)) => health::run(args),
         Some(Command::Bench(b)) => bench::run(b),
         None => run::run(run::Args::default()),
     }

@@ -7,8 +7,12 @@ use hrc_node::session::zenoh_config;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Where to listen, e.g. tcp/0.0.0.0:7447 (repeatable).
-    #[arg(long, short = 'l', default_value = "tcp/127.0.0.1:7447")]
+    /// A zenoh configuration file (JSON5) for the router; the flags below override it.
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
+    config: Option<std::path::PathBuf>,
+    /// Where to listen, e.g. tcp/0.0.0.0:7447 (repeatable); tcp/127.0.0.1:7447 if neither this nor
+    /// the configuration file says.
+    #[arg(long, short = 'l')]
     listen: Vec<String>,
     /// Any zenoh setting as KEY:VALUE (repeatable).
     #[arg(long = "cfg", value_name = "KEY:VALUE")]
@@ -21,12 +25,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         hrc_node::log::init();
         let mut common = CommonArgs::local("router".parse()?);
         common.mode = Some("router".into());
+        common.config = args.config.clone();
         common.listen = args.listen.clone();
+        if common.listen.is_empty() && common.config.is_none() {
+            common.listen = vec!["tcp/127.0.0.1:7447".into()];
+        }
         common.cfg = args.cfg.clone();
         let session = zenoh::open(zenoh_config(&common)?)
             .await
             .map_err(|e| anyhow::anyhow!("cannot start the router: {e}"))?;
-        tracing::info!(listen = ?args.listen, zid = %session.zid(), "router up");
+        tracing::info!(listen = ?common.listen, config = ?common.config, zid = %session.zid(), "router up");
         hrc_node::shutdown::signal().await;
         tracing::info!("router stopping");
         session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;

@@ -15,7 +15,7 @@ pub mod driver;
 use backend::ArmBackend;
 use driver::Driver;
 use hrc_msgs::ArmId;
-use hrc_msgs::msg::{ArmCommand, RobotState};
+use hrc_msgs::msg::{ArmCommand, ArmMode, RobotState};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
@@ -55,7 +55,7 @@ pub async fn run<B: ArmBackend>(
         .await
         .map_err(|e| NodeError::Zenoh(e.to_string()))?;
     let mut state: Publisher<RobotState> =
-        Publisher::declare(&node.session, node.keys.robot_state(arm), Qos::State).await?;
+        Publisher::declare(&node.session, node.keys.robot_state(arm), Qos::Latest).await?;
     let period = 1.0 / driver.config().rate_hz;
     let every = (driver.config().rate_hz / driver.config().state_rate_hz)
         .round()
@@ -65,6 +65,7 @@ pub async fn run<B: ArmBackend>(
 
     let mut ticker = Ticker::new(clock.now() + period, period);
     let mut ticks: u64 = 0;
+    let mut last_mode = ArmMode::Holding;
     tokio::pin!(stop);
     loop {
         tokio::select! {
@@ -86,7 +87,15 @@ pub async fn run<B: ArmBackend>(
                 driver.tick(now, period);
                 ticks += 1;
                 if ticks.is_multiple_of(every) {
-                    state.put(now, driver.state()).await?;
+                    let st = driver.state();
+                    if st.mode != last_mode {
+                        match st.mode {
+                            ArmMode::Moving | ArmMode::Holding => tracing::info!(mode = ?st.mode, "arm"),
+                            _ => tracing::warn!(mode = ?st.mode, why = st.fault.as_deref().unwrap_or(""), "arm"),
+                        }
+                        last_mode = st.mode;
+                    }
+                    state.put(now, st).await?;
                 }
                 ticker.advance(clock.now());
             }

@@ -33,7 +33,7 @@ struct Args {
     #[arg(long, value_delimiter = ',', default_value = "0.3,0.0,0.05")]
     home: Vec<f64>,
     /// Follow the cell's simulation clock (hrc/{cell}/clock) instead of wall time.
-    #[arg(long)]
+    #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
 }
 
@@ -61,6 +61,9 @@ async fn main() -> anyhow::Result<()> {
     };
     let driver = Driver::new(SimWam::at(*arm.joints()), config);
 
+    if args.common.health {
+        return Ok(hrc_node::session::check_health(&args.common, Service::ArmDriver).await?);
+    }
     let node = Node::open(&args.common, Service::ArmDriver).await?;
     let counters = Arc::new(Counters::default());
     let clock = Clock::for_node(&node, args.sim_clock).await?;

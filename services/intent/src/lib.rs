@@ -124,7 +124,7 @@ pub async fn run(
                 match intent.on_hand(&human, &env) {
                     Ok(belief) => {
                         if !publishers.contains_key(&human) {
-                            let p = Publisher::declare(&node.session, keys.belief(&human), Qos::State).await?;
+                            let p = Publisher::declare(&node.session, keys.belief(&human), Qos::Latest).await?;
                             publishers.insert(human.clone(), p);
                         }
                         if let Some(p) = publishers.get_mut(&human) {

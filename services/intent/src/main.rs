@@ -46,6 +46,9 @@ async fn main() -> anyhow::Result<()> {
     if let Some(scene) = &scene {
         intent.set_goals(&hrc_intent::goal_set(scene)?)?;
     }
+    if args.common.health {
+        return Ok(hrc_node::session::check_health(&args.common, Service::Intent).await?);
+    }
     let node = Node::open(&args.common, Service::Intent).await?;
     run(
         &node,

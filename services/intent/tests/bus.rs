@@ -79,7 +79,7 @@ async fn beliefs_queries_and_bad_input() {
 
     let h: HumanId = "h1".parse().unwrap();
     let beliefs = session.declare_subscriber(keys.belief(&h)).await.unwrap();
-    let mut hands: Publisher<HandSample> = Publisher::declare(&session, keys.hand(&h), Qos::State)
+    let mut hands: Publisher<HandSample> = Publisher::declare(&session, keys.hand(&h), Qos::Latest)
         .await
         .unwrap();
     // Readiness: the service announces itself once its subscriptions are declared.

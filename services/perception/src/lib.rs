@@ -83,9 +83,9 @@ pub async fn run_sim(
         );
     }
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(&node.session, keys.task_events(), Qos::State).await?;
+        Publisher::declare(&node.session, keys.task_events(), Qos::Event).await?;
     let mut goals: Publisher<hrc_msgs::msg::GoalSet> =
-        Publisher::declare(&node.session, keys.goals(), Qos::State).await?;
+        Publisher::declare(&node.session, keys.goals(), Qos::Latest).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / rate_hz;
     let mut next_goals = clock.now();
@@ -235,7 +235,7 @@ pub async fn run_synthetic(
     let mut hands: Publisher<HandSample> =
         Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?;
     let mut goal_pub: Publisher<GoalSet> =
-        Publisher::declare(&node.session, node.keys.goals(), Qos::State).await?;
+        Publisher::declare(&node.session, node.keys.goals(), Qos::Latest).await?;
     let boxes: Vec<Vec3> = goals.goals.iter().map(|g| Vec3::from(g.position)).collect();
     let _alive = node.announce().await?;
     let start = clock.now();

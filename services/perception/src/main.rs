@@ -56,7 +56,7 @@ struct Args {
     #[arg(long = "loop")]
     looping: bool,
     /// Follow the cell's simulation clock instead of wall time.
-    #[arg(long)]
+    #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
 }
 
@@ -64,6 +64,9 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     hrc_node::log::init();
     let args = Args::parse();
+    if args.common.health {
+        return Ok(hrc_node::session::check_health(&args.common, Service::Perception).await?);
+    }
     let node = Node::open(&args.common, Service::Perception).await?;
     let clock = Clock::for_node(&node, args.sim_clock).await?;
     let counters = Arc::new(Counters::default());

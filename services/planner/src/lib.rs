@@ -5,9 +5,9 @@
 //! | [`state`] | [`state::Planner`]: the policy and the stamping task, the inputs, the safe hold. No I/O |
 //! | this file | [`run`]: the service loop at the control rate |
 //!
-//! Keys: subscribes `hrc/{cell}/belief/*`, `hrc/{cell}/robot/{arm}/state`, `hrc/{cell}/task/events`
-//! and the liveliness of `hrc/{cell}/alive/intent/*`; publishes `hrc/{cell}/robot/{arm}/cmd` every
-//! tick (CongestionControl::Block, RealTime) and `hrc/{cell}/task/events`.
+//! Keys: subscribes `hrc/{cell}/belief/*`, `hrc/{cell}/robot/{arm}/state`, `hrc/{cell}/task/events`,
+//! `hrc/{cell}/scene/goals` (to catch up on ties it missed) and the liveliness of `hrc/{cell}/alive/intent/*`; publishes `hrc/{cell}/robot/{arm}/cmd` every
+//! tick (RealTime priority, express, dropped rather than late) and `hrc/{cell}/task/events`.
 //!
 //! It plans on every fresh belief at once, and at least once a control period: a command then answers
 //! the hand sample it names (`hand_seq`) within microseconds of the belief arriving, instead of
@@ -15,7 +15,7 @@
 
 pub mod state;
 
-use hrc_msgs::msg::{ArmCommand, BeliefMsg, RobotState, TaskEventMsg};
+use hrc_msgs::msg::{ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEventMsg};
 use hrc_msgs::{ArmId, Service};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
@@ -71,6 +71,12 @@ pub async fn run(
         .declare_subscriber(keys.task_events())
         .await
         .map_err(zerr)?;
+    let goals = node
+        .session
+        .declare_subscriber(keys.goals())
+        .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .map_err(zerr)?;
     let intent = node
         .session
         .liveliness()
@@ -81,7 +87,7 @@ pub async fn run(
     let mut commands: Publisher<ArmCommand> =
         Publisher::declare(&node.session, keys.robot_cmd(arm), Qos::Command).await?;
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(&node.session, keys.task_events(), Qos::State).await?;
+        Publisher::declare(&node.session, keys.task_events(), Qos::Event).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / planner.config().rate_hz;
     tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().rate_hz, "planner up");
@@ -121,6 +127,13 @@ pub async fn run(
                         }
                         Err(e) => counters.refused_beliefs.reject(sample.key_expr().as_str(), e),
                     },
+                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            sample = goals.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<GoalSet>(&sample) {
+                    Ok(env) => planner.on_goals(&env.body),
                     Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
                 }
             }

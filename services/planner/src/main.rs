@@ -37,7 +37,7 @@ struct Args {
     #[arg(long, default_value_t = 0.5)]
     belief_timeout: f64,
     /// Follow the cell's simulation clock instead of wall time.
-    #[arg(long)]
+    #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
 }
 
@@ -61,6 +61,9 @@ async fn main() -> anyhow::Result<()> {
         ..PlannerConfig::default()
     };
     let planner = Planner::new(&scene, config)?;
+    if args.common.health {
+        return Ok(hrc_node::session::check_health(&args.common, Service::Planner).await?);
+    }
     let node = Node::open(&args.common, Service::Planner).await?;
     let clock = Clock::for_node(&node, args.sim_clock).await?;
     run(

@@ -10,7 +10,7 @@ use hrc_core::policy::{People, Policy, PolicyKind};
 use hrc_core::predict::Belief;
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::task::{StampTask, TaskEvent as CoreEvent};
-use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, RobotState, TaskEvent};
+use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEvent};
 use hrc_msgs::{Envelope, GoalId, HumanId};
 use hrc_sim::scene::Scene;
 use std::collections::BTreeMap;
@@ -165,6 +165,16 @@ impl Planner {
             },
         );
         Ok(())
+    }
+
+    /// The cell's goal set, with who is done with what: a box a person finished while this planner
+    /// was cut off (its `tied` event lost) is closed here. Goals it does not know are ignored.
+    pub fn on_goals(&mut self, goals: &GoalSet) {
+        for g in goals.goals.iter().filter(|g| g.human_done) {
+            if let Some(i) = self.goal_ids.iter().position(|id| *id == g.id) {
+                self.human_open[i] = false;
+            }
+        }
     }
 
     /// Task events from elsewhere (a person tied a box).
@@ -383,6 +393,55 @@ mod tests {
             planner.on_belief(&odd),
             Err(InputReject::UnknownGoal { .. })
         ));
+    }
+
+    /// Every `tied` event lost (the planner was cut off): the goal set's done flags end the trial.
+    #[test]
+    fn the_goal_set_catches_up_on_ties_it_never_heard_of() {
+        let scene = Scene::default();
+        let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
+        let mut arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
+        planner.set_intent_alive(true);
+        let dt = 0.01;
+        let mut ended = None;
+        let mut goals = fresh_goals(&scene);
+        for k in 0..12_000u32 {
+            let t = f64::from(k) * dt;
+            planner.on_robot_state(&Envelope {
+                seq: u64::from(k) + 1,
+                stamp: t,
+                body: robot_state(arm.tool()),
+            });
+            // Far from every box, not going anywhere.
+            planner
+                .on_belief(&belief(u64::from(k) + 1, t, [0.25; 4], [1.5, 0.0, 0.5]))
+                .unwrap();
+            if planner.is_done() && ended.is_none() {
+                // The robot is done and no tie was heard: the trial must not end on its own.
+                for _ in 0..10 {
+                    assert!(!matches!(
+                        planner.tick(t).1,
+                        Some(TaskEvent::TrialEnded { .. })
+                    ));
+                }
+                goals.goals.iter_mut().for_each(|g| g.human_done = true);
+                planner.on_goals(&goals);
+                ended = Some(planner.tick(t).1);
+                break;
+            }
+            if let ArmAction::Velocity(v) = planner.tick(t).0.action {
+                arm.step(Vec3::from(v), dt);
+            }
+        }
+        assert_eq!(
+            ended,
+            Some(Some(TaskEvent::TrialEnded { completed: true })),
+            "the robot finished and the goal set closed every box"
+        );
+    }
+
+    fn fresh_goals(scene: &Scene) -> GoalSet {
+        GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position))).unwrap()
     }
 
     fn robot_state(tool: Vec3) -> RobotState {

@@ -92,7 +92,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
         let mut stop = stop_rx.clone();
         tokio::spawn(async move {
             let mut beliefs: Publisher<BeliefMsg> =
-                Publisher::declare(&session, keys.belief(&h), Qos::State)
+                Publisher::declare(&session, keys.belief(&h), Qos::Latest)
                     .await
                     .unwrap();
             let mut tick = tokio::time::interval(Duration::from_millis(33));

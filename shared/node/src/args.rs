@@ -1,26 +1,39 @@
-//! One set of arguments for every service (after the zenoh examples' `CommonArgs`).
+//! One set of arguments for every service (after the zenoh examples' `CommonArgs`). Each can also come
+//! from the environment (`HRC_CELL`, `HRC_CONNECT`, ...), which is how containers configure them.
 
 use hrc_msgs::{CellId, InstanceId};
 
 #[derive(clap::Args, Clone, Debug, PartialEq)]
 pub struct CommonArgs {
     /// A zenoh configuration file (JSON5); the flags below override it.
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
     pub config: Option<std::path::PathBuf>,
     /// The work cell: all keys live under hrc/{cell}/.
-    #[arg(long, default_value = "cell1")]
+    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
     pub cell: CellId,
     /// This instance's name in liveliness tokens (default: the host name, or the process id).
-    #[arg(long)]
+    #[arg(long, env = "HRC_INSTANCE")]
     pub instance: Option<InstanceId>,
     /// zenoh mode: peer, client or router.
-    #[arg(long, value_parser = ["peer", "client", "router"])]
+    #[arg(long, value_parser = ["peer", "client", "router"], env = "HRC_MODE")]
     pub mode: Option<String>,
     /// Endpoint to connect to, e.g. tcp/10.0.0.5:7447 (repeatable).
-    #[arg(long, short = 'e', value_name = "ENDPOINT")]
+    #[arg(
+        long,
+        short = 'e',
+        value_name = "ENDPOINT",
+        env = "HRC_CONNECT",
+        value_delimiter = ','
+    )]
     pub connect: Vec<String>,
     /// Endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable).
-    #[arg(long, short = 'l', value_name = "ENDPOINT")]
+    #[arg(
+        long,
+        short = 'l',
+        value_name = "ENDPOINT",
+        env = "HRC_LISTEN",
+        value_delimiter = ','
+    )]
     pub listen: Vec<String>,
     /// Any zenoh setting as KEY:VALUE, the value in JSON5, e.g. transport/link/tx/lease:3000 (repeatable).
     #[arg(long = "cfg", value_name = "KEY:VALUE")]
@@ -28,6 +41,10 @@ pub struct CommonArgs {
     /// Turn multicast scouting on (off by default: unreliable in containers and CI).
     #[arg(long)]
     pub multicast: bool,
+    /// Do not run: check that this service is up (its liveliness token is on the bus) and exit 0, or
+    /// say why not and exit 1. For container health checks and deployment scripts.
+    #[arg(long)]
+    pub health: bool,
 }
 
 impl CommonArgs {
@@ -43,6 +60,7 @@ impl CommonArgs {
             listen: vec![],
             cfg: vec!["listen/endpoints:[]".into()],
             multicast: false,
+            health: false,
         }
     }
 }

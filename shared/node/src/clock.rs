@@ -159,7 +159,7 @@ impl ClockSource {
         period: Duration,
     ) -> Result<Self, NodeError> {
         Ok(Self {
-            publisher: Publisher::declare(session, keys.clock(), Qos::State).await?,
+            publisher: Publisher::declare(session, keys.clock(), Qos::Latest).await?,
             rate,
             period,
         })

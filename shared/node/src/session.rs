@@ -138,6 +138,49 @@ pub async fn alive_services(
     Ok(up)
 }
 
+/// How long a health check waits for the router and for the answer.
+const HEALTH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
+
+/// The check behind `--health`: a session of its own (which declares nothing) asks the bus for the
+/// liveliness token of `service`, instance as in `args`. Ok once the token answers: the service is
+/// connected and every subscription of it is declared.
+pub async fn check_health(args: &CommonArgs, service: Service) -> Result<(), NodeError> {
+    let instance = args.instance.clone().unwrap_or_else(default_instance);
+    let keys = Keys::new(&args.cell);
+    let mut config = zenoh_config(args)?;
+    // However the service waits for its router, a health check must answer in time.
+    config
+        .insert_json5(
+            "connect/timeout_ms",
+            &HEALTH_TIMEOUT.as_millis().to_string(),
+        )
+        .and_then(|_| config.insert_json5("listen/endpoints", "[]"))
+        .map_err(|e| NodeError::Config {
+            what: "health check".into(),
+            reason: e.to_string(),
+        })?;
+    let session = zenoh::open(config)
+        .await
+        .map_err(|e| NodeError::Open(e.to_string()))?;
+    let key = keys.alive(service, &instance);
+    let replies = session
+        .liveliness()
+        .get(&key)
+        .timeout(HEALTH_TIMEOUT)
+        .await
+        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    let alive = replies
+        .recv_async()
+        .await
+        .is_ok_and(|reply| reply.result().is_ok());
+    let _ = session.close().await;
+    if alive {
+        Ok(())
+    } else {
+        Err(NodeError::Zenoh(format!("no liveliness token {key}")))
+    }
+}
+
 /// The host name when it is a valid id, else `pid-<pid>`.
 fn default_instance() -> InstanceId {
     let host = std::fs::read_to_string("/etc/hostname")

@@ -15,11 +15,17 @@ use zenoh::sample::Sample;
 /// How a stream is delivered.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Qos {
-    /// Sensor streams: only the latest matters; drop rather than block the publisher.
+    /// Sensor streams (hand samples): only the latest matters; drop rather than wait, no batching.
     Stream,
-    /// State others act on (beliefs, robot state, events): reliable, block on congestion.
-    State,
-    /// Commands to the arm: block on congestion, highest priority, no batching.
+    /// Latest-value state others act on (beliefs, robot state, goal sets, the clock): the next one
+    /// replaces a lost one, so drop rather than wait. Blocking here would let one cut-off subscriber
+    /// stall its router for everyone until the link closes (seen: 5 s, with a 1 kHz clock).
+    Latest,
+    /// Task events, which nothing replaces: reliable, block on congestion. They are rare, so a queue
+    /// towards a cut-off subscriber does not fill before its lease closes the link.
+    Event,
+    /// Commands to the arm: highest priority, no batching; dropped rather than late, since a newer
+    /// one replaces it and the arm driver's watchdog stops the arm if none comes.
     Command,
 }
 
@@ -28,8 +34,9 @@ impl Qos {
     pub fn zenoh(self) -> (CongestionControl, Priority, bool) {
         match self {
             Qos::Stream => (CongestionControl::Drop, Priority::DataHigh, true),
-            Qos::State => (CongestionControl::Block, Priority::Data, false),
-            Qos::Command => (CongestionControl::Block, Priority::RealTime, true),
+            Qos::Latest => (CongestionControl::Drop, Priority::Data, false),
+            Qos::Event => (CongestionControl::Block, Priority::Data, false),
+            Qos::Command => (CongestionControl::Drop, Priority::RealTime, true),
         }
     }
 }

@@ -1,0 +1,12 @@
+# hrc-arm driver: the simulated WAM at 500 Hz, limits, watchdog.
+# No `# syntax=` line: it would make BuildKit ask a registry for the frontend.
+# The binary is statically linked (glibc with crt-static), so any base works: deploy/build-images.sh
+# passes BASE=scratch; with a registry, `docker build` uses Debian for a shell to debug with.
+ARG BASE=debian:bookworm-slim
+FROM ${BASE}
+COPY rootfs/ /
+COPY hrc-arm-driver /usr/local/bin/hrc-arm-driver
+USER 65534:65534
+# Exec form (a scratch image has no shell): the service asks the bus for its own liveliness token.
+HEALTHCHECK --interval=2s --timeout=4s --start-period=60s --retries=3 CMD ["/usr/local/bin/hrc-arm-driver", "--health"]
+ENTRYPOINT ["/usr/local/bin/hrc-arm-driver"]

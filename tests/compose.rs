@@ -1,0 +1,654 @@
+//! The docker-compose stack (`docker-compose.yml`): images built here with no registry
+//! (`deploy/build-images.sh`), a router on two networks, the four services and the simulation
+//! clock at 5×, each its own container. This test joins the bus from the host through the router's
+//! published port and watches task events, robot state and hand samples. Each scenario has a fresh
+//! stack of its own (a unique project name) and takes it down, volumes and all, whatever happens;
+//! when a scenario fails, the stack's logs are printed first.
+//!
+//! - a hindsight trial to the end, its metrics from the task events, and the belief queried from the
+//!   host mid-trial;
+//! - `docker kill` intent: the arm holds; `docker start` it: the trial completes;
+//! - `docker network disconnect` the planner: the arm driver's watchdog stops the arm; reconnect it
+//!   with its alias: motion resumes and the trial completes;
+//! - `docker restart` the router: every service reconnects and the trial completes.
+//!
+//! Without a Docker engine these tests say so and pass, unless `HRC_REQUIRE_DOCKER=1` (`.ci/run`
+//! sets it), which makes a missing engine a failure. They run one at a time.
+
+use hrc_core::Vec3;
+use hrc_msgs::msg::{ArmMode, BeliefMsg, HandSample, RobotState, TaskEvent, TaskEventMsg};
+use hrc_msgs::{Keys, Service};
+use hrc_node::CommonArgs;
+use hrc_node::session::{alive_services, zenoh_config};
+use hrc_node::wire::decode;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Arc, Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+/// 2×: the 50 ms (cell) watchdog is 25 ms of wall time, which a loaded 2-core machine running seven
+/// containers keeps; at 5× (10 ms) the driver stopped now and then for want of a command.
+const SPEED: f64 = 2.0;
+/// A trial at 2× takes about 33 s of wall time; a fault adds some.
+const TRIAL_LIMIT: Duration = Duration::from_secs(150);
+/// Still means still for this long: a single still state can be a momentary hold.
+const HELD_FOR: Duration = Duration::from_millis(500);
+
+static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+
+/// Every service of the compose file but the clock.
+const SERVICES: [&str; 5] = ["router", "arm-driver", "perception", "intent", "planner"];
+
+// ---------------------------------------------------------------------------------------------
+// The stack
+
+/// `docker compose` (v2) if the plugin is there, else `docker-compose` (v1).
+fn compose_program() -> &'static [&'static str] {
+    static PROGRAM: OnceLock<&'static [&'static str]> = OnceLock::new();
+    PROGRAM.get_or_init(|| {
+        let v2 = Command::new("docker")
+            .args(["compose", "version"])
+            .output()
+            .is_ok_and(|o| o.status.success());
+        if v2 {
+            &["docker", "compose"]
+        } else {
+            &["docker-compose"]
+        }
+    })
+}
+
+fn docker_available() -> bool {
+    let ok = Command::new("docker")
+        .args(["info", "--format", "{{.ServerVersion}}"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ok {
+        assert!(
+            std::env::var_os("HRC_REQUIRE_DOCKER").is_none(),
+            "HRC_REQUIRE_DOCKER is set but no Docker engine answers `docker info`"
+        );
+        eprintln!(
+            "no Docker engine: skipping the compose tests (HRC_REQUIRE_DOCKER=1 makes this a failure)"
+        );
+    }
+    ok
+}
+
+/// Build the images once per test run (the script's cargo build is incremental).
+fn build_images() {
+    static BUILT: OnceLock<()> = OnceLock::new();
+    BUILT.get_or_init(|| {
+        let started = Instant::now();
+        let out = Command::new(Path::new(ROOT).join("deploy/build-images.sh"))
+            .output()
+            .expect("deploy/build-images.sh runs");
+        assert!(
+            out.status.success(),
+            "building the images failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        eprintln!(
+            "images built in {:.1} s:\n{}",
+            started.elapsed().as_secs_f64(),
+            String::from_utf8_lossy(&out.stdout)
+        );
+    });
+}
+
+fn run(program: &str, args: &[&str], env: &[(&str, String)]) -> Output {
+    Command::new(program)
+        .args(args)
+        .envs(env.iter().map(|(k, v)| (*k, v.as_str())))
+        .output()
+        .unwrap_or_else(|e| panic!("{program} {args:?}: {e}"))
+}
+
+fn docker(args: &[&str]) -> String {
+    let out = run("docker", args, &[]);
+    assert!(
+        out.status.success(),
+        "docker {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).trim().to_owned()
+}
+
+struct Stack {
+    project: String,
+    port: u16,
+}
+
+impl Stack {
+    /// A fresh stack, every container healthy, but for the simulation clock: cell time stands still
+    /// at 0 until [`Stack::start_clock`]. Returns how long `up` and the wait took.
+    fn up(name: &str) -> (Stack, Duration) {
+        let port = std::net::TcpListener::bind("127.0.0.1:0")
+            .and_then(|l| l.local_addr())
+            .unwrap()
+            .port();
+        let stack = Stack {
+            project: format!("hrc-it-{name}-{}", std::process::id()),
+            port,
+        };
+        let started = Instant::now();
+        let mut services = vec!["up", "-d"];
+        services.extend(SERVICES);
+        stack.compose(&services);
+        stack.wait_healthy(SERVICES.len(), Duration::from_secs(90));
+        (stack, started.elapsed())
+    }
+
+    fn env(&self) -> Vec<(&'static str, String)> {
+        vec![
+            ("HRC_SPEED", SPEED.to_string()),
+            ("HRC_ROUTER_PORT", self.port.to_string()),
+            ("HRC_ALGORITHM", "hindsight".into()),
+            ("RUST_LOG", "info".into()),
+        ]
+    }
+
+    fn compose(&self, args: &[&str]) -> String {
+        let program = compose_program();
+        let mut all: Vec<&str> = program[1..].to_vec();
+        let file = format!("{ROOT}/docker-compose.yml");
+        all.extend(["-p", &self.project, "-f", &file]);
+        all.extend(args);
+        let out = run(program[0], &all, &self.env());
+        assert!(
+            out.status.success(),
+            "{} {all:?}: {}",
+            program.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).trim().to_owned()
+    }
+
+    /// Start the clock: the trial begins.
+    fn start_clock(&self) {
+        self.compose(&["up", "-d", "clock"]);
+    }
+
+    fn container(&self, service: &str) -> String {
+        let id = self.compose(&["ps", "-q", service]);
+        assert!(!id.is_empty(), "no container for {service}");
+        id
+    }
+
+    fn network(&self, name: &str) -> String {
+        // Compose v1 and v2 both name networks {project}_{network}.
+        format!("{}_{name}", self.project.replace('.', ""))
+    }
+
+    /// Until every container is running and, where it has a health check, healthy (what `up
+    /// --wait` does in compose v2, done here so compose v1 works too).
+    fn wait_healthy(&self, containers: usize, limit: Duration) {
+        let started = Instant::now();
+        loop {
+            let ids = self.compose(&["ps", "-q"]);
+            let ids: Vec<&str> = ids.lines().collect();
+            let mut args = vec![
+                "inspect",
+                "-f",
+                "{{.Name}} {{.State.Status}} {{if .State.Health}}{{.State.Health.Status}}{{else}}none{{end}}",
+            ];
+            args.extend(ids.iter().copied());
+            let states = docker(&args);
+            let ready = ids.len() == containers
+                && states.lines().all(|l| {
+                    let f: Vec<&str> = l.split_whitespace().collect();
+                    f.len() == 3 && f[1] == "running" && (f[2] == "healthy" || f[2] == "none")
+                });
+            if ready {
+                return;
+            }
+            assert!(
+                started.elapsed() < limit,
+                "the stack is not healthy after {limit:?}:\n{states}"
+            );
+            std::thread::sleep(Duration::from_millis(250));
+        }
+    }
+}
+
+impl Drop for Stack {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            let program = compose_program();
+            let file = format!("{ROOT}/docker-compose.yml");
+            let mut args: Vec<&str> = program[1..].to_vec();
+            args.extend([
+                "-p",
+                &self.project,
+                "-f",
+                &file,
+                "logs",
+                "--no-color",
+                "--timestamps",
+            ]);
+            let out = run(program[0], &args, &self.env());
+            let logs = String::from_utf8_lossy(&out.stdout);
+            let path = std::env::temp_dir().join(format!("{}.log", self.project));
+            let _ = std::fs::write(&path, logs.as_bytes());
+            let tail: Vec<&str> = logs.lines().rev().take(150).collect();
+            eprintln!(
+                "--- the last lines of the stack's logs (all of them in {}):",
+                path.display()
+            );
+            for line in tail.iter().rev() {
+                eprintln!("{line}");
+            }
+        }
+        let program = compose_program();
+        let file = format!("{ROOT}/docker-compose.yml");
+        let mut args: Vec<&str> = program[1..].to_vec();
+        args.extend([
+            "-p",
+            &self.project,
+            "-f",
+            &file,
+            "down",
+            "-v",
+            "--remove-orphans",
+            "-t",
+            "1",
+        ]);
+        let _ = run(program[0], &args, &self.env());
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Watching the bus from the host
+
+#[derive(Default)]
+struct Timeline {
+    started: Option<f64>,
+    ended: Option<(Instant, bool)>,
+    stamped: Vec<(Instant, f64)>,
+    tied: Vec<f64>,
+    robot_done: Option<f64>,
+    /// Wall time of each robot state received, and whether the arm was still then.
+    states: Vec<(Instant, bool, ArmMode)>,
+    tool: Option<Vec3>,
+    min_hand_distance: f64,
+}
+
+impl Timeline {
+    /// The first state from `t` on after which the arm stayed still for [`HELD_FOR`].
+    fn still_since(&self, t: Instant) -> Option<Instant> {
+        let states = &self.states;
+        (0..states.len())
+            .filter(|&i| states[i].0 >= t && states[i].1)
+            .find(|&i| {
+                let until = states[i].0 + HELD_FOR;
+                states.last().is_some_and(|l| l.0 >= until)
+                    && states[i..].iter().take_while(|s| s.0 <= until).all(|s| s.1)
+            })
+            .map(|i| states[i].0)
+    }
+    fn moving_since(&self, t: Instant) -> Option<Instant> {
+        self.states
+            .iter()
+            .find(|(at, still, mode)| *at >= t && !*still && *mode == ArmMode::Moving)
+            .map(|(at, _, _)| *at)
+    }
+}
+
+struct Observer {
+    session: zenoh::Session,
+    keys: Keys,
+    timeline: Arc<Mutex<Timeline>>,
+    _subs: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl Observer {
+    /// A client of the router's published port, configured as a lab's host tools would be: the
+    /// deployment's client configuration, another endpoint.
+    async fn join(port: u16) -> Observer {
+        let mut args = CommonArgs::local("cell1".parse().unwrap());
+        args.config = Some(PathBuf::from(ROOT).join("deploy/zenoh/client.json5"));
+        args.mode = Some("client".into());
+        args.connect = vec![format!("tcp/127.0.0.1:{port}")];
+        args.cfg.clear();
+        let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
+        let keys = Keys::new(&args.cell);
+        let timeline = Arc::new(Mutex::new(Timeline {
+            min_hand_distance: f64::INFINITY,
+            ..Timeline::default()
+        }));
+        let t = timeline.clone();
+        let events = session
+            .declare_subscriber(keys.task_events())
+            .callback(move |s| {
+                let Ok(env) = decode::<TaskEventMsg>(&s) else {
+                    return;
+                };
+                let mut t = t.lock().unwrap();
+                match env.body.event {
+                    TaskEvent::TrialStarted { .. } => t.started = Some(env.stamp),
+                    TaskEvent::TrialEnded { completed } => {
+                        t.ended = Some((Instant::now(), completed))
+                    }
+                    TaskEvent::Stamped { .. } => t.stamped.push((Instant::now(), env.stamp)),
+                    TaskEvent::Tied { .. } => t.tied.push(env.stamp),
+                    TaskEvent::RobotDone => t.robot_done = Some(env.stamp),
+                    _ => {}
+                }
+            })
+            .await
+            .unwrap();
+        let t = timeline.clone();
+        let states = session
+            .declare_subscriber(keys.robot_state(&"wam".parse().unwrap()))
+            .callback(move |s| {
+                let Ok(env) = decode::<RobotState>(&s) else {
+                    return;
+                };
+                let st = env.body;
+                let still =
+                    st.mode != ArmMode::Moving && Vec3::from(st.tool_velocity).norm() < 1e-6;
+                let mut t = t.lock().unwrap();
+                t.states.push((Instant::now(), still, st.mode));
+                t.tool = Some(Vec3::from(st.tool));
+            })
+            .await
+            .unwrap();
+        let t = timeline.clone();
+        let hands = session
+            .declare_subscriber(keys.hands())
+            .callback(move |s| {
+                let Ok(env) = decode::<HandSample>(&s) else {
+                    return;
+                };
+                let mut t = t.lock().unwrap();
+                if let Some(tool) = t.tool {
+                    let d = (tool - Vec3::from(env.body.position)).norm();
+                    t.min_hand_distance = t.min_hand_distance.min(d);
+                }
+            })
+            .await
+            .unwrap();
+        Observer {
+            session,
+            keys,
+            timeline,
+            _subs: vec![events, states, hands],
+        }
+    }
+
+    /// Wait until `done` says yes (returning what it returned), at most `limit`.
+    async fn until<T>(
+        &self,
+        limit: Duration,
+        what: &str,
+        done: impl Fn(&Timeline) -> Option<T>,
+    ) -> T {
+        let started = Instant::now();
+        loop {
+            if let Some(v) = done(&self.timeline.lock().unwrap()) {
+                return v;
+            }
+            assert!(started.elapsed() < limit, "{what}: not after {limit:?}");
+            tokio::time::sleep(Duration::from_millis(5)).await;
+        }
+    }
+
+    async fn alive(&self) -> std::collections::BTreeSet<Service> {
+        alive_services(&self.session, &self.keys, Duration::from_millis(500))
+            .await
+            .unwrap_or_default()
+    }
+
+    /// The trial ended, completed, with every box stamped and tied and no hand sample within 8 cm
+    /// of the tool. Prints the metrics the task events give.
+    fn check_trial(&self, name: &str) {
+        let t = self.timeline.lock().unwrap();
+        let (_, completed) = t.ended.expect("the trial ended");
+        assert!(completed, "the trial ended without completing");
+        assert_eq!(t.stamped.len(), 4, "boxes stamped");
+        assert_eq!(t.tied.len(), 4, "boxes tied");
+        let start = t.started.expect("a trial-started event");
+        let robot = t.robot_done.expect("robot done") - start;
+        let human = t.tied.iter().copied().fold(f64::MIN, f64::max) - start;
+        eprintln!(
+            "{name}: robot time {robot:.1} s, human time {human:.1} s (cell), closest hand sample {:.3} m",
+            t.min_hand_distance
+        );
+        assert!((20.0..120.0).contains(&robot), "robot time {robot}");
+        assert!(
+            t.min_hand_distance > 0.08,
+            "a hand sample came within {:.3} m of the tool",
+            t.min_hand_distance
+        );
+    }
+}
+
+fn in_runtime(f: impl std::future::Future<Output = ()>) {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(f)
+}
+
+/// Prepare a scenario: one at a time, images built, a fresh stack, the host on its bus.
+fn scenario(name: &str, body: impl AsyncFnOnce(&Stack, &Observer)) {
+    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    if !docker_available() {
+        return;
+    }
+    build_images();
+    let (stack, up) = Stack::up(name);
+    eprintln!("{name}: stack up and healthy in {:.1} s", up.as_secs_f64());
+    in_runtime(async {
+        let obs = Observer::join(stack.port).await;
+        let up = obs.alive().await;
+        assert_eq!(up.len(), 4, "services on the bus: {up:?}");
+        stack.start_clock();
+        body(&stack, &obs).await;
+    });
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+// ---------------------------------------------------------------------------------------------
+// The scenarios
+
+#[test]
+fn a_trial_completes_and_the_host_reads_the_belief() {
+    scenario("trial", async |_stack, obs| {
+        obs.until(TRIAL_LIMIT, "the first stamp", |t| {
+            (!t.stamped.is_empty()).then_some(())
+        })
+        .await;
+        let replies = obs
+            .session
+            .get(obs.keys.belief(&"h1".parse().unwrap()))
+            .timeout(Duration::from_secs(2))
+            .await
+            .unwrap();
+        let reply = replies.recv_async().await.expect("intent answers");
+        let b = hrc_msgs::decode::<BeliefMsg>(&reply.result().unwrap().payload().to_bytes())
+            .unwrap()
+            .body;
+        let total: f64 = b.goals.iter().map(|g| g.p).sum();
+        assert!((total - 1.0).abs() < 1e-9 && !b.goals.is_empty(), "{b:?}");
+        let started = Instant::now();
+        obs.until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|_| ()))
+            .await;
+        eprintln!(
+            "trial: ended {:.1} s after the first stamp",
+            started.elapsed().as_secs_f64()
+        );
+        obs.check_trial("trial");
+    });
+}
+
+#[test]
+fn killing_intent_holds_the_arm_and_the_trial_completes_after_it_restarts() {
+    scenario("kill-intent", async |stack, obs| {
+        // Mid-reach: after the first stamp, once the arm moves again.
+        let after = obs
+            .until(TRIAL_LIMIT, "the first stamp", |t| {
+                t.stamped.first().map(|s| s.0)
+            })
+            .await;
+        obs.until(TRIAL_LIMIT, "moving after the stamp", |t| {
+            t.moving_since(after)
+        })
+        .await;
+        let intent = stack.container("intent");
+        let fault = Instant::now();
+        docker(&["kill", &intent]);
+        let stopped = obs
+            .until(
+                Duration::from_secs(10),
+                "the arm still after intent was killed",
+                |t| t.still_since(fault),
+            )
+            .await;
+        // It stays held while intent is down.
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        {
+            let t = obs.timeline.lock().unwrap();
+            assert!(
+                t.states
+                    .iter()
+                    .all(|(at, still, _)| *at < stopped || *still),
+                "the arm moved while intent was down"
+            );
+        }
+        let repair = Instant::now();
+        docker(&["start", &intent]);
+        let moving = obs
+            .until(
+                Duration::from_secs(60),
+                "moving after intent restarted",
+                |t| t.moving_since(repair),
+            )
+            .await;
+        let ended = obs
+            .until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|e| e.0))
+            .await;
+        eprintln!(
+            "kill-intent: arm still {:.0} ms after docker kill; after docker start it moved in {:.0} ms and the trial completed in {:.1} s",
+            ms(stopped - fault),
+            ms(moving - repair),
+            (ended - repair).as_secs_f64()
+        );
+        assert!(stopped - fault < Duration::from_secs(3));
+        obs.check_trial("kill-intent");
+    });
+}
+
+#[test]
+fn cutting_the_planner_off_lets_the_watchdog_stop_the_arm_and_reconnecting_resumes() {
+    scenario("partition", async |stack, obs| {
+        let after = obs
+            .until(TRIAL_LIMIT, "the first stamp", |t| {
+                t.stamped.first().map(|s| s.0)
+            })
+            .await;
+        obs.until(TRIAL_LIMIT, "moving after the stamp", |t| {
+            t.moving_since(after)
+        })
+        .await;
+        let planner = stack.container("planner");
+        let compute = stack.network("compute");
+        let fault = Instant::now();
+        docker(&["network", "disconnect", &compute, &planner]);
+        let stopped = obs
+            .until(
+                Duration::from_secs(10),
+                "the arm still after the planner was cut off",
+                |t| t.still_since(fault),
+            )
+            .await;
+        // Longer than the 2 s lease: both ends give the link up.
+        tokio::time::sleep(Duration::from_secs(3)).await;
+        let repair = Instant::now();
+        docker(&[
+            "network", "connect", "--alias", "planner", &compute, &planner,
+        ]);
+        let moving = obs
+            .until(
+                Duration::from_secs(60),
+                "moving after the planner was reconnected",
+                |t| t.moving_since(repair),
+            )
+            .await;
+        let ended = obs
+            .until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|e| e.0))
+            .await;
+        eprintln!(
+            "partition: arm still {:.0} ms after the planner was cut off; after reconnecting it moved in {:.0} ms and the trial completed in {:.1} s",
+            ms(stopped - fault),
+            ms(moving - repair),
+            (ended - repair).as_secs_f64()
+        );
+        assert!(stopped - fault < Duration::from_secs(3));
+        obs.check_trial("partition");
+    });
+}
+
+#[test]
+fn restarting_the_router_reconnects_every_service_and_the_trial_completes() {
+    scenario("router", async |stack, obs| {
+        let after = obs
+            .until(TRIAL_LIMIT, "the first stamp", |t| {
+                t.stamped.first().map(|s| s.0)
+            })
+            .await;
+        obs.until(TRIAL_LIMIT, "moving after the stamp", |t| {
+            t.moving_since(after)
+        })
+        .await;
+        let router = stack.container("router");
+        let fault = Instant::now();
+        docker(&["restart", "-t", "1", &router]);
+        let restarted = Instant::now();
+        // Every service back on the bus, as the host sees it.
+        let limit = Instant::now() + Duration::from_secs(30);
+        while obs.alive().await.len() < 4 {
+            assert!(
+                Instant::now() < limit,
+                "services not back: {:?}",
+                obs.alive().await
+            );
+            tokio::time::sleep(Duration::from_millis(100)).await;
+        }
+        let all_back = Instant::now();
+        // While the router was down nothing reached the host, and the arm driver, cut off from the
+        // simulation clock, had no time pass: the arm could not move. Its first state after:
+        let moving = obs
+            .until(
+                Duration::from_secs(60),
+                "moving after the router restarted",
+                |t| t.moving_since(restarted),
+            )
+            .await;
+        let ended = obs
+            .until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|e| e.0))
+            .await;
+        let (gap, first_mode) = {
+            let t = obs.timeline.lock().unwrap();
+            let before = t.states.iter().rev().find(|s| s.0 < fault).map(|s| s.0);
+            let after = t.states.iter().find(|s| s.0 > restarted);
+            (before.zip(after).map(|(b, a)| a.0 - b), after.map(|a| a.2))
+        };
+        eprintln!(
+            "router: docker restart took {:.0} ms; every service back {:.0} ms after it returned; robot state gap {:.0} ms, then {:?}; moving again after {:.0} ms; trial completed {:.1} s after",
+            ms(restarted - fault),
+            ms(all_back - restarted),
+            gap.map_or(f64::NAN, ms),
+            first_mode,
+            ms(moving - restarted),
+            (ended - restarted).as_secs_f64()
+        );
+        obs.check_trial("router");
+    });
+}
