@@ -242,7 +242,8 @@ fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
     );
 }
 
-/// `hrc run --listen` in one process, `hrc belief --connect` from another, over loopback TCP.
+/// `hrc run --listen` in one process; `hrc belief`, `hrc health` and `hrc estop` from others, over
+/// loopback TCP.
 #[test]
 fn the_belief_can_be_queried_from_another_process_mid_trial() {
     let port = 20_000 + std::process::id() % 20_000;
@@ -283,6 +284,22 @@ fn the_belief_can_be_queried_from_another_process_mid_trial() {
         );
         std::thread::sleep(std::time::Duration::from_millis(200));
     };
+    // The same process is healthy, and its arm takes an e-stop and a reset from here.
+    let health = ok(hrc(&["health", "--connect", &endpoint, "--all"]));
+    assert!(health.contains("planner      up"), "{health}");
+    let engaged = ok(hrc(&[
+        "estop",
+        "--connect",
+        &endpoint,
+        "--reason",
+        "cli test",
+    ]));
+    assert!(
+        engaged.contains("E-STOP ENGAGED") && engaged.contains("e-stop: cli test"),
+        "{engaged}"
+    );
+    let released = ok(hrc(&["estop", "--reset", "--connect", &endpoint]));
+    assert!(released.contains("e-stop released"), "{released}");
     let _ = stack.kill();
     let _ = stack.wait();
     let v: serde_json::Value = serde_json::from_str(answer.lines().next().unwrap()).unwrap();

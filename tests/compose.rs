@@ -5,8 +5,9 @@
 //! stack of its own (a unique project name) and takes it down, volumes and all, whatever happens;
 //! when a scenario fails, the stack's logs are printed first.
 //!
-//! - a hindsight trial to the end, its metrics from the task events, and the belief queried from the
-//!   host mid-trial;
+//! - a hindsight trial to the end, its metrics from the task events, the belief queried from the
+//!   host mid-trial, and an e-stop from the host: latched while the planner keeps commanding, then
+//!   reset;
 //! - `docker kill` intent: the arm holds; `docker start` it: the trial completes;
 //! - `docker network disconnect` the planner: the arm driver's watchdog stops the arm; reconnect it
 //!   with its alias: motion resumes and the trial completes;
@@ -16,11 +17,15 @@
 //! sets it), which makes a missing engine a failure. They run one at a time.
 
 use hrc_core::Vec3;
-use hrc_msgs::msg::{ArmMode, BeliefMsg, HandSample, RobotState, TaskEvent, TaskEventMsg};
+use hrc_msgs::msg::{
+    ArmMode, BeliefMsg, EStopAction, EStopMsg, HandSample, RobotState, TaskEvent, TaskEventMsg,
+};
 use hrc_msgs::{Keys, Service};
 use hrc_node::CommonArgs;
+use hrc_node::clock::unix_now;
 use hrc_node::session::{alive_services, zenoh_config};
 use hrc_node::wire::decode;
+use hrc_node::wire::{Publisher, Qos};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::{Arc, Mutex, OnceLock};
@@ -213,22 +218,22 @@ impl Stack {
 }
 
 impl Drop for Stack {
+    /// Down, volumes and all; a failed scenario's logs are saved first and printed after, so the
+    /// stack is gone even if printing fails (a closed stdout kills the process).
     fn drop(&mut self) {
-        if std::thread::panicking() {
-            let program = compose_program();
-            let file = format!("{ROOT}/docker-compose.yml");
+        let program = compose_program();
+        let file = format!("{ROOT}/docker-compose.yml");
+        let compose = |extra: &[&str]| {
             let mut args: Vec<&str> = program[1..].to_vec();
-            args.extend([
-                "-p",
-                &self.project,
-                "-f",
-                &file,
-                "logs",
-                "--no-color",
-                "--timestamps",
-            ]);
-            let out = run(program[0], &args, &self.env());
-            let logs = String::from_utf8_lossy(&out.stdout);
+            args.extend(["-p", &self.project, "-f", &file]);
+            args.extend(extra);
+            run(program[0], &args, &self.env())
+        };
+        let logs = std::thread::panicking()
+            .then(|| compose(&["logs", "--no-color", "--timestamps"]).stdout);
+        let _ = compose(&["down", "-v", "--remove-orphans", "-t", "1"]);
+        if let Some(logs) = logs {
+            let logs = String::from_utf8_lossy(&logs);
             let path = std::env::temp_dir().join(format!("{}.log", self.project));
             let _ = std::fs::write(&path, logs.as_bytes());
             let tail: Vec<&str> = logs.lines().rev().take(150).collect();
@@ -240,21 +245,6 @@ impl Drop for Stack {
                 eprintln!("{line}");
             }
         }
-        let program = compose_program();
-        let file = format!("{ROOT}/docker-compose.yml");
-        let mut args: Vec<&str> = program[1..].to_vec();
-        args.extend([
-            "-p",
-            &self.project,
-            "-f",
-            &file,
-            "down",
-            "-v",
-            "--remove-orphans",
-            "-t",
-            "1",
-        ]);
-        let _ = run(program[0], &args, &self.env());
     }
 }
 
@@ -459,7 +449,7 @@ fn ms(d: Duration) -> f64 {
 // The scenarios
 
 #[test]
-fn a_trial_completes_and_the_host_reads_the_belief() {
+fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches() {
     scenario("trial", async |_stack, obs| {
         obs.until(TRIAL_LIMIT, "the first stamp", |t| {
             (!t.stamped.is_empty()).then_some(())
@@ -477,11 +467,66 @@ fn a_trial_completes_and_the_host_reads_the_belief() {
             .body;
         let total: f64 = b.goals.iter().map(|g| g.p).sum();
         assert!((total - 1.0).abs() < 1e-9 && !b.goals.is_empty(), "{b:?}");
+        // An e-stop from the host, across the router into the cell network, once the arm moves.
+        let after = Instant::now();
+        obs.until(TRIAL_LIMIT, "moving", |t| t.moving_since(after))
+            .await;
+        let mut estop: Publisher<EStopMsg> = Publisher::declare(
+            &obs.session,
+            obs.keys.estop(&"wam".parse().unwrap()),
+            Qos::Safety,
+        )
+        .await
+        .unwrap();
+        let engaged = Instant::now();
+        let put = |action| EStopMsg {
+            action,
+            reason: "compose test".into(),
+        };
+        estop
+            .put(unix_now(), put(EStopAction::Engage))
+            .await
+            .unwrap();
+        let latched = obs
+            .until(Duration::from_secs(5), "the e-stop latched", |t| {
+                t.states
+                    .iter()
+                    .find(|s| s.0 >= engaged && s.2 == ArmMode::EStop)
+                    .map(|s| s.0)
+            })
+            .await;
+        // Latched while the planner keeps commanding.
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        {
+            let t = obs.timeline.lock().unwrap();
+            assert!(
+                t.states
+                    .iter()
+                    .filter(|s| s.0 >= latched)
+                    .all(|s| s.1 && s.2 == ArmMode::EStop),
+                "the arm left the e-stop before the reset"
+            );
+        }
+        let reset = Instant::now();
+        estop
+            .put(unix_now(), put(EStopAction::Reset))
+            .await
+            .unwrap();
+        let moving = obs
+            .until(Duration::from_secs(10), "moving after the reset", |t| {
+                t.moving_since(reset)
+            })
+            .await;
+        eprintln!(
+            "trial: e-stop from the host latched in {:.0} ms (first state showing it); moving {:.0} ms after the reset",
+            ms(latched - engaged),
+            ms(moving - reset)
+        );
         let started = Instant::now();
         obs.until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|_| ()))
             .await;
         eprintln!(
-            "trial: ended {:.1} s after the first stamp",
+            "trial: ended {:.1} s after the e-stop's reset",
             started.elapsed().as_secs_f64()
         );
         obs.check_trial("trial");

@@ -3,6 +3,7 @@
 mod belief;
 mod bench;
 mod clock;
+mod estop;
 mod health;
 mod latency;
 mod predict;
@@ -41,6 +42,8 @@ enum Command {
     Belief(belief::Args),
     /// A zenoh router for a cell whose services run as separate processes.
     Router(router::Args),
+    /// Engage an arm's e-stop (latched until `--reset`) and wait for the arm to confirm.
+    Estop(estop::Args),
     /// Is the bus up, and which services are on it (exit 1 if a required one is not).
     Health(health::Args),
     /// Publish the cell's accelerated simulation clock.
@@ -60,6 +63,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Router(args)) => router::run(args),
         Some(Command::Clock(args)) => clock::run(args),
         Some(Command::Health(args)) => health::run(args),
+        Some(Command::Estop(args)) => estop::run(args),
         Some(Command::Bench(b)) => bench::run(b),
         None => run::run(run::Args::default()),
     }

@@ -4,12 +4,16 @@
 //! the watchdog time); otherwise the arm makes a controlled stop (tool speed ramped down at
 //! `stop_decel`, IEC 60204-1 stop category 2) and holds. Commands that are not newer than the last
 //! one, or already expired on arrival, are refused.
+//!
+//! An e-stop ([`Driver::estop`]) is latched: from the next tick every joint is at rest (stop
+//! category 0 on the simulated arm: no ramp), every command is refused, and only a reset releases
+//! it. After a reset the arm holds until a command newer than the reset arrives.
 
 use crate::backend::ArmBackend;
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
 use hrc_msgs::Envelope;
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, RobotState};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, RobotState};
 use hrc_sim::arm::{ArmConfig, CartesianController, JointLimiter};
 use hrc_sim::wam::{Joints, Wam};
 use thiserror::Error;
@@ -51,6 +55,8 @@ pub enum CommandReject {
     NotNewer { seq: u64, last: u64 },
     #[error("command {seq} expired at {expires:.3} s, before it arrived at {now:.3} s")]
     Expired { seq: u64, expires: f64, now: f64 },
+    #[error("command {seq} refused: the e-stop is engaged ({why})")]
+    EStopped { seq: u64, why: String },
 }
 
 pub struct Driver<B> {
@@ -64,6 +70,8 @@ pub struct Driver<B> {
     velocity: Vec3,
     mode: ArmMode,
     reason: Option<String>,
+    /// Why the e-stop is engaged, while it is.
+    estop: Option<String>,
 }
 
 impl<B: ArmBackend> Driver<B> {
@@ -80,6 +88,7 @@ impl<B: ArmBackend> Driver<B> {
             velocity: Vec3::zeros(),
             mode: ArmMode::Holding,
             reason: Some("no command yet".into()),
+            estop: None,
         }
     }
 
@@ -93,8 +102,42 @@ impl<B: ArmBackend> Driver<B> {
         self.wam.tool(&self.backend.joints().0)
     }
 
+    /// Engage (latched) or reset the e-stop. Engaging again keeps the first reason.
+    pub fn estop(&mut self, action: EStopAction, reason: &str) {
+        match action {
+            EStopAction::Engage => {
+                if self.estop.is_none() {
+                    self.estop = Some(if reason.is_empty() {
+                        "e-stop".to_owned()
+                    } else {
+                        format!("e-stop: {reason}")
+                    });
+                }
+            }
+            EStopAction::Reset => {
+                if self.estop.take().is_some() {
+                    // Nothing from before the reset moves the arm: wait for a newer command.
+                    if let Some((_, arrived)) = &mut self.command {
+                        *arrived = f64::NEG_INFINITY;
+                    }
+                    self.reason = Some("e-stop reset; waiting for a command".into());
+                }
+            }
+        }
+    }
+
+    pub fn estopped(&self) -> bool {
+        self.estop.is_some()
+    }
+
     /// Take a command that arrived at cell time `now`.
     pub fn command(&mut self, now: f64, env: Envelope<ArmCommand>) -> Result<(), CommandReject> {
+        if let Some(why) = &self.estop {
+            return Err(CommandReject::EStopped {
+                seq: env.seq,
+                why: why.clone(),
+            });
+        }
         if let Some((last, _)) = &self.command
             && env.seq <= last.seq
         {
@@ -116,6 +159,14 @@ impl<B: ArmBackend> Driver<B> {
 
     /// One control period of `dt` seconds ending at cell time `now`.
     pub fn tick(&mut self, now: f64, dt: f64) {
+        if let Some(why) = &self.estop {
+            let (q, _) = self.backend.joints();
+            self.backend.apply(&Joints::zeros(), &q, dt);
+            self.velocity = Vec3::zeros();
+            self.mode = ArmMode::EStop;
+            self.reason = Some(why.clone());
+            return;
+        }
         let fresh = match &self.command {
             Some((env, arrived))
                 if env.body.expires >= now && now - arrived <= self.config.watchdog =>
@@ -271,6 +322,55 @@ mod tests {
             why.contains("no command") || why.contains("expired"),
             "{why}"
         );
+    }
+
+    #[test]
+    fn the_estop_stops_at_the_next_tick_stays_latched_and_a_reset_waits_for_a_newer_command() {
+        let mut d = driver();
+        let dt = 1.0 / 500.0;
+        let mut t = 0.0;
+        let mut seq = 0;
+        let step = |d: &mut Driver<SimWam>, t: &mut f64, seq: &mut u64, command: bool| {
+            if command {
+                *seq += 1;
+                let _ = d.command(*t, cmd(*seq, *t, [0.1, 0.0, 0.0]));
+            }
+            *t += dt;
+            d.tick(*t, dt);
+        };
+        for _ in 0..250 {
+            step(&mut d, &mut t, &mut seq, true);
+        }
+        assert_eq!(d.mode(), ArmMode::Moving);
+        d.estop(EStopAction::Engage, "operator");
+        // One control period later every joint is at rest.
+        step(&mut d, &mut t, &mut seq, false);
+        let st = d.state();
+        assert_eq!(st.mode, ArmMode::EStop);
+        assert!(st.joint_velocities.iter().all(|&v| v == 0.0), "{st:?}");
+        assert_eq!(st.fault.as_deref(), Some("e-stop: operator"));
+        // A planner that keeps commanding is refused, and the arm does not move.
+        let at = d.tool();
+        for _ in 0..500 {
+            seq += 1;
+            assert!(matches!(
+                d.command(t, cmd(seq, t, [0.1, 0.0, 0.0])),
+                Err(CommandReject::EStopped { .. })
+            ));
+            t += dt;
+            d.tick(t, dt);
+        }
+        assert_eq!((d.tool() - at).norm(), 0.0);
+        // A second engage keeps the first reason.
+        d.estop(EStopAction::Engage, "again");
+        assert_eq!(d.state().fault.as_deref(), Some("e-stop: operator"));
+        // Reset: the arm holds until a command newer than the reset arrives, then follows it.
+        d.estop(EStopAction::Reset, "");
+        step(&mut d, &mut t, &mut seq, false);
+        assert_ne!(d.mode(), ArmMode::EStop);
+        assert_ne!(d.mode(), ArmMode::Moving);
+        step(&mut d, &mut t, &mut seq, true);
+        assert_eq!(d.mode(), ArmMode::Moving);
     }
 
     #[test]

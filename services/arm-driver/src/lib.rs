@@ -6,7 +6,7 @@
 //! | [`driver`] | [`driver::Driver`]: commands, the control tick, the watchdog, robot state. No I/O |
 //! | this file | [`run`]: the service loop that feeds the driver from the bus and publishes its state |
 //!
-//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd`; publishes `hrc/{cell}/robot/{arm}/state`; holds
+//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd` and `hrc/{cell}/robot/{arm}/estop`; publishes `hrc/{cell}/robot/{arm}/state`; holds
 //! `hrc/{cell}/alive/arm-driver/{instance}`.
 
 pub mod backend;
@@ -15,7 +15,7 @@ pub mod driver;
 use backend::ArmBackend;
 use driver::Driver;
 use hrc_msgs::ArmId;
-use hrc_msgs::msg::{ArmCommand, ArmMode, RobotState};
+use hrc_msgs::msg::{ArmCommand, ArmMode, EStopAction, EStopMsg, RobotState};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
@@ -27,8 +27,11 @@ use std::sync::Arc;
 pub struct Counters {
     /// Samples on the command key that are not a valid command (bytes, version, kind, NaN).
     pub malformed: Rejects,
-    /// Valid commands refused: out of order or expired on arrival.
+    /// Valid commands refused: out of order, expired on arrival, or while the e-stop is engaged.
     pub refused: Rejects,
+    /// Samples on the e-stop key that are not a valid e-stop message. They are counted and logged
+    /// like any bad input; they do not stop the arm (nor does anything but a valid engage).
+    pub malformed_estop: Rejects,
 }
 
 impl Default for Counters {
@@ -36,6 +39,7 @@ impl Default for Counters {
         Self {
             malformed: Rejects::new("malformed arm command"),
             refused: Rejects::new("arm command"),
+            malformed_estop: Rejects::new("malformed e-stop"),
         }
     }
 }
@@ -52,6 +56,11 @@ pub async fn run<B: ArmBackend>(
     let commands = node
         .session
         .declare_subscriber(node.keys.robot_cmd(arm))
+        .await
+        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    let estops = node
+        .session
+        .declare_subscriber(node.keys.estop(arm))
         .await
         .map_err(|e| NodeError::Zenoh(e.to_string()))?;
     let mut state: Publisher<RobotState> =
@@ -71,6 +80,20 @@ pub async fn run<B: ArmBackend>(
         tokio::select! {
             biased;
             _ = &mut stop => break,
+            sample = estops.recv_async() => {
+                let Ok(sample) = sample else { break };
+                match decode::<EStopMsg>(&sample) {
+                    Ok(env) => {
+                        let m = env.body;
+                        match m.action {
+                            EStopAction::Engage => tracing::error!(reason = %m.reason, "E-STOP engaged"),
+                            EStopAction::Reset => tracing::warn!(reason = %m.reason, "e-stop reset"),
+                        }
+                        driver.estop(m.action, &m.reason);
+                    }
+                    Err(e) => counters.malformed_estop.reject(sample.key_expr().as_str(), e),
+                }
+            }
             sample = commands.recv_async() => {
                 let Ok(sample) = sample else { break };
                 match decode::<ArmCommand>(&sample) {

@@ -5,7 +5,7 @@ use hrc_arm_driver::backend::SimWam;
 use hrc_arm_driver::driver::{Driver, DriverConfig};
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, RobotState};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, RobotState};
 use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::session::zenoh_config;
 use hrc_node::wire::{Publisher, Qos, decode};
@@ -187,6 +187,154 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
     );
     assert!(Vec3::from(after.tool_velocity).norm() < 1e-9);
 
+    stop_tx.send(()).unwrap();
+    task.await.unwrap().unwrap();
+}
+
+/// A planner that never stops commanding, and an e-stop put on the bus: the arm is still from one
+/// control period after the e-stop, stays latched while commands keep coming, and moves again only
+/// after a reset. A malformed e-stop message is counted and does nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_estop_stops_within_a_control_period_and_survives_a_commanding_planner() {
+    let args = CommonArgs::local("estop-test".parse().unwrap());
+    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
+    let node = Node::on(session.clone(), &args, Service::ArmDriver)
+        .await
+        .unwrap();
+    let keys = node.keys.clone();
+    let arm: ArmId = "wam".parse().unwrap();
+    let clock = Clock::wall();
+    let counters = Arc::new(Counters::default());
+    let sim = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
+    let config = DriverConfig::default();
+    let period = 1.0 / config.rate_hz;
+    let driver = Driver::new(SimWam::at(*sim.joints()), config);
+    let states = session
+        .declare_subscriber(keys.robot_state(&arm))
+        .await
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let task = {
+        let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
+        tokio::spawn(async move {
+            run(&node, &arm, driver, clock, counters, async {
+                let _ = stop_rx.await;
+            })
+            .await
+        })
+    };
+    // The hostile planner: 100 Hz of "move", whatever happens, until told to stop.
+    let (quiet_tx, mut quiet_rx) = tokio::sync::oneshot::channel::<()>();
+    let planner = {
+        let (session, keys, arm, clock) =
+            (session.clone(), keys.clone(), arm.clone(), clock.clone());
+        tokio::spawn(async move {
+            let mut cmds: Publisher<ArmCommand> =
+                Publisher::declare(&session, keys.robot_cmd(&arm), Qos::Command)
+                    .await
+                    .unwrap();
+            let mut interval = tokio::time::interval(Duration::from_millis(10));
+            loop {
+                tokio::select! {
+                    _ = &mut quiet_rx => break,
+                    _ = interval.tick() => {}
+                }
+                let now = clock.now();
+                let body = ArmCommand {
+                    action: ArmAction::Velocity([0.1, 0.0, 0.0]),
+                    expires: now + 0.1,
+                    hand_seq: None,
+                };
+                cmds.put(now, body).await.unwrap();
+            }
+        })
+    };
+    let mut estop: Publisher<EStopMsg> =
+        Publisher::declare(&session, keys.estop(&arm), Qos::Safety)
+            .await
+            .unwrap();
+    let state = async || {
+        let s = tokio::time::timeout(Duration::from_secs(5), states.recv_async())
+            .await
+            .expect("robot state within 5 s")
+            .unwrap();
+        decode::<RobotState>(&s).unwrap()
+    };
+    // Moving.
+    loop {
+        if state().await.body.mode == ArmMode::Moving {
+            break;
+        }
+    }
+    // Garbage on the e-stop key is counted and changes nothing.
+    session
+        .put(keys.estop(&arm), b"stop!".to_vec())
+        .await
+        .unwrap();
+    // Engage.
+    let engaged_at = clock.now();
+    estop
+        .put(
+            engaged_at,
+            EStopMsg {
+                action: EStopAction::Engage,
+                reason: "test".into(),
+            },
+        )
+        .await
+        .unwrap();
+    // Every state stamped more than one control period (plus 1 ms for delivery) after the e-stop
+    // shows the arm latched and every joint at rest, for a second of continued commands.
+    let until = Instant::now() + Duration::from_secs(1);
+    let mut checked = 0;
+    let mut first_latched: Option<f64> = None;
+    while Instant::now() < until {
+        let env = state().await;
+        let st = env.body;
+        if st.mode == ArmMode::EStop {
+            first_latched.get_or_insert(env.stamp);
+        }
+        if env.stamp > engaged_at + period + 1e-3 {
+            assert_eq!(st.mode, ArmMode::EStop, "{st:?}");
+            assert!(st.joint_velocities.iter().all(|&v| v == 0.0), "{st:?}");
+            assert_eq!(st.fault.as_deref(), Some("e-stop: test"));
+            checked += 1;
+        }
+    }
+    assert!(checked >= 50, "only {checked} states after the e-stop");
+    assert!(
+        counters.refused.count() >= 50,
+        "commands refused while latched"
+    );
+    assert_eq!(counters.malformed_estop.count(), 1);
+    eprintln!(
+        "first latched state stamped {:.2} ms after the e-stop was put (states every 10 ms)",
+        (first_latched.unwrap() - engaged_at) * 1e3
+    );
+    // Reset: the planner is still commanding, so the arm moves again.
+    estop
+        .put(
+            clock.now(),
+            EStopMsg {
+                action: EStopAction::Reset,
+                reason: "test over".into(),
+            },
+        )
+        .await
+        .unwrap();
+    let deadline = Instant::now() + Duration::from_secs(2);
+    loop {
+        let st = state().await.body;
+        if st.mode == ArmMode::Moving {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "not moving after the reset: {st:?}"
+        );
+    }
+    let _ = quiet_tx.send(());
+    planner.await.unwrap();
     stop_tx.send(()).unwrap();
     task.await.unwrap().unwrap();
 }

@@ -135,6 +135,7 @@ mod tests {
         cmd: Envelope<ArmCommand>,
         event: Envelope<TaskEventMsg>,
         clock: Envelope<ClockTick>,
+        estop: Envelope<EStopMsg>,
     }
 
     fn samples() -> Samples {
@@ -218,6 +219,14 @@ mod tests {
                     rate: 20.0,
                 },
             },
+            estop: Envelope {
+                seq: 2,
+                stamp: 5.0,
+                body: EStopMsg {
+                    action: EStopAction::Engage,
+                    reason: "op".into(),
+                },
+            },
         }
     }
 
@@ -232,6 +241,7 @@ mod tests {
             cmd,
             event,
             clock,
+            estop,
         } = samples();
         let cases = [
             (hex(&encode(&hand).unwrap()), GOLDEN_HAND),
@@ -241,6 +251,7 @@ mod tests {
             (hex(&encode(&cmd).unwrap()), GOLDEN_CMD),
             (hex(&encode(&event).unwrap()), GOLDEN_EVENT),
             (hex(&encode(&clock).unwrap()), GOLDEN_CLOCK),
+            (hex(&encode(&estop).unwrap()), GOLDEN_ESTOP),
         ];
         for (got, want) in cases {
             assert_eq!(got, want);
@@ -256,6 +267,7 @@ mod tests {
     const GOLDEN_CMD: &str = "01052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02";
     const GOLDEN_EVENT: &str = "01060300000000000010400502683104626f7832";
     const GOLDEN_CLOCK: &str = "0107e807000000000000244000000000000024400000000000003440";
+    const GOLDEN_ESTOP: &str = "010802000000000000144000026f70";
 
     #[test]
     fn every_sample_round_trips_and_has_its_encoding() {
@@ -267,7 +279,9 @@ mod tests {
             cmd,
             event,
             clock,
+            estop,
         } = samples();
+        assert_eq!(decode::<EStopMsg>(&encode(&estop).unwrap()).unwrap(), estop);
         assert_eq!(decode::<HandSample>(&encode(&hand).unwrap()).unwrap(), hand);
         assert_eq!(decode::<GoalSet>(&encode(&goals).unwrap()).unwrap(), goals);
         assert_eq!(
@@ -296,6 +310,7 @@ mod tests {
             ArmCommand::KIND,
             TaskEventMsg::KIND,
             ClockTick::KIND,
+            EStopMsg::KIND,
         ];
         let mut sorted = kinds.to_vec();
         sorted.dedup();
@@ -456,6 +471,7 @@ mod tests {
                 let _ = decode::<GoalSet>(&bytes);
                 let _ = decode::<TaskEventMsg>(&bytes);
                 let _ = decode::<ClockTick>(&bytes);
+                let _ = decode::<EStopMsg>(&bytes);
                 let _ = TrackerJson::parse(&bytes);
             }
         }

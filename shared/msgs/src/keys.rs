@@ -8,6 +8,7 @@
 //! | `hrc/{cell}/belief/{human}` | intent → planner, observers; also a queryable | [`BeliefMsg`](crate::msg::BeliefMsg) |
 //! | `hrc/{cell}/robot/{arm}/state` | arm driver → planner, perception, observers | [`RobotState`](crate::msg::RobotState) |
 //! | `hrc/{cell}/robot/{arm}/cmd` | planner → arm driver | [`ArmCommand`](crate::msg::ArmCommand) |
+//! | `hrc/{cell}/robot/{arm}/estop` | any authorised client → arm driver | [`EStopMsg`](crate::msg::EStopMsg) |
 //! | `hrc/{cell}/task/events` | planner, perception → observers | [`TaskEventMsg`](crate::msg::TaskEventMsg) |
 //! | `hrc/{cell}/clock` | the clock source → all (accelerated simulation time) | [`ClockTick`](crate::msg::ClockTick) |
 //! | `hrc/{cell}/alive/{service}/{instance}` | liveliness tokens | — |
@@ -30,6 +31,7 @@ pub enum Key {
     Belief(HumanId),
     RobotState(ArmId),
     RobotCmd(ArmId),
+    EStop(ArmId),
     TaskEvents,
     Clock,
     Alive(Service, InstanceId),
@@ -78,6 +80,9 @@ impl Keys {
     pub fn robot_cmd(&self, arm: &ArmId) -> String {
         format!("{}/robot/{arm}/cmd", self.prefix)
     }
+    pub fn estop(&self, arm: &ArmId) -> String {
+        format!("{}/robot/{arm}/estop", self.prefix)
+    }
     pub fn task_events(&self) -> String {
         format!("{}/task/events", self.prefix)
     }
@@ -107,6 +112,7 @@ impl Keys {
             ["belief", h] => Key::Belief(h.parse().ok()?),
             ["robot", a, "state"] => Key::RobotState(a.parse().ok()?),
             ["robot", a, "cmd"] => Key::RobotCmd(a.parse().ok()?),
+            ["robot", a, "estop"] => Key::EStop(a.parse().ok()?),
             ["task", "events"] => Key::TaskEvents,
             ["clock"] => Key::Clock,
             ["alive", s, i] => Key::Alive(s.parse().ok()?, i.parse().ok()?),
@@ -134,6 +140,7 @@ mod tests {
             (keys.robot_cmd(&a), Key::RobotCmd(a.clone())),
             (keys.task_events(), Key::TaskEvents),
             (keys.clock(), Key::Clock),
+            (keys.estop(&a), Key::EStop(a.clone())),
             (
                 keys.alive(Service::ArmDriver, &i),
                 Key::Alive(Service::ArmDriver, i.clone()),

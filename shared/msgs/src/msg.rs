@@ -256,6 +256,39 @@ impl ClockTick {
 }
 message!(ClockTick, 7, "clock");
 
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EStopAction {
+    /// Stop at once and stay stopped, whatever else arrives, until a reset.
+    Engage,
+    /// Release a latched e-stop; the arm then holds until a fresh command.
+    Reset,
+}
+
+/// An emergency stop for one arm, on `hrc/{cell}/robot/{arm}/estop`.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct EStopMsg {
+    pub action: EStopAction,
+    /// Who or what asked, and why (shown in robot state).
+    pub reason: String,
+}
+
+/// The longest reason an e-stop may carry, bytes.
+pub const ESTOP_REASON_MAX: usize = 200;
+
+impl EStopMsg {
+    fn check(&self) -> Result<(), String> {
+        if self.reason.len() > ESTOP_REASON_MAX {
+            return Err(format!(
+                "e-stop reason of {} bytes, more than {ESTOP_REASON_MAX}",
+                self.reason.len()
+            ));
+        }
+        Ok(())
+    }
+}
+message!(EStopMsg, 8, "estop");
+
 /// What an external tracker publishes on `hrc/{cell}/tracker/{human}/hand`, as JSON:
 /// `{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25}`, with an optional `"confidence"` in [0, 1]
 /// (default 1). `t` is seconds on the tracker's clock; x, y, z are metres in the robot's base frame.

@@ -27,6 +27,8 @@ pub enum Qos {
     /// Commands to the arm: highest priority, no batching; dropped rather than late, since a newer
     /// one replaces it and the arm driver's watchdog stops the arm if none comes.
     Command,
+    /// The e-stop: highest priority, no batching, and reliable (it blocks rather than drops).
+    Safety,
 }
 
 impl Qos {
@@ -37,6 +39,7 @@ impl Qos {
             Qos::Latest => (CongestionControl::Drop, Priority::Data, false),
             Qos::Event => (CongestionControl::Block, Priority::Data, false),
             Qos::Command => (CongestionControl::Drop, Priority::RealTime, true),
+            Qos::Safety => (CongestionControl::Block, Priority::RealTime, true),
         }
     }
 }

@@ -1,0 +1,119 @@
+//! `hrc estop`: engage an arm's e-stop (latched), or reset it, from any host that reaches the bus;
+//! then wait for the arm's state to confirm it.
+
+use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg, RobotState};
+use hrc_msgs::{ArmId, CellId, Keys};
+use hrc_node::CommonArgs;
+use hrc_node::session::zenoh_config;
+use hrc_node::wire::{Publisher, Qos, decode};
+use std::time::{Duration, Instant};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Release a latched e-stop instead of engaging one.
+    #[arg(long)]
+    reset: bool,
+    /// Why (shown in the arm's state and logs).
+    #[arg(long, default_value = "hrc estop")]
+    reason: String,
+    #[arg(long, default_value = "wam")]
+    arm: ArmId,
+    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
+    cell: CellId,
+    /// Where the bus is, e.g. tcp/10.0.0.1:7447.
+    #[arg(
+        long,
+        short = 'e',
+        required = true,
+        env = "HRC_CONNECT",
+        value_delimiter = ','
+    )]
+    connect: Vec<String>,
+    /// A zenoh configuration file for this client (credentials, TLS).
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
+    config: Option<std::path::PathBuf>,
+    /// How long to wait for the arm to confirm, ms.
+    #[arg(long, default_value_t = 2000)]
+    timeout_ms: u64,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    super::runtime()?.block_on(estop(args))
+}
+
+async fn estop(args: Args) -> anyhow::Result<()> {
+    hrc_node::log::init_with_default("warn");
+    let mut common = CommonArgs::local(args.cell.clone());
+    common.config = args.config.clone();
+    common.mode = Some("client".into());
+    common.connect = args.connect.clone();
+    common.cfg = vec![format!("connect/timeout_ms:{}", args.timeout_ms)];
+    let session = zenoh::open(zenoh_config(&common)?).await.map_err(|e| {
+        anyhow::anyhow!(
+            "the bus at {} does not answer: {e}",
+            args.connect.join(", ")
+        )
+    })?;
+    let keys = Keys::new(&args.cell);
+    let states = session
+        .declare_subscriber(keys.robot_state(&args.arm))
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let mut publisher: Publisher<EStopMsg> =
+        Publisher::declare(&session, keys.estop(&args.arm), Qos::Safety).await?;
+    let action = if args.reset {
+        EStopAction::Reset
+    } else {
+        EStopAction::Engage
+    };
+    let sent = Instant::now();
+    publisher
+        .put(
+            hrc_node::clock::unix_now(),
+            EStopMsg {
+                action,
+                reason: args.reason.clone(),
+            },
+        )
+        .await?;
+    let limit = Duration::from_millis(args.timeout_ms);
+    let confirmed = tokio::time::timeout(limit, async {
+        while let Ok(sample) = states.recv_async().await {
+            let Ok(env) = decode::<RobotState>(&sample) else {
+                continue;
+            };
+            let latched = env.body.mode == ArmMode::EStop;
+            if latched != args.reset {
+                return Some(env.body);
+            }
+        }
+        None
+    })
+    .await
+    .ok()
+    .flatten();
+    let _ = session.close().await;
+    match confirmed {
+        Some(st) => {
+            println!(
+                "{}: {} (confirmed by the arm's state in {:.0} ms: mode {:?}{})",
+                args.arm,
+                if args.reset {
+                    "e-stop released"
+                } else {
+                    "E-STOP ENGAGED"
+                },
+                sent.elapsed().as_secs_f64() * 1e3,
+                st.mode,
+                st.fault.map(|f| format!(", {f}")).unwrap_or_default()
+            );
+            Ok(())
+        }
+        None => anyhow::bail!(
+            "sent, but the arm {} did not confirm within {} ms: is its driver running, and may this client put on {}?",
+            args.arm,
+            args.timeout_ms,
+            keys.estop(&args.arm)
+        ),
+    }
+}
