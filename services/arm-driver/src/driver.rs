@@ -10,11 +10,12 @@
 //! it. After a reset the arm holds until a command newer than the reset arrives.
 
 use crate::backend::ArmBackend;
+use crate::ssm::{Hands, Limit, SsmConfig};
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
-use hrc_msgs::Envelope;
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, RobotState};
-use hrc_sim::arm::{ArmConfig, CartesianController, JointLimiter};
+use hrc_msgs::{Envelope, HumanId};
+use hrc_sim::arm::{ArmConfig, CartesianController, JointLimiter, distance_to_arm};
 use hrc_sim::wam::{Joints, Wam};
 use thiserror::Error;
 
@@ -33,6 +34,9 @@ pub struct DriverConfig {
     /// Commanded tool speeds are clamped to this, m/s.
     pub max_speed: f64,
     pub arm: ArmConfig,
+    /// Speed and separation monitoring; `None` only where a safety-rated monitor outside this
+    /// software does the job.
+    pub ssm: Option<SsmConfig>,
 }
 
 impl Default for DriverConfig {
@@ -45,6 +49,7 @@ impl Default for DriverConfig {
             accel: 2.0,
             max_speed: 0.5,
             arm: ArmConfig::default(),
+            ssm: Some(SsmConfig::default()),
         }
     }
 }
@@ -72,6 +77,9 @@ pub struct Driver<B> {
     reason: Option<String>,
     /// Why the e-stop is engaged, while it is.
     estop: Option<String>,
+    hands: Hands,
+    /// What speed and separation monitoring allowed at the last tick.
+    limit: Option<Limit>,
 }
 
 impl<B: ArmBackend> Driver<B> {
@@ -89,6 +97,8 @@ impl<B: ArmBackend> Driver<B> {
             mode: ArmMode::Holding,
             reason: Some("no command yet".into()),
             estop: None,
+            hands: Hands::default(),
+            limit: None,
         }
     }
 
@@ -124,6 +134,16 @@ impl<B: ArmBackend> Driver<B> {
                 }
             }
         }
+    }
+
+    /// A hand sample of `human` at `position`, arrived at cell time `now`.
+    pub fn hand(&mut self, human: &HumanId, position: Vec3, now: f64) {
+        self.hands.seen(human, position, now);
+    }
+
+    /// What speed and separation monitoring allowed at the last tick.
+    pub fn limit(&self) -> Option<&Limit> {
+        self.limit.as_ref()
     }
 
     pub fn estopped(&self) -> bool {
@@ -175,16 +195,33 @@ impl<B: ArmBackend> Driver<B> {
             }
             _ => None,
         };
+        let (q, qd_prev) = self.backend.joints();
+        let frames = self.wam.frames(&q);
+        let cap = match &self.config.ssm {
+            Some(ssm) => {
+                let radii = self.config.arm.link_radii;
+                let limit = self.hands.limit(ssm, self.config.stop_decel, now, |p| {
+                    distance_to_arm(&frames, radii, p)
+                });
+                let cap = limit.speed.min(self.config.max_speed);
+                self.limit = Some(limit);
+                cap
+            }
+            None => self.config.max_speed,
+        };
         let (target, mode) = match fresh {
-            Some(ArmAction::Velocity(v)) => (
-                clamp_speed(Vec3::from(v), self.config.max_speed),
-                ArmMode::Moving,
-            ),
+            Some(ArmAction::Velocity(v)) if cap == 0.0 && v != [0.0; 3] => {
+                (Vec3::zeros(), ArmMode::ProtectiveStop)
+            }
+            Some(ArmAction::Velocity(v)) => (clamp_speed(Vec3::from(v), cap), ArmMode::Moving),
             Some(ArmAction::Hold) => (Vec3::zeros(), ArmMode::Holding),
             None => (Vec3::zeros(), ArmMode::Stopping),
         };
         // Why the arm is not following commands: decided when it stops following, kept until a fresh one.
-        if fresh.is_some() {
+        if mode == ArmMode::ProtectiveStop {
+            let d = self.limit.as_ref().map_or(f64::NAN, |l| l.separation);
+            self.reason = Some(format!("protective stop: a hand {d:.3} m from the arm"));
+        } else if fresh.is_some() {
             self.reason = None;
         } else if self.reason.is_none() {
             self.reason = Some(match &self.command {
@@ -193,7 +230,8 @@ impl<B: ArmBackend> Driver<B> {
                 None => "no command yet".to_owned(),
             });
         }
-        // Ramp the tool velocity: stops at the stop deceleration, speed-ups at the acceleration.
+        // Ramp the tool velocity: stops (and a lower speed cap) at the stop deceleration, speed-ups at
+        // the acceleration.
         let change = target - self.velocity;
         let limit = if target.norm() < self.velocity.norm() {
             self.config.stop_decel
@@ -207,10 +245,8 @@ impl<B: ArmBackend> Driver<B> {
             mode
         };
 
-        let (q, qd_prev) = self.backend.joints();
         // Stopping and holding stop every joint, not only the tool: no posture motion then.
         let qd = if self.mode == ArmMode::Moving || self.velocity.norm() > 0.0 {
-            let frames = self.wam.frames(&q);
             let posture_gain = if self.mode == ArmMode::Moving {
                 self.config.arm.posture_gain
             } else {
@@ -257,9 +293,111 @@ mod tests {
     use hrc_sim::arm::SimArm;
     use hrc_sim::wam::{JOINT_LIMITS, VELOCITY_LIMITS};
 
+    /// A driver without speed and separation monitoring: these tests are about commands.
     fn driver() -> Driver<SimWam> {
         let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
-        Driver::new(SimWam::at(*arm.joints()), DriverConfig::default())
+        let config = DriverConfig {
+            ssm: None,
+            ..DriverConfig::default()
+        };
+        Driver::new(SimWam::at(*arm.joints()), config)
+    }
+
+    /// A planner that drives the tool straight at a hand, at the driver's top speed, every tick: the
+    /// whole arm never comes closer to the hand than the protective distance at rest (less what one
+    /// tick can add), and the arm ends in a protective stop. Then the hand moves away, the stop
+    /// lifts; then tracking goes stale, and the arm slows to the stale speed.
+    #[test]
+    fn a_hostile_planner_cannot_bring_the_arm_inside_the_protective_distance() {
+        let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
+        let config = DriverConfig::default();
+        let ssm = config.ssm.clone().unwrap();
+        let floor = ssm.protective_distance(0.0, config.stop_decel);
+        let radii = config.arm.link_radii;
+        let mut d = Driver::new(SimWam::at(*arm.joints()), config.clone());
+        let wam = Wam::new(config.arm.tool_length);
+        let h1: HumanId = "h1".parse().unwrap();
+        let dt = 1.0 / 500.0;
+        let mut t = 0.0;
+        let mut seq = 0;
+        let mut closest = f64::INFINITY;
+        let mut approaches = vec![];
+        // Hands at several places in front of the arm, each approached from the start.
+        for hand in [
+            Vec3::new(0.65, 0.0, 0.0),
+            Vec3::new(0.55, -0.25, 0.05),
+            Vec3::new(0.45, 0.2, -0.05),
+        ] {
+            for _ in 0..1500 {
+                if (seq % 15) == 0 {
+                    d.hand(&h1, hand, t); // 33 Hz
+                }
+                seq += 1;
+                let toward = (hand - d.tool()).normalize() * config.max_speed;
+                let _ = d.command(t, cmd(seq, t, toward.into()));
+                t += dt;
+                d.tick(t, dt);
+                let q = Joints::from(d.state().joints);
+                closest = closest.min(distance_to_arm(&wam.frames(&q), radii, &hand));
+            }
+            approaches.push(closest);
+            // It creeps toward the protective distance ever slower and never crosses it.
+            let speed = Vec3::from(d.state().tool_velocity).norm();
+            assert!(speed < 0.02, "{speed} m/s near the hand at {hand:?}");
+            // The hand comes to the arm, inside the distance: a protective stop.
+            let inside = d.tool() + Vec3::new(0.0, 0.0, 0.05);
+            for _ in 0..100 {
+                d.hand(&h1, inside, t);
+                seq += 1;
+                let toward = (inside - d.tool()).normalize() * config.max_speed;
+                let _ = d.command(t, cmd(seq, t, toward.into()));
+                t += dt;
+                d.tick(t, dt);
+            }
+            assert_eq!(d.mode(), ArmMode::ProtectiveStop, "at {hand:?}");
+            let why = d.state().fault.unwrap_or_default();
+            assert!(
+                why.starts_with("protective stop"),
+                "the state says why: {why}"
+            );
+            assert!(Vec3::from(d.state().tool_velocity).norm() < 1e-9);
+            // Back off: the hand leaves, the stop lifts.
+            let away = Vec3::new(1.5, 0.0, 0.5);
+            for _ in 0..500 {
+                if (seq % 15) == 0 {
+                    d.hand(&h1, away, t);
+                }
+                seq += 1;
+                let _ = d.command(
+                    t,
+                    cmd(seq, t, (-0.1 * (hand - d.tool()).normalize()).into()),
+                );
+                t += dt;
+                d.tick(t, dt);
+            }
+            assert_eq!(d.mode(), ArmMode::Moving);
+        }
+        assert!(
+            closest >= floor - 0.002,
+            "the arm came within {closest:.4} m of a hand; the protective distance at rest is {floor:.3} m"
+        );
+        // Tracking goes stale: the arm slows to the stale speed, not faster.
+        for _ in 0..500 {
+            seq += 1;
+            let _ = d.command(t, cmd(seq, t, [0.0, 0.2, 0.0]));
+            t += dt;
+            d.tick(t, dt);
+        }
+        let speed = Vec3::from(d.state().tool_velocity).norm();
+        assert!(d.limit().unwrap().stale);
+        assert!(
+            speed <= ssm.stale_speed + 1e-3,
+            "{speed} m/s with stale tracking"
+        );
+        assert!(closest < floor + 0.02, "it does get near: {approaches:?}");
+        eprintln!(
+            "closest whole-arm distance to a hand: {closest:.4} m (protective distance at rest {floor:.3} m)"
+        );
     }
 
     fn cmd(seq: u64, stamp: f64, v: [f64; 3]) -> Envelope<ArmCommand> {

@@ -6,16 +6,19 @@
 //! | [`driver`] | [`driver::Driver`]: commands, the control tick, the watchdog, robot state. No I/O |
 //! | this file | [`run`]: the service loop that feeds the driver from the bus and publishes its state |
 //!
-//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd` and `hrc/{cell}/robot/{arm}/estop`; publishes `hrc/{cell}/robot/{arm}/state`; holds
+//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd`, `hrc/{cell}/robot/{arm}/estop` and
+//! `hrc/{cell}/human/*/hand` (speed and separation monitoring, [`ssm`]); publishes `hrc/{cell}/robot/{arm}/state`; holds
 //! `hrc/{cell}/alive/arm-driver/{instance}`.
 
 pub mod backend;
 pub mod driver;
+pub mod ssm;
 
 use backend::ArmBackend;
 use driver::Driver;
 use hrc_msgs::ArmId;
-use hrc_msgs::msg::{ArmCommand, ArmMode, EStopAction, EStopMsg, RobotState};
+use hrc_msgs::keys::Key;
+use hrc_msgs::msg::{ArmCommand, ArmMode, EStopAction, EStopMsg, HandSample, RobotState};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::{Qos, decode};
 use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
@@ -29,6 +32,9 @@ pub struct Counters {
     pub malformed: Rejects,
     /// Valid commands refused: out of order, expired on arrival, or while the e-stop is engaged.
     pub refused: Rejects,
+    /// Hand samples that are not valid (bytes, NaN): the monitor goes on with the last good one,
+    /// which goes stale.
+    pub malformed_hand: Rejects,
     /// Samples on the e-stop key that are not a valid e-stop message. They are counted and logged
     /// like any bad input; they do not stop the arm (nor does anything but a valid engage).
     pub malformed_estop: Rejects,
@@ -40,6 +46,7 @@ impl Default for Counters {
             malformed: Rejects::new("malformed arm command"),
             refused: Rejects::new("arm command"),
             malformed_estop: Rejects::new("malformed e-stop"),
+            malformed_hand: Rejects::new("malformed hand sample"),
         }
     }
 }
@@ -61,6 +68,13 @@ pub async fn run<B: ArmBackend>(
     let estops = node
         .session
         .declare_subscriber(node.keys.estop(arm))
+        .await
+        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    // Speed and separation monitoring takes the hands straight from perception, not through
+    // intent or the planner.
+    let hands = node
+        .session
+        .declare_subscriber(node.keys.hands())
         .await
         .map_err(|e| NodeError::Zenoh(e.to_string()))?;
     let mut state: Publisher<RobotState> =
@@ -92,6 +106,17 @@ pub async fn run<B: ArmBackend>(
                         driver.estop(m.action, &m.reason);
                     }
                     Err(e) => counters.malformed_estop.reject(sample.key_expr().as_str(), e),
+                }
+            }
+            sample = hands.recv_async() => {
+                let Ok(sample) = sample else { break };
+                let key = sample.key_expr().as_str();
+                match (node.keys.parse(key), decode::<HandSample>(&sample)) {
+                    (Some(Key::Hand(human)), Ok(env)) => {
+                        driver.hand(&human, env.body.position.into(), clock.now());
+                    }
+                    (_, Err(e)) => counters.malformed_hand.reject(key, e),
+                    (_, Ok(_)) => counters.malformed_hand.reject(key, "not a hand key of this cell"),
                 }
             }
             sample = commands.recv_async() => {

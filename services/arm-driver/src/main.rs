@@ -4,6 +4,7 @@ use anyhow::Context as _;
 use clap::Parser;
 use hrc_arm_driver::backend::SimWam;
 use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_arm_driver::ssm::SsmConfig;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::{ArmId, Service};
@@ -32,6 +33,16 @@ struct Args {
     /// Where the simulated arm starts (tool position x,y,z in metres).
     #[arg(long, value_delimiter = ',', default_value = "0.3,0.0,0.05")]
     home: Vec<f64>,
+    /// Speed and separation monitoring: the speed of a hand toward the arm, m/s.
+    #[arg(long, default_value_t = SsmConfig::default().human_speed)]
+    human_speed: f64,
+    /// Speed and separation monitoring: reaction time (tracker, perception, bus), ms.
+    #[arg(long, default_value_t = SsmConfig::default().reaction_time * 1000.0)]
+    reaction_ms: f64,
+    /// No speed and separation monitoring: only where a safety-rated monitor outside this software
+    /// does the job.
+    #[arg(long)]
+    no_ssm: bool,
     /// Follow the cell's simulation clock (hrc/{cell}/clock) instead of wall time.
     #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
@@ -54,9 +65,19 @@ async fn main() -> anyhow::Result<()> {
     };
     let arm = SimArm::at(ArmConfig::default(), Vec3::new(x, y, z))
         .context("cannot place the simulated arm")?;
+    let ssm = SsmConfig {
+        human_speed: args.human_speed,
+        reaction_time: args.reaction_ms / 1000.0,
+        ..SsmConfig::default()
+    };
+    ssm.check().map_err(|e| anyhow::anyhow!(e))?;
+    if args.no_ssm {
+        tracing::warn!("speed and separation monitoring is off (--no-ssm)");
+    }
     let config = DriverConfig {
         rate_hz: args.rate,
         watchdog: args.watchdog_ms / 1000.0,
+        ssm: (!args.no_ssm).then_some(ssm),
         ..DriverConfig::default()
     };
     let driver = Driver::new(SimWam::at(*arm.joints()), config);

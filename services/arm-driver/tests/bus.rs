@@ -39,7 +39,14 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
     let clock = Clock::wall();
     let counters = Arc::new(Counters::default());
     let sim = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
-    let driver = Driver::new(SimWam::at(*sim.joints()), DriverConfig::default());
+    // Speed and separation monitoring is off: these tests are about commands (ssm.rs tests it).
+    let driver = Driver::new(
+        SimWam::at(*sim.joints()),
+        DriverConfig {
+            ssm: None,
+            ..DriverConfig::default()
+        },
+    );
 
     let states = session
         .declare_subscriber(keys.robot_state(&arm))
@@ -206,7 +213,10 @@ async fn the_estop_stops_within_a_control_period_and_survives_a_commanding_plann
     let clock = Clock::wall();
     let counters = Arc::new(Counters::default());
     let sim = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
-    let config = DriverConfig::default();
+    let config = DriverConfig {
+        ssm: None,
+        ..DriverConfig::default()
+    };
     let period = 1.0 / config.rate_hz;
     let driver = Driver::new(SimWam::at(*sim.joints()), config);
     let states = session

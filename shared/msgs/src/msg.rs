@@ -154,6 +154,8 @@ pub enum ArmMode {
     /// The emergency stop is latched.
     EStop,
     Fault,
+    /// A hand is inside the protective separation distance: stopped until it leaves.
+    ProtectiveStop,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
