@@ -384,6 +384,68 @@ impl Observer {
         }
     }
 
+    /// After the first stamp, once the arm moves again: a fault then lands mid-reach.
+    async fn mid_reach(&self) {
+        let after = self
+            .until(TRIAL_LIMIT, "the first stamp", |t| {
+                t.stamped.first().map(|s| s.0)
+            })
+            .await;
+        self.until(TRIAL_LIMIT, "moving after the stamp", |t| {
+            t.moving_since(after)
+        })
+        .await;
+    }
+
+    /// Inject `fault`, wait for the arm to be still (and to stay still for `down`), `repair`, wait for
+    /// it to move and the trial to end; print and bound what that took.
+    async fn fault_and_repair(
+        &self,
+        name: &str,
+        fault: impl FnOnce(),
+        down: Duration,
+        repair: impl FnOnce(),
+    ) {
+        self.mid_reach().await;
+        let faulted = Instant::now();
+        fault();
+        let stopped = self
+            .until(
+                Duration::from_secs(10),
+                "the arm still after the fault",
+                |t| t.still_since(faulted),
+            )
+            .await;
+        tokio::time::sleep(down).await;
+        {
+            let t = self.timeline.lock().unwrap();
+            assert!(
+                t.states
+                    .iter()
+                    .all(|(at, still, _)| *at < stopped || *still),
+                "the arm moved before the repair"
+            );
+        }
+        let repaired = Instant::now();
+        repair();
+        let moving = self
+            .until(Duration::from_secs(60), "moving after the repair", |t| {
+                t.moving_since(repaired)
+            })
+            .await;
+        let ended = self
+            .until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|e| e.0))
+            .await;
+        eprintln!(
+            "{name}: arm still {:.0} ms after the fault; after the repair it moved in {:.0} ms and the trial completed in {:.1} s",
+            ms(stopped - faulted),
+            ms(moving - repaired),
+            (ended - repaired).as_secs_f64()
+        );
+        assert!(stopped - faulted < Duration::from_secs(3));
+        self.check_trial(name);
+    }
+
     async fn alive(&self) -> std::collections::BTreeSet<Service> {
         alive_services(&self.session, &self.keys, Duration::from_millis(500))
             .await
@@ -536,122 +598,47 @@ fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches() {
 #[test]
 fn killing_intent_holds_the_arm_and_the_trial_completes_after_it_restarts() {
     scenario("kill-intent", async |stack, obs| {
-        // Mid-reach: after the first stamp, once the arm moves again.
-        let after = obs
-            .until(TRIAL_LIMIT, "the first stamp", |t| {
-                t.stamped.first().map(|s| s.0)
-            })
-            .await;
-        obs.until(TRIAL_LIMIT, "moving after the stamp", |t| {
-            t.moving_since(after)
-        })
-        .await;
         let intent = stack.container("intent");
-        let fault = Instant::now();
-        docker(&["kill", &intent]);
-        let stopped = obs
-            .until(
-                Duration::from_secs(10),
-                "the arm still after intent was killed",
-                |t| t.still_since(fault),
-            )
-            .await;
-        // It stays held while intent is down.
-        tokio::time::sleep(Duration::from_secs(2)).await;
-        {
-            let t = obs.timeline.lock().unwrap();
-            assert!(
-                t.states
-                    .iter()
-                    .all(|(at, still, _)| *at < stopped || *still),
-                "the arm moved while intent was down"
-            );
-        }
-        let repair = Instant::now();
-        docker(&["start", &intent]);
-        let moving = obs
-            .until(
-                Duration::from_secs(60),
-                "moving after intent restarted",
-                |t| t.moving_since(repair),
-            )
-            .await;
-        let ended = obs
-            .until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|e| e.0))
-            .await;
-        eprintln!(
-            "kill-intent: arm still {:.0} ms after docker kill; after docker start it moved in {:.0} ms and the trial completed in {:.1} s",
-            ms(stopped - fault),
-            ms(moving - repair),
-            (ended - repair).as_secs_f64()
-        );
-        assert!(stopped - fault < Duration::from_secs(3));
-        obs.check_trial("kill-intent");
+        obs.fault_and_repair(
+            "kill-intent",
+            || {
+                docker(&["kill", &intent]);
+            },
+            Duration::from_secs(2),
+            || {
+                docker(&["start", &intent]);
+            },
+        )
+        .await;
     });
 }
 
 #[test]
 fn cutting_the_planner_off_lets_the_watchdog_stop_the_arm_and_reconnecting_resumes() {
     scenario("partition", async |stack, obs| {
-        let after = obs
-            .until(TRIAL_LIMIT, "the first stamp", |t| {
-                t.stamped.first().map(|s| s.0)
-            })
-            .await;
-        obs.until(TRIAL_LIMIT, "moving after the stamp", |t| {
-            t.moving_since(after)
-        })
-        .await;
         let planner = stack.container("planner");
         let compute = stack.network("compute");
-        let fault = Instant::now();
-        docker(&["network", "disconnect", &compute, &planner]);
-        let stopped = obs
-            .until(
-                Duration::from_secs(10),
-                "the arm still after the planner was cut off",
-                |t| t.still_since(fault),
-            )
-            .await;
-        // Longer than the 2 s lease: both ends give the link up.
-        tokio::time::sleep(Duration::from_secs(3)).await;
-        let repair = Instant::now();
-        docker(&[
-            "network", "connect", "--alias", "planner", &compute, &planner,
-        ]);
-        let moving = obs
-            .until(
-                Duration::from_secs(60),
-                "moving after the planner was reconnected",
-                |t| t.moving_since(repair),
-            )
-            .await;
-        let ended = obs
-            .until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|e| e.0))
-            .await;
-        eprintln!(
-            "partition: arm still {:.0} ms after the planner was cut off; after reconnecting it moved in {:.0} ms and the trial completed in {:.1} s",
-            ms(stopped - fault),
-            ms(moving - repair),
-            (ended - repair).as_secs_f64()
-        );
-        assert!(stopped - fault < Duration::from_secs(3));
-        obs.check_trial("partition");
+        obs.fault_and_repair(
+            "partition",
+            || {
+                docker(&["network", "disconnect", &compute, &planner]);
+            },
+            // Longer than the 2 s lease: both ends give the link up.
+            Duration::from_secs(3),
+            || {
+                docker(&[
+                    "network", "connect", "--alias", "planner", &compute, &planner,
+                ]);
+            },
+        )
+        .await;
     });
 }
 
 #[test]
 fn restarting_the_router_reconnects_every_service_and_the_trial_completes() {
     scenario("router", async |stack, obs| {
-        let after = obs
-            .until(TRIAL_LIMIT, "the first stamp", |t| {
-                t.stamped.first().map(|s| s.0)
-            })
-            .await;
-        obs.until(TRIAL_LIMIT, "moving after the stamp", |t| {
-            t.moving_since(after)
-        })
-        .await;
+        obs.mid_reach().await;
         let router = stack.container("router");
         let fault = Instant::now();
         docker(&["restart", "-t", "1", &router]);

@@ -2,8 +2,6 @@
 
 use hrc_msgs::msg::BeliefMsg;
 use hrc_msgs::{CellId, HumanId, Keys};
-use hrc_node::CommonArgs;
-use hrc_node::session::zenoh_config;
 use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
@@ -19,7 +17,10 @@ pub struct Args {
     /// Where the bus is, e.g. tcp/127.0.0.1:7447 (a router, or `hrc run --listen`).
     #[arg(long, short = 'e')]
     connect: Vec<String>,
-    /// How long to wait for answers, ms.
+    /// A zenoh configuration file for this client (credentials, TLS).
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
+    config: Option<std::path::PathBuf>,
+    /// How long to wait for the router, and then for answers, ms.
     #[arg(long, default_value_t = 2000)]
     timeout_ms: u64,
 }
@@ -31,17 +32,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 async fn query(args: Args) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("warn");
-    let mut common = CommonArgs::local(args.cell.clone());
-    common.mode = Some("client".into());
-    common.connect = args.connect.clone();
-    common.cfg.clear();
-    anyhow::ensure!(
-        !common.connect.is_empty(),
-        "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
-    );
-    let session = zenoh::open(zenoh_config(&common)?)
-        .await
-        .map_err(|e| anyhow::anyhow!("cannot reach the bus at {}: {e}", args.connect.join(", ")))?;
+    let session = super::bus_client(
+        &args.cell,
+        &args.connect,
+        args.config.as_deref(),
+        args.timeout_ms,
+    )
+    .await?;
     let keys = Keys::new(&args.cell);
     let key = args
         .human

@@ -3,8 +3,6 @@
 
 use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg, RobotState};
 use hrc_msgs::{ArmId, CellId, Keys};
-use hrc_node::CommonArgs;
-use hrc_node::session::zenoh_config;
 use hrc_node::wire::{Publisher, Qos, decode};
 use std::time::{Duration, Instant};
 
@@ -43,17 +41,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 async fn estop(args: Args) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("warn");
-    let mut common = CommonArgs::local(args.cell.clone());
-    common.config = args.config.clone();
-    common.mode = Some("client".into());
-    common.connect = args.connect.clone();
-    common.cfg = vec![format!("connect/timeout_ms:{}", args.timeout_ms)];
-    let session = zenoh::open(zenoh_config(&common)?).await.map_err(|e| {
-        anyhow::anyhow!(
-            "the bus at {} does not answer: {e}",
-            args.connect.join(", ")
-        )
-    })?;
+    let session = super::bus_client(
+        &args.cell,
+        &args.connect,
+        args.config.as_deref(),
+        args.timeout_ms,
+    )
+    .await?;
     let keys = Keys::new(&args.cell);
     let states = session
         .declare_subscriber(keys.robot_state(&args.arm))

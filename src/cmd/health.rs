@@ -2,8 +2,7 @@
 //! router's image runs it against itself) and for checking a deployment from any host.
 
 use hrc_msgs::{CellId, Keys, Service};
-use hrc_node::CommonArgs;
-use hrc_node::session::{alive_services, zenoh_config};
+use hrc_node::session::alive_services;
 use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
@@ -39,17 +38,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 async fn check(args: Args) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("error");
-    let mut common = CommonArgs::local(args.cell.clone());
-    common.config = args.config.clone();
-    common.mode = Some("client".into());
-    common.connect = args.connect.clone();
-    common.cfg = vec![format!("connect/timeout_ms:{}", args.timeout_ms)];
-    let session = zenoh::open(zenoh_config(&common)?).await.map_err(|e| {
-        anyhow::anyhow!(
-            "the bus at {} does not answer: {e}",
-            args.connect.join(", ")
-        )
-    })?;
+    let session = super::bus_client(
+        &args.cell,
+        &args.connect,
+        args.config.as_deref(),
+        args.timeout_ms,
+    )
+    .await?;
     let up = alive_services(
         &session,
         &Keys::new(&args.cell),

@@ -77,6 +77,28 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
+/// A command-line tool's session on the bus: a client of the router at `connect`, with the zenoh
+/// configuration file if one is given (credentials, TLS), waiting at most `timeout_ms` for it.
+async fn bus_client(
+    cell: &hrc_msgs::CellId,
+    connect: &[String],
+    config: Option<&Path>,
+    timeout_ms: u64,
+) -> anyhow::Result<zenoh::Session> {
+    anyhow::ensure!(
+        !connect.is_empty(),
+        "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
+    );
+    let mut common = hrc_node::CommonArgs::local(cell.clone());
+    common.config = config.map(Path::to_path_buf);
+    common.mode = Some("client".into());
+    common.connect = connect.to_vec();
+    common.cfg = vec![format!("connect/timeout_ms:{timeout_ms}")];
+    zenoh::open(hrc_node::session::zenoh_config(&common)?)
+        .await
+        .map_err(|e| anyhow::anyhow!("the bus at {} does not answer: {e}", connect.join(", ")))
+}
+
 /// The scene from `path`, or the built-in gift-wrapping cell.
 fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
     match path {
