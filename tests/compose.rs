@@ -175,10 +175,22 @@ impl Stack {
         self.compose(&["up", "-d", "clock"]);
     }
 
+    /// The ids of this project's containers (of one service, if given), from the labels compose
+    /// v1 and v2 both set: `docker ps` is much cheaper than starting compose (Python, in v1).
+    fn containers(&self, service: Option<&str>) -> Vec<String> {
+        let project = format!("label=com.docker.compose.project={}", self.project);
+        let mut args = vec!["ps", "-aq", "--filter", &project];
+        let svc = service.map(|s| format!("label=com.docker.compose.service={s}"));
+        if let Some(svc) = &svc {
+            args.extend(["--filter", svc]);
+        }
+        docker(&args).lines().map(str::to_owned).collect()
+    }
+
     fn container(&self, service: &str) -> String {
-        let id = self.compose(&["ps", "-q", service]);
-        assert!(!id.is_empty(), "no container for {service}");
-        id
+        let ids = self.containers(Some(service));
+        assert_eq!(ids.len(), 1, "containers of {service}: {ids:?}");
+        ids[0].clone()
     }
 
     fn network(&self, name: &str) -> String {
@@ -191,14 +203,18 @@ impl Stack {
     fn wait_healthy(&self, containers: usize, limit: Duration) {
         let started = Instant::now();
         loop {
-            let ids = self.compose(&["ps", "-q"]);
-            let ids: Vec<&str> = ids.lines().collect();
+            let ids = self.containers(None);
+            if ids.is_empty() {
+                assert!(started.elapsed() < limit, "no containers after {limit:?}");
+                std::thread::sleep(Duration::from_millis(250));
+                continue;
+            }
             let mut args = vec![
                 "inspect",
                 "-f",
                 "{{.Name}} {{.State.Status}} {{if .State.Health}}{{.State.Health.Status}}{{else}}none{{end}}",
             ];
-            args.extend(ids.iter().copied());
+            args.extend(ids.iter().map(String::as_str));
             let states = docker(&args);
             let ready = ids.len() == containers
                 && states.lines().all(|l| {

@@ -46,6 +46,9 @@ pub struct Args {
     /// Also listen on these endpoints so outside clients can join, e.g. tcp/127.0.0.1:7447.
     #[arg(long)]
     listen: Vec<String>,
+    /// Run the arm driver without speed and separation monitoring (to see what it changes).
+    #[arg(long)]
+    no_ssm: bool,
 }
 
 impl Default for Args {
@@ -58,6 +61,7 @@ impl Default for Args {
             speed: 10.0,
             cell: "cell1".parse().expect("valid id"),
             listen: vec![],
+            no_ssm: false,
         }
     }
 }
@@ -155,6 +159,11 @@ async fn trial(
         SimWam::at(*sim_arm.joints()),
         DriverConfig {
             arm: scene.robot.arm.clone(),
+            ssm: if args.no_ssm {
+                None
+            } else {
+                DriverConfig::default().ssm
+            },
             ..DriverConfig::default()
         },
     );
