@@ -6,8 +6,9 @@
 //! | this file | [`run`]: the service loop at the control rate |
 //!
 //! Keys: subscribes `hrc/{cell}/belief/*`, `hrc/{cell}/robot/{arm}/state`, `hrc/{cell}/task/events`,
-//! `hrc/{cell}/scene/goals` (to catch up on ties it missed) and the liveliness of `hrc/{cell}/alive/intent/*`; publishes `hrc/{cell}/robot/{arm}/cmd` every
-//! tick (RealTime priority, express, dropped rather than late) and `hrc/{cell}/task/events`.
+//! `hrc/{cell}/scene/goals` (to catch up on ties it missed) and the liveliness of
+//! `hrc/{cell}/alive/intent/*`; publishes `hrc/{cell}/robot/{arm}/cmd` every tick (real-time
+//! priority, express, dropped rather than late) and `hrc/{cell}/task/events`.
 //!
 //! It plans on every fresh belief at once, and at least once a control period: a command then answers
 //! the hand sample it names (`hand_seq`) within microseconds of the belief arriving, instead of
