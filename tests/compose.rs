@@ -154,17 +154,22 @@ impl Stack {
         ]
     }
 
-    fn compose(&self, args: &[&str]) -> String {
+    /// `docker compose -p PROJECT -f docker-compose.yml ARGS`, whatever its exit status.
+    fn compose_output(&self, args: &[&str]) -> Output {
         let program = compose_program();
         let mut all: Vec<&str> = program[1..].to_vec();
         let file = format!("{ROOT}/docker-compose.yml");
         all.extend(["-p", &self.project, "-f", &file]);
         all.extend(args);
-        let out = run(program[0], &all, &self.env());
+        run(program[0], &all, &self.env())
+    }
+
+    /// The same, which must succeed; its standard output.
+    fn compose(&self, args: &[&str]) -> String {
+        let out = self.compose_output(args);
         assert!(
             out.status.success(),
-            "{} {all:?}: {}",
-            program.join(" "),
+            "compose {args:?}: {}",
             String::from_utf8_lossy(&out.stderr)
         );
         String::from_utf8_lossy(&out.stdout).trim().to_owned()
@@ -237,17 +242,11 @@ impl Drop for Stack {
     /// Down, volumes and all; a failed scenario's logs are saved first and printed after, so the
     /// stack is gone even if printing fails (a closed stdout kills the process).
     fn drop(&mut self) {
-        let program = compose_program();
-        let file = format!("{ROOT}/docker-compose.yml");
-        let compose = |extra: &[&str]| {
-            let mut args: Vec<&str> = program[1..].to_vec();
-            args.extend(["-p", &self.project, "-f", &file]);
-            args.extend(extra);
-            run(program[0], &args, &self.env())
-        };
-        let logs = std::thread::panicking()
-            .then(|| compose(&["logs", "--no-color", "--timestamps"]).stdout);
-        let _ = compose(&["down", "-v", "--remove-orphans", "-t", "1"]);
+        let logs = std::thread::panicking().then(|| {
+            self.compose_output(&["logs", "--no-color", "--timestamps"])
+                .stdout
+        });
+        let _ = self.compose_output(&["down", "-v", "--remove-orphans", "-t", "1"]);
         if let Some(logs) = logs {
             let logs = String::from_utf8_lossy(&logs);
             let path = std::env::temp_dir().join(format!("{}.log", self.project));

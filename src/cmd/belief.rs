@@ -36,7 +36,7 @@ async fn query(args: Args) -> anyhow::Result<()> {
         &args.cell,
         &args.connect,
         args.config.as_deref(),
-        args.timeout_ms,
+        Some(args.timeout_ms),
     )
     .await?;
     let keys = Keys::new(&args.cell);

@@ -1,9 +1,7 @@
 //! `hrc clock`: publish the cell's accelerated simulation clock, for services started with `--sim-clock`.
 
 use hrc_msgs::{CellId, Keys};
-use hrc_node::CommonArgs;
 use hrc_node::clock::ClockSource;
-use hrc_node::session::zenoh_config;
 use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
@@ -29,14 +27,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let runtime = super::runtime()?;
     runtime.block_on(async {
         hrc_node::log::init();
-        let mut common = CommonArgs::local(args.cell.clone());
-        common.mode = Some("client".into());
-        common.connect = args.connect.clone();
-        common.config = args.config.clone();
-        common.cfg = vec!["connect/timeout_ms:-1".into()];
-        let session = zenoh::open(zenoh_config(&common)?)
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let session =
+            super::bus_client(&args.cell, &args.connect, args.config.as_deref(), None).await?;
         let source = ClockSource::new(
             &session,
             &Keys::new(&args.cell),

@@ -42,7 +42,7 @@ async fn check(args: Args) -> anyhow::Result<()> {
         &args.cell,
         &args.connect,
         args.config.as_deref(),
-        args.timeout_ms,
+        Some(args.timeout_ms),
     )
     .await?;
     let up = alive_services(

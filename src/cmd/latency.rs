@@ -16,9 +16,8 @@
 
 use hrc_msgs::msg::{ArmCommand, HandSample};
 use hrc_msgs::{ArmId, CellId, HumanId, Keys, Service};
-use hrc_node::CommonArgs;
 use hrc_node::clock::{Ticker, unix_now};
-use hrc_node::session::{alive_services, zenoh_config};
+use hrc_node::session::alive_services;
 use hrc_node::wire::Qos;
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -439,13 +438,7 @@ async fn token(
 
 /// A client session of the router at `endpoint`, waiting for it.
 async fn client(endpoint: &str) -> anyhow::Result<zenoh::Session> {
-    let mut common = CommonArgs::local("bench".parse()?);
-    common.mode = Some("client".into());
-    common.connect = vec![endpoint.to_owned()];
-    common.cfg = vec!["connect/timeout_ms:-1".into()];
-    zenoh::open(zenoh_config(&common)?)
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))
+    super::bus_client(&"bench".parse()?, &[endpoint.to_owned()], None, None).await
 }
 
 async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyhow::Result<()> {

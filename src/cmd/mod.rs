@@ -78,12 +78,13 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
 }
 
 /// A command-line tool's session on the bus: a client of the router at `connect`, with the zenoh
-/// configuration file if one is given (credentials, TLS), waiting at most `timeout_ms` for it.
+/// configuration file if one is given (credentials, TLS), waiting at most `timeout_ms` for it, or
+/// for as long as it takes with `None` (a long-running tool started before its router).
 async fn bus_client(
     cell: &hrc_msgs::CellId,
     connect: &[String],
     config: Option<&Path>,
-    timeout_ms: u64,
+    timeout_ms: Option<u64>,
 ) -> anyhow::Result<zenoh::Session> {
     anyhow::ensure!(
         !connect.is_empty(),
@@ -93,7 +94,8 @@ async fn bus_client(
     common.config = config.map(Path::to_path_buf);
     common.mode = Some("client".into());
     common.connect = connect.to_vec();
-    common.cfg = vec![format!("connect/timeout_ms:{timeout_ms}")];
+    let timeout = timeout_ms.map_or(-1, |ms| i64::try_from(ms).unwrap_or(i64::MAX));
+    common.cfg = vec![format!("connect/timeout_ms:{timeout}")];
     zenoh::open(hrc_node::session::zenoh_config(&common)?)
         .await
         .map_err(|e| anyhow::anyhow!("the bus at {} does not answer: {e}", connect.join(", ")))

@@ -77,9 +77,10 @@ pub struct Planner {
     hold: Option<Hold>,
     started: bool,
     ended: bool,
-    // Scratch for the policy input, in person order.
+    // Scratch for the policy input, in person order, and for a belief being read.
     beliefs: Vec<Belief>,
     hands: Vec<Vec3>,
+    probs: Vec<f64>,
 }
 
 impl Planner {
@@ -109,6 +110,7 @@ impl Planner {
             ended: false,
             beliefs: vec![],
             hands: vec![],
+            probs: vec![],
         })
     }
 
@@ -135,7 +137,10 @@ impl Planner {
 
     pub fn on_belief(&mut self, env: &Envelope<BeliefMsg>) -> Result<(), InputReject> {
         let b = &env.body;
-        let mut probs = vec![0.0; self.goal_ids.len()];
+        // Every belief is planned on at once: read it into reused buffers, no allocation.
+        let probs = &mut self.probs;
+        probs.clear();
+        probs.resize(self.goal_ids.len(), 0.0);
         for g in &b.goals {
             let i = self
                 .goal_ids
@@ -155,15 +160,25 @@ impl Planner {
                 stamp: env.stamp,
             });
         }
-        self.people.insert(
-            b.human.clone(),
-            PersonView {
-                belief: Belief::from_probs(probs),
-                hand: Vec3::from(b.hand),
-                hand_seq: b.hand_seq,
-                stamp: env.stamp,
-            },
-        );
+        match self.people.get_mut(&b.human) {
+            Some(view) => {
+                view.belief.set_probs(&self.probs);
+                view.hand = Vec3::from(b.hand);
+                view.hand_seq = b.hand_seq;
+                view.stamp = env.stamp;
+            }
+            None => {
+                self.people.insert(
+                    b.human.clone(),
+                    PersonView {
+                        belief: Belief::from_probs(self.probs.clone()),
+                        hand: Vec3::from(b.hand),
+                        hand_seq: b.hand_seq,
+                        stamp: env.stamp,
+                    },
+                );
+            }
+        }
         Ok(())
     }
 

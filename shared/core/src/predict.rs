@@ -124,6 +124,11 @@ impl Belief {
     pub fn probs(&self) -> &[f64] {
         &self.probs
     }
+    /// Take `probs` as the belief, reusing the buffer.
+    pub fn set_probs(&mut self, probs: &[f64]) {
+        self.probs.clear();
+        self.probs.extend_from_slice(probs);
+    }
     pub fn len(&self) -> usize {
         self.probs.len()
     }
