@@ -86,8 +86,9 @@ async fn bus_client(
     config: Option<&Path>,
     timeout_ms: Option<u64>,
 ) -> anyhow::Result<zenoh::Session> {
+    // The configuration file may say where the router is (the compose stack's clock does).
     anyhow::ensure!(
-        !connect.is_empty(),
+        !connect.is_empty() || config.is_some(),
         "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
     );
     let mut common = hrc_node::CommonArgs::local(cell.clone());
