@@ -1,10 +1,15 @@
 # The simulated cell as a lab lays it out, on one machine: a router, the four services and the
 # simulation clock, each its own container, images built here (deploy/build-images.sh; no registry).
 #
-#   deploy/build-images.sh && docker compose up -d --wait      # (docker-compose up -d with compose v1)
-#   cargo run --release -- health --connect tcp/127.0.0.1:7447 --all
-#   cargo run --release -- belief --connect tcp/127.0.0.1:7447
+#   cargo run --release -- credentials && deploy/build-images.sh
+#   docker compose up -d --wait      # (docker-compose up -d with compose v1)
+#   export HRC_CONNECT=tcp/127.0.0.1:7447 HRC_USER=operator HRC_PASSWORD_FILE=deploy/secrets/operator.password
+#   cargo run --release -- health --all
+#   cargo run --release -- belief
 #   docker compose down -v
+#
+# Every client authenticates to the router (user and password, deploy/secrets/, made by
+# `hrc credentials`) and may put only on its own keys (deploy/zenoh/router.json5).
 #
 # Two networks mirror the lab: `cell` is the arm's machine (arm driver, perception beside the
 # tracker), `compute` the inference machine (intent, planner); only the router is on both, so every
@@ -25,6 +30,8 @@ x-client: &client
 
 x-env: &env
   HRC_ZENOH_CONFIG: /etc/hrc/zenoh.json5
+  # Each service authenticates as HRC_USER, its password a compose secret mounted here.
+  HRC_PASSWORD_FILE: /run/secrets/hrc-password
   HRC_CELL: ${HRC_CELL:-cell1}
   HRC_SIM_CLOCK: "true"
   RUST_LOG: ${RUST_LOG:-info}
@@ -37,8 +44,16 @@ services:
     command: ["router", "--config", "/etc/hrc/router.json5"]
     volumes:
       - ./deploy/zenoh/router.json5:/etc/hrc/router.json5:ro
+    secrets:
+      - source: router-credentials
+        target: hrc-credentials
+      - source: observer-password
+        target: hrc-password
     environment:
       RUST_LOG: ${RUST_LOG:-info}
+      # For the health check, which reads as the observer.
+      HRC_USER: observer
+      HRC_PASSWORD_FILE: /run/secrets/hrc-password
     ports:
       - "127.0.0.1:${HRC_ROUTER_PORT:-7447}:7447"
     networks: [cell, compute]
@@ -56,14 +71,23 @@ services:
     hostname: clock
     environment:
       <<: *env
+      HRC_USER: clock
       HRC_SPEED: ${HRC_SPEED:-1}
     networks: [cell]
+    secrets:
+      - source: clock-password
+        target: hrc-password
 
   arm-driver:
     <<: *client
     image: hrc-arm-driver:local
     hostname: arm-driver
-    environment: *env
+    environment:
+      <<: *env
+      HRC_USER: arm-driver
+    secrets:
+      - source: arm-driver-password
+        target: hrc-password
     networks: [cell]
 
   perception:
@@ -71,14 +95,24 @@ services:
     image: hrc-perception:local
     hostname: perception
     command: ["--source", "sim", "--participant", "${HRC_PARTICIPANT:-1}", "--seed", "${HRC_SEED:-1}"]
-    environment: *env
+    environment:
+      <<: *env
+      HRC_USER: perception
+    secrets:
+      - source: perception-password
+        target: hrc-password
     networks: [cell]
 
   intent:
     <<: *client
     image: hrc-intent:local
     hostname: intent
-    environment: *env
+    environment:
+      <<: *env
+      HRC_USER: intent
+    secrets:
+      - source: intent-password
+        target: hrc-password
     networks: [compute]
 
   planner:
@@ -86,9 +120,24 @@ services:
     image: hrc-planner:local
     hostname: planner
     command: ["--algorithm", "${HRC_ALGORITHM:-hindsight}", "--seed", "${HRC_SEED:-1}"]
-    environment: *env
+    environment:
+      <<: *env
+      HRC_USER: planner
+    secrets:
+      - source: planner-password
+        target: hrc-password
     networks: [compute]
 
 networks:
   cell: {}
   compute: {}
+
+# Made by `hrc credentials` (git ignores deploy/secrets/).
+secrets:
+  router-credentials: { file: ./deploy/secrets/credentials.txt }
+  observer-password: { file: ./deploy/secrets/observer.password }
+  clock-password: { file: ./deploy/secrets/clock.password }
+  arm-driver-password: { file: ./deploy/secrets/arm-driver.password }
+  perception-password: { file: ./deploy/secrets/perception.password }
+  intent-password: { file: ./deploy/secrets/intent.password }
+  planner-password: { file: ./deploy/secrets/planner.password }

@@ -81,10 +81,20 @@ fn docker_available() -> bool {
     ok
 }
 
-/// Build the images once per test run (the script's cargo build is incremental).
+/// Build the images once per test run (the script's cargo build is incremental), and make the
+/// cell's credentials if there are none (deploy/secrets/, which the compose file mounts).
 fn build_images() {
     static BUILT: OnceLock<()> = OnceLock::new();
     BUILT.get_or_init(|| {
+        let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
+            .args(["credentials", "--dir", &format!("{ROOT}/deploy/secrets")])
+            .output()
+            .expect("hrc credentials runs");
+        assert!(
+            out.status.success(),
+            "making the credentials failed:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let started = Instant::now();
         let out = Command::new(Path::new(ROOT).join("deploy/build-images.sh"))
             .output()
@@ -309,12 +319,17 @@ struct Observer {
 
 impl Observer {
     /// A client of the router's published port, configured as a lab's host tools would be: the
-    /// deployment's client configuration, another endpoint.
+    /// deployment's client configuration, another endpoint, the operator's credentials (it reads
+    /// everything and may put the e-stop).
     async fn join(port: u16) -> Observer {
         let mut args = CommonArgs::local("cell1".parse().unwrap());
         args.config = Some(PathBuf::from(ROOT).join("deploy/zenoh/client.json5"));
         args.mode = Some("client".into());
         args.connect = vec![format!("tcp/127.0.0.1:{port}")];
+        args.credentials = hrc_node::Credentials {
+            user: Some("operator".into()),
+            password_file: Some(PathBuf::from(ROOT).join("deploy/secrets/operator.password")),
+        };
         args.cfg.clear();
         let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
         let keys = Keys::new(&args.cell);

@@ -1,25 +1,19 @@
 //! `hrc belief`: the current belief of a person (or everyone), from any machine that can reach the bus.
 
 use hrc_msgs::msg::BeliefMsg;
-use hrc_msgs::{CellId, HumanId, Keys};
+use hrc_msgs::{HumanId, Keys};
 use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    #[arg(long, default_value = "cell1")]
-    cell: CellId,
+    #[command(flatten)]
+    bus: super::ClientArgs,
     /// Whose belief; everyone's if absent.
     #[arg(long)]
     human: Option<HumanId>,
     /// Print the service's JSON as it comes (one object per line).
     #[arg(long)]
     json: bool,
-    /// Where the bus is, e.g. tcp/127.0.0.1:7447 (a router, or `hrc run --listen`).
-    #[arg(long, short = 'e')]
-    connect: Vec<String>,
-    /// A zenoh configuration file for this client (credentials, TLS).
-    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
-    config: Option<std::path::PathBuf>,
     /// How long to wait for the router, and then for answers, ms.
     #[arg(long, default_value_t = 2000)]
     timeout_ms: u64,
@@ -32,14 +26,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 async fn query(args: Args) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("warn");
-    let session = super::bus_client(
-        &args.cell,
-        &args.connect,
-        args.config.as_deref(),
-        Some(args.timeout_ms),
-    )
-    .await?;
-    let keys = Keys::new(&args.cell);
+    let session = super::bus_client(&args.bus, Some(args.timeout_ms)).await?;
+    let keys = Keys::new(&args.bus.cell);
     let key = args
         .human
         .as_ref()
@@ -93,7 +81,7 @@ async fn query(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(
         answered > 0,
         "no belief for {selector}: is intent running on cell {} and has it seen a hand?",
-        args.cell
+        args.bus.cell
     );
     Ok(())
 }

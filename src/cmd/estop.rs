@@ -2,7 +2,7 @@
 //! then wait for the arm's state to confirm it.
 
 use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg, RobotState};
-use hrc_msgs::{ArmId, CellId, Keys};
+use hrc_msgs::{ArmId, Keys};
 use hrc_node::wire::{Publisher, Qos, decode};
 use std::time::{Duration, Instant};
 
@@ -16,20 +16,8 @@ pub struct Args {
     reason: String,
     #[arg(long, default_value = "wam")]
     arm: ArmId,
-    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
-    cell: CellId,
-    /// Where the bus is, e.g. tcp/10.0.0.1:7447.
-    #[arg(
-        long,
-        short = 'e',
-        required = true,
-        env = "HRC_CONNECT",
-        value_delimiter = ','
-    )]
-    connect: Vec<String>,
-    /// A zenoh configuration file for this client (credentials, TLS).
-    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
-    config: Option<std::path::PathBuf>,
+    #[command(flatten)]
+    bus: super::ClientArgs,
     /// How long to wait for the arm to confirm, ms.
     #[arg(long, default_value_t = 2000)]
     timeout_ms: u64,
@@ -41,14 +29,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 async fn estop(args: Args) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("warn");
-    let session = super::bus_client(
-        &args.cell,
-        &args.connect,
-        args.config.as_deref(),
-        Some(args.timeout_ms),
-    )
-    .await?;
-    let keys = Keys::new(&args.cell);
+    let session = super::bus_client(&args.bus, Some(args.timeout_ms)).await?;
+    let keys = Keys::new(&args.bus.cell);
     let states = session
         .declare_subscriber(keys.robot_state(&args.arm))
         .await

@@ -14,6 +14,7 @@
 //! every process shares. Samples stamped during the first second are a warm-up and not counted; a
 //! sample counted but never named by a command by the end is lost.
 
+use super::procs::{Proc, free_port, percentile, service_dir, wait_until};
 use hrc_msgs::msg::{ArmCommand, HandSample};
 use hrc_msgs::{ArmId, CellId, HumanId, Keys, Service};
 use hrc_node::clock::{Ticker, unix_now};
@@ -21,9 +22,8 @@ use hrc_node::session::alive_services;
 use hrc_node::wire::Qos;
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 #[derive(clap::Args, Debug)]
 pub struct LatencyArgs {
@@ -85,17 +85,7 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         args.seconds > 0.0 && args.seconds <= 600.0,
         "--seconds must be in (0, 600]"
     );
-    let bin_dir = std::env::current_exe()?
-        .parent()
-        .map(Path::to_path_buf)
-        .ok_or_else(|| anyhow::anyhow!("no directory for the hrc binary"))?;
-    for name in SERVICES {
-        anyhow::ensure!(
-            bin_dir.join(name).exists(),
-            "{name} is not beside hrc in {}: build every binary first (cargo build --release --workspace)",
-            bin_dir.display()
-        );
-    }
+    let bin_dir = service_dir()?;
     let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
     let _router = Proc::spawn(
         &std::env::current_exe()?,
@@ -109,13 +99,6 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         Ok(())
     })
 }
-
-const SERVICES: [&str; 4] = [
-    "hrc-perception",
-    "hrc-intent",
-    "hrc-planner",
-    "hrc-arm-driver",
-];
 
 fn report(args: &LatencyArgs, s: &Phase, raw: &Phase) {
     let (r50, r99) = (s.p50_us / raw.p50_us, s.p99_us / raw.p99_us);
@@ -354,13 +337,12 @@ impl Probe {
             .collect();
         anyhow::ensure!(!us.is_empty(), "no sample went through in the window");
         us.sort_by(f64::total_cmp);
-        let pick = |q: f64| us[((us.len() - 1) as f64 * q).round() as usize];
         Ok(Phase {
             samples: us.len(),
             lost: window.len() - us.len() + gaps,
-            p50_us: pick(0.5),
-            p99_us: pick(0.99),
-            max_us: us[us.len() - 1],
+            p50_us: percentile(&us, 0.5),
+            p99_us: percentile(&us, 0.99),
+            max_us: percentile(&us, 1.0),
         })
     }
 }
@@ -438,7 +420,7 @@ async fn token(
 
 /// A client session of the router at `endpoint`, waiting for it.
 async fn client(endpoint: &str) -> anyhow::Result<zenoh::Session> {
-    super::bus_client(&"bench".parse()?, &[endpoint.to_owned()], None, None).await
+    super::bus_client(&super::ClientArgs::at("bench".parse()?, endpoint), None).await
 }
 
 async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyhow::Result<()> {
@@ -456,51 +438,4 @@ async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyho
         Ok(count >= n)
     })
     .await
-}
-
-async fn wait_until<F, Fut>(limit: Duration, mut ready: F) -> anyhow::Result<()>
-where
-    F: FnMut() -> Fut,
-    Fut: std::future::Future<Output = anyhow::Result<bool>>,
-{
-    let started = Instant::now();
-    while !ready().await? {
-        anyhow::ensure!(
-            started.elapsed() < limit,
-            "not ready after {} s",
-            limit.as_secs()
-        );
-        tokio::time::sleep(Duration::from_millis(50)).await;
-    }
-    Ok(())
-}
-
-/// A port the kernel just gave out, free again for the router to take.
-fn free_port() -> anyhow::Result<u16> {
-    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
-        .local_addr()?
-        .port())
-}
-
-/// A child process, killed when dropped. Its logs go to stderr at warning level.
-struct Proc(Child);
-
-impl Proc {
-    fn spawn(program: &Path, args: &[&str]) -> anyhow::Result<Self> {
-        let child = Command::new(program)
-            .args(args)
-            .env("RUST_LOG", "warn")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .spawn()
-            .map_err(|e| anyhow::anyhow!("starting {}: {e}", program.display()))?;
-        Ok(Proc(child))
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
 }

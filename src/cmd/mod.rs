@@ -3,10 +3,12 @@
 mod belief;
 mod bench;
 mod clock;
+mod credentials;
 mod estop;
 mod health;
 mod latency;
 mod predict;
+mod procs;
 mod router;
 mod run;
 mod study;
@@ -48,6 +50,8 @@ enum Command {
     Health(health::Args),
     /// Publish the cell's accelerated simulation clock.
     Clock(clock::Args),
+    /// Make the cell's credentials: a password per user and the router's dictionary.
+    Credentials(credentials::Args),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -62,6 +66,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Belief(args)) => belief::run(args),
         Some(Command::Router(args)) => router::run(args),
         Some(Command::Clock(args)) => clock::run(args),
+        Some(Command::Credentials(args)) => credentials::run(args),
         Some(Command::Health(args)) => health::run(args),
         Some(Command::Estop(args)) => estop::run(args),
         Some(Command::Bench(b)) => bench::run(b),
@@ -77,29 +82,57 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
+/// How a command-line tool reaches the bus: the same flags and `HRC_*` variables as the services.
+#[derive(clap::Args, Clone, Debug)]
+struct ClientArgs {
+    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
+    cell: hrc_msgs::CellId,
+    /// Where the bus is, e.g. tcp/10.0.0.1:7447 (a router, or `hrc run --listen`).
+    #[arg(long, short = 'e', env = "HRC_CONNECT", value_delimiter = ',')]
+    connect: Vec<String>,
+    /// A zenoh configuration file for this client (TLS, or where the router is).
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
+    config: Option<PathBuf>,
+    #[command(flatten)]
+    credentials: hrc_node::Credentials,
+}
+
+impl ClientArgs {
+    /// A client of the router at `endpoint`, with no file and no credentials.
+    fn at(cell: hrc_msgs::CellId, endpoint: &str) -> Self {
+        Self {
+            cell,
+            connect: vec![endpoint.to_owned()],
+            config: None,
+            credentials: hrc_node::Credentials::default(),
+        }
+    }
+}
+
 /// A command-line tool's session on the bus: a client of the router at `connect`, with the zenoh
-/// configuration file if one is given (credentials, TLS), waiting at most `timeout_ms` for it, or
-/// for as long as it takes with `None` (a long-running tool started before its router).
-async fn bus_client(
-    cell: &hrc_msgs::CellId,
-    connect: &[String],
-    config: Option<&Path>,
-    timeout_ms: Option<u64>,
-) -> anyhow::Result<zenoh::Session> {
+/// configuration file and the credentials if given, waiting at most `timeout_ms` for it, or for as
+/// long as it takes with `None` (a long-running tool started before its router).
+async fn bus_client(args: &ClientArgs, timeout_ms: Option<u64>) -> anyhow::Result<zenoh::Session> {
     // The configuration file may say where the router is (the compose stack's clock does).
     anyhow::ensure!(
-        !connect.is_empty() || config.is_some(),
+        !args.connect.is_empty() || args.config.is_some(),
         "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
     );
-    let mut common = hrc_node::CommonArgs::local(cell.clone());
-    common.config = config.map(Path::to_path_buf);
+    let mut common = hrc_node::CommonArgs::local(args.cell.clone());
+    common.config.clone_from(&args.config);
     common.mode = Some("client".into());
-    common.connect = connect.to_vec();
+    common.connect.clone_from(&args.connect);
+    common.credentials = args.credentials.clone();
     let timeout = timeout_ms.map_or(-1, |ms| i64::try_from(ms).unwrap_or(i64::MAX));
     common.cfg = vec![format!("connect/timeout_ms:{timeout}")];
     zenoh::open(hrc_node::session::zenoh_config(&common)?)
         .await
-        .map_err(|e| anyhow::anyhow!("the bus at {} does not answer: {e}", connect.join(", ")))
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "the bus at {} does not answer or refused us: {e}",
+                args.connect.join(", ")
+            )
+        })
 }
 
 /// The scene from `path`, or the built-in gift-wrapping cell.

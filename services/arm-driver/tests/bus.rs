@@ -1,5 +1,7 @@
-//! The arm driver on a real zenoh session (in-process, no network): commands in, state out, the
-//! watchdog, and bad input.
+//! The arm driver on a real zenoh bus: commands in, state out, the watchdog, and bad input. Each
+//! scenario runs twice: on one in-process session, and across a router with the cell's access control
+//! (`deploy/zenoh/router.json5`), the driver, the planner and the observer each their own
+//! authenticated client. There, clients without the right to command the arm try to.
 
 use hrc_arm_driver::backend::SimWam;
 use hrc_arm_driver::driver::{Driver, DriverConfig};
@@ -7,7 +9,7 @@ use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, RobotState};
 use hrc_msgs::{ArmId, Envelope, Service};
-use hrc_node::session::zenoh_config;
+use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
 use hrc_node::{Clock, CommonArgs, Node};
 use hrc_sim::arm::{ArmConfig, SimArm};
@@ -29,11 +31,23 @@ async fn next_state(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
-    let args = CommonArgs::local("drv-test".parse().unwrap());
-    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
-    let node = Node::on(session.clone(), &args, Service::ArmDriver)
+    commands_and_bad_input(TestBus::local(&"drv-test".parse().unwrap()).await).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_access_control_only_the_planner_moves_the_arm_and_bad_input_is_still_survived() {
+    commands_and_bad_input(TestBus::secure(&"drv-acl".parse().unwrap()).await).await;
+}
+
+async fn commands_and_bad_input(bus: TestBus) {
+    let args = CommonArgs::local(match &bus {
+        TestBus::Local(_) => "drv-test".parse().unwrap(),
+        TestBus::Secure(_) => "drv-acl".parse().unwrap(),
+    });
+    let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
         .await
         .unwrap();
+    let (session, planner) = (bus.session("observer").await, bus.session("planner").await);
     let keys = node.keys.clone();
     let arm: ArmId = "wam".parse().unwrap();
     let clock = Clock::wall();
@@ -77,26 +91,41 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
         "the arm driver's liveliness token"
     );
 
+    // With access control, clients without the right try first: the observer, and perception (which
+    // may put hand samples, not commands). Valid commands and garbage, on the key and by wildcard:
+    // none reaches the driver, which counts every message it gets.
+    if bus.is_secure() {
+        for user in ["observer", "perception"] {
+            let rogue = bus.session(user).await;
+            let mut cmds: Publisher<ArmCommand> =
+                Publisher::declare(&rogue, keys.robot_cmd(&arm), Qos::Command)
+                    .await
+                    .unwrap();
+            command_for(&mut cmds, &clock, Duration::from_millis(300)).await;
+            for key in [keys.robot_cmd(&arm), "hrc/drv-acl/robot/*/cmd".into()] {
+                rogue.put(key, b"garbage".to_vec()).await.unwrap();
+            }
+            let still = next_state(&states).await;
+            assert_eq!(
+                still.mode,
+                ArmMode::Holding,
+                "{user} moved the arm: {still:?}"
+            );
+            assert!(Vec3::from(still.tool_velocity).norm() < 1e-9, "{still:?}");
+            assert_eq!(
+                (counters.malformed.count(), counters.refused.count()),
+                (0, 0),
+                "{user}'s commands reached the driver"
+            );
+        }
+    }
+
     // 0.5 s of commands at 100 Hz toward +x at 0.1 m/s.
     let mut cmds: Publisher<ArmCommand> =
-        Publisher::declare(&session, keys.robot_cmd(&arm), Qos::Command)
+        Publisher::declare(&planner, keys.robot_cmd(&arm), Qos::Command)
             .await
             .unwrap();
-    let mut interval = tokio::time::interval(Duration::from_millis(10));
-    for _ in 0..50 {
-        interval.tick().await;
-        let now = clock.now();
-        cmds.put(
-            now,
-            ArmCommand {
-                action: ArmAction::Velocity([0.1, 0.0, 0.0]),
-                expires: now + 0.1,
-                hand_seq: None,
-            },
-        )
-        .await
-        .unwrap();
-    }
+    command_for(&mut cmds, &clock, Duration::from_millis(500)).await;
     let moving = next_state(&states).await;
     assert_eq!(moving.mode, ArmMode::Moving, "{moving:?}");
     assert!(
@@ -125,7 +154,7 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
 
     // Bad input: garbage bytes, a wrong message kind, a NaN velocity, an out-of-order and an expired command.
     for _ in 0..10 {
-        session
+        planner
             .put(keys.robot_cmd(&arm), b"garbage".to_vec())
             .await
             .unwrap();
@@ -139,7 +168,7 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.robot_cmd(&arm), wrong_kind).await.unwrap();
+    planner.put(keys.robot_cmd(&arm), wrong_kind).await.unwrap();
     let nan = hrc_msgs::encode(&Envelope {
         seq: 999,
         stamp: 0.0,
@@ -150,7 +179,7 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.robot_cmd(&arm), nan).await.unwrap();
+    planner.put(keys.robot_cmd(&arm), nan).await.unwrap();
     let old = hrc_msgs::encode(&Envelope {
         seq: 3,
         stamp: 0.0,
@@ -161,7 +190,7 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.robot_cmd(&arm), old).await.unwrap();
+    planner.put(keys.robot_cmd(&arm), old).await.unwrap();
     let expired = hrc_msgs::encode(&Envelope {
         seq: 1000,
         stamp: 0.0,
@@ -172,7 +201,7 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.robot_cmd(&arm), expired).await.unwrap();
+    planner.put(keys.robot_cmd(&arm), expired).await.unwrap();
 
     let deadline = Instant::now() + Duration::from_secs(5);
     while (counters.malformed.count() < 12 || counters.refused.count() < 2)
@@ -198,16 +227,50 @@ async fn follows_commands_stops_when_they_stop_and_survives_bad_input() {
     task.await.unwrap().unwrap();
 }
 
+/// Commands toward +x at 0.1 m/s, at 100 Hz, for `how_long`.
+async fn command_for(cmds: &mut Publisher<ArmCommand>, clock: &Clock, how_long: Duration) {
+    let mut interval = tokio::time::interval(Duration::from_millis(10));
+    for _ in 0..how_long.as_millis() / 10 {
+        interval.tick().await;
+        let now = clock.now();
+        cmds.put(
+            now,
+            ArmCommand {
+                action: ArmAction::Velocity([0.1, 0.0, 0.0]),
+                expires: now + 0.1,
+                hand_seq: None,
+            },
+        )
+        .await
+        .unwrap();
+    }
+}
+
 /// A planner that never stops commanding, and an e-stop put on the bus: the arm is still from one
 /// control period after the e-stop, stays latched while commands keep coming, and moves again only
 /// after a reset. A malformed e-stop message is counted and does nothing.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_estop_stops_within_a_control_period_and_survives_a_commanding_planner() {
-    let args = CommonArgs::local("estop-test".parse().unwrap());
-    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
-    let node = Node::on(session.clone(), &args, Service::ArmDriver)
+    estop_scenario(TestBus::local(&"estop-test".parse().unwrap()).await).await;
+}
+
+/// The same with access control: the operator's e-stop crosses the router; an observer's does not.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_access_control_the_operators_estop_latches_and_an_observers_is_not_delivered() {
+    estop_scenario(TestBus::secure(&"estop-acl".parse().unwrap()).await).await;
+}
+
+async fn estop_scenario(bus: TestBus) {
+    let cell = if bus.is_secure() {
+        "estop-acl"
+    } else {
+        "estop-test"
+    };
+    let args = CommonArgs::local(cell.parse().unwrap());
+    let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
         .await
         .unwrap();
+    let (session, operator) = (bus.session("observer").await, bus.session("operator").await);
     let keys = node.keys.clone();
     let arm: ArmId = "wam".parse().unwrap();
     let clock = Clock::wall();
@@ -236,8 +299,12 @@ async fn the_estop_stops_within_a_control_period_and_survives_a_commanding_plann
     // The hostile planner: 100 Hz of "move", whatever happens, until told to stop.
     let (quiet_tx, mut quiet_rx) = tokio::sync::oneshot::channel::<()>();
     let planner = {
-        let (session, keys, arm, clock) =
-            (session.clone(), keys.clone(), arm.clone(), clock.clone());
+        let (session, keys, arm, clock) = (
+            bus.session("planner").await,
+            keys.clone(),
+            arm.clone(),
+            clock.clone(),
+        );
         tokio::spawn(async move {
             let mut cmds: Publisher<ArmCommand> =
                 Publisher::declare(&session, keys.robot_cmd(&arm), Qos::Command)
@@ -260,7 +327,7 @@ async fn the_estop_stops_within_a_control_period_and_survives_a_commanding_plann
         })
     };
     let mut estop: Publisher<EStopMsg> =
-        Publisher::declare(&session, keys.estop(&arm), Qos::Safety)
+        Publisher::declare(&operator, keys.estop(&arm), Qos::Safety)
             .await
             .unwrap();
     let state = async || {
@@ -277,10 +344,36 @@ async fn the_estop_stops_within_a_control_period_and_survives_a_commanding_plann
         }
     }
     // Garbage on the e-stop key is counted and changes nothing.
-    session
+    operator
         .put(keys.estop(&arm), b"stop!".to_vec())
         .await
         .unwrap();
+    // An observer may not even stop the arm: its e-stop is never delivered.
+    if bus.is_secure() {
+        let mut observers: Publisher<EStopMsg> =
+            Publisher::declare(&session, keys.estop(&arm), Qos::Safety)
+                .await
+                .unwrap();
+        observers
+            .put(
+                clock.now(),
+                EStopMsg {
+                    action: EStopAction::Engage,
+                    reason: "observer".into(),
+                },
+            )
+            .await
+            .unwrap();
+        session
+            .put(keys.estop(&arm), b"stop!".to_vec())
+            .await
+            .unwrap();
+        let until = Instant::now() + Duration::from_millis(300);
+        while Instant::now() < until {
+            let st = state().await.body;
+            assert_ne!(st.mode, ArmMode::EStop, "the observer's e-stop: {st:?}");
+        }
+    }
     // Engage.
     let engaged_at = clock.now();
     estop

@@ -1,5 +1,8 @@
-//! The intent service on a real zenoh session (in-process): beliefs published per hand sample equal
-//! the core predictor's, the queryable answers postcard, JSON and history, and bad input is counted.
+//! The intent service on a real zenoh bus: beliefs published per hand sample equal the core
+//! predictor's, the queryable answers postcard, JSON and history, and bad input is counted. It runs
+//! on one in-process session, and again across a router with the cell's access control, where
+//! perception, the planner and an observer are each their own authenticated client, and clients
+//! without the right try to put hand samples and goal sets.
 
 use hrc_core::Vec3;
 use hrc_core::predict::{GoalPredictor, HandSample as CoreSample, PredictorConfig};
@@ -7,7 +10,7 @@ use hrc_intent::state::Intent;
 use hrc_intent::{Counters, run};
 use hrc_msgs::msg::{BeliefMsg, GoalSet, GoalState, HandSample};
 use hrc_msgs::{Envelope, HumanId, Service};
-use hrc_node::session::zenoh_config;
+use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
 use hrc_node::{CommonArgs, Node};
 use std::sync::Arc;
@@ -57,11 +60,39 @@ async fn get(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn beliefs_queries_and_bad_input() {
-    let args = CommonArgs::local("intent-test".parse().unwrap());
-    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
-    let node = Node::on(session.clone(), &args, Service::Intent)
+    scenario(TestBus::local(&"intent-test".parse().unwrap()).await).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_access_control_only_perception_feeds_intent_and_bad_input_is_still_survived() {
+    scenario(TestBus::secure(&"intent-acl".parse().unwrap()).await).await;
+}
+
+/// Puts that wait rather than drop when the router's queue is full: the flood below counts every
+/// message.
+async fn put(session: &zenoh::Session, key: String, payload: Vec<u8>) {
+    session
+        .put(key, payload)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
         .await
         .unwrap();
+}
+
+async fn scenario(bus: TestBus) {
+    let cell = if bus.is_secure() {
+        "intent-acl"
+    } else {
+        "intent-test"
+    };
+    let args = CommonArgs::local(cell.parse().unwrap());
+    let node = Node::on(bus.session("intent").await, &args, Service::Intent)
+        .await
+        .unwrap();
+    let session = bus.session("observer").await;
+    let (perception, planner) = (
+        bus.session("perception").await,
+        bus.session("planner").await,
+    );
     let keys = node.keys.clone();
     let mut intent = Intent::new(PredictorConfig::default(), 60.0);
     intent.set_goals(&goals()).unwrap();
@@ -79,9 +110,10 @@ async fn beliefs_queries_and_bad_input() {
 
     let h: HumanId = "h1".parse().unwrap();
     let beliefs = session.declare_subscriber(keys.belief(&h)).await.unwrap();
-    let mut hands: Publisher<HandSample> = Publisher::declare(&session, keys.hand(&h), Qos::Latest)
-        .await
-        .unwrap();
+    let mut hands: Publisher<HandSample> =
+        Publisher::declare(&perception, keys.hand(&h), Qos::Latest)
+            .await
+            .unwrap();
     // Readiness: the service announces itself once its subscriptions are declared.
     let alive = session
         .liveliness()
@@ -93,6 +125,44 @@ async fn beliefs_queries_and_bad_input() {
         .await
         .expect("intent announces itself")
         .unwrap();
+
+    // With access control, an observer and the planner try to feed intent a hand sample and a goal
+    // set of one box: neither is delivered, so no belief comes.
+    if bus.is_secure() {
+        for user in ["observer", "planner"] {
+            let rogue = bus.session(user).await;
+            let mut fake: Publisher<HandSample> =
+                Publisher::declare(&rogue, keys.hand(&h), Qos::Latest)
+                    .await
+                    .unwrap();
+            fake.put(
+                0.0,
+                HandSample {
+                    position: [0.6, 0.3, -0.3],
+                    confidence: 1.0,
+                },
+            )
+            .await
+            .unwrap();
+            let mut one = goals();
+            one.goals.truncate(1);
+            let goals = hrc_msgs::encode(&Envelope {
+                seq: 1,
+                stamp: 0.0,
+                body: one,
+            })
+            .unwrap();
+            put(&rogue, keys.goals(), goals).await;
+            put(&rogue, keys.hand(&h), b"\x01\x01garbage".to_vec()).await;
+        }
+        let nothing = tokio::time::timeout(Duration::from_millis(500), beliefs.recv_async()).await;
+        assert!(nothing.is_err(), "a belief from a rogue hand sample");
+        assert_eq!(
+            (counters.malformed.count(), counters.refused_hands.count()),
+            (0, 0),
+            "rogue samples reached intent"
+        );
+    }
 
     let positions: Vec<Vec3> = goals()
         .goals
@@ -168,15 +238,9 @@ async fn beliefs_queries_and_bad_input() {
 
     // Bad input on every subscribed key; the service keeps going.
     for _ in 0..5 {
-        session
-            .put(keys.hand(&h), b"\x01\x01garbage".to_vec())
-            .await
-            .unwrap();
-        session
-            .put(keys.goals(), b"nonsense".to_vec())
-            .await
-            .unwrap();
-        session.put(keys.task_events(), b"".to_vec()).await.unwrap();
+        put(&perception, keys.hand(&h), b"\x01\x01garbage".to_vec()).await;
+        put(&perception, keys.goals(), b"nonsense".to_vec()).await;
+        put(&planner, keys.task_events(), b"".to_vec()).await;
     }
     let nan = hrc_msgs::encode(&Envelope {
         seq: 99,
@@ -187,7 +251,7 @@ async fn beliefs_queries_and_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.hand(&h), nan).await.unwrap();
+    put(&perception, keys.hand(&h), nan).await;
     let stale = hrc_msgs::encode(&Envelope {
         seq: 100,
         stamp: 0.1,
@@ -197,7 +261,7 @@ async fn beliefs_queries_and_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.hand(&h), stale).await.unwrap();
+    put(&perception, keys.hand(&h), stale).await;
     let unknown_goal = hrc_msgs::encode(&Envelope {
         seq: 1,
         stamp: 1.0,
@@ -209,7 +273,7 @@ async fn beliefs_queries_and_bad_input() {
         },
     })
     .unwrap();
-    session.put(keys.task_events(), unknown_goal).await.unwrap();
+    put(&planner, keys.task_events(), unknown_goal).await;
     // A flood: 2000 samples as fast as we can put them, all from the past, so all refused.
     for i in 0..2000u64 {
         let old = hrc_msgs::encode(&Envelope {
@@ -221,7 +285,7 @@ async fn beliefs_queries_and_bad_input() {
             },
         })
         .unwrap();
-        session.put(keys.hand(&h), old).await.unwrap();
+        put(&perception, keys.hand(&h), old).await;
     }
     let deadline = Instant::now() + Duration::from_secs(10);
     while (counters.malformed.count() < 16 || counters.refused_hands.count() < 2001)

@@ -1,11 +1,13 @@
-//! Perception on a real zenoh session (in-process): a replayed track through intent gives the beliefs
-//! `hrc predict` gives; the external source validates tracker JSON and republishes it.
+//! Perception on a real zenoh bus: a replayed track through intent gives the beliefs `hrc predict`
+//! gives; the external source validates tracker JSON and republishes it. It runs on one in-process
+//! session, and again across a router with the cell's access control, where only the tracker may
+//! feed perception.
 
 use hrc_core::predict::GoalPredictor;
 use hrc_intent::state::Intent;
 use hrc_msgs::msg::{BeliefMsg, HandSample};
 use hrc_msgs::{HumanId, Service};
-use hrc_node::session::zenoh_config;
+use hrc_node::testing::TestBus;
 use hrc_node::wire::decode;
 use hrc_node::{Clock, CommonArgs, Node};
 use hrc_perception::{Counters, run_external, run_replay};
@@ -16,8 +18,23 @@ use std::time::{Duration, Instant};
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
-    let args = CommonArgs::local("perc-test".parse().unwrap());
-    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
+    scenario(TestBus::local(&"perc-test".parse().unwrap()).await).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_access_control_the_same_and_only_the_tracker_feeds_perception() {
+    scenario(TestBus::secure(&"perc-acl".parse().unwrap()).await).await;
+}
+
+async fn scenario(bus: TestBus) {
+    let cell = if bus.is_secure() {
+        "perc-acl"
+    } else {
+        "perc-test"
+    };
+    let args = CommonArgs::local(cell.parse().unwrap());
+    let session = bus.session("observer").await;
+    let perception = bus.session("perception").await;
     let keys = hrc_msgs::Keys::new(&args.cell);
     let scene =
         Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/gift-wrapping.toml"))
@@ -36,7 +53,7 @@ async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
     intent
         .set_goals(&hrc_intent::goal_set(&scene).unwrap())
         .unwrap();
-    let intent_node = Node::on(session.clone(), &args, Service::Intent)
+    let intent_node = Node::on(bus.session("intent").await, &args, Service::Intent)
         .await
         .unwrap();
     let intent_task = {
@@ -65,7 +82,7 @@ async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
     // Replay at 20× into it.
     let h: HumanId = "h1".parse().unwrap();
     let beliefs = session.declare_subscriber(keys.belief(&h)).await.unwrap();
-    let replay_node = Node::on(session.clone(), &args, Service::Perception)
+    let replay_node = Node::on(perception.clone(), &args, Service::Perception)
         .await
         .unwrap();
     {
@@ -101,7 +118,7 @@ async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
         instance: Some("ext".parse().unwrap()),
         ..args.clone()
     };
-    let ext_node = Node::on(session.clone(), &ext_args, Service::Perception)
+    let ext_node = Node::on(perception.clone(), &ext_args, Service::Perception)
         .await
         .unwrap();
     {
@@ -124,21 +141,36 @@ async fn replay_through_intent_equals_predict_and_external_json_is_validated() {
         .await
         .expect("the external source announces itself")
         .unwrap();
+    let good = br#"{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25, "skeleton": 12}"#;
+    // With access control, an observer and intent try: nothing reaches the external source. (Not
+    // perception itself: a session's puts reach its own subscribers without crossing the router.)
+    if bus.is_secure() {
+        for user in ["observer", "intent"] {
+            let rogue = bus.session(user).await;
+            rogue.put(keys.tracker(&h2), good.to_vec()).await.unwrap();
+            rogue
+                .put(keys.tracker(&h2), b"not json".to_vec())
+                .await
+                .unwrap();
+        }
+        let nothing = tokio::time::timeout(Duration::from_millis(500), hands.recv_async()).await;
+        assert!(nothing.is_err(), "a hand sample from a rogue tracker");
+        assert_eq!(
+            counters.malformed.count(),
+            0,
+            "rogue input reached perception"
+        );
+    }
+    let tracker = bus.session("tracker").await;
     for bad in [
         &b"not json"[..],
         br#"{"t": 1, "x": 0.4}"#,
         br#"{"t": 1, "x": 0.4, "y": 0, "z": 1e999}"#,
         br#"{"t": 1, "x": 0.4, "y": 0, "z": 0, "confidence": 7}"#,
     ] {
-        session.put(keys.tracker(&h2), bad.to_vec()).await.unwrap();
+        tracker.put(keys.tracker(&h2), bad.to_vec()).await.unwrap();
     }
-    session
-        .put(
-            keys.tracker(&h2),
-            br#"{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25, "skeleton": 12}"#.to_vec(),
-        )
-        .await
-        .unwrap();
+    tracker.put(keys.tracker(&h2), good.to_vec()).await.unwrap();
     let sample = tokio::time::timeout(Duration::from_secs(5), hands.recv_async())
         .await
         .expect("the good one comes through")

@@ -1,13 +1,15 @@
-//! Planner and arm driver on one real zenoh session (in-process), the test playing intent: the arm
-//! moves off toward a box the person is not at; when intent's token goes, the planner holds the arm;
-//! when it comes back, the arm moves again.
+//! Planner and arm driver on a real zenoh bus, the test playing intent: the arm moves off toward a
+//! box the person is not at; when intent's token goes, the planner holds the arm; when it comes back,
+//! the arm moves again. Bad input on every key the planner reads is counted. It runs on one
+//! in-process session, and again across a router with the cell's access control, each role its own
+//! authenticated client.
 
 use hrc_arm_driver::backend::SimWam;
 use hrc_arm_driver::driver::{Driver, DriverConfig};
 use hrc_core::Vec3;
 use hrc_msgs::msg::{ArmMode, BeliefMsg, GoalProb, RobotState};
 use hrc_msgs::{ArmId, HumanId, InstanceId, Service};
-use hrc_node::session::zenoh_config;
+use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
 use hrc_node::{Clock, CommonArgs, Node};
 use hrc_planner::state::{Planner, PlannerConfig};
@@ -28,8 +30,24 @@ async fn state(sub: &Ring) -> RobotState {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
-    let args = CommonArgs::local("plan-test".parse().unwrap());
-    let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();
+    scenario(TestBus::local(&"plan-test".parse().unwrap()).await).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn with_access_control_the_same_and_bad_input_is_still_survived() {
+    scenario(TestBus::secure(&"plan-acl".parse().unwrap()).await).await;
+}
+
+async fn scenario(bus: TestBus) {
+    let cell = if bus.is_secure() {
+        "plan-acl"
+    } else {
+        "plan-test"
+    };
+    let args = CommonArgs::local(cell.parse().unwrap());
+    let session = bus.session("observer").await;
+    let (intent_s, driver_s) = (bus.session("intent").await, bus.session("arm-driver").await);
+    let perception = bus.session("perception").await;
     let scene = Scene::default();
     let arm_id: ArmId = "wam".parse().unwrap();
     let clock = Clock::wall();
@@ -42,7 +60,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
     // The arm driver.
     let sim = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
     let driver = Driver::new(SimWam::at(*sim.joints()), DriverConfig::default());
-    let drv_node = Node::on(session.clone(), &args, Service::ArmDriver)
+    let drv_node = Node::on(driver_s.clone(), &args, Service::ArmDriver)
         .await
         .unwrap();
     let drv = {
@@ -61,7 +79,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
     };
     // The planner.
     let planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
-    let plan_node = Node::on(session.clone(), &args, Service::Planner)
+    let plan_node = Node::on(bus.session("planner").await, &args, Service::Planner)
         .await
         .unwrap();
     let plan_counters = Arc::new(hrc_planner::Counters::default());
@@ -88,7 +106,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
     let h: HumanId = "h1".parse().unwrap();
     let box2 = scene.goal_positions()[1];
     let belief_task = {
-        let (session, keys, clock, h) = (session.clone(), keys.clone(), clock.clone(), h.clone());
+        let (session, keys, clock, h) = (intent_s.clone(), keys.clone(), clock.clone(), h.clone());
         let mut stop = stop_rx.clone();
         tokio::spawn(async move {
             let mut beliefs: Publisher<BeliefMsg> =
@@ -114,7 +132,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
             }
         })
     };
-    let intent = session
+    let intent = intent_s
         .liveliness()
         .declare_token(keys.alive(Service::Intent, &"fake".parse::<InstanceId>().unwrap()))
         .await
@@ -138,15 +156,18 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
 
     // Bad input on every key the planner reads: garbage, a wrong kind, a NaN belief, an unknown goal.
     for _ in 0..5 {
-        session
+        intent_s
             .put(keys.belief(&h), b"garbage".to_vec())
             .await
             .unwrap();
-        session
+        driver_s
             .put(keys.robot_state(&arm_id), b"\x01\x04".to_vec())
             .await
             .unwrap();
-        session.put(keys.task_events(), b"".to_vec()).await.unwrap();
+        perception
+            .put(keys.task_events(), b"".to_vec())
+            .await
+            .unwrap();
     }
     let mut nan = BeliefMsg {
         human: h.clone(),
@@ -157,7 +178,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
         hand_seq: 0,
         hand: [f64::NAN, 0.0, 0.0],
     };
-    session
+    intent_s
         .put(
             keys.belief(&h),
             hrc_msgs::encode(&hrc_msgs::Envelope {
@@ -176,7 +197,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
         stamp: clock.now() + 1.0,
         body: nan,
     };
-    session
+    intent_s
         .put(keys.belief(&h), hrc_msgs::encode(&unknown).unwrap())
         .await
         .unwrap();
@@ -224,7 +245,7 @@ async fn moves_for_a_free_box_holds_without_intent_and_resumes() {
     );
 
     // Intent is back: motion resumes.
-    let _intent = session
+    let _intent = intent_s
         .liveliness()
         .declare_token(keys.alive(Service::Intent, &"fake".parse::<InstanceId>().unwrap()))
         .await

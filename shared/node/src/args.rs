@@ -35,6 +35,8 @@ pub struct CommonArgs {
         value_delimiter = ','
     )]
     pub listen: Vec<String>,
+    #[command(flatten)]
+    pub credentials: Credentials,
     /// Any zenoh setting as KEY:VALUE, the value in JSON5, e.g. transport/link/tx/lease:3000 (repeatable).
     #[arg(long = "cfg", value_name = "KEY:VALUE")]
     pub cfg: Vec<String>,
@@ -58,9 +60,35 @@ impl CommonArgs {
             mode: Some("peer".into()),
             connect: vec![],
             listen: vec![],
+            credentials: Credentials::default(),
             cfg: vec!["listen/endpoints:[]".into()],
             multicast: false,
             health: false,
         }
     }
+}
+
+/// Who this client is to a router that authenticates (zenoh's user/password): the user names the
+/// client's rights in the router's access control (`deploy/zenoh/router.json5`). The password is read
+/// from a file, never from the command line or the environment, where `ps` and `docker inspect` show
+/// it.
+#[derive(clap::Args, Clone, Debug, Default, PartialEq)]
+pub struct Credentials {
+    /// The user name to authenticate as (perception, intent, planner, arm-driver, clock, tracker,
+    /// operator, observer in the shipped router configuration).
+    #[arg(
+        long,
+        value_name = "NAME",
+        env = "HRC_USER",
+        requires = "password_file"
+    )]
+    pub user: Option<String>,
+    /// A file holding the user's password (its first line), e.g. a container secret.
+    #[arg(
+        long,
+        value_name = "FILE",
+        env = "HRC_PASSWORD_FILE",
+        requires = "user"
+    )]
+    pub password_file: Option<std::path::PathBuf>,
 }

@@ -2,21 +2,26 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`args`] | [`CommonArgs`], flattened into every binary: config file, cell, mode, endpoints, `--cfg` |
+//! | [`args`] | [`CommonArgs`], flattened into every binary: config file, cell, mode, endpoints, credentials, `--cfg` |
 //! | [`session`] | the zenoh configuration built from them, and [`Node`]: session, keys, liveliness token |
 //! | [`wire`] | typed publishing ([`Publisher`]) and decoding with counted, rate-limited rejects ([`Rejects`]) |
+//! | [`credentials`] | the cell's users, their passwords and the router's dictionary |
 //! | [`clock`] | the cell's clock: wall time, or the shared accelerated simulation clock |
 //! | [`shutdown`] | SIGINT/SIGTERM as a future |
 //! | [`log`] | tracing, filtered by `RUST_LOG` |
+//! | `testing` | (feature `testing`) the services' test buses: in-process, or through a router with access control |
 
 pub mod args;
 pub mod clock;
+pub mod credentials;
 pub mod log;
 pub mod session;
 pub mod shutdown;
+#[cfg(feature = "testing")]
+pub mod testing;
 pub mod wire;
 
-pub use args::CommonArgs;
+pub use args::{CommonArgs, Credentials};
 pub use clock::Clock;
 pub use session::{Node, NodeError};
 pub use wire::{Publisher, Rejects};

@@ -1,6 +1,6 @@
 //! The zenoh session of a service: configuration from [`CommonArgs`], and [`Node`].
 
-use crate::args::CommonArgs;
+use crate::args::{CommonArgs, Credentials};
 use hrc_msgs::{InstanceId, Keys, Service};
 use thiserror::Error;
 use zenoh::Config;
@@ -41,6 +41,10 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
         set("listen/endpoints", json_list(&args.listen))?;
     }
     set("scouting/multicast/enabled", args.multicast.to_string())?;
+    if let Some((user, password)) = credentials(&args.credentials)? {
+        set("transport/auth/usrpwd/user", json_string(&user))?;
+        set("transport/auth/usrpwd/password", json_string(&password))?;
+    }
     for kv in &args.cfg {
         let (key, value) = kv.split_once(':').ok_or_else(|| NodeError::Config {
             what: kv.clone(),
@@ -49,6 +53,35 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
         set(key, value.to_owned())?;
     }
     Ok(c)
+}
+
+/// The user and the password (the first line of its file), if a user is given.
+fn credentials(c: &Credentials) -> Result<Option<(String, String)>, NodeError> {
+    let (Some(user), Some(file)) = (&c.user, &c.password_file) else {
+        return match (&c.user, &c.password_file) {
+            (None, None) => Ok(None),
+            _ => Err(NodeError::Config {
+                what: "credentials".into(),
+                reason: "--user and --password-file go together".into(),
+            }),
+        };
+    };
+    let bad = |reason: String| NodeError::Config {
+        what: format!("password file {}", file.display()),
+        reason,
+    };
+    let text = std::fs::read_to_string(file).map_err(|e| bad(e.to_string()))?;
+    let password = text.lines().next().unwrap_or("").trim_end();
+    if password.is_empty() {
+        return Err(bad("it is empty".into()));
+    }
+    if user.is_empty() || user.contains(':') {
+        return Err(NodeError::Config {
+            what: format!("user {user:?}"),
+            reason: "a user name is not empty and has no ':'".into(),
+        });
+    }
+    Ok(Some((user.clone(), password.to_owned())))
 }
 
 fn json_string(s: &str) -> String {
@@ -213,6 +246,44 @@ mod tests {
             "{json}"
         );
         assert!(json.contains("3000"), "{json}");
+    }
+
+    #[test]
+    fn credentials_come_from_the_password_file() {
+        let dir = std::env::temp_dir().join(format!("hrc-creds-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("planner.password");
+        std::fs::write(&file, "s3cret\"pw\nsecond line\n").unwrap();
+        let mut a = args();
+        a.credentials = Credentials {
+            user: Some("planner".into()),
+            password_file: Some(file.clone()),
+        };
+        let json = format!("{}", zenoh_config(&a).unwrap());
+        assert!(
+            json.contains("planner") && json.contains("s3cret"),
+            "{json}"
+        );
+        assert!(!json.contains("second line"), "{json}");
+
+        std::fs::write(&file, "\n").unwrap();
+        let e = zenoh_config(&a).unwrap_err().to_string();
+        assert!(e.contains("planner.password") && e.contains("empty"), "{e}");
+        a.credentials.password_file = Some(dir.join("missing"));
+        assert!(
+            zenoh_config(&a)
+                .unwrap_err()
+                .to_string()
+                .contains("missing")
+        );
+        a.credentials.password_file = None;
+        assert!(
+            zenoh_config(&a)
+                .unwrap_err()
+                .to_string()
+                .contains("go together")
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]

@@ -1,0 +1,229 @@
+//! Authentication and access control as a lab deploys them: `hrc router` with the shipped
+//! configuration (`deploy/zenoh/router.json5`) and credentials made by `hrc credentials`,
+//! the arm driver as its own process, and the command-line tools as clients.
+//!
+//! - no credentials, a wrong password, an unknown user, a missing password file: refused, exit 1;
+//! - the observer's e-stop never reaches the driver (`hrc estop` says it was not confirmed); the
+//!   operator's latches and its reset releases;
+//! - `hrc belief` and `hrc health` work as the observer.
+//!
+//! The per-key rights (only the planner moves the arm, only perception puts hand samples, bad input
+//! with access control on) are tested in each service's `tests/bus.rs`, across the same
+//! configuration.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+
+/// A child process that is killed when the test is done with it, whatever happens.
+struct Proc(Child);
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+fn hrc() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_hrc"))
+}
+
+fn output(cmd: &mut Command) -> Output {
+    cmd.output().expect("the command runs")
+}
+
+fn text(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
+}
+
+/// The arm driver binary beside `hrc`, built if it is not there.
+fn driver_bin() -> PathBuf {
+    let path = Path::new(env!("CARGO_BIN_EXE_hrc"))
+        .with_file_name("hrc-arm-driver")
+        .to_path_buf();
+    if !path.exists() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let status = Command::new(cargo)
+            .args(["build", "-p", "hrc-arm-driver"])
+            .status()
+            .expect("cargo runs");
+        assert!(status.success(), "building the arm driver failed");
+    }
+    path
+}
+
+#[test]
+fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the_arm() {
+    let secrets = std::env::temp_dir().join(format!("hrc-security-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&secrets);
+    let made = output(hrc().arg("credentials").arg("--dir").arg(&secrets));
+    assert!(made.status.success(), "{}", text(&made));
+    let password = |user: &str| secrets.join(format!("{user}.password"));
+    std::fs::write(secrets.join("wrong.password"), "not-the-password\n").unwrap();
+
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .unwrap()
+        .port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let dictionary = format!(
+        "transport/auth/usrpwd/dictionary_file:{:?}",
+        secrets.join("credentials.txt").display().to_string()
+    );
+    let _router = Proc(
+        hrc()
+            .args([
+                "router",
+                "--config",
+                &format!("{ROOT}/deploy/zenoh/router.json5"),
+            ])
+            .args(["--listen", &ep, "--cfg", &dictionary])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let cell = "sec";
+    let as_user = |cmd: &mut Command, user: &str, file: &Path| {
+        cmd.args(["--user", user, "--password-file"]).arg(file);
+    };
+    let health = |user: Option<(&str, &Path)>| {
+        let mut cmd = hrc();
+        cmd.args([
+            "health",
+            "--cell",
+            cell,
+            "--connect",
+            &ep,
+            "--timeout-ms",
+            "1500",
+        ]);
+        if let Some((u, f)) = user {
+            as_user(&mut cmd, u, f);
+        }
+        output(&mut cmd)
+    };
+    // The router is up once the observer gets in.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !health(Some(("observer", &password("observer"))))
+        .status
+        .success()
+    {
+        assert!(
+            Instant::now() < deadline,
+            "the router never admitted the observer"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+
+    // Refused: no credentials, a wrong password, a user the router does not know, another user's
+    // password.
+    let observer_pw = password("observer");
+    let wrong_pw = secrets.join("wrong.password");
+    let operator_pw = password("operator");
+    for (what, user) in [
+        ("no credentials", None),
+        ("a wrong password", Some(("observer", wrong_pw.as_path()))),
+        ("an unknown user", Some(("intruder", observer_pw.as_path()))),
+        (
+            "another user's password",
+            Some(("planner", operator_pw.as_path())),
+        ),
+    ] {
+        let started = Instant::now();
+        let out = health(user);
+        assert!(!out.status.success(), "{what} got in: {}", text(&out));
+        assert!(
+            text(&out).contains("does not answer or refused us"),
+            "{what}: {}",
+            text(&out)
+        );
+        eprintln!(
+            "{what}: refused in {:.0} ms",
+            started.elapsed().as_secs_f64() * 1e3
+        );
+    }
+    // A missing password file is a clear configuration error, before any connection.
+    let out = health(Some(("observer", &secrets.join("absent.password"))));
+    assert!(!out.status.success());
+    assert!(text(&out).contains("absent.password"), "{}", text(&out));
+
+    // The arm driver, as itself.
+    let driver_log =
+        std::env::temp_dir().join(format!("hrc-security-{}-driver.log", std::process::id()));
+    let _driver = Proc(
+        Command::new(driver_bin())
+            .args(["--mode", "client", "--connect", &ep, "--cell", cell])
+            .args(["--cfg", "connect/timeout_ms:-1", "--no-ssm"])
+            .args(["--user", "arm-driver", "--password-file"])
+            .arg(password("arm-driver"))
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&driver_log).unwrap())
+            .spawn()
+            .unwrap(),
+    );
+    let deadline = Instant::now() + Duration::from_secs(30);
+    loop {
+        let mut cmd = hrc();
+        cmd.args([
+            "health",
+            "--cell",
+            cell,
+            "--connect",
+            &ep,
+            "--service",
+            "arm-driver",
+        ]);
+        as_user(&mut cmd, "observer", &password("observer"));
+        if output(&mut cmd).status.success() {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the arm driver never came up: {}",
+            std::fs::read_to_string(&driver_log).unwrap_or_default()
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+
+    let estop = |user: &str, reset: bool| {
+        let mut cmd = hrc();
+        cmd.args([
+            "estop",
+            "--cell",
+            cell,
+            "--connect",
+            &ep,
+            "--timeout-ms",
+            "1500",
+        ]);
+        if reset {
+            cmd.arg("--reset");
+        }
+        as_user(&mut cmd, user, &password(user));
+        output(&mut cmd)
+    };
+    // An observer may read, not stop the arm: its e-stop is not delivered, so never confirmed.
+    let out = estop("observer", false);
+    assert!(!out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("did not confirm"), "{}", text(&out));
+    // The operator's is.
+    let out = estop("operator", false);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("E-STOP ENGAGED"), "{}", text(&out));
+    eprintln!("{}", text(&out).trim());
+    // The observer cannot release it either; the operator can.
+    let out = estop("observer", true);
+    assert!(!out.status.success(), "{}", text(&out));
+    let out = estop("operator", true);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("e-stop released"), "{}", text(&out));
+
+    let _ = std::fs::remove_dir_all(&secrets);
+}
