@@ -323,3 +323,55 @@ fn bench_latency_measures_both_chains_and_loses_little() {
     );
     assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{v}");
 }
+
+/// `hrc soak`, small and short: several people through the services and an access-controlled
+/// router, every sample answered by a belief, every tick by a command, and the JSON keys documented.
+#[test]
+fn soak_runs_several_people_through_the_secure_stack_and_reports() {
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    for name in [
+        "hrc-perception",
+        "hrc-intent",
+        "hrc-planner",
+        "hrc-arm-driver",
+    ] {
+        service_bin(name);
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
+        .args(["soak", "--humans", "3", "--goals", "16", "--seconds", "2"])
+        .args(["--history", "1", "--json"])
+        .env("RUST_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let n = |k: &str| {
+        v[k].as_u64()
+            .unwrap_or_else(|| panic!("{k} missing in {v}"))
+    };
+    // 3 people × 2 s × 100 Hz.
+    assert!((500..=700).contains(&n("hand_samples")), "{v}");
+    assert!(n("lost_samples") * 20 <= n("hand_samples"), "{v}");
+    assert!(n("ticks") >= 150, "{v}");
+    assert!(n("ticks_without_command") * 20 <= n("ticks"), "{v}");
+    for key in [
+        "belief_p50_us",
+        "belief_p99_us",
+        "command_p50_us",
+        "commands_per_s",
+    ] {
+        assert!(v[key].as_f64().is_some_and(|x| x > 0.0), "{key} in {v}");
+    }
+    for process in ["router", "perception", "intent", "planner", "arm-driver"] {
+        let rss = &v["rss"][process];
+        assert!(
+            rss["start_mib"].as_f64().is_some_and(|m| m > 1.0)
+                && rss["end_mib"].as_f64().is_some_and(|m| m > 1.0),
+            "{process}: {v}"
+        );
+    }
+}

@@ -11,6 +11,7 @@ mod predict;
 mod procs;
 mod router;
 mod run;
+mod soak;
 mod study;
 mod trial;
 
@@ -52,6 +53,9 @@ enum Command {
     Clock(clock::Args),
     /// Make the cell's credentials: a password per user and the router's dictionary.
     Credentials(credentials::Args),
+    /// Many people and goals through the services, with access control, for a bounded time:
+    /// dropped samples, latency percentiles, resident memory.
+    Soak(soak::Args),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -69,6 +73,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Credentials(args)) => credentials::run(args),
         Some(Command::Health(args)) => health::run(args),
         Some(Command::Estop(args)) => estop::run(args),
+        Some(Command::Soak(args)) => soak::run(args),
         Some(Command::Bench(b)) => bench::run(b),
         None => run::run(run::Args::default()),
     }

@@ -17,6 +17,10 @@ pub struct Args {
     /// Any zenoh setting as KEY:VALUE (repeatable).
     #[arg(long = "cfg", value_name = "KEY:VALUE")]
     cfg: Vec<String>,
+    /// The `user:password` dictionary clients authenticate against (`hrc credentials` writes
+    /// `deploy/secrets/credentials.txt`); overrides the configuration file's.
+    #[arg(long, value_name = "FILE", env = "HRC_CREDENTIALS")]
+    credentials: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -31,6 +35,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             common.listen = vec!["tcp/127.0.0.1:7447".into()];
         }
         common.cfg = args.cfg.clone();
+        if let Some(file) = &args.credentials {
+            anyhow::ensure!(
+                file.is_file(),
+                "--credentials {}: no such file (hrc credentials makes one)",
+                file.display()
+            );
+            common.cfg.push(format!(
+                "transport/auth/usrpwd/dictionary_file:{}",
+                serde_json::to_string(&file.display().to_string())?
+            ));
+        }
         let session = zenoh::open(zenoh_config(&common)?)
             .await
             .map_err(|e| anyhow::anyhow!("cannot start the router: {e}"))?;

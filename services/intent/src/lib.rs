@@ -178,18 +178,18 @@ async fn answer(node: &Node, intent: &Intent, counters: &Counters, query: &zenoh
         if !query.key_expr().intersects(&ke) {
             continue;
         }
-        let beliefs: Vec<&Envelope<BeliefMsg>> = match history {
+        let beliefs: Vec<Envelope<BeliefMsg>> = match history {
             Some(s) => intent.history(human, s),
-            None => intent.current(human).into_iter().collect(),
+            None => intent.current(human).into_iter().cloned().collect(),
         };
         for b in beliefs {
             let result = if json {
                 query
-                    .reply(ke.clone(), hrc_msgs::to_json(b))
+                    .reply(ke.clone(), hrc_msgs::to_json(&b))
                     .encoding(Encoding::APPLICATION_JSON)
                     .await
             } else {
-                match hrc_msgs::encode(b) {
+                match hrc_msgs::encode(&b) {
                     Ok(bytes) => {
                         query
                             .reply(ke.clone(), bytes)

@@ -7,6 +7,7 @@ use hrc_msgs::Envelope;
 use hrc_msgs::msg::{BeliefMsg, GoalProb, GoalSet, HandSample as HandMsg, TaskEvent};
 use hrc_msgs::{GoalId, HumanId};
 use std::collections::{BTreeMap, VecDeque};
+use std::sync::Arc;
 use thiserror::Error;
 
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -25,8 +26,43 @@ pub enum EventReject {
 
 struct Person {
     predictor: GoalPredictor,
-    history: VecDeque<Envelope<BeliefMsg>>,
+    history: VecDeque<Recorded>,
     last: Option<Envelope<BeliefMsg>>,
+}
+
+/// A belief of the history, compact: its probabilities, and the open goals they are over, shared
+/// by every belief until a goal is done or the goal set changes. A belief over 256 goals takes 2 KiB
+/// here instead of about 15 KiB as a message (`hrc soak` found 8 people × 256 goals at 100 Hz
+/// growing intent by 12 MiB a second).
+struct Recorded {
+    seq: u64,
+    stamp: f64,
+    hand: [f64; 3],
+    goals: Arc<[GoalId]>,
+    probs: Box<[f64]>,
+}
+
+impl Recorded {
+    fn message(&self, human: &HumanId) -> Envelope<BeliefMsg> {
+        Envelope {
+            seq: self.seq,
+            stamp: self.stamp,
+            body: BeliefMsg {
+                human: human.clone(),
+                goals: self
+                    .goals
+                    .iter()
+                    .zip(&self.probs)
+                    .map(|(goal, &p)| GoalProb {
+                        goal: goal.clone(),
+                        p,
+                    })
+                    .collect(),
+                hand_seq: self.seq,
+                hand: self.hand,
+            },
+        }
+    }
 }
 
 /// Beliefs for every person seen, over the cell's goals.
@@ -37,6 +73,8 @@ pub struct Intent {
     /// Goals some person already achieved: out of every person's belief.
     done: Vec<bool>,
     people: BTreeMap<HumanId, Person>,
+    /// The ids of the goals not done, in order: what every belief is over now.
+    open: Arc<[GoalId]>,
     history_seconds: f64,
     history_max: usize,
 }
@@ -49,6 +87,7 @@ impl Intent {
             positions: vec![],
             done: vec![],
             people: BTreeMap::new(),
+            open: Arc::from(Vec::new()),
             history_seconds,
             history_max: 8192,
         }
@@ -70,6 +109,7 @@ impl Intent {
             self.positions = positions;
             self.done = vec![false; self.goal_ids.len()];
             self.people.clear();
+            self.open = Arc::from(self.goal_ids.clone());
         }
         for (i, g) in goals.goals.iter().enumerate() {
             if g.human_done {
@@ -93,7 +133,17 @@ impl Intent {
     }
 
     fn mark_done(&mut self, i: usize) {
+        if self.done[i] {
+            return;
+        }
         self.done[i] = true;
+        self.open = self
+            .goal_ids
+            .iter()
+            .zip(&self.done)
+            .filter(|(_, done)| !**done)
+            .map(|(g, _)| g.clone())
+            .collect();
         for p in self.people.values_mut() {
             // In range by construction.
             let _ = p.predictor.remove_goal(i);
@@ -151,7 +201,13 @@ impl Intent {
                 hand: env.body.position,
             },
         };
-        person.history.push_back(msg.clone());
+        person.history.push_back(Recorded {
+            seq: env.seq,
+            stamp: env.stamp,
+            hand: env.body.position,
+            goals: self.open.clone(),
+            probs: msg.body.goals.iter().map(|g| g.p).collect(),
+        });
         while person.history.len() > self.history_max
             || person
                 .history
@@ -173,7 +229,7 @@ impl Intent {
     }
 
     /// The beliefs of the last `seconds` (by stamp, up to the latest), oldest first.
-    pub fn history(&self, human: &HumanId, seconds: f64) -> Vec<&Envelope<BeliefMsg>> {
+    pub fn history(&self, human: &HumanId, seconds: f64) -> Vec<Envelope<BeliefMsg>> {
         let Some(p) = self.people.get(human) else {
             return vec![];
         };
@@ -183,6 +239,7 @@ impl Intent {
         p.history
             .iter()
             .filter(|b| b.stamp >= latest - seconds)
+            .map(|b| b.message(human))
             .collect()
     }
 }
@@ -300,6 +357,33 @@ mod tests {
             Err(HandReject::Predictor(PredictError::NonFinite { .. }))
         ));
         assert_eq!(intent.current(&h), Some(&good));
+    }
+
+    #[test]
+    fn history_gives_back_each_belief_as_published_across_a_goal_being_done() {
+        let mut intent = Intent::new(PredictorConfig::default(), 10.0);
+        intent.set_goals(&goals()).unwrap();
+        let h: HumanId = "h1".parse().unwrap();
+        let mut published = vec![];
+        for k in 0..20u32 {
+            if k == 10 {
+                intent
+                    .on_event(&TaskEvent::Tied {
+                        human: h.clone(),
+                        goal: "box2".parse().unwrap(),
+                    })
+                    .unwrap();
+            }
+            let t = f64::from(k) / 30.0;
+            published.push(
+                intent
+                    .on_hand(&h, &hand(u64::from(k) + 1, t, [0.9, -0.1, -0.25]))
+                    .unwrap(),
+            );
+        }
+        assert_eq!(intent.history(&h, 100.0), published);
+        assert_eq!(published[9].body.goals.len(), 4);
+        assert_eq!(published[10].body.goals.len(), 3);
     }
 
     #[test]

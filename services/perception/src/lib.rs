@@ -221,19 +221,26 @@ pub fn synthetic_hand(boxes: &[Vec3], t: f64) -> Vec3 {
     from + (to - from) * ease
 }
 
-/// Publish `human`'s synthetic hand at `rate_hz` until `stop`, among the goals of `goals`, which are
-/// published too (at the start and once a second). Each sample is stamped with the clock just before
-/// it is put, so a subscriber on a synchronised clock can tell how long it travelled.
+/// Publish the synthetic hands of `humans` at `rate_hz` each until `stop`, among the goals of
+/// `goals`, which are published too (at the start and once a second). The people are spread evenly
+/// along the round of boxes. Each sample is stamped with the clock just before it is put, so a
+/// subscriber on a synchronised clock can tell how long it travelled.
 pub async fn run_synthetic(
     node: &Node,
-    human: &HumanId,
+    humans: &[HumanId],
     goals: GoalSet,
     rate_hz: f64,
     mut clock: Clock,
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
-    let mut hands: Publisher<HandSample> =
-        Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?;
+    let mut hands: Vec<Publisher<HandSample>> = Vec::with_capacity(humans.len());
+    for human in humans {
+        hands.push(Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?);
+    }
+    let round = SYNTHETIC_LEG * goals.goals.len() as f64;
+    let offsets: Vec<f64> = (0..humans.len())
+        .map(|k| round * k as f64 / humans.len() as f64)
+        .collect();
     let mut goal_pub: Publisher<GoalSet> =
         Publisher::declare(&node.session, node.keys.goals(), Qos::Latest).await?;
     let boxes: Vec<Vec3> = goals.goals.iter().map(|g| Vec3::from(g.position)).collect();
@@ -252,8 +259,10 @@ pub async fn run_synthetic(
                     goal_pub.put(now, goals.clone()).await?;
                     next_goals = now + 1.0;
                 }
-                let p = synthetic_hand(&boxes, now - start);
-                hands.put(clock.now(), HandSample { position: p.into(), confidence: 1.0 }).await?;
+                for (publisher, offset) in hands.iter_mut().zip(&offsets) {
+                    let p = synthetic_hand(&boxes, now - start + offset);
+                    publisher.put(clock.now(), HandSample { position: p.into(), confidence: 1.0 }).await?;
+                }
                 ticker.advance(clock.now());
             }
         }

@@ -49,6 +49,9 @@ struct Args {
     /// replay, synthetic: whose hand it is.
     #[arg(long, default_value = "h1")]
     human: HumanId,
+    /// synthetic: this many people instead, h1, h2, ... (spread along the round of boxes).
+    #[arg(long, conflicts_with = "human")]
+    humans: Option<usize>,
     /// replay: times recorded speed.
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
@@ -113,7 +116,16 @@ async fn main() -> anyhow::Result<()> {
                 None => Scene::default(),
             };
             let goals = GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position)))?;
-            run_synthetic(&node, &args.human, goals, args.rate, clock, stop).await?;
+            let humans = match args.humans {
+                None => vec![args.human.clone()],
+                Some(n) => {
+                    anyhow::ensure!((1..=64).contains(&n), "--humans must be in 1..=64");
+                    (1..=n)
+                        .map(|k| HumanId::new(format!("h{k}")))
+                        .collect::<Result<_, _>>()?
+                }
+            };
+            run_synthetic(&node, &humans, goals, args.rate, clock, stop).await?;
         }
     }
     tracing::info!("perception stopped");

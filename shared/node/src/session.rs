@@ -23,7 +23,7 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
             what: path.display().to_string(),
             reason: e.to_string(),
         })?,
-        None => Config::default(),
+        None => with_hrc_defaults(Config::default())?,
     };
     let mut set = |key: &str, value: String| {
         c.insert_json5(key, &value).map_err(|e| NodeError::Config {
@@ -51,6 +51,25 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
             reason: "expected KEY:VALUE".into(),
         })?;
         set(key, value.to_owned())?;
+    }
+    Ok(c)
+}
+
+/// Where hrc differs from zenoh's defaults (a configuration file replaces these: the shipped ones in
+/// deploy/zenoh/ say the same). Transmit queues of 16 batches for the data priorities instead of 2:
+/// perception puts every person's sample of a tick at once, express, one batch each, and with 2
+/// slots a burst of 8 was dropped whenever the sending task lagged 1 ms behind (`hrc soak` lost a
+/// tick or two a minute on a loaded machine).
+fn with_hrc_defaults(mut c: Config) -> Result<Config, NodeError> {
+    for (key, value) in [
+        ("transport/link/tx/queue/size/real_time", "4"),
+        ("transport/link/tx/queue/size/data_high", "16"),
+        ("transport/link/tx/queue/size/data", "16"),
+    ] {
+        c.insert_json5(key, value).map_err(|e| NodeError::Config {
+            what: format!("{key} = {value}"),
+            reason: e.to_string(),
+        })?;
     }
     Ok(c)
 }

@@ -1,0 +1,563 @@
+//! `hrc soak`: many people and many goals through the services, as a deployment runs them, for a
+//! bounded time. Every process is separate: `hrc router` with the shipped access control and fresh
+//! credentials, `hrc-perception --source synthetic --humans N` over a generated scene of G goals,
+//! `hrc-intent`, `hrc-planner` (hindsight) and `hrc-arm-driver`, each its own authenticated client.
+//! This process watches as the observer.
+//!
+//! It reports, over the window after a warm-up:
+//! - hand samples put, and how many never became a belief (lost on the way or never answered);
+//! - hand sample → belief latency, over every person's samples;
+//! - tick → arm command latency: perception puts every person's sample of one tick with the same
+//!   seq, and the planner's command names the newest seq it used;
+//! - commands per second, the longest gap between two, and the arm driver's watchdog stops;
+//! - every process's resident memory at the start and the end of the window.
+
+use super::procs::{Proc, free_port, percentile, service_dir, wait_until};
+use hrc_msgs::keys::Key;
+use hrc_msgs::msg::{ArmCommand, ArmMode, BeliefMsg, HandSample, RobotState};
+use hrc_msgs::{ArmId, CellId, HumanId, Keys};
+use hrc_node::clock::unix_now;
+use hrc_node::credentials::{self, password_file};
+use hrc_node::session::alive_services;
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// People, each with a synthetic hand.
+    #[arg(long, default_value_t = 8)]
+    humans: usize,
+    /// Goals on the table (a grid), shared by everyone.
+    #[arg(long, default_value_t = 256)]
+    goals: usize,
+    /// Hand samples per second per person.
+    #[arg(long, default_value_t = 100.0)]
+    rate: f64,
+    /// How long to measure, s (after a 2 s warm-up).
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Seconds of belief history intent keeps (its `--history-seconds`). The window starts once it
+    /// is full, so that resident memory is measured in the steady state.
+    #[arg(long, default_value_t = 10.0)]
+    history: f64,
+    /// Print one JSON object instead of text.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Warm-up after the first command, on top of the history filling.
+const WARMUP: f64 = 2.0;
+/// After the window, how long a late belief or command may still arrive.
+const GRACE: f64 = 0.5;
+/// The shipped router configuration, written beside fresh credentials for the run.
+const ROUTER_CONFIG: &str = include_str!("../../deploy/zenoh/router.json5");
+
+/// What the observer records.
+#[derive(Default)]
+struct Record {
+    /// (person, seq) → when perception put the sample.
+    hands: HashMap<(HumanId, u64), f64>,
+    /// (person, hand seq) → when its belief arrived.
+    beliefs: HashMap<(HumanId, u64), f64>,
+    /// hand seq → when the first command naming it arrived.
+    commands: BTreeMap<u64, f64>,
+    /// Arrival of every command.
+    command_times: Vec<f64>,
+    /// Every robot state's arrival, and whether the watchdog had stopped the arm in it for want
+    /// of a command.
+    states: Vec<(f64, bool)>,
+}
+
+#[derive(Debug)]
+struct Report {
+    humans: usize,
+    goals: usize,
+    rate: f64,
+    history: f64,
+    seconds: f64,
+    hand_samples: usize,
+    lost_samples: usize,
+    /// Samples the observer missed whose belief came: the observer's loss, not the services'.
+    unseen_samples: usize,
+    belief_p50_us: f64,
+    belief_p99_us: f64,
+    belief_max_us: f64,
+    ticks: usize,
+    ticks_without_command: usize,
+    command_p50_us: f64,
+    command_p99_us: f64,
+    commands_per_s: f64,
+    max_command_gap_ms: f64,
+    watchdog_states: usize,
+    states: usize,
+    /// (process, RSS at the start, at the end), MiB.
+    rss: Vec<(String, f64, f64)>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        (1..=64).contains(&args.humans),
+        "--humans must be in 1..=64"
+    );
+    anyhow::ensure!(
+        (1..=4096).contains(&args.goals),
+        "--goals must be in 1..=4096"
+    );
+    anyhow::ensure!(
+        args.rate > 0.0 && args.rate <= 1000.0,
+        "--rate must be in (0, 1000] Hz"
+    );
+    anyhow::ensure!(
+        args.seconds > 0.0 && args.seconds <= 3600.0,
+        "--seconds must be in (0, 3600]"
+    );
+    anyhow::ensure!(
+        args.history >= 0.0 && args.history <= 600.0,
+        "--history must be in [0, 600] s"
+    );
+    let bin_dir = service_dir()?;
+    let dir = std::env::temp_dir().join(format!("hrc-soak-{}", std::process::id()));
+    let _cleanup = RemoveOnDrop(dir.clone());
+    credentials::write(&dir)?;
+    let scene = dir.join("scene.toml");
+    std::fs::write(&scene, grid_scene(args.goals))?;
+    let router_config = dir.join("router.json5");
+    std::fs::write(&router_config, ROUTER_CONFIG)?;
+
+    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+    let dictionary = dir.join(credentials::DICTIONARY).display().to_string();
+    let hrc = std::env::current_exe()?;
+    let router_config = router_config.display().to_string();
+    let router = Proc::spawn(
+        &hrc,
+        &[
+            "router",
+            "--config",
+            &router_config,
+            "--listen",
+            &endpoint,
+            "--credentials",
+            &dictionary,
+        ],
+    )?;
+    super::runtime()?.block_on(soak(&args, &bin_dir, &dir, &scene, &endpoint, router))
+}
+
+async fn soak(
+    args: &Args,
+    bin_dir: &Path,
+    dir: &Path,
+    scene: &Path,
+    endpoint: &str,
+    router: Proc,
+) -> anyhow::Result<()> {
+    let cell: CellId = format!("soak{}", std::process::id()).parse()?;
+    let keys = Keys::new(&cell);
+    let arm: ArmId = "wam".parse()?;
+    let mut me = super::ClientArgs::at(cell.clone(), endpoint);
+    me.credentials = hrc_node::Credentials {
+        user: Some("observer".into()),
+        password_file: Some(password_file(dir, "observer")),
+    };
+    let session = super::bus_client(&me, Some(10_000)).await?;
+    let record = Arc::new(Mutex::new(Record::default()));
+    let _subs = observe(&session, &keys, &arm, &record).await?;
+
+    let scene = scene.display().to_string();
+    let svc = |name: &str, user: &str, extra: &[&str]| {
+        let pw = password_file(dir, user).display().to_string();
+        let mut a: Vec<&str> = vec![
+            "--mode",
+            "client",
+            "--connect",
+            endpoint,
+            "--cell",
+            cell.as_str(),
+            "--cfg",
+            "connect/timeout_ms:-1",
+            "--user",
+            user,
+            "--password-file",
+            &pw,
+        ];
+        a.extend(extra);
+        Proc::spawn(&bin_dir.join(name), &a)
+    };
+    let driver = svc("hrc-arm-driver", "arm-driver", &[])?;
+    let history = args.history.to_string();
+    let intent = svc(
+        "hrc-intent",
+        "intent",
+        &["--scene", &scene, "--history-seconds", &history],
+    )?;
+    let planner = svc(
+        "hrc-planner",
+        "planner",
+        &["--scene", &scene, "--algorithm", "hindsight"],
+    )?;
+    wait_until(Duration::from_secs(30), || async {
+        Ok(alive_services(&session, &keys, Duration::from_millis(300))
+            .await?
+            .len()
+            == 3)
+    })
+    .await?;
+    let (rate, humans) = (args.rate.to_string(), args.humans.to_string());
+    let perception = svc(
+        "hrc-perception",
+        "perception",
+        &[
+            "--source",
+            "synthetic",
+            "--scene",
+            &scene,
+            "--rate",
+            &rate,
+            "--humans",
+            &humans,
+        ],
+    )?;
+    let mut procs = vec![
+        ("router", router),
+        ("perception", perception),
+        ("intent", intent),
+        ("planner", planner),
+        ("arm-driver", driver),
+    ];
+    // The first command: everything is flowing.
+    wait_until(Duration::from_secs(30), || {
+        let r = record.clone();
+        async move {
+            Ok(!r
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .commands
+                .is_empty())
+        }
+    })
+    .await?;
+    tokio::time::sleep(Duration::from_secs_f64(WARMUP + args.history)).await;
+    let from = unix_now();
+    let rss_start: Vec<Option<u64>> = procs.iter().map(|(_, p)| p.rss_kib()).collect();
+    tokio::time::sleep(Duration::from_secs_f64(args.seconds)).await;
+    let to = unix_now();
+    let rss_end: Vec<Option<u64>> = procs.iter().map(|(_, p)| p.rss_kib()).collect();
+    tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
+    for (name, p) in &mut procs {
+        anyhow::ensure!(p.running(), "{name} exited during the soak");
+    }
+    let mib = |k: Option<u64>| k.map_or(f64::NAN, |k| k as f64 / 1024.0);
+    let rss = procs
+        .iter()
+        .zip(rss_start.iter().zip(&rss_end))
+        .map(|((name, _), (a, b))| (name.to_string(), mib(*a), mib(*b)))
+        .collect();
+    let report = {
+        let r = record.lock().unwrap_or_else(|e| e.into_inner());
+        summarise(args, &r, from, to, rss)?
+    };
+    print(args, &report);
+    let _ = session.close().await;
+    Ok(())
+}
+
+/// The observer's subscriptions, recording into `record` in zenoh's callbacks.
+async fn observe(
+    session: &zenoh::Session,
+    keys: &Keys,
+    arm: &ArmId,
+    record: &Arc<Mutex<Record>>,
+) -> anyhow::Result<Vec<zenoh::pubsub::Subscriber<()>>> {
+    let z = |e: zenoh::Error| anyhow::anyhow!("{e}");
+    let mut subs = vec![];
+    {
+        let (r, keys) = (record.clone(), keys.clone());
+        subs.push(
+            session
+                .declare_subscriber(keys.hands())
+                .callback(move |s| {
+                    let Some(Key::Hand(human)) = keys.parse(s.key_expr().as_str()) else {
+                        return;
+                    };
+                    let Ok(env) = hrc_msgs::decode::<HandSample>(&s.payload().to_bytes()) else {
+                        return;
+                    };
+                    with(&r, &mut |rec| {
+                        rec.hands.insert((human.clone(), env.seq), env.stamp);
+                    });
+                })
+                .await
+                .map_err(z)?,
+        );
+    }
+    {
+        let r = record.clone();
+        subs.push(
+            session
+                .declare_subscriber(keys.beliefs())
+                .callback(move |s| {
+                    let now = unix_now();
+                    let Ok(env) = hrc_msgs::decode::<BeliefMsg>(&s.payload().to_bytes()) else {
+                        return;
+                    };
+                    with(&r, &mut |rec| {
+                        rec.beliefs
+                            .entry((env.body.human.clone(), env.body.hand_seq))
+                            .or_insert(now);
+                    });
+                })
+                .await
+                .map_err(z)?,
+        );
+    }
+    {
+        let r = record.clone();
+        subs.push(
+            session
+                .declare_subscriber(keys.robot_cmd(arm))
+                .callback(move |s| {
+                    let now = unix_now();
+                    let Ok(env) = hrc_msgs::decode::<ArmCommand>(&s.payload().to_bytes()) else {
+                        return;
+                    };
+                    with(&r, &mut |rec| {
+                        rec.command_times.push(now);
+                        if let Some(seq) = env.body.hand_seq {
+                            rec.commands.entry(seq).or_insert(now);
+                        }
+                    });
+                })
+                .await
+                .map_err(z)?,
+        );
+    }
+    {
+        let r = record.clone();
+        subs.push(
+            session
+                .declare_subscriber(keys.robot_state(arm))
+                .callback(move |s| {
+                    let now = unix_now();
+                    let Ok(env) = hrc_msgs::decode::<RobotState>(&s.payload().to_bytes()) else {
+                        return;
+                    };
+                    let watchdog = env.body.mode == ArmMode::Holding
+                        && env
+                            .body
+                            .fault
+                            .as_deref()
+                            .is_some_and(|f| f.contains("no command") || f.contains("expired"));
+                    with(&r, &mut |rec| rec.states.push((now, watchdog)));
+                })
+                .await
+                .map_err(z)?,
+        );
+    }
+    Ok(subs)
+}
+
+fn summarise(
+    args: &Args,
+    r: &Record,
+    from: f64,
+    to: f64,
+    rss: Vec<(String, f64, f64)>,
+) -> anyhow::Result<Report> {
+    // Every sample put in the window, by person; seqs the observer never saw are lost too.
+    let mut by_human: BTreeMap<&HumanId, Vec<(u64, f64)>> = BTreeMap::new();
+    for ((h, seq), &t) in &r.hands {
+        if t >= from && t < to {
+            by_human.entry(h).or_default().push((*seq, t));
+        }
+    }
+    let (mut expected, mut lost, mut unseen) = (0usize, 0usize, 0usize);
+    let mut belief_us = vec![];
+    // seq → the earliest stamp of that tick, over everyone.
+    let mut ticks: BTreeMap<u64, f64> = BTreeMap::new();
+    for (h, samples) in &mut by_human {
+        samples.sort_by_key(|s| s.0);
+        let (first, last) = (samples[0].0, samples[samples.len() - 1].0);
+        let stamps: HashMap<u64, f64> = samples.iter().copied().collect();
+        // Every seq in the range was put; a sample the observer itself missed still counts as
+        // delivered if its belief came.
+        for seq in first..=last {
+            expected += 1;
+            let belief = r.beliefs.get(&((*h).clone(), seq));
+            match (stamps.get(&seq), belief) {
+                (Some(&t), Some(a)) => {
+                    belief_us.push((a - t) * 1e6);
+                    let tick = ticks.entry(seq).or_insert(t);
+                    *tick = tick.min(t);
+                }
+                (None, Some(_)) => unseen += 1,
+                (_, None) => lost += 1,
+            }
+        }
+    }
+    anyhow::ensure!(!belief_us.is_empty(), "no belief in the window");
+    belief_us.sort_by(f64::total_cmp);
+    let mut command_us: Vec<f64> = ticks
+        .iter()
+        .filter_map(|(seq, t)| r.commands.get(seq).map(|a| (a - t) * 1e6))
+        .collect();
+    command_us.sort_by(f64::total_cmp);
+    let in_window: Vec<f64> = r
+        .command_times
+        .iter()
+        .copied()
+        .filter(|&t| t >= from && t < to)
+        .collect();
+    let max_gap = in_window
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(0.0, f64::max);
+    let states: Vec<&(f64, bool)> = r
+        .states
+        .iter()
+        .filter(|s| s.0 >= from && s.0 < to)
+        .collect();
+    let pick = |v: &[f64], q: f64| {
+        if v.is_empty() {
+            f64::NAN
+        } else {
+            percentile(v, q)
+        }
+    };
+    Ok(Report {
+        humans: args.humans,
+        goals: args.goals,
+        rate: args.rate,
+        history: args.history,
+        seconds: to - from,
+        hand_samples: expected,
+        lost_samples: lost,
+        unseen_samples: unseen,
+        belief_p50_us: percentile(&belief_us, 0.5),
+        belief_p99_us: percentile(&belief_us, 0.99),
+        belief_max_us: percentile(&belief_us, 1.0),
+        ticks: ticks.len(),
+        ticks_without_command: ticks.len() - command_us.len(),
+        command_p50_us: pick(&command_us, 0.5),
+        command_p99_us: pick(&command_us, 0.99),
+        commands_per_s: in_window.len() as f64 / (to - from),
+        max_command_gap_ms: max_gap * 1e3,
+        watchdog_states: states.iter().filter(|s| s.1).count(),
+        states: states.len(),
+        rss,
+    })
+}
+
+fn print(args: &Args, r: &Report) {
+    if args.json {
+        let rss: Vec<String> = r
+            .rss
+            .iter()
+            .map(|(n, a, b)| format!("\"{n}\":{{\"start_mib\":{a:.1},\"end_mib\":{b:.1}}}"))
+            .collect();
+        println!(
+            "{{\"humans\":{},\"goals\":{},\"rate_hz\":{},\"history_s\":{},\"seconds\":{:.1},\"hand_samples\":{},\"lost_samples\":{},\"unseen_samples\":{},\"belief_p50_us\":{:.1},\"belief_p99_us\":{:.1},\"belief_max_us\":{:.1},\"ticks\":{},\"ticks_without_command\":{},\"command_p50_us\":{:.1},\"command_p99_us\":{:.1},\"commands_per_s\":{:.1},\"max_command_gap_ms\":{:.1},\"watchdog_states\":{},\"states\":{},\"rss\":{{{}}}}}",
+            r.humans,
+            r.goals,
+            r.rate,
+            r.history,
+            r.seconds,
+            r.hand_samples,
+            r.lost_samples,
+            r.unseen_samples,
+            r.belief_p50_us,
+            r.belief_p99_us,
+            r.belief_max_us,
+            r.ticks,
+            r.ticks_without_command,
+            r.command_p50_us,
+            r.command_p99_us,
+            r.commands_per_s,
+            r.max_command_gap_ms,
+            r.watchdog_states,
+            r.states,
+            rss.join(",")
+        );
+        return;
+    }
+    println!(
+        "soak: {} people × {} goals at {} Hz for {:.1} s, every service its own process, through a router with access control",
+        r.humans, r.goals, r.rate, r.seconds
+    );
+    println!(
+        "  (the window began once intent's {} s of belief history had filled)",
+        r.history
+    );
+    println!(
+        "  hand samples   {:>8} put, {} never became a belief ({} the observer missed became one)",
+        r.hand_samples, r.lost_samples, r.unseen_samples
+    );
+    println!(
+        "  hand → belief  p50 {:>8.1} µs, p99 {:>8.1} µs, max {:>9.1} µs",
+        r.belief_p50_us, r.belief_p99_us, r.belief_max_us
+    );
+    println!(
+        "  tick → command p50 {:>8.1} µs, p99 {:>8.1} µs; {} of {} ticks named by no command",
+        r.command_p50_us, r.command_p99_us, r.ticks_without_command, r.ticks
+    );
+    println!(
+        "  commands       {:.1} per s, longest gap {:.1} ms; {} of {} robot states a watchdog stop",
+        r.commands_per_s, r.max_command_gap_ms, r.watchdog_states, r.states
+    );
+    println!("  resident memory, start → end of the window:");
+    for (name, a, b) in &r.rss {
+        println!(
+            "    {name:<11} {a:>7.1} MiB → {b:>7.1} MiB ({:+.1} MiB)",
+            b - a
+        );
+    }
+}
+
+/// The scene of the soak: `n` goals in a grid on the table in front of the arm.
+fn grid_scene(n: usize) -> String {
+    let side = (n as f64).sqrt().ceil() as usize;
+    let mut s = String::from("# hrc soak: a grid of goals on the table.\n");
+    for i in 0..n {
+        let (row, col) = (i / side, i % side);
+        let step = |k: usize, lo: f64, hi: f64| {
+            if side <= 1 {
+                (lo + hi) / 2.0
+            } else {
+                lo + (hi - lo) * k as f64 / (side - 1) as f64
+            }
+        };
+        let (x, y) = (step(row, 0.45, 0.75), step(col, -0.45, 0.45));
+        s.push_str(&format!(
+            "[[goals]]\nname = \"g{i:04}\"\nposition = [{x:.4}, {y:.4}, -0.30]\n"
+        ));
+    }
+    s
+}
+
+/// Update the record (a poisoned lock still holds good data: no callback panics half-way).
+fn with(r: &Mutex<Record>, f: &mut dyn FnMut(&mut Record)) {
+    f(&mut r.lock().unwrap_or_else(|e| e.into_inner()));
+}
+
+/// A directory removed when dropped.
+struct RemoveOnDrop(PathBuf);
+
+impl Drop for RemoveOnDrop {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_grid_scene_loads_with_every_goal() {
+        for n in [1, 2, 5, 256] {
+            let scene = hrc_sim::scene::Scene::from_toml(&grid_scene(n), "grid").unwrap();
+            assert_eq!(scene.goals.len(), n);
+        }
+    }
+}
