@@ -329,6 +329,7 @@ impl Observer {
         args.credentials = hrc_node::Credentials {
             user: Some("operator".into()),
             password_file: Some(PathBuf::from(ROOT).join("deploy/secrets/operator.password")),
+            ..Default::default()
         };
         args.cfg.clear();
         let session = zenoh::open(zenoh_config(&args).unwrap()).await.unwrap();

@@ -5,7 +5,9 @@
 //! - no credentials, a wrong password, an unknown user, a missing password file: refused, exit 1;
 //! - the observer's e-stop never reaches the driver (`hrc estop` says it was not confirmed); the
 //!   operator's latches and its reset releases;
-//! - `hrc belief` and `hrc health` work as the observer.
+//! - `hrc health` works as the observer;
+//! - with mutual TLS (`deploy/tls/make-test-ca.sh`, `--tls-dir`): our certificate and the password
+//!   get in; another CA's certificate, none, plain TCP or a wrong password do not.
 //!
 //! The per-key rights (only the planner moves the arm, only perception puts hand samples, bad input
 //! with access control on) are tested in each service's `tests/bus.rs`, across the same
@@ -72,10 +74,7 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
         .unwrap()
         .port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let dictionary = format!(
-        "transport/auth/usrpwd/dictionary_file:{:?}",
-        secrets.join("credentials.txt").display().to_string()
-    );
+    let dictionary = secrets.join("credentials.txt").display().to_string();
     let _router = Proc(
         hrc()
             .args([
@@ -83,7 +82,7 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
                 "--config",
                 &format!("{ROOT}/deploy/zenoh/router.json5"),
             ])
-            .args(["--listen", &ep, "--cfg", &dictionary])
+            .args(["--listen", &ep, "--credentials", &dictionary])
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -226,4 +225,87 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
     assert!(text(&out).contains("e-stop released"), "{}", text(&out));
 
     let _ = std::fs::remove_dir_all(&secrets);
+}
+
+/// The lab option: TLS with mutual certificates from `deploy/tls/make-test-ca.sh`, on top of the
+/// same passwords and access control. Only a client with a certificate of our CA *and* its password
+/// gets in; a certificate of another CA, no certificate, plain TCP, or a wrong password: refused.
+#[test]
+fn mutual_tls_admits_only_our_certificates_with_their_passwords() {
+    let base = std::env::temp_dir().join(format!("hrc-tls-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&base);
+    let (ours, foreign, secrets) = (
+        base.join("ours"),
+        base.join("foreign"),
+        base.join("secrets"),
+    );
+    for dir in [&ours, &foreign] {
+        let out = output(Command::new(Path::new(ROOT).join("deploy/tls/make-test-ca.sh")).arg(dir));
+        assert!(out.status.success(), "{}", text(&out));
+    }
+    let made = output(hrc().arg("credentials").arg("--dir").arg(&secrets));
+    assert!(made.status.success(), "{}", text(&made));
+
+    let port = std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .unwrap()
+        .port();
+    // The name in the router's certificate.
+    let ep = format!("tls/localhost:{port}");
+    let dictionary = secrets.join("credentials.txt").display().to_string();
+    let _router = Proc(
+        hrc()
+            .args([
+                "router",
+                "--config",
+                &format!("{ROOT}/deploy/zenoh/router.json5"),
+            ])
+            .args(["--listen", &ep, "--credentials", &dictionary, "--tls-dir"])
+            .arg(&ours)
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let health = |endpoint: &str, tls: Option<&Path>, user: bool| {
+        let mut cmd = hrc();
+        cmd.args(["health", "--connect", endpoint, "--timeout-ms", "1500"]);
+        if user {
+            cmd.args(["--user", "observer", "--password-file"])
+                .arg(secrets.join("observer.password"));
+        }
+        if let Some(dir) = tls {
+            cmd.arg("--tls-dir").arg(dir);
+        }
+        output(&mut cmd)
+    };
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while !health(&ep, Some(&ours), true).status.success() {
+        assert!(
+            Instant::now() < deadline,
+            "the TLS router never admitted the observer: {}",
+            text(&health(&ep, Some(&ours), true))
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let tcp = format!("tcp/127.0.0.1:{port}");
+    for (what, out) in [
+        (
+            "another CA's certificate",
+            health(&ep, Some(&foreign), true),
+        ),
+        ("no certificate", health(&ep, None, true)),
+        ("plain TCP", health(&tcp, None, true)),
+        ("our certificate with a wrong password", {
+            std::fs::write(base.join("wrong.password"), "wrong\n").unwrap();
+            let mut cmd = hrc();
+            cmd.args(["health", "--connect", &ep, "--timeout-ms", "1500"]);
+            cmd.arg("--tls-dir").arg(&ours).args(["--user", "observer"]);
+            cmd.arg("--password-file").arg(base.join("wrong.password"));
+            output(&mut cmd)
+        }),
+    ] {
+        assert!(!out.status.success(), "{what} got in: {}", text(&out));
+    }
+    let _ = std::fs::remove_dir_all(&base);
 }

@@ -21,6 +21,10 @@ pub struct Args {
     /// `deploy/secrets/credentials.txt`); overrides the configuration file's.
     #[arg(long, value_name = "FILE", env = "HRC_CREDENTIALS")]
     credentials: Option<std::path::PathBuf>,
+    /// Mutual TLS from this folder (`deploy/tls/make-test-ca.sh`): ca.pem, router.pem, router.key.
+    /// Listen on tls/HOST:PORT endpoints then.
+    #[arg(long, value_name = "DIR", env = "HRC_TLS_DIR")]
+    tls_dir: Option<std::path::PathBuf>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -46,6 +50,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 serde_json::to_string(&file.display().to_string())?
             ));
         }
+        common.credentials.tls_dir = args.tls_dir.clone();
         let session = zenoh::open(zenoh_config(&common)?)
             .await
             .map_err(|e| anyhow::anyhow!("cannot start the router: {e}"))?;

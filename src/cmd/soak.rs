@@ -160,6 +160,7 @@ async fn soak(
     me.credentials = hrc_node::Credentials {
         user: Some("observer".into()),
         password_file: Some(password_file(dir, "observer")),
+        ..Default::default()
     };
     let session = super::bus_client(&me, Some(10_000)).await?;
     let record = Arc::new(Mutex::new(Record::default()));

@@ -91,4 +91,9 @@ pub struct Credentials {
         requires = "user"
     )]
     pub password_file: Option<std::path::PathBuf>,
+    /// A folder of TLS certificates (`deploy/tls/make-test-ca.sh` makes one): `ca.pem`, and
+    /// `router.pem`/`router.key` for a router or `{user}.pem`/`{user}.key` for a client. Links are
+    /// then TLS with mutual certificates: use tls/HOST:PORT endpoints.
+    #[arg(long, value_name = "DIR", env = "HRC_TLS_DIR")]
+    pub tls_dir: Option<std::path::PathBuf>,
 }

@@ -25,6 +25,10 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
         })?,
         None => with_hrc_defaults(Config::default())?,
     };
+    let router = match &args.mode {
+        Some(mode) => mode == "router",
+        None => c.get_json("mode").is_ok_and(|m| m.contains("router")),
+    };
     let mut set = |key: &str, value: String| {
         c.insert_json5(key, &value).map_err(|e| NodeError::Config {
             what: format!("{key} = {value}"),
@@ -44,6 +48,11 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
     if let Some((user, password)) = credentials(&args.credentials)? {
         set("transport/auth/usrpwd/user", json_string(&user))?;
         set("transport/auth/usrpwd/password", json_string(&password))?;
+    }
+    if let Some(dir) = &args.credentials.tls_dir {
+        for (key, value) in tls_settings(dir, router, args.credentials.user.as_deref())? {
+            set(key, value)?;
+        }
     }
     for kv in &args.cfg {
         let (key, value) = kv.split_once(':').ok_or_else(|| NodeError::Config {
@@ -101,6 +110,55 @@ fn credentials(c: &Credentials) -> Result<Option<(String, String)>, NodeError> {
         });
     }
     Ok(Some((user.clone(), password.to_owned())))
+}
+
+/// Mutual TLS from a folder of certificates: the CA that signs every peer, and this node's own
+/// certificate and key, the router's to listen with or the user's to connect with.
+fn tls_settings(
+    dir: &std::path::Path,
+    router: bool,
+    user: Option<&str>,
+) -> Result<Vec<(&'static str, String)>, NodeError> {
+    let name = match (router, user) {
+        (true, _) => "router",
+        (false, Some(u)) => u,
+        (false, None) => {
+            return Err(NodeError::Config {
+                what: format!("--tls-dir {}", dir.display()),
+                reason: "a client needs --user: whose certificate to present".into(),
+            });
+        }
+    };
+    let file = |f: String| -> Result<String, NodeError> {
+        let path = dir.join(&f);
+        if !path.is_file() {
+            return Err(NodeError::Config {
+                what: format!("--tls-dir {}", dir.display()),
+                reason: format!("{f} is not there (deploy/tls/make-test-ca.sh makes it)"),
+            });
+        }
+        Ok(json_string(&path.display().to_string()))
+    };
+    let (key, cert) = if router {
+        (
+            "transport/link/tls/listen_private_key",
+            "transport/link/tls/listen_certificate",
+        )
+    } else {
+        (
+            "transport/link/tls/connect_private_key",
+            "transport/link/tls/connect_certificate",
+        )
+    };
+    Ok(vec![
+        (
+            "transport/link/tls/root_ca_certificate",
+            file("ca.pem".into())?,
+        ),
+        ("transport/link/tls/enable_mtls", "true".into()),
+        (key, file(format!("{name}.key"))?),
+        (cert, file(format!("{name}.pem"))?),
+    ])
 }
 
 fn json_string(s: &str) -> String {
@@ -277,6 +335,7 @@ mod tests {
         a.credentials = Credentials {
             user: Some("planner".into()),
             password_file: Some(file.clone()),
+            ..Default::default()
         };
         let json = format!("{}", zenoh_config(&a).unwrap());
         assert!(
@@ -303,6 +362,20 @@ mod tests {
                 .contains("go together")
         );
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn tls_needs_whose_certificate_and_says_which_file_is_missing() {
+        let mut a = args();
+        a.credentials.tls_dir = Some("/nonexistent/tls".into());
+        let e = zenoh_config(&a).unwrap_err().to_string();
+        assert!(e.contains("--user"), "{e}");
+        a.mode = Some("router".into());
+        let e = zenoh_config(&a).unwrap_err().to_string();
+        assert!(
+            e.contains("ca.pem") && e.contains("/nonexistent/tls"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -116,6 +116,7 @@ impl Secure {
         args.credentials = Credentials {
             user: Some(user.into()),
             password_file: Some(crate::credentials::password_file(&self.dir, user)),
+            ..Default::default()
         };
         zenoh_config(&args).expect("a client configuration")
     }
