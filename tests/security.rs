@@ -60,34 +60,51 @@ fn driver_bin() -> PathBuf {
     path
 }
 
+/// `hrc credentials --dir DIR`.
+fn make_credentials(dir: &Path) {
+    let made = output(hrc().arg("credentials").arg("--dir").arg(dir));
+    assert!(made.status.success(), "{}", text(&made));
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .and_then(|l| l.local_addr())
+        .unwrap()
+        .port()
+}
+
+/// `hrc router` with the shipped configuration on `listen`, the dictionary of `secrets`, and mutual
+/// TLS from `tls` if given.
+fn router(listen: &str, secrets: &Path, tls: Option<&Path>) -> Proc {
+    let mut cmd = hrc();
+    cmd.args([
+        "router",
+        "--config",
+        &format!("{ROOT}/deploy/zenoh/router.json5"),
+    ])
+    .args(["--listen", listen, "--credentials"])
+    .arg(secrets.join("credentials.txt"));
+    if let Some(dir) = tls {
+        cmd.arg("--tls-dir").arg(dir);
+    }
+    Proc(
+        cmd.stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap(),
+    )
+}
+
 #[test]
 fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the_arm() {
     let secrets = std::env::temp_dir().join(format!("hrc-security-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&secrets);
-    let made = output(hrc().arg("credentials").arg("--dir").arg(&secrets));
-    assert!(made.status.success(), "{}", text(&made));
+    make_credentials(&secrets);
     let password = |user: &str| secrets.join(format!("{user}.password"));
     std::fs::write(secrets.join("wrong.password"), "not-the-password\n").unwrap();
-
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .unwrap()
-        .port();
+    let port = free_port();
     let ep = format!("tcp/127.0.0.1:{port}");
-    let dictionary = secrets.join("credentials.txt").display().to_string();
-    let _router = Proc(
-        hrc()
-            .args([
-                "router",
-                "--config",
-                &format!("{ROOT}/deploy/zenoh/router.json5"),
-            ])
-            .args(["--listen", &ep, "--credentials", &dictionary])
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _router = router(&ep, &secrets, None);
     let cell = "sec";
     let as_user = |cmd: &mut Command, user: &str, file: &Path| {
         cmd.args(["--user", user, "--password-file"]).arg(file);
@@ -243,30 +260,11 @@ fn mutual_tls_admits_only_our_certificates_with_their_passwords() {
         let out = output(Command::new(Path::new(ROOT).join("deploy/tls/make-test-ca.sh")).arg(dir));
         assert!(out.status.success(), "{}", text(&out));
     }
-    let made = output(hrc().arg("credentials").arg("--dir").arg(&secrets));
-    assert!(made.status.success(), "{}", text(&made));
-
-    let port = std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .unwrap()
-        .port();
+    make_credentials(&secrets);
+    let port = free_port();
     // The name in the router's certificate.
     let ep = format!("tls/localhost:{port}");
-    let dictionary = secrets.join("credentials.txt").display().to_string();
-    let _router = Proc(
-        hrc()
-            .args([
-                "router",
-                "--config",
-                &format!("{ROOT}/deploy/zenoh/router.json5"),
-            ])
-            .args(["--listen", &ep, "--credentials", &dictionary, "--tls-dir"])
-            .arg(&ours)
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    );
+    let _router = router(&ep, &secrets, Some(&ours));
     let health = |endpoint: &str, tls: Option<&Path>, user: bool| {
         let mut cmd = hrc();
         cmd.args(["health", "--connect", endpoint, "--timeout-ms", "1500"]);

@@ -55,6 +55,18 @@ fn service_bin(name: &str) -> PathBuf {
     path
 }
 
+/// Every service binary beside `hrc`, for the commands that start them themselves.
+fn all_services_built() {
+    for name in [
+        "hrc-perception",
+        "hrc-intent",
+        "hrc-planner",
+        "hrc-arm-driver",
+    ] {
+        service_bin(name);
+    }
+}
+
 fn spawn(program: PathBuf, args: &[&str], log: &str) -> Proc {
     let log = std::fs::File::create(
         std::env::temp_dir().join(format!("hrc-stack-{}-{log}.log", std::process::id())),
@@ -269,14 +281,7 @@ async fn separate_processes_through_a_router_with_faults() {
 #[test]
 fn bench_latency_measures_both_chains_and_loses_little() {
     let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
-    for name in [
-        "hrc-perception",
-        "hrc-intent",
-        "hrc-planner",
-        "hrc-arm-driver",
-    ] {
-        service_bin(name);
-    }
+    all_services_built();
     let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
         .args([
             "bench",
@@ -329,14 +334,7 @@ fn bench_latency_measures_both_chains_and_loses_little() {
 #[test]
 fn soak_runs_several_people_through_the_secure_stack_and_reports() {
     let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
-    for name in [
-        "hrc-perception",
-        "hrc-intent",
-        "hrc-planner",
-        "hrc-arm-driver",
-    ] {
-        service_bin(name);
-    }
+    all_services_built();
     let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
         .args(["soak", "--humans", "3", "--goals", "16", "--seconds", "2"])
         .args(["--history", "1", "--json"])

@@ -11,7 +11,7 @@ use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, Robot
 use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
-use hrc_node::{Clock, CommonArgs, Node};
+use hrc_node::{Clock, Node};
 use hrc_sim::arm::{ArmConfig, SimArm};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -40,10 +40,7 @@ async fn with_access_control_only_the_planner_moves_the_arm_and_bad_input_is_sti
 }
 
 async fn commands_and_bad_input(bus: TestBus) {
-    let args = CommonArgs::local(match &bus {
-        TestBus::Local(_) => "drv-test".parse().unwrap(),
-        TestBus::Secure(_) => "drv-acl".parse().unwrap(),
-    });
+    let args = bus.args();
     let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
         .await
         .unwrap();
@@ -261,12 +258,7 @@ async fn with_access_control_the_operators_estop_latches_and_an_observers_is_not
 }
 
 async fn estop_scenario(bus: TestBus) {
-    let cell = if bus.is_secure() {
-        "estop-acl"
-    } else {
-        "estop-test"
-    };
-    let args = CommonArgs::local(cell.parse().unwrap());
+    let args = bus.args();
     let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
         .await
         .unwrap();

@@ -10,9 +10,9 @@ use hrc_intent::state::Intent;
 use hrc_intent::{Counters, run};
 use hrc_msgs::msg::{BeliefMsg, GoalSet, GoalState, HandSample};
 use hrc_msgs::{Envelope, HumanId, Service};
+use hrc_node::Node;
 use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
-use hrc_node::{CommonArgs, Node};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -79,12 +79,7 @@ async fn put(session: &zenoh::Session, key: String, payload: Vec<u8>) {
 }
 
 async fn scenario(bus: TestBus) {
-    let cell = if bus.is_secure() {
-        "intent-acl"
-    } else {
-        "intent-test"
-    };
-    let args = CommonArgs::local(cell.parse().unwrap());
+    let args = bus.args();
     let node = Node::on(bus.session("intent").await, &args, Service::Intent)
         .await
         .unwrap();

@@ -27,12 +27,7 @@ async fn with_access_control_the_same_and_only_the_tracker_feeds_perception() {
 }
 
 async fn scenario(bus: TestBus) {
-    let cell = if bus.is_secure() {
-        "perc-acl"
-    } else {
-        "perc-test"
-    };
-    let args = CommonArgs::local(cell.parse().unwrap());
+    let args = bus.args();
     let session = bus.session("observer").await;
     let perception = bus.session("perception").await;
     let keys = hrc_msgs::Keys::new(&args.cell);

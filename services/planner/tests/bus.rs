@@ -11,7 +11,7 @@ use hrc_msgs::msg::{ArmMode, BeliefMsg, GoalProb, RobotState};
 use hrc_msgs::{ArmId, HumanId, InstanceId, Service};
 use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
-use hrc_node::{Clock, CommonArgs, Node};
+use hrc_node::{Clock, Node};
 use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_sim::arm::SimArm;
 use hrc_sim::scene::Scene;
@@ -39,12 +39,7 @@ async fn with_access_control_the_same_and_bad_input_is_still_survived() {
 }
 
 async fn scenario(bus: TestBus) {
-    let cell = if bus.is_secure() {
-        "plan-acl"
-    } else {
-        "plan-test"
-    };
-    let args = CommonArgs::local(cell.parse().unwrap());
+    let args = bus.args();
     let session = bus.session("observer").await;
     let (intent_s, driver_s) = (bus.session("intent").await, bus.session("arm-driver").await);
     let perception = bus.session("perception").await;

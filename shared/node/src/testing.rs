@@ -19,7 +19,7 @@ pub const ROUTER_CONFIG: &str = concat!(
 /// Where a test's sessions come from.
 pub enum TestBus {
     /// One in-process peer session for every role: nothing crosses a network.
-    Local(zenoh::Session),
+    Local(zenoh::Session, CellId),
     /// A router with the cell's access control on a loopback port, and a client per user.
     Secure(Box<Secure>),
 }
@@ -37,7 +37,10 @@ impl TestBus {
     pub async fn local(cell: &CellId) -> Self {
         let args = CommonArgs::local(cell.clone());
         let config = zenoh_config(&args).expect("a local configuration");
-        Self::Local(zenoh::open(config).await.expect("a local session"))
+        Self::Local(
+            zenoh::open(config).await.expect("a local session"),
+            cell.clone(),
+        )
     }
 
     /// A router on `127.0.0.1:{port}` (port 0: any free one) with [`ROUTER_CONFIG`]'s
@@ -84,7 +87,7 @@ impl TestBus {
     /// authenticated client of the router (one per user, opened on first use).
     pub async fn session(&self, user: &str) -> zenoh::Session {
         match self {
-            Self::Local(s) => s.clone(),
+            Self::Local(s, _) => s.clone(),
             Self::Secure(sec) => {
                 if let Some(s) = sec.clients.lock().unwrap().get(user) {
                     return s.clone();
@@ -103,6 +106,15 @@ impl TestBus {
 
     pub fn is_secure(&self) -> bool {
         matches!(self, Self::Secure(_))
+    }
+
+    /// Arguments for a service's [`Node`](crate::Node) on this bus's cell.
+    pub fn args(&self) -> CommonArgs {
+        let cell = match self {
+            Self::Local(_, cell) => cell,
+            Self::Secure(sec) => &sec.cell,
+        };
+        CommonArgs::local(cell.clone())
     }
 }
 
