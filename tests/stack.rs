@@ -290,6 +290,7 @@ fn bench_latency_measures_both_chains_and_loses_little() {
             "100",
             "--seconds",
             "2",
+            "--secure",
             "--json",
         ])
         .env("RUST_LOG", "error")
@@ -312,6 +313,9 @@ fn bench_latency_measures_both_chains_and_loses_little() {
         "ratio_p50",
         "ratio_p99",
         "lost",
+        "secure_p50_us",
+        "secure_p99_us",
+        "secure_ratio_p50",
     ] {
         assert!(v[key].is_number(), "{key} missing in {v}");
     }
@@ -319,6 +323,8 @@ fn bench_latency_measures_both_chains_and_loses_little() {
     // queued), so a machine busy with other tests may lose a few; an idle one loses none.
     let n = |k: &str| v[k].as_u64().unwrap();
     assert!(n("samples") >= 150 && n("raw_samples") >= 150, "{v}");
+    assert!(n("secure_samples") >= 150, "{v}");
+    assert!(n("secure_lost") * 20 <= n("secure_samples"), "{v}");
     assert!(n("lost") * 20 <= n("samples"), "{v}");
     assert!(n("raw_lost") * 20 <= n("raw_samples"), "{v}");
     let (p50, p99, max) = (

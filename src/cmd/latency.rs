@@ -13,10 +13,14 @@
 //! last (the command names the sample's seq), and takes `arrival − stamp` on the system clock that
 //! every process shares. Samples stamped during the first second are a warm-up and not counted; a
 //! sample counted but never named by a command by the end is lost.
+//!
+//! With `--secure`, the services run a second time through a router of their own with the shipped
+//! access control, every process authenticated as its user: what authentication and access
+//! control cost, against the open router of the same run.
 
-use super::procs::{Proc, free_port, percentile, service_dir, wait_until};
+use super::procs::{Proc, RunBus, percentile, service_dir, wait_until};
 use hrc_msgs::msg::{ArmCommand, HandSample};
-use hrc_msgs::{ArmId, CellId, HumanId, Keys, Service};
+use hrc_msgs::{ArmId, HumanId, Keys, Service};
 use hrc_node::clock::{Ticker, unix_now};
 use hrc_node::session::alive_services;
 use hrc_node::wire::Qos;
@@ -33,6 +37,10 @@ pub struct LatencyArgs {
     /// How long each phase measures, s (after a 1 s warm-up).
     #[arg(long, default_value_t = 10.0)]
     seconds: f64,
+    /// Also run the services through a router with the shipped access control, every process
+    /// authenticated, and compare.
+    #[arg(long)]
+    secure: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -86,25 +94,44 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         "--seconds must be in (0, 600]"
     );
     let bin_dir = service_dir()?;
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-    let _router = Proc::spawn(
-        &std::env::current_exe()?,
-        &["router", "--listen", &endpoint],
-    )?;
+    let pid = std::process::id();
+    let open = RunBus::open(format!("bench{pid}").parse()?)?;
+    let secure = match args.secure {
+        true => Some(RunBus::secure(format!("bench-acl{pid}").parse()?)?),
+        false => None,
+    };
     super::runtime()?.block_on(async {
-        let session = client(&endpoint).await?;
-        let raw = raw_phase(&session, &endpoint, &args).await?;
-        let services = services_phase(&session, &bin_dir, &endpoint, &args).await?;
-        report(&args, &services, &raw);
+        let session = open.observer().await?;
+        let raw = raw_phase(&session, &open.endpoint, &args).await?;
+        let services = services_phase(&session, &bin_dir, &open, &args).await?;
+        let secured = match &secure {
+            Some(bus) => {
+                let session = bus.observer().await?;
+                Some(services_phase(&session, &bin_dir, bus, &args).await?)
+            }
+            None => None,
+        };
+        report(&args, &services, &raw, secured.as_ref());
         Ok(())
     })
 }
 
-fn report(args: &LatencyArgs, s: &Phase, raw: &Phase) {
+fn report(args: &LatencyArgs, s: &Phase, raw: &Phase, secure: Option<&Phase>) {
     let (r50, r99) = (s.p50_us / raw.p50_us, s.p99_us / raw.p99_us);
     if args.json {
+        let secure = secure.map_or(String::new(), |p| {
+            format!(
+                ",\"secure_samples\":{},\"secure_lost\":{},\"secure_p50_us\":{:.1},\"secure_p99_us\":{:.1},\"secure_max_us\":{:.1},\"secure_ratio_p50\":{:.3}",
+                p.samples,
+                p.lost,
+                p.p50_us,
+                p.p99_us,
+                p.max_us,
+                p.p50_us / s.p50_us
+            )
+        });
         println!(
-            "{{\"rate_hz\":{},\"samples\":{},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1},\"raw_p50_us\":{:.1},\"raw_p99_us\":{:.1},\"ratio_p50\":{r50:.3},\"ratio_p99\":{r99:.3},\"lost\":{},\"raw_samples\":{},\"raw_lost\":{}}}",
+            "{{\"rate_hz\":{},\"samples\":{},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1},\"raw_p50_us\":{:.1},\"raw_p99_us\":{:.1},\"ratio_p50\":{r50:.3},\"ratio_p99\":{r99:.3},\"lost\":{},\"raw_samples\":{},\"raw_lost\":{}{secure}}}",
             args.rate,
             s.samples,
             s.p50_us,
@@ -122,13 +149,26 @@ fn report(args: &LatencyArgs, s: &Phase, raw: &Phase) {
         "hand sample → arm command, {} Hz for {} s, three hops through a router on TCP loopback",
         args.rate, args.seconds
     );
-    for (name, p) in [("services", s), ("raw zenoh relays", raw)] {
+    let rows = [
+        ("services", Some(s)),
+        ("access control", secure),
+        ("raw zenoh relays", Some(raw)),
+    ];
+    for (name, p) in rows {
+        let Some(p) = p else { continue };
         println!(
             "  {name:<17} {:>6} samples, {} lost: p50 {:>7.1} µs, p99 {:>7.1} µs, max {:>8.1} µs",
             p.samples, p.lost, p.p50_us, p.p99_us, p.max_us
         );
     }
     println!("  services / raw:   p50 {r50:.2}×, p99 {r99:.2}×");
+    if let Some(p) = secure {
+        println!(
+            "  access control / services: p50 {:.2}×, p99 {:.2}×",
+            p.p50_us / s.p50_us,
+            p.p99_us / s.p99_us
+        );
+    }
 }
 
 /// The raw chain: source → relay → relay, each a process of its own.
@@ -179,11 +219,10 @@ async fn raw_phase(
 async fn services_phase(
     session: &zenoh::Session,
     bin_dir: &Path,
-    endpoint: &str,
+    bus: &RunBus,
     args: &LatencyArgs,
 ) -> anyhow::Result<Phase> {
-    let cell: CellId = format!("bench{}", std::process::id()).parse()?;
-    let keys = Keys::new(&cell);
+    let keys = Keys::new(&bus.cell);
     let human: HumanId = "h1".parse()?;
     let arm: ArmId = "wam".parse()?;
     let probe = Probe::new();
@@ -200,27 +239,10 @@ async fn services_phase(
             env.body.hand_seq.map(|s| (s, env.stamp))
         })
         .await?;
-    let bus = [
-        "--mode".to_owned(),
-        "client".to_owned(),
-        "--connect".to_owned(),
-        endpoint.to_owned(),
-        "--cell".to_owned(),
-        cell.to_string(),
-        "--cfg".to_owned(),
-        "connect/timeout_ms:-1".to_owned(),
-    ];
-    let svc = |name: &str, extra: &[&str]| {
-        let a: Vec<&str> = bus
-            .iter()
-            .map(String::as_str)
-            .chain(extra.iter().copied())
-            .collect();
-        Proc::spawn(&bin_dir.join(name), &a)
-    };
-    let _driver = svc("hrc-arm-driver", &[])?;
-    let _intent = svc("hrc-intent", &[])?;
-    let _planner = svc("hrc-planner", &["--algorithm", "hindsight"])?;
+    let svc = |name: &str, user: &str, extra: &[&str]| bus.spawn(&bin_dir.join(name), user, extra);
+    let _driver = svc("hrc-arm-driver", "arm-driver", &[])?;
+    let _intent = svc("hrc-intent", "intent", &[])?;
+    let _planner = svc("hrc-planner", "planner", &["--algorithm", "hindsight"])?;
     let keys2 = keys.clone();
     wait_until(Duration::from_secs(30), || async {
         let up = alive_services(session, &keys2, Duration::from_millis(300)).await?;
@@ -230,6 +252,7 @@ async fn services_phase(
     let rate = args.rate.to_string();
     let _perception = svc(
         "hrc-perception",
+        "perception",
         &["--source", "synthetic", "--rate", &rate],
     )?;
     let phase = probe.measure(args).await?;

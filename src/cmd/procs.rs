@@ -97,3 +97,128 @@ impl Drop for Proc {
         let _ = self.0.wait();
     }
 }
+
+/// The bus of a run of services as processes: a router of its own on a free loopback port, open,
+/// or with the shipped access control (`deploy/zenoh/router.json5`) and fresh credentials, every
+/// process then its own authenticated client.
+pub struct RunBus {
+    pub endpoint: String,
+    pub cell: hrc_msgs::CellId,
+    /// The credentials and the router's configuration, removed with the bus; `None` when open.
+    secrets: Option<PathBuf>,
+    router: Proc,
+}
+
+/// The shipped router configuration, written beside fresh credentials for a secure run.
+const ROUTER_CONFIG: &str = include_str!("../../deploy/zenoh/router.json5");
+
+impl RunBus {
+    pub fn open(cell: hrc_msgs::CellId) -> anyhow::Result<Self> {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+        let router = Proc::spawn(
+            &std::env::current_exe()?,
+            &["router", "--listen", &endpoint],
+        )?;
+        Ok(Self {
+            endpoint,
+            cell,
+            secrets: None,
+            router,
+        })
+    }
+
+    pub fn secure(cell: hrc_msgs::CellId) -> anyhow::Result<Self> {
+        let dir = std::env::temp_dir().join(format!("hrc-run-{}-{cell}", std::process::id()));
+        hrc_node::credentials::write(&dir)?;
+        let config = dir.join("router.json5");
+        std::fs::write(&config, ROUTER_CONFIG)?;
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+        let dictionary = dir.join(hrc_node::credentials::DICTIONARY);
+        let router = Proc::spawn(
+            &std::env::current_exe()?,
+            &[
+                "router",
+                "--config",
+                &config.display().to_string(),
+                "--listen",
+                &endpoint,
+                "--credentials",
+                &dictionary.display().to_string(),
+            ],
+        );
+        let router = match router {
+            Ok(r) => r,
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&dir);
+                return Err(e);
+            }
+        };
+        Ok(Self {
+            endpoint,
+            cell,
+            secrets: Some(dir),
+            router,
+        })
+    }
+
+    /// The router's process.
+    pub fn router(&mut self) -> &mut Proc {
+        &mut self.router
+    }
+
+    /// The bus flags of a service process that runs as `user` (ignored when open).
+    pub fn service_args(&self, user: &str) -> Vec<String> {
+        let mut a: Vec<String> = [
+            "--mode",
+            "client",
+            "--connect",
+            &self.endpoint,
+            "--cell",
+            self.cell.as_str(),
+            "--cfg",
+            "connect/timeout_ms:-1",
+        ]
+        .map(str::to_owned)
+        .into();
+        if let Some(dir) = &self.secrets {
+            a.extend([
+                "--user".to_owned(),
+                user.to_owned(),
+                "--password-file".to_owned(),
+            ]);
+            a.push(
+                hrc_node::credentials::password_file(dir, user)
+                    .display()
+                    .to_string(),
+            );
+        }
+        a
+    }
+
+    /// Start the service binary `program` on this bus as `user`, with `extra` arguments.
+    pub fn spawn(&self, program: &Path, user: &str, extra: &[&str]) -> anyhow::Result<Proc> {
+        let mut a = self.service_args(user);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        Proc::spawn(program, &a)
+    }
+
+    /// A session of this process on the bus, as the observer when secure; waits for the router.
+    pub async fn observer(&self) -> anyhow::Result<zenoh::Session> {
+        let mut me = super::ClientArgs::at(self.cell.clone(), &self.endpoint);
+        if let Some(dir) = &self.secrets {
+            me.credentials.user = Some("observer".into());
+            me.credentials.password_file =
+                Some(hrc_node::credentials::password_file(dir, "observer"));
+        }
+        super::bus_client(&me, None).await
+    }
+}
+
+impl Drop for RunBus {
+    fn drop(&mut self) {
+        if let Some(dir) = &self.secrets {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}

@@ -12,12 +12,11 @@
 //! - commands per second, the longest gap between two, and the arm driver's watchdog stops;
 //! - every process's resident memory at the start and the end of the window.
 
-use super::procs::{Proc, free_port, percentile, service_dir, wait_until};
+use super::procs::{Proc, RunBus, percentile, service_dir, wait_until};
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{ArmCommand, ArmMode, BeliefMsg, HandSample, RobotState};
-use hrc_msgs::{ArmId, CellId, HumanId, Keys};
+use hrc_msgs::{ArmId, HumanId, Keys};
 use hrc_node::clock::unix_now;
-use hrc_node::credentials::{self, password_file};
 use hrc_node::session::alive_services;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -51,8 +50,6 @@ pub struct Args {
 const WARMUP: f64 = 2.0;
 /// After the window, how long a late belief or command may still arrive.
 const GRACE: f64 = 0.5;
-/// The shipped router configuration, written beside fresh credentials for the run.
-const ROUTER_CONFIG: &str = include_str!("../../deploy/zenoh/router.json5");
 
 /// What the observer records.
 #[derive(Default)]
@@ -119,73 +116,23 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let bin_dir = service_dir()?;
     let dir = std::env::temp_dir().join(format!("hrc-soak-{}", std::process::id()));
+    std::fs::create_dir_all(&dir)?;
     let _cleanup = RemoveOnDrop(dir.clone());
-    credentials::write(&dir)?;
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, grid_scene(args.goals))?;
-    let router_config = dir.join("router.json5");
-    std::fs::write(&router_config, ROUTER_CONFIG)?;
-
-    let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
-    let dictionary = dir.join(credentials::DICTIONARY).display().to_string();
-    let hrc = std::env::current_exe()?;
-    let router_config = router_config.display().to_string();
-    let router = Proc::spawn(
-        &hrc,
-        &[
-            "router",
-            "--config",
-            &router_config,
-            "--listen",
-            &endpoint,
-            "--credentials",
-            &dictionary,
-        ],
-    )?;
-    super::runtime()?.block_on(soak(&args, &bin_dir, &dir, &scene, &endpoint, router))
+    let bus = RunBus::secure(format!("soak{}", std::process::id()).parse()?)?;
+    super::runtime()?.block_on(soak(&args, &bin_dir, &scene, bus))
 }
 
-async fn soak(
-    args: &Args,
-    bin_dir: &Path,
-    dir: &Path,
-    scene: &Path,
-    endpoint: &str,
-    router: Proc,
-) -> anyhow::Result<()> {
-    let cell: CellId = format!("soak{}", std::process::id()).parse()?;
-    let keys = Keys::new(&cell);
+async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> anyhow::Result<()> {
+    let keys = Keys::new(&bus.cell);
     let arm: ArmId = "wam".parse()?;
-    let mut me = super::ClientArgs::at(cell.clone(), endpoint);
-    me.credentials = hrc_node::Credentials {
-        user: Some("observer".into()),
-        password_file: Some(password_file(dir, "observer")),
-        ..Default::default()
-    };
-    let session = super::bus_client(&me, Some(10_000)).await?;
+    let session = bus.observer().await?;
     let record = Arc::new(Mutex::new(Record::default()));
     let _subs = observe(&session, &keys, &arm, &record).await?;
 
     let scene = scene.display().to_string();
-    let svc = |name: &str, user: &str, extra: &[&str]| {
-        let pw = password_file(dir, user).display().to_string();
-        let mut a: Vec<&str> = vec![
-            "--mode",
-            "client",
-            "--connect",
-            endpoint,
-            "--cell",
-            cell.as_str(),
-            "--cfg",
-            "connect/timeout_ms:-1",
-            "--user",
-            user,
-            "--password-file",
-            &pw,
-        ];
-        a.extend(extra);
-        Proc::spawn(&bin_dir.join(name), &a)
-    };
+    let svc = |name: &str, user: &str, extra: &[&str]| bus.spawn(&bin_dir.join(name), user, extra);
     let driver = svc("hrc-arm-driver", "arm-driver", &[])?;
     let history = args.history.to_string();
     let intent = svc(
@@ -220,8 +167,7 @@ async fn soak(
             &humans,
         ],
     )?;
-    let mut procs = vec![
-        ("router", router),
+    let mut services = vec![
         ("perception", perception),
         ("intent", intent),
         ("planner", planner),
@@ -240,20 +186,26 @@ async fn soak(
     })
     .await?;
     tokio::time::sleep(Duration::from_secs_f64(WARMUP + args.history)).await;
+    let rss_now = |bus: &mut RunBus, services: &[(&str, Proc)]| -> Vec<Option<u64>> {
+        std::iter::once(bus.router().rss_kib())
+            .chain(services.iter().map(|(_, p)| p.rss_kib()))
+            .collect()
+    };
     let from = unix_now();
-    let rss_start: Vec<Option<u64>> = procs.iter().map(|(_, p)| p.rss_kib()).collect();
+    let rss_start = rss_now(&mut bus, &services);
     tokio::time::sleep(Duration::from_secs_f64(args.seconds)).await;
     let to = unix_now();
-    let rss_end: Vec<Option<u64>> = procs.iter().map(|(_, p)| p.rss_kib()).collect();
+    let rss_end = rss_now(&mut bus, &services);
     tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
-    for (name, p) in &mut procs {
+    anyhow::ensure!(bus.router().running(), "the router exited during the soak");
+    for (name, p) in &mut services {
         anyhow::ensure!(p.running(), "{name} exited during the soak");
     }
     let mib = |k: Option<u64>| k.map_or(f64::NAN, |k| k as f64 / 1024.0);
-    let rss = procs
-        .iter()
+    let rss = std::iter::once("router")
+        .chain(services.iter().map(|(name, _)| *name))
         .zip(rss_start.iter().zip(&rss_end))
-        .map(|((name, _), (a, b))| (name.to_string(), mib(*a), mib(*b)))
+        .map(|(name, (a, b))| (name.to_string(), mib(*a), mib(*b)))
         .collect();
     let report = {
         let r = record.lock().unwrap_or_else(|e| e.into_inner());
