@@ -109,22 +109,18 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
     let as_user = |cmd: &mut Command, user: &str, file: &Path| {
         cmd.args(["--user", user, "--password-file"]).arg(file);
     };
-    let health = |user: Option<(&str, &Path)>| {
+    // `hrc health` on this router, as `user` if given, with `extra` arguments.
+    let health_with = |user: Option<(&str, &Path)>, extra: &[&str]| {
         let mut cmd = hrc();
-        cmd.args([
-            "health",
-            "--cell",
-            cell,
-            "--connect",
-            &ep,
-            "--timeout-ms",
-            "1500",
-        ]);
+        cmd.args(["health", "--cell", cell, "--connect", &ep])
+            .args(["--timeout-ms", "1500"])
+            .args(extra);
         if let Some((u, f)) = user {
             as_user(&mut cmd, u, f);
         }
         output(&mut cmd)
     };
+    let health = |user: Option<(&str, &Path)>| health_with(user, &[]);
     // The router is up once the observer gets in.
     let deadline = Instant::now() + Duration::from_secs(20);
     while !health(Some(("observer", &password("observer"))))
@@ -186,18 +182,12 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
     );
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
-        let mut cmd = hrc();
-        cmd.args([
-            "health",
-            "--cell",
-            cell,
-            "--connect",
-            &ep,
-            "--service",
-            "arm-driver",
-        ]);
-        as_user(&mut cmd, "observer", &password("observer"));
-        if output(&mut cmd).status.success() {
+        let observer = ("observer", password("observer"));
+        let up = health_with(
+            Some((observer.0, &observer.1)),
+            &["--service", "arm-driver"],
+        );
+        if up.status.success() {
             break;
         }
         assert!(

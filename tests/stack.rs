@@ -67,6 +67,21 @@ fn all_services_built() {
     }
 }
 
+/// `hrc ARGS`, which must succeed; the JSON object it prints.
+fn hrc_json(args: &[&str]) -> serde_json::Value {
+    let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
+        .args(args)
+        .env("RUST_LOG", "error")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "hrc {args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 fn spawn(program: PathBuf, args: &[&str], log: &str) -> Proc {
     let log = std::fs::File::create(
         std::env::temp_dir().join(format!("hrc-stack-{}-{log}.log", std::process::id())),
@@ -282,26 +297,16 @@ async fn separate_processes_through_a_router_with_faults() {
 fn bench_latency_measures_both_chains_and_loses_little() {
     let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
     all_services_built();
-    let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
-        .args([
-            "bench",
-            "latency",
-            "--rate",
-            "100",
-            "--seconds",
-            "2",
-            "--secure",
-            "--json",
-        ])
-        .env("RUST_LOG", "error")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = hrc_json(&[
+        "bench",
+        "latency",
+        "--rate",
+        "100",
+        "--seconds",
+        "2",
+        "--secure",
+        "--json",
+    ]);
     for key in [
         "rate_hz",
         "samples",
@@ -341,18 +346,18 @@ fn bench_latency_measures_both_chains_and_loses_little() {
 fn soak_runs_several_people_through_the_secure_stack_and_reports() {
     let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
     all_services_built();
-    let out = Command::new(env!("CARGO_BIN_EXE_hrc"))
-        .args(["soak", "--humans", "3", "--goals", "16", "--seconds", "2"])
-        .args(["--history", "1", "--json"])
-        .env("RUST_LOG", "error")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let v = hrc_json(&[
+        "soak",
+        "--humans",
+        "3",
+        "--goals",
+        "16",
+        "--seconds",
+        "2",
+        "--history",
+        "1",
+        "--json",
+    ]);
     let n = |k: &str| {
         v[k].as_u64()
             .unwrap_or_else(|| panic!("{k} missing in {v}"))

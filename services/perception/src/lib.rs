@@ -15,8 +15,9 @@
 //!   `hrc/{cell}/tracker/{human}/hand`, `{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25}` with an optional
 //!   `"confidence"` in [0, 1]; perception validates it and republishes it, stamped with the cell clock.
 //!   Malformed or non-finite messages are counted and dropped.
-//! - **synthetic** ([`run_synthetic`]): one hand going from box to box at any rate, stamped when it is
-//!   published; the source of `hrc bench latency`.
+//! - **synthetic** ([`run_synthetic`]): one hand, or several (`--humans N`, spread along the round),
+//!   going from box to box at any rate, stamped when it is published; the source of
+//!   `hrc bench latency` and `hrc soak`.
 
 pub mod sim;
 
