@@ -20,12 +20,19 @@ use std::time::{Duration, Instant};
 
 type Ring = zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
 
+/// The next valid robot state. The test itself puts garbage on the robot-state key (bad input for
+/// the planner), which this subscriber may see too: it is skipped.
 async fn state(sub: &Ring) -> RobotState {
-    let s = tokio::time::timeout(Duration::from_secs(5), sub.recv_async())
-        .await
-        .expect("robot state within 5 s")
-        .unwrap();
-    decode::<RobotState>(&s).unwrap().body
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(5);
+    loop {
+        let s = tokio::time::timeout_at(deadline, sub.recv_async())
+            .await
+            .expect("robot state within 5 s")
+            .unwrap();
+        if let Ok(env) = decode::<RobotState>(&s) {
+            return env.body;
+        }
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
