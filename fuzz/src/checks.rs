@@ -112,7 +112,7 @@ pub fn scene(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let Ok(scene) = hrc_sim::scene::Scene::from_toml(text, "fuzz") else {
+    let Ok(scene) = hrc_scene::Scene::from_toml(text, "fuzz") else {
         return;
     };
     let goals = scene.goal_positions();

@@ -3,6 +3,7 @@
 mod belief;
 mod bench;
 mod clock;
+mod compare;
 mod credentials;
 mod estop;
 mod health;
@@ -17,7 +18,7 @@ mod trial;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
@@ -37,6 +38,10 @@ enum Command {
     Run(run::Args),
     /// The paper's within-subjects study on the simulated cell.
     Study(study::Args),
+    /// The study with each rule beyond the paper switched off, one at a time, then all together.
+    Ablation(compare::AblationArgs),
+    /// The study on several scenes (other people, another tracker), one row each.
+    Compare(compare::CompareArgs),
     /// Goal probabilities for a recorded hand track, as CSV on stdout.
     Predict(predict::Args),
     /// One simulated trial: its task events and metrics, optionally a per-tick trace.
@@ -65,6 +70,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Run(args)) => run::run(args),
         Some(Command::Study(args)) => study::run(args),
+        Some(Command::Ablation(args)) => compare::run_ablation(args),
+        Some(Command::Compare(args)) => compare::run_compare(args),
         Some(Command::Predict(args)) => predict::run(args),
         Some(Command::Trial(args)) => trial::run(args),
         Some(Command::Belief(args)) => belief::run(args),

@@ -5,8 +5,8 @@
 
 use super::load_scene;
 use anyhow::Context as _;
-use hrc_arm_driver::backend::SimWam;
-use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_arm::Driver;
+use hrc_arm::backend::SimWam;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
 use hrc_intent::state::Intent;
@@ -18,8 +18,7 @@ use hrc_node::wire::decode;
 use hrc_node::{Clock, CommonArgs, Node, Rejects};
 use hrc_perception::sim::SimPeople;
 use hrc_planner::state::{Planner, PlannerConfig};
-use hrc_sim::arm::SimArm;
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -153,20 +152,11 @@ async fn trial(
     let follow = || Clock::follow(session, &keys, clock_rejects.clone());
 
     // The arm driver.
-    let sim_arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home())
+    let backend = SimWam::at_home(&scene.robot.arm, scene.robot.task.home())
         .context("placing the simulated arm")?;
-    let driver = Driver::new(
-        SimWam::at(*sim_arm.joints()),
-        DriverConfig {
-            arm: scene.robot.arm.clone(),
-            ssm: if args.no_ssm {
-                None
-            } else {
-                DriverConfig::default().ssm
-            },
-            ..DriverConfig::default()
-        },
-    );
+    let mut config = scene.robot.driver.clone();
+    config.ssm.enabled &= !args.no_ssm;
+    let driver = Driver::new(backend, scene.robot.arm.clone(), config);
     let node = Node::on(session.clone(), common, Service::ArmDriver).await?;
     let (a, clock, stop) = (arm.clone(), follow().await?, stopped(stop_rx.clone()));
     let driver_task = tokio::spawn(async move {

@@ -509,7 +509,7 @@ mod tests {
     #[test]
     fn the_grid_scene_loads_with_every_goal() {
         for n in [1, 2, 5, 256] {
-            let scene = hrc_sim::scene::Scene::from_toml(&grid_scene(n), "grid").unwrap();
+            let scene = hrc_scene::Scene::from_toml(&grid_scene(n), "grid").unwrap();
             assert_eq!(scene.goals.len(), n);
         }
     }

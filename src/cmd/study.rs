@@ -2,7 +2,7 @@
 
 use super::{load_scene, write_file};
 use anyhow::Context as _;
-use hrc_sim::study::{StudyConfig, run_study};
+use hrc_sim::study::{SeedSpread, StudyConfig, run_study};
 use std::io::{IsTerminal as _, Write as _};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -24,6 +24,13 @@ pub struct Args {
     /// Worker threads; results do not depend on it. Default: every core.
     #[arg(long)]
     threads: Option<usize>,
+    /// Speed and separation monitoring off in the arm driver, for every algorithm (an ablation).
+    #[arg(long)]
+    no_ssm: bool,
+    /// Repeat the study over this many seeds (SEED, SEED+1, …) and report the spread of each
+    /// mean across them (seeds.json); the table and files are the first seed's.
+    #[arg(long, default_value_t = 1)]
+    seeds: u64,
 }
 
 impl Default for Args {
@@ -34,13 +41,19 @@ impl Default for Args {
             scene: None,
             out: PathBuf::from("out/study"),
             threads: None,
+            no_ssm: false,
+            seeds: 1,
         }
     }
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.participants > 0, "--participants must be at least 1");
-    let scene = load_scene(args.scene.as_deref())?;
+    anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
+    let mut scene = load_scene(args.scene.as_deref())?;
+    if args.no_ssm {
+        scene.robot.driver.ssm.enabled = false;
+    }
     let threads = args
         .threads
         .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
@@ -53,8 +66,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
     eprintln!(
-        "hrc study: {} participants × 3 algorithms, seed {}, {} threads",
-        args.participants, args.seed, threads
+        "hrc study: {} participants × 3 algorithms, seed {}, {} threads, speed and separation monitoring {}",
+        args.participants,
+        args.seed,
+        threads,
+        if scene.robot.driver.ssm.enabled {
+            "on"
+        } else {
+            "off"
+        }
     );
     let tty = std::io::stderr().is_terminal();
     let started = Instant::now();
@@ -87,6 +107,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     ];
     for (name, svg) in result.figures() {
         written.push(write_file(&args.out, name, &svg)?);
+    }
+    if args.seeds > 1 {
+        let mut results = vec![result];
+        for seed in args.seed + 1..args.seed + args.seeds {
+            eprintln!("  seed {seed}");
+            let config = StudyConfig {
+                seed,
+                ..config.clone()
+            };
+            results.push(run_study(&scene, &config, |_, _| {})?);
+        }
+        let spread = SeedSpread::of(&results);
+        print!("{}", spread.table());
+        let json = serde_json::to_string_pretty(&spread)? + "\n";
+        written.push(write_file(&args.out, "seeds.json", &json)?);
     }
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("Wrote {}.", names.join(", "));

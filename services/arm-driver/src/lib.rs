@@ -1,21 +1,16 @@
 //! # hrc-arm-driver
 //!
-//! | module | what it holds |
-//! |---|---|
-//! | [`backend`] | [`backend::ArmBackend`], and the simulated WAM |
-//! | [`driver`] | [`driver::Driver`]: commands, the control tick, the watchdog, robot state. No I/O |
-//! | this file | [`run`]: the service loop that feeds the driver from the bus and publishes its state |
+//! [`run`]: the service loop that feeds [`hrc_arm::Driver`] (commands, the control tick, ramps,
+//! watchdog, e-stop, speed and separation monitoring, robot state; pure, and the very driver the
+//! simulated study steps) from the bus and publishes its state. Nothing else lives here: the arm's
+//! logic is `hrc-arm`'s.
 //!
 //! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd`, `hrc/{cell}/robot/{arm}/estop` and
-//! `hrc/{cell}/human/*/hand` (speed and separation monitoring, [`ssm`]); publishes `hrc/{cell}/robot/{arm}/state`; holds
-//! `hrc/{cell}/alive/arm-driver/{instance}`.
+//! `hrc/{cell}/human/*/hand` (speed and separation monitoring, [`hrc_arm::ssm`]); publishes
+//! `hrc/{cell}/robot/{arm}/state`; holds `hrc/{cell}/alive/arm-driver/{instance}`.
 
-pub mod backend;
-pub mod driver;
-pub mod ssm;
-
-use backend::ArmBackend;
-use driver::Driver;
+use hrc_arm::Driver;
+use hrc_arm::backend::ArmBackend;
 use hrc_msgs::ArmId;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{ArmCommand, ArmMode, EStopAction, EStopMsg, HandSample, RobotState};

@@ -2,14 +2,14 @@
 
 use anyhow::Context as _;
 use clap::Parser;
-use hrc_arm_driver::backend::SimWam;
-use hrc_arm_driver::driver::{Driver, DriverConfig};
-use hrc_arm_driver::ssm::SsmConfig;
+use hrc_arm::Driver;
+use hrc_arm::backend::SimWam;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::{ArmId, Service};
 use hrc_node::{Clock, CommonArgs, Node};
-use hrc_sim::arm::{ArmConfig, SimArm};
+use hrc_scene::Scene;
+use std::path::PathBuf;
 use std::sync::Arc;
 
 #[derive(Parser, Debug)]
@@ -24,21 +24,27 @@ struct Args {
     /// Which arm.
     #[arg(long, default_value = "wam")]
     arm: ArmId,
-    /// Control loop rate, Hz.
-    #[arg(long, default_value_t = 500.0)]
-    rate: f64,
-    /// Stop the arm when no fresh command arrived for this long, ms.
-    #[arg(long, default_value_t = 50.0)]
-    watchdog_ms: f64,
-    /// Where the simulated arm starts (tool position x,y,z in metres).
-    #[arg(long, value_delimiter = ',', default_value = "0.3,0.0,0.05")]
-    home: Vec<f64>,
-    /// Speed and separation monitoring: the speed of a hand toward the arm, m/s.
-    #[arg(long, default_value_t = SsmConfig::default().human_speed)]
-    human_speed: f64,
-    /// Speed and separation monitoring: reaction time (tracker, perception, bus), ms.
-    #[arg(long, default_value_t = SsmConfig::default().reaction_time * 1000.0)]
-    reaction_ms: f64,
+    /// Scene with the arm (`[robot.arm]`), the driver and its monitor (`[robot.driver]`) and home
+    /// (`[robot.task]`); the built-in gift-wrapping cell if absent. The flags below override it.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Control loop rate, Hz (scene: robot.driver.rate_hz, 500).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Stop the arm when no fresh command arrived for this long, ms (scene: robot.driver.watchdog, 50 ms).
+    #[arg(long)]
+    watchdog_ms: Option<f64>,
+    /// Where the simulated arm starts, tool position x,y,z in metres (scene: robot.task.home).
+    #[arg(long, value_delimiter = ',')]
+    home: Option<Vec<f64>>,
+    /// Speed and separation monitoring: the speed of a hand toward the arm, m/s
+    /// (scene: robot.driver.ssm.human_speed, 0.5).
+    #[arg(long)]
+    human_speed: Option<f64>,
+    /// Speed and separation monitoring: reaction time (tracker, perception, bus), ms
+    /// (scene: robot.driver.ssm.reaction_time, 100 ms).
+    #[arg(long)]
+    reaction_ms: Option<f64>,
     /// No speed and separation monitoring: only where a safety-rated monitor outside this software
     /// does the job.
     #[arg(long)]
@@ -52,35 +58,38 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     hrc_node::log::init();
     let args = Args::parse();
-    anyhow::ensure!(
-        args.rate > 0.0 && args.rate.is_finite(),
-        "--rate must be positive"
-    );
-    anyhow::ensure!(
-        args.watchdog_ms > 0.0 && args.watchdog_ms.is_finite(),
-        "--watchdog-ms must be positive"
-    );
-    let [x, y, z] = args.home[..] else {
-        anyhow::bail!("--home takes three numbers, x,y,z")
+    let scene = match &args.scene {
+        Some(p) => Scene::load(p)?,
+        None => Scene::default(),
     };
-    let arm = SimArm::at(ArmConfig::default(), Vec3::new(x, y, z))
-        .context("cannot place the simulated arm")?;
-    let ssm = SsmConfig {
-        human_speed: args.human_speed,
-        reaction_time: args.reaction_ms / 1000.0,
-        ..SsmConfig::default()
-    };
-    ssm.check().map_err(|e| anyhow::anyhow!(e))?;
-    if args.no_ssm {
-        tracing::warn!("speed and separation monitoring is off (--no-ssm)");
+    let mut config = scene.robot.driver.clone();
+    if let Some(rate) = args.rate {
+        config.rate_hz = rate;
     }
-    let config = DriverConfig {
-        rate_hz: args.rate,
-        watchdog: args.watchdog_ms / 1000.0,
-        ssm: (!args.no_ssm).then_some(ssm),
-        ..DriverConfig::default()
+    if let Some(ms) = args.watchdog_ms {
+        config.watchdog = ms / 1000.0;
+    }
+    if let Some(v) = args.human_speed {
+        config.ssm.human_speed = v;
+    }
+    if let Some(ms) = args.reaction_ms {
+        config.ssm.reaction_time = ms / 1000.0;
+    }
+    if args.no_ssm {
+        config.ssm.enabled = false;
+    }
+    config.check().context("the driver's settings")?;
+    if !config.ssm.enabled {
+        tracing::warn!("speed and separation monitoring is off");
+    }
+    let home = match args.home.as_deref() {
+        None => scene.robot.task.home(),
+        Some(&[x, y, z]) => Vec3::new(x, y, z),
+        Some(_) => anyhow::bail!("--home takes three numbers, x,y,z"),
     };
-    let driver = Driver::new(SimWam::at(*arm.joints()), config);
+    let backend =
+        SimWam::at_home(&scene.robot.arm, home).context("cannot place the simulated arm")?;
+    let driver = Driver::new(backend, scene.robot.arm.clone(), config);
 
     if args.common.health {
         return Ok(hrc_node::session::check_health(&args.common, Service::ArmDriver).await?);

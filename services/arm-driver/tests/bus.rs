@@ -3,8 +3,10 @@
 //! (`deploy/zenoh/router.json5`), the driver, the planner and the observer each their own
 //! authenticated client. There, clients without the right to command the arm try to.
 
-use hrc_arm_driver::backend::SimWam;
-use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_arm::backend::SimWam;
+use hrc_arm::control::ArmConfig;
+use hrc_arm::driver::{Driver, DriverConfig};
+use hrc_arm::ssm::SsmConfig;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, RobotState};
@@ -12,9 +14,23 @@ use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
 use hrc_node::{Clock, Node};
-use hrc_sim::arm::{ArmConfig, SimArm};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
+
+fn sim_wam() -> SimWam {
+    SimWam::at_home(&ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap()
+}
+
+/// The driver's defaults without speed and separation monitoring.
+fn no_ssm() -> DriverConfig {
+    DriverConfig {
+        ssm: SsmConfig {
+            enabled: false,
+            ..SsmConfig::default()
+        },
+        ..DriverConfig::default()
+    }
+}
 
 /// The next robot state; the subscriber keeps only the latest (a ring channel), so this is fresh.
 async fn next_state(
@@ -49,15 +65,8 @@ async fn commands_and_bad_input(bus: TestBus) {
     let arm: ArmId = "wam".parse().unwrap();
     let clock = Clock::wall();
     let counters = Arc::new(Counters::default());
-    let sim = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
     // Speed and separation monitoring is off: these tests are about commands (ssm.rs tests it).
-    let driver = Driver::new(
-        SimWam::at(*sim.joints()),
-        DriverConfig {
-            ssm: None,
-            ..DriverConfig::default()
-        },
-    );
+    let driver = Driver::new(sim_wam(), ArmConfig::default(), no_ssm());
 
     let states = session
         .declare_subscriber(keys.robot_state(&arm))
@@ -267,13 +276,9 @@ async fn estop_scenario(bus: TestBus) {
     let arm: ArmId = "wam".parse().unwrap();
     let clock = Clock::wall();
     let counters = Arc::new(Counters::default());
-    let sim = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
-    let config = DriverConfig {
-        ssm: None,
-        ..DriverConfig::default()
-    };
+    let config = no_ssm();
     let period = 1.0 / config.rate_hz;
-    let driver = Driver::new(SimWam::at(*sim.joints()), config);
+    let driver = Driver::new(sim_wam(), ArmConfig::default(), config);
     let states = session
         .declare_subscriber(keys.robot_state(&arm))
         .await

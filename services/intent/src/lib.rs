@@ -55,7 +55,7 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
 }
 
 /// A scene's goals as a goal set, nothing done yet.
-pub fn goal_set(scene: &hrc_sim::scene::Scene) -> Result<GoalSet, hrc_msgs::IdError> {
+pub fn goal_set(scene: &hrc_scene::Scene) -> Result<GoalSet, hrc_msgs::IdError> {
     GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position)))
 }
 

@@ -6,7 +6,7 @@ use hrc_intent::state::Intent;
 use hrc_intent::{Counters, run};
 use hrc_msgs::Service;
 use hrc_node::{CommonArgs, Node};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -4,7 +4,8 @@
 //! (swap sources by restarting perception alone; nothing else notices):
 //!
 //! - **sim** ([`sim::SimPeople`]): the scene's simulated people, who see the arm through
-//!   `hrc/{cell}/robot/{arm}/state`; hands at the tracker rate with its noise; ties published as
+//!   `hrc/{cell}/robot/{arm}/state`; hands as the scene's tracker gives them (its rate, noise,
+//!   latency and dropouts; stamped with their frame's time); ties published as
 //!   `tied` events on `hrc/{cell}/task/events`, and the goal set with its done flags on
 //!   `hrc/{cell}/scene/goals` on every tie and once a second, so a restarted intent catches up.
 //!   People are `h1`, `h2`, … in scene order.
@@ -121,9 +122,10 @@ pub async fn run_sim(
             _ = clock.sleep_until(ticker.due()) => {
                 let now = ticker.due();
                 let out = people.step(now, tool);
-                for (id, sample) in out.samples {
+                // Stamped with the tracker frame's time: a late sample says how old it is.
+                for (id, frame, sample) in out.samples {
                     if let Some(p) = hands.get_mut(&id) {
-                        p.put(now, sample).await?;
+                        p.put(frame, sample).await?;
                     }
                 }
                 let tied = !out.events.is_empty();

@@ -5,7 +5,7 @@ use hrc_msgs::msg::GoalSet;
 use hrc_msgs::{ArmId, HumanId, Service};
 use hrc_node::{Clock, CommonArgs, Node};
 use hrc_perception::{Counters, run_external, run_replay, run_sim, run_synthetic, sim::SimPeople};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -120,9 +120,7 @@ async fn main() -> anyhow::Result<()> {
                 None => vec![args.human.clone()],
                 Some(n) => {
                     anyhow::ensure!((1..=64).contains(&n), "--humans must be in 1..=64");
-                    (1..=n)
-                        .map(|k| HumanId::new(format!("h{k}")))
-                        .collect::<Result<_, _>>()?
+                    (1..=n).map(HumanId::numbered).collect()
                 }
             };
             run_synthetic(&node, &humans, goals, args.rate, clock, stop).await?;

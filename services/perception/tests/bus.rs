@@ -11,7 +11,7 @@ use hrc_node::testing::TestBus;
 use hrc_node::wire::decode;
 use hrc_node::{Clock, CommonArgs, Node};
 use hrc_perception::{Counters, run_external, run_replay};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};

@@ -7,7 +7,7 @@ use hrc_intent::state::Intent;
 use hrc_msgs::Service;
 use hrc_node::session::zenoh_config;
 use hrc_node::{CommonArgs, Node};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Arc;

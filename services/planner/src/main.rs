@@ -6,7 +6,7 @@ use hrc_msgs::{ArmId, Service};
 use hrc_node::{Clock, CommonArgs, Node};
 use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_planner::{Counters, run};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::path::PathBuf;
 use std::sync::Arc;
 

@@ -12,7 +12,7 @@ use hrc_core::restrict::RestrictionSet;
 use hrc_core::task::{StampTask, TaskEvent as CoreEvent};
 use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEvent};
 use hrc_msgs::{Envelope, GoalId, HumanId};
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::collections::BTreeMap;
 use thiserror::Error;
 
@@ -285,7 +285,21 @@ impl Planner {
 mod tests {
     use super::*;
     use hrc_msgs::msg::GoalProb;
-    use hrc_sim::arm::SimArm;
+
+    /// A tool that goes where it is told: these tests are about the planner, not the arm.
+    struct PointArm(Vec3);
+
+    impl PointArm {
+        fn home(scene: &Scene) -> Self {
+            Self(scene.robot.task.home())
+        }
+        fn tool(&self) -> Vec3 {
+            self.0
+        }
+        fn step(&mut self, v: Vec3, dt: f64) {
+            self.0 += v * dt;
+        }
+    }
 
     fn belief(seq: u64, stamp: f64, probs: [f64; 4], hand: [f64; 3]) -> Envelope<BeliefMsg> {
         let goals = probs
@@ -313,7 +327,7 @@ mod tests {
     fn stamps_every_other_box_and_leaves_the_persons_box() {
         let scene = Scene::default();
         let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
-        let mut arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
+        let mut arm = PointArm::home(&scene);
         planner.set_intent_alive(true);
         let box2 = scene.goal_positions()[1];
         let mut stamped = vec![];
@@ -415,7 +429,7 @@ mod tests {
     fn the_goal_set_catches_up_on_ties_it_never_heard_of() {
         let scene = Scene::default();
         let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
-        let mut arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
+        let mut arm = PointArm::home(&scene);
         planner.set_intent_alive(true);
         let dt = 0.01;
         let mut ended = None;

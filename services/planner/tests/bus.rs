@@ -4,8 +4,8 @@
 //! in-process session, and again across a router with the cell's access control, each role its own
 //! authenticated client.
 
-use hrc_arm_driver::backend::SimWam;
-use hrc_arm_driver::driver::{Driver, DriverConfig};
+use hrc_arm::Driver;
+use hrc_arm::backend::SimWam;
 use hrc_core::Vec3;
 use hrc_msgs::msg::{ArmMode, BeliefMsg, GoalProb, RobotState};
 use hrc_msgs::{ArmId, HumanId, InstanceId, Service};
@@ -13,8 +13,7 @@ use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
 use hrc_node::{Clock, Node};
 use hrc_planner::state::{Planner, PlannerConfig};
-use hrc_sim::arm::SimArm;
-use hrc_sim::scene::Scene;
+use hrc_scene::Scene;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
@@ -60,8 +59,8 @@ async fn scenario(bus: TestBus) {
     };
 
     // The arm driver.
-    let sim = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home()).unwrap();
-    let driver = Driver::new(SimWam::at(*sim.joints()), DriverConfig::default());
+    let backend = SimWam::at_home(&scene.robot.arm, scene.robot.task.home()).unwrap();
+    let driver = Driver::new(backend, scene.robot.arm.clone(), scene.robot.driver.clone());
     let drv_node = Node::on(driver_s.clone(), &args, Service::ArmDriver)
         .await
         .unwrap();

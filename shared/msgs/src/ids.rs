@@ -93,6 +93,15 @@ id_type!(
     HumanId,
     "human"
 );
+impl HumanId {
+    /// The `n`-th person of a scene (1-based), `h1`, `h2`, …: how perception's simulated and
+    /// synthetic sources and the study name the people, in scene order.
+    pub fn numbered(n: usize) -> Self {
+        // `h` and decimal digits: always a valid id.
+        Self(format!("h{n}"))
+    }
+}
+
 id_type!(
     /// A robot arm in the cell.
     ArmId,
@@ -184,6 +193,7 @@ mod tests {
         for good in ["cell1", "lab-a", "herb_left", "0", &"x".repeat(64)] {
             assert_eq!(CellId::new(good).unwrap().as_str(), good);
         }
+        assert_eq!(HumanId::numbered(12), HumanId::new("h12").unwrap());
         let err = HumanId::new("a/b").unwrap_err().to_string();
         assert!(err.contains("human") && err.contains("a/b"), "{err}");
     }

@@ -16,82 +16,14 @@
 //! - Each participant gets a little faster from one trial to the next (`learning`), which is why the
 //!   study counterbalances the order of the algorithms.
 
+//!
+//! Their configuration (where they sit, the populations they are drawn from) is the scene's:
+//! [`hrc_scene::people`].
+
 use hrc_core::Vec3;
 use hrc_core::rng::Rng;
+use hrc_scene::people::{HumanConfig, Population};
 use serde::{Deserialize, Serialize};
-
-/// Where people stand and how they behave, and the ranges participants are drawn from.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct HumanConfig {
-    /// Where each person's hand rests before and after the task (one entry per person).
-    pub rest: Vec<[f64; 3]>,
-    /// Where the hand ties, relative to the box's top centre.
-    pub tie_offset: [f64; 3],
-    /// Where the hand waits, relative to the box's top centre (toward the person and up).
-    pub standoff_offset: [f64; 3],
-    /// The robot is "at" a box when its tool is within this of the box's top centre, m.
-    pub occupy_radius: f64,
-    /// A tying person pulls back when the tool comes this close to the hand, m.
-    pub flinch_radius: f64,
-    /// Amplitude of the hand's motion while tying, m.
-    pub tie_jitter: f64,
-    /// How far a reach between boxes bows toward the body and up at its middle, m.
-    pub reach_arc: f64,
-    /// A reach whose straight path would pass closer than this to the robot's tool bows around it, m.
-    pub tool_clearance: f64,
-    pub population: Population,
-}
-
-impl Default for HumanConfig {
-    fn default() -> Self {
-        Self {
-            rest: vec![[1.05, 0.0, -0.25]],
-            tie_offset: [0.03, 0.0, 0.0],
-            standoff_offset: [0.16, 0.0, 0.06],
-            occupy_radius: 0.12,
-            flinch_radius: 0.10,
-            tie_jitter: 0.01,
-            reach_arc: 0.04,
-            tool_clearance: 0.15,
-            population: Population::default(),
-        }
-    }
-}
-
-/// Ranges `[low, high]` that each participant's traits are drawn from uniformly.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct Population {
-    /// Average hand speed of a reach, m/s.
-    pub reach_speed: [f64; 2],
-    /// Mean time to tie one bow, s.
-    pub tie_time: [f64; 2],
-    /// Spread of tying time from box to box, as a fraction of the mean.
-    pub tie_spread: f64,
-    /// Reaction time, s.
-    pub reaction: [f64; 2],
-    /// Probability that a reach changes goal midway.
-    pub switch_prob: [f64; 2],
-    /// Probability of choosing another box over one the robot is at.
-    pub avoid_prob: [f64; 2],
-    /// Fractional speed-up of tying per trial already done.
-    pub learning: [f64; 2],
-}
-
-impl Default for Population {
-    fn default() -> Self {
-        Self {
-            reach_speed: [0.35, 0.7],
-            tie_time: [11.0, 16.0],
-            tie_spread: 0.12,
-            reaction: [0.2, 0.4],
-            switch_prob: [0.0, 0.25],
-            avoid_prob: [0.6, 1.0],
-            learning: [0.0, 0.08],
-        }
-    }
-}
 
 /// The order in which a participant likes to take the boxes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -107,6 +39,8 @@ pub enum Habit {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Participant {
     pub id: usize,
+    /// The population drawn from.
+    pub population: String,
     pub reach_speed: f64,
     pub tie_time: f64,
     pub tie_spread: f64,
@@ -115,10 +49,28 @@ pub struct Participant {
     pub avoid_prob: f64,
     pub learning: f64,
     pub habit: Habit,
+    /// How close the tool must be to a box for this person to see the robot at it, m (0: never).
+    pub occupy_radius: f64,
+    /// How close the tool must come to the tying hand for this person to pull back, m (0: never).
+    pub flinch_radius: f64,
+    /// How widely this person's reaches bow around the tool, m (0: straight through).
+    pub tool_clearance: f64,
 }
 
 impl Participant {
-    pub fn draw(id: usize, pop: &Population, rng: &mut Rng) -> Self {
+    /// Participant `id`, from one of the scene's populations (by share), traits drawn from its ranges.
+    /// With one population nothing is drawn to choose it, so its participants stay those of a scene
+    /// that names none.
+    pub fn draw(id: usize, people: &HumanConfig, rng: &mut Rng) -> Self {
+        let pop = match &people.populations[..] {
+            [only] => only.clone(),
+            _ => people.population_at(rng.uniform()),
+        };
+        Self::draw_from(id, &pop, rng)
+    }
+
+    /// Participant `id` of population `pop`.
+    pub fn draw_from(id: usize, pop: &Population, rng: &mut Rng) -> Self {
         let mut pick = |r: [f64; 2]| rng.range(r[0], r[1]);
         let reach_speed = pick(pop.reach_speed);
         let tie_time = pick(pop.tie_time);
@@ -134,6 +86,7 @@ impl Participant {
         ][rng.below(4)];
         Self {
             id,
+            population: pop.name.clone(),
             reach_speed,
             tie_time,
             tie_spread: pop.tie_spread,
@@ -142,6 +95,9 @@ impl Participant {
             avoid_prob,
             learning,
             habit,
+            occupy_radius: pop.occupy_radius,
+            flinch_radius: pop.flinch_radius,
+            tool_clearance: pop.tool_clearance,
         }
     }
 }
@@ -459,7 +415,7 @@ impl SimHuman {
     /// The planned motion keeps clear of the tool, or ends next to it (at the person's own box,
     /// where bowing cannot help and the person waits or flinches instead).
     fn clears(&self, t: f64, tool: Vec3) -> bool {
-        let clearance = self.config.tool_clearance;
+        let clearance = self.who.tool_clearance;
         (self.motion.end() - tool).norm() < clearance
             || self.closest_to_tool(t, tool).0 >= clearance
     }
@@ -467,7 +423,7 @@ impl SimHuman {
     /// People plan around the arm: bow the newest submovement out until the planned path passes the
     /// tool with `tool_clearance`.
     fn clear_tool(&mut self, t: f64, tool: Vec3) {
-        let clearance = self.config.tool_clearance;
+        let clearance = self.who.tool_clearance;
         let out = Vec3::new(1.0, 0.0, 1.0).normalize();
         for _ in 0..6 {
             if self.clears(t, tool) {
@@ -511,7 +467,7 @@ impl SimHuman {
         if !self.rng.chance(self.who.avoid_prob) {
             return None;
         }
-        let radius = self.config.occupy_radius;
+        let radius = self.who.occupy_radius;
         self.preferences(view, Some(target))
             .into_iter()
             .find(|&b| !view.robot_at(b, radius))
@@ -548,11 +504,11 @@ impl SimHuman {
             };
         };
         let mut target = first;
-        if view.robot_at(first, self.config.occupy_radius)
+        if view.robot_at(first, self.who.occupy_radius)
             && self.rng.chance(self.who.avoid_prob)
             && let Some(&free) = prefs
                 .iter()
-                .find(|&&b| !view.robot_at(b, self.config.occupy_radius))
+                .find(|&&b| !view.robot_at(b, self.who.occupy_radius))
         {
             target = free;
         }
@@ -610,9 +566,7 @@ impl SimHuman {
             return self.choose_next(view);
         }
         // The robot went to our box: go elsewhere, or wait for it.
-        if purpose == Purpose::Tie
-            && !reconsidered
-            && view.robot_at(target, self.config.occupy_radius)
+        if purpose == Purpose::Tie && !reconsidered && view.robot_at(target, self.who.occupy_radius)
         {
             if let Some(free) = self.avoid_robot(view, target) {
                 let to = self.tie_point(view, free);
@@ -643,7 +597,7 @@ impl SimHuman {
                 free_since: None,
                 reconsidered,
             },
-            _ if view.robot_at(target, self.config.occupy_radius) => {
+            _ if view.robot_at(target, self.who.occupy_radius) => {
                 let to = self.standoff(view, target);
                 self.move_to(t, to, view.tool);
                 State::Reach {
@@ -672,7 +626,7 @@ impl SimHuman {
         if view.tied[target] {
             return self.choose_next(view);
         }
-        if view.robot_at(target, self.config.occupy_radius) {
+        if view.robot_at(target, self.who.occupy_radius) {
             // After a moment, someone who avoids the robot may take another box instead.
             if !reconsidered && t - since >= self.who.reaction {
                 if let Some(free) = self.avoid_robot(view, target) {
@@ -722,7 +676,7 @@ impl SimHuman {
     ) -> (State, Option<HumanEvent>) {
         let t = view.t;
         let hand = self.tie_point(view, target);
-        if (view.tool - hand).norm() < self.config.flinch_radius {
+        if (view.tool - hand).norm() < self.who.flinch_radius {
             let since = threat_since.unwrap_or(t);
             if t - since >= self.who.reaction {
                 // Pull back and wait for the robot to leave.
@@ -795,7 +749,7 @@ mod tests {
     fn person(seed: u64) -> SimHuman {
         let cfg = HumanConfig::default();
         let mut rng = Rng::new(seed);
-        let who = Participant::draw(0, &cfg.population, &mut rng);
+        let who = Participant::draw(0, &cfg, &mut rng);
         SimHuman::new(&cfg, 0, who, 0, 4, rng)
     }
 
@@ -877,6 +831,28 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn participants_are_drawn_from_the_populations_by_share() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/mixed.toml");
+        let scene = hrc_scene::Scene::load(&path).unwrap();
+        let careless = (0..400)
+            .map(|i| {
+                Participant::draw(
+                    i,
+                    &scene.human,
+                    &mut Rng::derive(7, "participant", i as u64),
+                )
+            })
+            .filter(|p| {
+                assert!(p.population == "careless" || p.population == "cooperative");
+                p.population == "careless"
+            })
+            .inspect(|p| assert_eq!((p.avoid_prob, p.flinch_radius), (0.0, 0.0)))
+            .count();
+        // A quarter share: 100 of 400 expected, binomial SD 8.7.
+        assert!((70..=130).contains(&careless), "{careless} of 400 careless");
     }
 
     #[test]

@@ -4,22 +4,23 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`wam`] | Barrett WAM DH kinematics and position Jacobian, joint limits |
-//! | [`arm`] | the simulated arm: damped-least-squares velocity control, limits, capsule geometry |
 //! | [`human`] | the simulated participant: minimum-jerk reaches, tying, goal changes, waiting |
-//! | [`scene`] | the strict TOML scene (boxes, robot, human, predictor, simulation settings) |
-//! | [`trial`] | one trial of one algorithm with one participant, and its metrics |
+//! | [`people`] | the cell loop: the people, their tracker, the task's bookkeeping and the metrics |
+//! | [`trial`] | one trial of one algorithm: the people, the policy and the deployed arm driver |
 //! | [`study`] | the within-subjects study of the paper, its statistics and outputs |
+//! | [`compare`] | studies side by side: the ablation of every rule beyond the paper, other people, other trackers |
 //! | [`stats`] | repeated-measures ANOVA, paired t-tests, the distributions they need |
 //! | [`plot`] | SVG figures in the spirit of the paper's Figs. 5-7 |
 //! | [`track`] | hand-track files (CSV `t,x,y,z`, JSON Lines) |
+//!
+//! The arm (kinematics, controller, driver) is [`hrc_arm`]'s and the scene [`hrc_scene`]'s: the
+//! simulator adds people to the cell the services run, nothing else.
 
-pub mod arm;
+pub mod compare;
 pub mod human;
+pub mod people;
 pub mod plot;
-pub mod scene;
 pub mod stats;
 pub mod study;
 pub mod track;
 pub mod trial;
-pub mod wam;

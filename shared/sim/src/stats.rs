@@ -78,10 +78,18 @@ pub struct PairedT {
     pub p: f64,
     /// Two-sided p times the number of comparisons, capped at 1.
     pub p_bonferroni: f64,
+    /// The paired effect size, Cohen's `d_z = mean(a − b) / sd(a − b)`.
+    pub d_z: f64,
+    /// Its 95 % confidence interval, from the large-sample normal approximation
+    /// `SE(d_z) = √(1/n + d_z²/2n)`.
+    pub d_z_ci95: [f64; 2],
 }
 
-/// Paired t-test of `a − b`, Bonferroni-corrected for `comparisons`. `None` if the differences have
-/// no variance.
+/// The standard normal's 97.5th percentile.
+const Z_975: f64 = 1.959_963_984_540_054;
+
+/// Paired t-test of `a − b`, Bonferroni-corrected for `comparisons`, with the paired effect size.
+/// `None` if the differences have no variance.
 pub fn paired_t(a: &[f64], b: &[f64], comparisons: usize) -> Option<PairedT> {
     if a.len() != b.len() || a.len() < 2 {
         return None;
@@ -95,11 +103,15 @@ pub fn paired_t(a: &[f64], b: &[f64], comparisons: usize) -> Option<PairedT> {
     let t = mean / (sd / n.sqrt());
     let df = n - 1.0;
     let p = t_two_sided(t, df);
+    let d_z = mean / sd;
+    let se = (1.0 / n + d_z * d_z / (2.0 * n)).sqrt();
     Some(PairedT {
         t,
         df,
         p,
         p_bonferroni: (p * comparisons as f64).min(1.0),
+        d_z,
+        d_z_ci95: [d_z - Z_975 * se, d_z + Z_975 * se],
     })
 }
 
@@ -255,6 +267,10 @@ mod tests {
         let r = paired_t(&[2.0, 4.0, 6.0], &[1.0, 2.0, 3.0], 3).unwrap();
         assert!((r.t - 2.0 * 3f64.sqrt()).abs() < 1e-12);
         assert!((r.p_bonferroni - (3.0 * r.p).min(1.0)).abs() < 1e-15);
+        // d_z = 2 / 1; SE = √(1/3 + 4/6) = 1.
+        assert!((r.d_z - 2.0).abs() < 1e-12);
+        assert!((r.d_z_ci95[0] - (2.0 - Z_975)).abs() < 1e-12);
+        assert!((r.d_z_ci95[1] - (2.0 + Z_975)).abs() < 1e-12);
         assert!(paired_t(&[1.0, 2.0], &[1.0, 2.0], 3).is_none());
         let ms = mean_sd(&[1.0, 2.0, 3.0, 4.0]);
         assert!((ms.mean - 2.5).abs() < 1e-15 && (ms.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);

@@ -9,12 +9,12 @@
 
 use crate::human::Participant;
 use crate::plot;
-use crate::scene::Scene;
 use crate::stats::{self, Anova, MeanSd, PairedT};
 use crate::trial::{TrialError, TrialSetup, run_trial};
 use hrc_core::metrics::{Metrics, TrialMetrics};
 use hrc_core::policy::PolicyKind;
 use hrc_core::rng::Rng;
+use hrc_scene::Scene;
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::sync::Mutex;
@@ -52,6 +52,10 @@ pub struct TrialRow {
     pub metrics: TrialMetrics,
     /// Simulated seconds.
     pub sim_time: f64,
+    /// The population of each person at the table, `+`-joined.
+    pub population: String,
+    /// Simulated seconds the arm spent in a protective stop (speed and separation monitoring).
+    pub protective_stop_s: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -105,7 +109,7 @@ pub fn participant(scene: &Scene, seed: u64, i: usize) -> Vec<Participant> {
         .map(|h| {
             Participant::draw(
                 i,
-                &scene.human.population,
+                &scene.human,
                 &mut Rng::derive(seed, "participant", (i * 64 + h) as u64),
             )
         })
@@ -132,6 +136,12 @@ fn run_participant(scene: &Scene, seed: u64, i: usize) -> Result<Vec<TrialRow>, 
         .map(|(pos, &algorithm)| {
             let setup = trial_setup(scene, seed, i, algorithm);
             let out = run_trial(scene, &setup)?;
+            let population = setup
+                .participants
+                .iter()
+                .map(|p| p.population.as_str())
+                .collect::<Vec<_>>()
+                .join("+");
             Ok(TrialRow {
                 participant: i + 1,
                 algorithm,
@@ -139,6 +149,8 @@ fn run_participant(scene: &Scene, seed: u64, i: usize) -> Result<Vec<TrialRow>, 
                 completed: out.completed,
                 metrics: out.metrics,
                 sim_time: out.sim_time,
+                population,
+                protective_stop_s: out.protective_stop_ticks as f64 / scene.robot.driver.rate_hz,
             })
         })
         .collect()
@@ -167,7 +179,7 @@ impl<T> PerAlgorithm<T> {
             PolicyKind::Control => &self.control,
         }
     }
-    fn from_fn(mut f: impl FnMut(PolicyKind) -> T) -> Self {
+    pub fn from_fn(mut f: impl FnMut(PolicyKind) -> T) -> Self {
         Self {
             hindsight: f(PolicyKind::Hindsight),
             predict_then_act: f(PolicyKind::PredictThenAct),
@@ -295,22 +307,22 @@ impl StudyResult {
 
     /// `trials.csv`: one row per trial.
     pub fn trials_csv(&self) -> String {
-        let mut out = String::from("participant,algorithm,order,completed");
+        let mut out = String::from("participant,population,algorithm,order,completed");
         for name in TrialMetrics::NAMES {
             out.push(',');
             out.push_str(name);
         }
-        out.push('\n');
+        out.push_str(",protective_stop_s\n");
         for r in &self.rows {
             let _ = write!(
                 out,
-                "{},{},{},{}",
-                r.participant, r.algorithm, r.order, r.completed
+                "{},{},{},{},{}",
+                r.participant, r.population, r.algorithm, r.order, r.completed
             );
             for v in r.metrics.into_array() {
                 let _ = write!(out, ",{v:.6}");
             }
-            out.push('\n');
+            let _ = writeln!(out, ",{:.3}", r.protective_stop_s);
         }
         out
     }
@@ -384,7 +396,37 @@ impl StudyResult {
         }
         let _ = writeln!(
             out,
-            "\nRobot time, hindsight / control: {:.3} (paper: {:.3}). Incomplete trials: {}.",
+            "\nEffect sizes: Cohen's d_z of the paired differences (first minus second), 95 % CI."
+        );
+        let _ = writeln!(
+            out,
+            "{:<20} {:>22} {:>22} {:>22}",
+            "metric", "hind − p-t-a", "hind − control", "p-t-a − control"
+        );
+        for t in &analysis.metrics {
+            let d: Vec<String> = t
+                .pairwise
+                .iter()
+                .map(|pw| {
+                    pw.test.map_or("—".to_owned(), |t| {
+                        format!(
+                            "{:+.2} [{:+.2}, {:+.2}]",
+                            t.d_z, t.d_z_ci95[0], t.d_z_ci95[1]
+                        )
+                    })
+                })
+                .collect();
+            let _ = writeln!(
+                out,
+                "{:<20} {:>22} {:>22} {:>22}",
+                t.metric, d[0], d[1], d[2]
+            );
+        }
+        let protective: f64 = self.rows.iter().map(|r| r.protective_stop_s).sum();
+        let _ = writeln!(
+            out,
+            "\nRobot time, hindsight / control: {:.3} (paper: {:.3}). Incomplete trials: {}. \
+             Protective stops: {protective:.1} s in all.",
             analysis.robot_time_ratio_hindsight_to_control,
             analysis.paper_robot_time_ratio_hindsight_to_control,
             analysis.incomplete_trials
@@ -447,6 +489,75 @@ impl StudyResult {
                 ),
             ),
         ]
+    }
+}
+
+/// One mean across repeated studies: its mean, SD, and range over the seeds.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Spread {
+    pub mean: f64,
+    pub sd: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+/// `seeds.json`: the study repeated over seeds, the spread of each algorithm's mean across them.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeedSpread {
+    pub participants: usize,
+    pub seeds: Vec<u64>,
+    pub algorithms: PerAlgorithm<Metrics<Spread>>,
+}
+
+impl SeedSpread {
+    pub fn of(results: &[StudyResult]) -> Self {
+        let means: Vec<Summary> = results.iter().map(StudyResult::summary).collect();
+        let spread = |k: PolicyKind, m: usize| {
+            let v: Vec<f64> = means
+                .iter()
+                .map(|s| s.algorithms.get(k).into_array()[m].mean)
+                .collect();
+            let MeanSd { mean, sd } = stats::mean_sd(&v);
+            Spread {
+                mean,
+                sd,
+                min: v.iter().copied().fold(f64::INFINITY, f64::min),
+                max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            }
+        };
+        Self {
+            participants: results.first().map_or(0, |r| r.participants),
+            seeds: results.iter().map(|r| r.seed).collect(),
+            algorithms: PerAlgorithm::from_fn(|k| Metrics::from_fn(|m| spread(k, m))),
+        }
+    }
+
+    /// Per metric and algorithm: the mean of the per-seed means, their SD, and their range.
+    pub fn table(&self) -> String {
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "\nAcross {} seeds ({} participants each): mean of the per-seed means, (SD), [min, max]",
+            self.seeds.len(),
+            self.participants
+        );
+        let _ = writeln!(
+            out,
+            "{:<20} {:>28} {:>28} {:>28}",
+            "metric", "hindsight", "predict_then_act", "control"
+        );
+        for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
+            let cells = PolicyKind::ALL.map(|k| {
+                let s = self.algorithms.get(k).into_array()[m];
+                format!("{:.2} ({:.2}) [{:.2}, {:.2}]", s.mean, s.sd, s.min, s.max)
+            });
+            let _ = writeln!(
+                out,
+                "{name:<20} {:>28} {:>28} {:>28}",
+                cells[0], cells[1], cells[2]
+            );
+        }
+        out
     }
 }
 

@@ -1,21 +1,30 @@
-//! One trial: one algorithm, the simulated participants, the simulated WAM, from start until every
-//! box is stamped and tied (or the time limit).
+//! One trial: one algorithm, the simulated participants, the deployed arm driver over the simulated
+//! WAM, from start until every box is stamped and tied (or the time limit).
 //!
-//! Each control tick (`sim.dt`): the people move; at the tracker rate their hands are sampled with
-//! noise and fed to one predictor per person; the policy turns the beliefs into a tool velocity; the
-//! arm tracks it within its limits; the metrics take the true positions.
+//! Each control tick (`sim.dt`): the people move and the tracker samples them ([`People`], the same
+//! cell loop perception's simulated source runs); delivered samples feed one predictor per person
+//! and the driver's speed and separation monitor; the policy turns the beliefs into a tool velocity;
+//! it goes to the driver as a command, as the planner's would, and the driver ticks at its own rate
+//! with its ramps, watchdog and monitor ([`hrc_arm::Driver`], the code the arm driver service runs).
 
-use crate::arm::{ArmError, SimArm};
-use crate::human::{HumanEvent, Participant, SimHuman, View};
-use crate::scene::Scene;
+use crate::human::Participant;
+use crate::people::{Output, People};
+use hrc_arm::backend::SimWam;
+use hrc_arm::control::ArmError;
+use hrc_arm::driver::{CommandReject, Driver};
 use hrc_core::Vec3;
-use hrc_core::metrics::{Tick, TrialMetrics, TrialRecorder};
-use hrc_core::policy::{People, PolicyKind};
+use hrc_core::metrics::TrialMetrics;
+use hrc_core::policy::{self, PolicyKind};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictError};
-use hrc_core::rng::Rng;
 use hrc_core::task::{Phase, StampTask, TaskEvent};
+use hrc_msgs::msg::{ArmAction, ArmCommand};
+use hrc_msgs::{Envelope, HumanId};
+use hrc_scene::Scene;
 use serde::Serialize;
 use thiserror::Error;
+
+/// How long a command stays valid: the planner's default (`hrc-planner`'s `command_ttl`), s.
+pub const COMMAND_TTL: f64 = 0.1;
 
 #[derive(Debug, Error)]
 pub enum TrialError {
@@ -23,6 +32,8 @@ pub enum TrialError {
     Arm(#[from] ArmError),
     #[error("predictor: {0}")]
     Predictor(#[from] PredictError),
+    #[error("the arm driver refused the policy's command: {0}")]
+    Command(#[from] CommandReject),
 }
 
 /// Something that happened in a trial, for logs and task events.
@@ -52,6 +63,8 @@ pub struct TrialOutcome {
     pub completed: bool,
     /// Simulated seconds run.
     pub sim_time: f64,
+    /// Driver ticks in a protective stop (speed and separation monitoring stopped the arm).
+    pub protective_stop_ticks: u64,
     pub events: Vec<Event>,
 }
 
@@ -63,7 +76,7 @@ pub struct TrialSetup {
     pub participants: Vec<Participant>,
     /// 0-based position of this trial in each participant's sequence (for learning effects).
     pub trial_index: usize,
-    /// Seeds the people's motion, the tracker noise and the control order.
+    /// Seeds the people's motion, the tracker and the control order.
     pub seed: u64,
 }
 
@@ -72,6 +85,7 @@ pub struct TrialSetup {
 pub struct TraceTick<'a> {
     pub t: f64,
     pub tool: Vec3,
+    /// True hands.
     pub hands: &'a [Vec3],
     pub beliefs: &'a [Belief],
     pub phase: Phase,
@@ -92,165 +106,124 @@ pub fn run_trial_traced(
     let boxes = scene.goal_positions();
     let n_boxes = boxes.len();
     let restrictions = scene.restriction_set();
-    let mut arm = SimArm::at(scene.robot.arm.clone(), scene.robot.task.home())?;
+    let home = scene.robot.task.home();
+    let backend = SimWam::at_home(&scene.robot.arm, home)?;
+    let mut driver = Driver::new(backend, scene.robot.arm.clone(), scene.robot.driver.clone());
+    // The driver runs at its own rate: whole periods per control tick.
+    let substeps = (sim.dt * scene.robot.driver.rate_hz).round().max(1.0) as u32;
+    let period = sim.dt / f64::from(substeps);
     let mut task = StampTask::new(scene.robot.task.clone(), boxes.clone(), scene.attractor());
     let mut policy = scene.policy(setup.algorithm, setup.seed);
 
-    let mut humans: Vec<SimHuman> = setup
-        .participants
-        .iter()
-        .enumerate()
-        .map(|(i, p)| {
-            SimHuman::new(
-                &scene.human,
-                i,
-                p.clone(),
-                setup.trial_index,
-                n_boxes,
-                Rng::derive(setup.seed, "human", i as u64),
-            )
-        })
-        .collect();
-    let mut predictors = humans
-        .iter()
+    let mut people = People::new(scene, &setup.participants, setup.trial_index, setup.seed);
+    let ids: Vec<HumanId> = (1..=people.len()).map(HumanId::numbered).collect();
+    let mut predictors = (0..people.len())
         .map(|_| GoalPredictor::new(scene.predictor.clone(), boxes.clone()))
         .collect::<Result<Vec<_>, _>>()?;
     let mut beliefs: Vec<Belief> = predictors.iter().map(|p| p.belief().clone()).collect();
-    let mut noise = Rng::derive(setup.seed, "tracker", 0);
-
-    let mut recorder = TrialRecorder::new(sim.collision_distance);
-    let mut tied = vec![false; n_boxes];
-    let mut claimed = vec![false; n_boxes];
-    let mut human_open = vec![true; n_boxes];
-    let mut tracked = humans.iter().map(|h| h.hand()).collect::<Vec<_>>();
-    let mut hands = vec![Vec3::zeros(); humans.len()];
+    let mut tracked: Vec<Vec3> = people.hands().to_vec();
+    let mut open = vec![true; n_boxes];
+    let mut out = Output::default();
     let mut events = Vec::new();
-    let mut robot_time = None;
-    let mut human_done = vec![false; humans.len()];
-    let mut human_time: f64 = 0.0;
+    let mut protective_stop_ticks = 0;
 
-    let track_period = 1.0 / sim.tracker_rate;
-    let mut next_track = 0.0;
     let mut tick: u64 = 0;
     loop {
         let t = tick as f64 * sim.dt;
-        let tool = arm.tool();
+        let tool = driver.tool();
 
-        // People.
-        for i in 0..humans.len() {
-            claimed.iter_mut().for_each(|c| *c = false);
-            for (j, other) in humans.iter().enumerate() {
-                if j != i
-                    && let Some(b) = other.claim()
-                {
-                    claimed[b] = true;
-                }
-            }
-            let view = View {
+        people.step(t, tool, Some(&driver.joints()), &mut out);
+        for &(human, goal) in &out.ties {
+            events.push(Event {
                 t,
-                tool,
-                boxes: &boxes,
-                tied: &tied,
-                claimed: &claimed,
+                what: EventKind::Tied { human, goal },
+            });
+            // Everyone's predictor learns that the box needs no more work from a person.
+            for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
+                belief.clone_from(pred.remove_goal(goal)?);
+            }
+        }
+        for &human in &out.done {
+            events.push(Event {
+                t,
+                what: EventKind::HumanDone { human },
+            });
+        }
+        for s in &out.samples {
+            let sample = HandSample {
+                t: s.t,
+                position: s.position,
             };
-            if let Some(ev) = humans[i].step(&view) {
-                let goal = match ev {
-                    HumanEvent::Tied { goal } => goal,
-                    HumanEvent::AllTied => (0..n_boxes).find(|&b| !tied[b]).unwrap_or(0),
-                };
-                tied[goal] = true;
-                human_time = human_time.max(t);
-                events.push(Event {
-                    t,
-                    what: EventKind::Tied { human: i, goal },
-                });
-                // Everyone's predictor learns that the box needs no more work from a person.
-                for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
-                    belief.clone_from(pred.remove_goal(goal)?);
-                }
-            }
-            if !human_done[i] && tied.iter().all(|&x| x) {
-                human_done[i] = true;
-                events.push(Event {
-                    t,
-                    what: EventKind::HumanDone { human: i },
-                });
-            }
-            hands[i] = humans[i].hand();
+            beliefs[s.human].clone_from(predictors[s.human].observe(sample)?);
+            tracked[s.human] = s.position;
+            driver.hand(&ids[s.human], s.position, t);
         }
 
-        // Tracker.
-        if t + 1e-9 >= next_track {
-            next_track += track_period;
-            for (i, pred) in predictors.iter_mut().enumerate() {
-                let noisy = hands[i]
-                    + Vec3::new(noise.normal(), noise.normal(), noise.normal()) * sim.tracker_noise;
-                beliefs[i].clone_from(pred.observe(HandSample { t, position: noisy })?);
-                tracked[i] = noisy;
-            }
-        }
-
-        // Robot.
-        human_open
-            .iter_mut()
-            .zip(&tied)
+        // The policy, as the planner runs it.
+        open.iter_mut()
+            .zip(people.tied())
             .for_each(|(open, &tied)| *open = !tied);
-        let people = People {
+        let who = policy::People {
             beliefs: &beliefs,
             hands: &tracked,
-            open: &human_open,
+            open: &open,
         };
-        let (v, ev) = task.step(t, tool, people, &restrictions, policy.as_mut());
+        let (v, ev) = task.step(t, tool, who, &restrictions, policy.as_mut());
         if let Some(ev) = ev {
             events.push(Event {
                 t,
                 what: match ev {
                     TaskEvent::Committed { goal } => EventKind::Committed { goal },
                     TaskEvent::StampStarted { goal } => EventKind::StampStarted { goal },
-                    TaskEvent::Stamped { goal } => EventKind::Stamped { goal },
+                    TaskEvent::Stamped { goal } => {
+                        people.stamped_box(goal);
+                        EventKind::Stamped { goal }
+                    }
                     TaskEvent::RobotDone => {
-                        robot_time = Some(t);
+                        people.robot_finished(t);
                         EventKind::RobotDone
                     }
                 },
             });
         }
-        arm.step(v, sim.dt);
 
-        let arm_distance = hands
-            .iter()
-            .map(|h| arm.distance_to(h))
-            .fold(f64::INFINITY, f64::min);
-        recorder.record(&Tick {
-            dt: sim.dt,
-            hands: &hands,
-            ee: arm.tool(),
-            arm_distance,
-            idle_humans: humans.iter().filter(|h| h.is_idle()).count(),
-            robot_working: robot_time.is_none(),
-        });
+        // The arm, as the driver runs it.
+        driver.command(
+            t,
+            Envelope {
+                seq: tick + 1,
+                stamp: t,
+                body: ArmCommand {
+                    action: ArmAction::Velocity(v.into()),
+                    expires: t + COMMAND_TTL,
+                    hand_seq: None,
+                },
+            },
+        )?;
+        for k in 1..=substeps {
+            driver.tick(t + f64::from(k) * period, period);
+            if driver.mode() == hrc_msgs::msg::ArmMode::ProtectiveStop {
+                protective_stop_ticks += 1;
+            }
+        }
 
         trace(&TraceTick {
             t,
-            tool: arm.tool(),
-            hands: &hands,
+            tool: driver.tool(),
+            hands: people.hands(),
             beliefs: &beliefs,
             phase: task.phase(),
         });
 
         tick += 1;
-        let all_tied = tied.iter().all(|&x| x);
-        if (robot_time.is_some() && all_tied) || t >= sim.max_trial_time {
-            let completed = robot_time.is_some() && all_tied;
-            let robot_time = robot_time.unwrap_or(t);
-            let human_time = if all_tied { human_time } else { t };
-            let stamped = task.achieved();
-            let boxes_completed = (0..n_boxes).filter(|&b| stamped[b] && tied[b]).count();
+        let completed = people.robot_done() && people.all_tied();
+        if completed || t >= sim.max_trial_time {
             return Ok(TrialOutcome {
                 algorithm: setup.algorithm,
-                metrics: recorder.finish(robot_time, human_time, boxes_completed),
+                metrics: people.metrics(t),
                 completed,
                 sim_time: t,
+                protective_stop_ticks,
                 events,
             });
         }
@@ -263,8 +236,8 @@ mod tests {
 
     fn setup(algorithm: PolicyKind, seed: u64) -> TrialSetup {
         let scene = Scene::default();
-        let mut rng = Rng::derive(seed, "participant", 0);
-        let who = Participant::draw(0, &scene.human.population, &mut rng);
+        let mut rng = hrc_core::rng::Rng::derive(seed, "participant", 0);
+        let who = Participant::draw(0, &scene.human, &mut rng);
         TrialSetup {
             algorithm,
             participants: vec![who],
@@ -306,9 +279,14 @@ mod tests {
         }
     }
 
+    /// Hindsight keeps the hand clear of the tool; on the same people and seeds, control with the
+    /// monitor off does not, so the metric can see a collision here.
     #[test]
     fn hindsight_never_stamps_a_box_the_person_is_tying() {
         let scene = Scene::default();
+        let mut unmonitored = Scene::default();
+        unmonitored.robot.driver.ssm.enabled = false;
+        let mut control_collided = 0;
         for seed in 0..6 {
             let out = run_trial(&scene, &setup(PolicyKind::Hindsight, seed)).unwrap();
             assert!(out.completed);
@@ -317,7 +295,37 @@ mod tests {
                 "seed {seed}: {:?}",
                 out.metrics
             );
+            let control = run_trial(&unmonitored, &setup(PolicyKind::Control, seed)).unwrap();
+            if control.metrics.collision_time_pct > 0.0 {
+                control_collided += 1;
+            }
         }
+        assert!(
+            control_collided >= 2,
+            "control collided in {control_collided} of 6 trials"
+        );
+    }
+
+    /// The simulator can produce a collision: careless people under the control condition, with
+    /// the arm's monitor on, come within the collision distance of the tool.
+    #[test]
+    fn careless_people_collide_with_the_control_condition() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/careless.toml");
+        let scene = Scene::load(&path).unwrap();
+        assert!(scene.robot.driver.ssm.enabled);
+        let collisions: Vec<f64> = (0..6)
+            .map(|i| {
+                let setup = crate::study::trial_setup(&scene, 1, i, PolicyKind::Control);
+                assert_eq!(setup.participants[0].population, "careless");
+                run_trial(&scene, &setup)
+                    .unwrap()
+                    .metrics
+                    .collision_time_pct
+            })
+            .collect();
+        let mean = collisions.iter().sum::<f64>() / collisions.len() as f64;
+        assert!(mean > 0.0, "careless people never collided: {collisions:?}");
     }
 
     #[test]

@@ -10,15 +10,25 @@
 //! bus, one driver period), `C` the intrusion distance, `Z_d` and `Z_r` the position uncertainty of
 //! the hand and of the arm. The driver measures the separation `S` from the latest hand samples to
 //! the whole arm (the four link capsules, not only the tool) and caps the tool speed at the largest
-//! `v` with `S_p(v) ≤ S`, down to 0, a protective stop, when `S ≤ S_p(0)`. A hand that was seen and
+//! `v` with `S_p(v) ≤ S`, down to 0, a protective stop, when `S ≤ S_p(0)`. In a protective stop the
+//! arm may still back away (`retreat_speed`): a command under which every link ends farther from
+//! every hand does not bring the arm toward anyone, the case `S_p` exists for. Without it, an arm
+//! stopped where a person then puts their hand would stay there, in contact, until they left. A hand that was seen and
 //! has gone stale, or no hand at all, caps the speed at `stale_speed`: no tracking is treated as
 //! the worst case, not the best.
 
 use hrc_core::Vec3;
 use hrc_msgs::HumanId;
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
 
-#[derive(Clone, Debug, PartialEq)]
+/// A scene's `[robot.driver.ssm]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct SsmConfig {
+    /// Off only where a safety-rated monitor outside this software does the job, or as the
+    /// study's ablation (`hrc study --no-ssm`).
+    pub enabled: bool,
     /// `v_h`, m/s. ISO/TS 15066 takes 1.6 m/s (walking, ISO 13855) when the speed is not measured;
     /// for a seated person's hand over a table we take 0.5 m/s, a brisk reach (raise it for cells
     /// where people walk up to the arm).
@@ -36,11 +46,16 @@ pub struct SsmConfig {
     pub stale_after: f64,
     /// The tool speed cap while tracking is stale or absent, m/s.
     pub stale_speed: f64,
+    /// Inside the protective distance the arm may still back away, at up to this tool speed, when
+    /// the command takes every link farther from the hands (0: a protective stop holds the arm
+    /// where it is until the hand leaves), m/s.
+    pub retreat_speed: f64,
 }
 
 impl Default for SsmConfig {
     fn default() -> Self {
         Self {
+            enabled: true,
             human_speed: 0.5,
             reaction_time: 0.1,
             intrusion: 0.0,
@@ -48,6 +63,7 @@ impl Default for SsmConfig {
             robot_uncertainty: 0.01,
             stale_after: 0.25,
             stale_speed: 0.05,
+            retreat_speed: 0.1,
         }
     }
 }
@@ -77,8 +93,8 @@ impl SsmConfig {
         (-b + (b * b + 4.0 * a * slack).sqrt()) / (2.0 * a)
     }
 
-    /// Every field finite and none negative; the decel positive.
-    pub fn check(&self) -> Result<(), String> {
+    /// Every field finite and none negative.
+    pub fn check(&self) -> Result<(), SsmConfigError> {
         let fields = [
             ("human_speed", self.human_speed),
             ("reaction_time", self.reaction_time),
@@ -87,14 +103,26 @@ impl SsmConfig {
             ("robot_uncertainty", self.robot_uncertainty),
             ("stale_after", self.stale_after),
             ("stale_speed", self.stale_speed),
+            ("retreat_speed", self.retreat_speed),
         ];
         for (name, v) in fields {
             if !v.is_finite() || v < 0.0 {
-                return Err(format!("ssm.{name} = {v}: must be finite and not negative"));
+                return Err(SsmConfigError {
+                    field: name,
+                    value: v,
+                });
             }
         }
         Ok(())
     }
+}
+
+/// A monitor setting that is not finite, or negative.
+#[derive(Clone, Debug, Error, PartialEq)]
+#[error("robot.driver.ssm.{field} = {value}: must be finite and not negative")]
+pub struct SsmConfigError {
+    pub field: &'static str,
+    pub value: f64,
 }
 
 /// The people's hands as the driver last saw them.
@@ -124,6 +152,15 @@ impl Hands {
             }
             None => self.latest.push((human.clone(), position, now)),
         }
+    }
+
+    /// The smallest distance from a fresh hand to the arm, by `distance` (infinite with none).
+    pub fn separation(&self, config: &SsmConfig, now: f64, distance: impl Fn(&Vec3) -> f64) -> f64 {
+        self.latest
+            .iter()
+            .filter(|(_, _, at)| now - at <= config.stale_after)
+            .map(|(_, p, _)| distance(p))
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// The cap at cell time `now`, the arm's distance to a point given by `distance`.

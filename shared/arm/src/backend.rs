@@ -1,7 +1,9 @@
 //! The arm behind a trait. The driver computes joint velocities (through the Cartesian controller and
 //! the joint limiter, the same for every backend); a backend only applies them.
 
-use hrc_sim::wam::Joints;
+use crate::control::{ArmConfig, ArmError, rest_posture};
+use crate::wam::Joints;
+use hrc_core::Vec3;
 
 pub trait ArmBackend: Send {
     /// Measured joint positions and velocities.
@@ -26,6 +28,11 @@ impl SimWam {
             q,
             qd: Joints::zeros(),
         }
+    }
+
+    /// At rest with its tool at `home`.
+    pub fn at_home(config: &ArmConfig, home: Vec3) -> Result<Self, ArmError> {
+        rest_posture(config, home).map(Self::at)
     }
 }
 

@@ -1,7 +1,7 @@
-//! The simulated WAM: velocity-controlled joints integrated at the control rate. A Cartesian velocity
-//! command for the tool point goes through damped least squares with a null-space pull toward a rest
-//! posture, then is scaled to the joint velocity and acceleration limits and stopped at the joint
-//! position limits. Link geometry as capsules gives the whole-arm distance to a hand.
+//! Control of a WAM, whatever the backend: a Cartesian velocity command for the tool point goes
+//! through damped least squares with a null-space pull toward a rest posture, then is scaled to the
+//! joint velocity and acceleration limits and stopped at the joint position limits. Link geometry as
+//! capsules gives the whole-arm distance to a hand.
 
 use crate::wam::{DOF, Frames, JOINT_LIMITS, Joints, VELOCITY_LIMITS, Wam};
 use hrc_core::Vec3;
@@ -37,117 +37,35 @@ impl Default for ArmConfig {
     }
 }
 
-#[derive(Clone, Debug)]
-pub struct SimArm {
-    wam: Wam,
-    config: ArmConfig,
-    q: Joints,
-    qd: Joints,
-    rest: Joints,
-    frames: Frames,
-}
-
 /// A posture with the forearm reaching forward and down over the table.
 const SEED_POSTURE: [f64; DOF] = [0.0, 0.5, 0.0, 2.2, 0.0, 1.0, 0.0];
 
-impl SimArm {
-    /// An arm at rest with its tool at `home` (solved by damped least squares from a forward posture).
-    pub fn at(config: ArmConfig, home: Vec3) -> Result<Self, ArmError> {
-        let wam = Wam::new(config.tool_length);
-        let seed = Joints::from(SEED_POSTURE);
-        let mut arm = Self {
-            frames: wam.frames(&seed),
-            wam,
-            config,
-            q: seed,
-            qd: Joints::zeros(),
-            rest: seed,
-        };
-        for _ in 0..2000 {
-            let err = home - arm.frames.tool;
-            if err.norm() < 1e-6 {
-                break;
-            }
-            let dq = arm.dls(&(err * 0.5), &Joints::zeros());
-            arm.q = clamp_to_limits(arm.q + dq);
-            arm.frames = arm.wam.frames(&arm.q);
+/// The rest posture of an arm whose tool is at `home`: solved by damped least squares from a forward
+/// posture, within the joint limits.
+pub fn rest_posture(config: &ArmConfig, home: Vec3) -> Result<Joints, ArmError> {
+    let wam = Wam::new(config.tool_length);
+    let controller = CartesianController {
+        wam: &wam,
+        damping: config.damping,
+        posture_gain: 0.0,
+        rest: Joints::from(SEED_POSTURE),
+    };
+    let mut q = Joints::from(SEED_POSTURE);
+    let mut frames = wam.frames(&q);
+    for _ in 0..2000 {
+        let err = home - frames.tool;
+        if err.norm() < 1e-6 {
+            break;
         }
-        let err = (home - arm.frames.tool).norm();
-        if err > 1e-4 {
-            return Err(ArmError::Unreachable { home, error: err });
-        }
-        arm.rest = arm.q;
-        Ok(arm)
+        let dq = controller.dls(&frames, &(err * 0.5), &Joints::zeros());
+        q = clamp_to_limits(q + dq);
+        frames = wam.frames(&q);
     }
-
-    pub fn joints(&self) -> &Joints {
-        &self.q
+    let error = (home - frames.tool).norm();
+    if error > 1e-4 {
+        return Err(ArmError::Unreachable { home, error });
     }
-    pub fn joint_velocities(&self) -> &Joints {
-        &self.qd
-    }
-    pub fn tool(&self) -> Vec3 {
-        self.frames.tool
-    }
-    pub fn frames(&self) -> &Frames {
-        &self.frames
-    }
-
-    /// Track a tool velocity for `dt` seconds within the joint limits; returns the tool velocity achieved.
-    pub fn step(&mut self, v: Vec3, dt: f64) -> Vec3 {
-        let before = self.frames.tool;
-        let qd = self.controller().joint_velocity(&self.frames, &self.q, &v);
-        let (q, qd) = self.limiter().apply(&self.q, &self.qd, qd, dt);
-        self.q = q;
-        self.qd = qd;
-        self.frames = self.wam.frames(&self.q);
-        (self.frames.tool - before) / dt
-    }
-
-    /// The Cartesian controller of this arm (damped least squares toward its rest posture).
-    pub fn controller(&self) -> CartesianController<'_> {
-        CartesianController {
-            wam: &self.wam,
-            damping: self.config.damping,
-            posture_gain: self.config.posture_gain,
-            rest: self.rest,
-        }
-    }
-
-    /// The joint limits every command goes through.
-    pub fn limiter(&self) -> JointLimiter {
-        JointLimiter {
-            max_accel: self.config.max_joint_accel,
-        }
-    }
-
-    pub fn rest(&self) -> &Joints {
-        &self.rest
-    }
-
-    /// Minimum distance from `point` to the arm's surface (upper arm, elbow, forearm, wrist and tool).
-    pub fn distance_to(&self, point: &Vec3) -> f64 {
-        let o = &self.frames.origins;
-        let r = self.config.link_radii;
-        let segments = [
-            (o[0], o[3], r[0]),
-            (o[3], o[4], r[1]),
-            (o[4], o[5], r[2]),
-            (o[5], self.frames.tool, r[3]),
-        ];
-        let p = Point3::from(*point);
-        segments
-            .iter()
-            .map(|&(a, b, radius)| {
-                Capsule::new(Point3::from(a), Point3::from(b), radius)
-                    .distance_to_local_point(&p, true)
-            })
-            .fold(f64::INFINITY, f64::min)
-    }
-
-    fn dls(&self, v: &Vec3, posture: &Joints) -> Joints {
-        self.controller().dls(&self.frames, v, posture)
-    }
+    Ok(q)
 }
 
 /// Tool velocity to joint velocity for a WAM: damped least squares with a null-space pull toward a
@@ -254,10 +172,50 @@ pub enum ArmError {
 mod tests {
     use super::*;
 
+    /// The controller and the limiter, integrated at 100 Hz: what a backend that goes where it is
+    /// told does.
+    struct Plain {
+        wam: Wam,
+        config: ArmConfig,
+        rest: Joints,
+        q: Joints,
+        qd: Joints,
+    }
+
+    impl Plain {
+        fn at(config: ArmConfig, home: Vec3) -> Self {
+            let q = rest_posture(&config, home).unwrap();
+            Self {
+                wam: Wam::new(config.tool_length),
+                config,
+                rest: q,
+                q,
+                qd: Joints::zeros(),
+            }
+        }
+        fn tool(&self) -> Vec3 {
+            self.wam.tool(&self.q)
+        }
+        fn step(&mut self, v: Vec3, dt: f64) {
+            let frames = self.wam.frames(&self.q);
+            let qd = CartesianController {
+                wam: &self.wam,
+                damping: self.config.damping,
+                posture_gain: self.config.posture_gain,
+                rest: self.rest,
+            }
+            .joint_velocity(&frames, &self.q, &v);
+            let limiter = JointLimiter {
+                max_accel: self.config.max_joint_accel,
+            };
+            (self.q, self.qd) = limiter.apply(&self.q, &self.qd, qd, dt);
+        }
+    }
+
     #[test]
     fn tracks_a_cartesian_velocity_within_limits() {
         let home = Vec3::new(0.3, 0.0, 0.05);
-        let mut arm = SimArm::at(ArmConfig::default(), home).unwrap();
+        let mut arm = Plain::at(ArmConfig::default(), home);
         assert!((arm.tool() - home).norm() < 1e-4);
         let goal = Vec3::new(0.6, 0.3, -0.3);
         let mut max_qd: f64 = 0.0;
@@ -270,10 +228,8 @@ mod tests {
             };
             arm.step(v, 0.01);
             for i in 0..DOF {
-                max_qd = max_qd.max(arm.joint_velocities()[i].abs() / VELOCITY_LIMITS[i]);
-                assert!(
-                    arm.joints()[i] >= JOINT_LIMITS[i].0 && arm.joints()[i] <= JOINT_LIMITS[i].1
-                );
+                max_qd = max_qd.max(arm.qd[i].abs() / VELOCITY_LIMITS[i]);
+                assert!(arm.q[i] >= JOINT_LIMITS[i].0 && arm.q[i] <= JOINT_LIMITS[i].1);
             }
         }
         assert!(
@@ -286,29 +242,34 @@ mod tests {
 
     #[test]
     fn joint_velocity_limits_scale_a_too_fast_command() {
-        let mut arm = SimArm::at(
-            ArmConfig {
-                max_joint_accel: 1e6,
-                ..Default::default()
-            },
-            Vec3::new(0.3, 0.0, 0.05),
-        )
-        .unwrap();
+        let config = ArmConfig {
+            max_joint_accel: 1e6,
+            ..Default::default()
+        };
+        let mut arm = Plain::at(config, Vec3::new(0.3, 0.0, 0.05));
         arm.step(Vec3::new(0.0, 5.0, 0.0), 0.01);
         let worst = (0..DOF)
-            .map(|i| arm.joint_velocities()[i].abs() / VELOCITY_LIMITS[i])
+            .map(|i| arm.qd[i].abs() / VELOCITY_LIMITS[i])
             .fold(0.0, f64::max);
         assert!((worst - 1.0).abs() < 1e-9, "{worst}");
     }
 
     #[test]
     fn whole_arm_distance_sees_the_links_not_just_the_tool() {
-        let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
-        let elbow = arm.frames().origins[3];
+        let config = ArmConfig::default();
+        let wam = Wam::new(config.tool_length);
+        let frames = wam.frames(&rest_posture(&config, Vec3::new(0.3, 0.0, 0.05)).unwrap());
+        let elbow = frames.origins[3];
         // A point 10 cm from the elbow's axis is within 10 cm minus the radius of the arm.
         let p = elbow + Vec3::new(0.0, 0.10, 0.0);
-        let d = arm.distance_to(&p);
+        let d = distance_to_arm(&frames, config.link_radii, &p);
         assert!(d <= 0.10 - 0.045 + 1e-9, "{d}");
-        assert!(d < (p - arm.tool()).norm());
+        assert!(d < (p - frames.tool).norm());
+    }
+
+    #[test]
+    fn an_unreachable_home_is_an_error() {
+        let err = rest_posture(&ArmConfig::default(), Vec3::new(3.0, 0.0, 0.0)).unwrap_err();
+        assert!(err.to_string().contains("cannot put its tool"), "{err}");
     }
 }

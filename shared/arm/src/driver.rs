@@ -10,16 +10,19 @@
 //! it. After a reset the arm holds until a command newer than the reset arrives.
 
 use crate::backend::ArmBackend;
+use crate::control::{ArmConfig, CartesianController, JointLimiter, distance_to_arm};
 use crate::ssm::{Hands, Limit, SsmConfig};
+use crate::wam::{Frames, Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, RobotState};
 use hrc_msgs::{Envelope, HumanId};
-use hrc_sim::arm::{ArmConfig, CartesianController, JointLimiter, distance_to_arm};
-use hrc_sim::wam::{Joints, Wam};
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-#[derive(Clone, Debug, PartialEq)]
+/// The driver's loop, its watchdog and ramps, and its monitor: a scene's `[robot.driver]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct DriverConfig {
     /// Control loop rate, Hz.
     pub rate_hz: f64,
@@ -33,10 +36,9 @@ pub struct DriverConfig {
     pub accel: f64,
     /// Commanded tool speeds are clamped to this, m/s.
     pub max_speed: f64,
-    pub arm: ArmConfig,
-    /// Speed and separation monitoring; `None` only where a safety-rated monitor outside this
-    /// software does the job.
-    pub ssm: Option<SsmConfig>,
+    /// Speed and separation monitoring (`ssm.enabled = false` only where a safety-rated monitor
+    /// outside this software does the job).
+    pub ssm: SsmConfig,
 }
 
 impl Default for DriverConfig {
@@ -48,9 +50,40 @@ impl Default for DriverConfig {
             stop_decel: 2.0,
             accel: 2.0,
             max_speed: 0.5,
-            arm: ArmConfig::default(),
-            ssm: Some(SsmConfig::default()),
+            ssm: SsmConfig::default(),
         }
+    }
+}
+
+/// How far ahead a retreat inside the protective distance is judged: long enough that the change in
+/// separation is well above rounding, short against a hand's motion, s.
+const RETREAT_LOOKAHEAD: f64 = 0.05;
+
+/// A driver setting that cannot work.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ConfigError {
+    #[error("robot.driver.{field} = {value}: must be a positive number")]
+    NotPositive { field: &'static str, value: f64 },
+    #[error(transparent)]
+    Ssm(#[from] crate::ssm::SsmConfigError),
+}
+
+impl DriverConfig {
+    /// Every rate, time, speed and acceleration positive and finite, and the monitor's settings valid.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        for (field, value) in [
+            ("rate_hz", self.rate_hz),
+            ("state_rate_hz", self.state_rate_hz),
+            ("watchdog", self.watchdog),
+            ("stop_decel", self.stop_decel),
+            ("accel", self.accel),
+            ("max_speed", self.max_speed),
+        ] {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(ConfigError::NotPositive { field, value });
+            }
+        }
+        Ok(self.ssm.check()?)
     }
 }
 
@@ -67,6 +100,7 @@ pub enum CommandReject {
 pub struct Driver<B> {
     backend: B,
     config: DriverConfig,
+    arm: ArmConfig,
     wam: Wam,
     rest: Joints,
     /// The latest accepted command and the cell time it arrived.
@@ -84,14 +118,15 @@ pub struct Driver<B> {
 
 impl<B: ArmBackend> Driver<B> {
     /// A driver for `backend`, whose present posture becomes the rest posture of the controller.
-    pub fn new(backend: B, config: DriverConfig) -> Self {
+    pub fn new(backend: B, arm: ArmConfig, config: DriverConfig) -> Self {
         let (q, _) = backend.joints();
-        let wam = Wam::new(config.arm.tool_length);
+        let wam = Wam::new(arm.tool_length);
         Self {
             backend,
             wam,
             rest: q,
             config,
+            arm,
             command: None,
             velocity: Vec3::zeros(),
             mode: ArmMode::Holding,
@@ -110,6 +145,10 @@ impl<B: ArmBackend> Driver<B> {
     }
     pub fn tool(&self) -> Vec3 {
         self.wam.tool(&self.backend.joints().0)
+    }
+    /// The measured joint positions.
+    pub fn joints(&self) -> Joints {
+        self.backend.joints().0
     }
 
     /// Engage (latched) or reset the e-stop. Engaging again keeps the first reason.
@@ -197,21 +236,26 @@ impl<B: ArmBackend> Driver<B> {
         };
         let (q, qd_prev) = self.backend.joints();
         let frames = self.wam.frames(&q);
-        let cap = match &self.config.ssm {
-            Some(ssm) => {
-                let radii = self.config.arm.link_radii;
-                let limit = self.hands.limit(ssm, self.config.stop_decel, now, |p| {
-                    distance_to_arm(&frames, radii, p)
-                });
-                let cap = limit.speed.min(self.config.max_speed);
-                self.limit = Some(limit);
-                cap
-            }
-            None => self.config.max_speed,
+        let ssm = &self.config.ssm;
+        let cap = if ssm.enabled {
+            let radii = self.arm.link_radii;
+            let limit = self.hands.limit(ssm, self.config.stop_decel, now, |p| {
+                distance_to_arm(&frames, radii, p)
+            });
+            let cap = limit.speed.min(self.config.max_speed);
+            self.limit = Some(limit);
+            cap
+        } else {
+            self.config.max_speed
         };
         let (target, mode) = match fresh {
             Some(ArmAction::Velocity(v)) if cap == 0.0 && v != [0.0; 3] => {
-                (Vec3::zeros(), ArmMode::ProtectiveStop)
+                let back = clamp_speed(Vec3::from(v), self.config.ssm.retreat_speed);
+                if self.backs_away(&frames, &q, &back, now) {
+                    (back, ArmMode::Moving)
+                } else {
+                    (Vec3::zeros(), ArmMode::ProtectiveStop)
+                }
             }
             Some(ArmAction::Velocity(v)) => (clamp_speed(Vec3::from(v), cap), ArmMode::Moving),
             Some(ArmAction::Hold) => (Vec3::zeros(), ArmMode::Holding),
@@ -248,13 +292,13 @@ impl<B: ArmBackend> Driver<B> {
         // Stopping and holding stop every joint, not only the tool: no posture motion then.
         let qd = if self.mode == ArmMode::Moving || self.velocity.norm() > 0.0 {
             let posture_gain = if self.mode == ArmMode::Moving {
-                self.config.arm.posture_gain
+                self.arm.posture_gain
             } else {
                 0.0
             };
             let controller = CartesianController {
                 wam: &self.wam,
-                damping: self.config.arm.damping,
+                damping: self.arm.damping,
                 posture_gain,
                 rest: self.rest,
             };
@@ -263,10 +307,35 @@ impl<B: ArmBackend> Driver<B> {
             Joints::zeros()
         };
         let (q_next, qd) = JointLimiter {
-            max_accel: self.config.arm.max_joint_accel,
+            max_accel: self.arm.max_joint_accel,
         }
         .apply(&q, &qd_prev, qd, dt);
         self.backend.apply(&qd, &q_next, dt);
+    }
+
+    /// Whether tool velocity `v` from `q` takes every link farther from every fresh hand: the
+    /// separation after `RETREAT_LOOKAHEAD` at that velocity exceeds the present one.
+    fn backs_away(&self, frames: &Frames, q: &Joints, v: &Vec3, now: f64) -> bool {
+        if v.norm() == 0.0 {
+            return false;
+        }
+        let controller = CartesianController {
+            wam: &self.wam,
+            damping: self.arm.damping,
+            posture_gain: self.arm.posture_gain,
+            rest: self.rest,
+        };
+        let ahead = q + controller.joint_velocity(frames, q, v) * RETREAT_LOOKAHEAD;
+        let ahead = self.wam.frames(&ahead);
+        let radii = self.arm.link_radii;
+        let ssm = &self.config.ssm;
+        let now_sep = self
+            .hands
+            .separation(ssm, now, |p| distance_to_arm(frames, radii, p));
+        let then_sep = self
+            .hands
+            .separation(ssm, now, |p| distance_to_arm(&ahead, radii, p));
+        then_sep > now_sep
     }
 
     pub fn state(&self) -> RobotState {
@@ -290,17 +359,22 @@ impl<B: ArmBackend> Driver<B> {
 mod tests {
     use super::*;
     use crate::backend::SimWam;
-    use hrc_sim::arm::SimArm;
-    use hrc_sim::wam::{JOINT_LIMITS, VELOCITY_LIMITS};
+    use crate::wam::{JOINT_LIMITS, VELOCITY_LIMITS};
+
+    fn sim_wam() -> SimWam {
+        SimWam::at_home(&ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap()
+    }
 
     /// A driver without speed and separation monitoring: these tests are about commands.
     fn driver() -> Driver<SimWam> {
-        let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
         let config = DriverConfig {
-            ssm: None,
+            ssm: SsmConfig {
+                enabled: false,
+                ..SsmConfig::default()
+            },
             ..DriverConfig::default()
         };
-        Driver::new(SimWam::at(*arm.joints()), config)
+        Driver::new(sim_wam(), ArmConfig::default(), config)
     }
 
     /// A planner that drives the tool straight at a hand, at the driver's top speed, every tick: the
@@ -309,13 +383,13 @@ mod tests {
     /// lifts; then tracking goes stale, and the arm slows to the stale speed.
     #[test]
     fn a_hostile_planner_cannot_bring_the_arm_inside_the_protective_distance() {
-        let arm = SimArm::at(ArmConfig::default(), Vec3::new(0.3, 0.0, 0.05)).unwrap();
         let config = DriverConfig::default();
-        let ssm = config.ssm.clone().unwrap();
+        let arm = ArmConfig::default();
+        let ssm = config.ssm.clone();
         let floor = ssm.protective_distance(0.0, config.stop_decel);
-        let radii = config.arm.link_radii;
-        let mut d = Driver::new(SimWam::at(*arm.joints()), config.clone());
-        let wam = Wam::new(config.arm.tool_length);
+        let radii = arm.link_radii;
+        let mut d = Driver::new(sim_wam(), arm.clone(), config.clone());
+        let wam = Wam::new(arm.tool_length);
         let h1: HumanId = "h1".parse().unwrap();
         let dt = 1.0 / 500.0;
         let mut t = 0.0;
@@ -398,6 +472,60 @@ mod tests {
         eprintln!(
             "closest whole-arm distance to a hand: {closest:.4} m (protective distance at rest {floor:.3} m)"
         );
+    }
+
+    /// A hand put next to a stopped arm: commands toward it keep the protective stop, a command
+    /// away from it moves the arm out at no more than the retreat speed, and the separation grows;
+    /// with `retreat_speed = 0` the arm stays where it is, next to the hand.
+    #[test]
+    fn inside_the_protective_distance_the_arm_may_back_away_and_only_that() {
+        let run = |retreat_speed: f64| {
+            let mut config = DriverConfig::default();
+            config.ssm.retreat_speed = retreat_speed;
+            let arm = ArmConfig::default();
+            let mut d = Driver::new(sim_wam(), arm.clone(), config);
+            let wam = Wam::new(arm.tool_length);
+            let h1: HumanId = "h1".parse().unwrap();
+            let hand = d.tool() + Vec3::new(0.0, 0.0, -0.05);
+            let separation = |d: &Driver<SimWam>| {
+                distance_to_arm(&wam.frames(&d.joints()), arm.link_radii, &hand)
+            };
+            let (dt, mut t, mut seq) = (1.0 / 500.0, 0.0, 0);
+            let mut drive = |d: &mut Driver<SimWam>, v: [f64; 3], ticks: usize| {
+                let mut fastest: f64 = 0.0;
+                for _ in 0..ticks {
+                    d.hand(&h1, hand, t);
+                    seq += 1;
+                    d.command(t, cmd(seq, t, v)).unwrap();
+                    t += dt;
+                    d.tick(t, dt);
+                    fastest = fastest.max(Vec3::from(d.state().tool_velocity).norm());
+                }
+                fastest
+            };
+            let start = separation(&d);
+            // Toward the hand: held.
+            drive(&mut d, [0.0, 0.0, -0.2], 200);
+            assert_eq!(d.mode(), ArmMode::ProtectiveStop);
+            assert!((separation(&d) - start).abs() < 1e-6);
+            // Straight up, away from the hand below, for 0.5 s: still inside the protective
+            // distance at rest (8 cm) at the retreat speed.
+            let fastest = drive(&mut d, [0.0, 0.0, 0.3], 250);
+            (start, separation(&d), fastest, d.mode())
+        };
+        let (start, end, fastest, mode) = run(0.1);
+        assert!(
+            end > start + 0.03,
+            "backed away from {start:.3} m to {end:.3} m"
+        );
+        assert!(fastest <= 0.1 + 1e-3, "at {fastest} m/s");
+        assert_eq!(mode, ArmMode::Moving);
+        let (start, end, _, mode) = run(0.0);
+        assert!(
+            (end - start).abs() < 1e-6,
+            "held next to the hand: {end:.3} m"
+        );
+        assert_eq!(mode, ArmMode::ProtectiveStop);
     }
 
     fn cmd(seq: u64, stamp: f64, v: [f64; 3]) -> Envelope<ArmCommand> {

@@ -1,4 +1,8 @@
-//! The scene: the boxes and everything about the cell, from a strict TOML file.
+//! # hrc-scene: the cell, from a strict TOML file
+//!
+//! The boxes and everything about the cell. The services read it (intent its predictor, the planner
+//! its task and policies, the arm driver its arm, driver and monitor) and so does the simulator,
+//! which adds nothing to it: one file describes the cell the study runs and the cell the stack runs.
 //!
 //! A file with only `[[goals]]` (each a `name` and a `position = [x, y, z]` in metres, robot base
 //! frame) is a valid scene; every other section has defaults that reproduce the paper's cell.
@@ -17,12 +21,22 @@
 //! [robot.task]                        # hrc_core::task::TaskConfig
 //! max_speed = 0.12
 //!
-//! [sim]
-//! seed = 1
+//! [robot.driver.ssm]                  # hrc_arm::ssm::SsmConfig
+//! enabled = true
+//!
+//! [[human.populations]]               # people::Population
+//! name = "careless"
+//! avoid_prob = [0.0, 0.0]
+//!
+//! [sim.tracker]                       # TrackerConfig
+//! noise = [0.01, 0.03]
 //! ```
 
-use crate::arm::ArmConfig;
-use crate::human::HumanConfig;
+pub mod people;
+
+pub use hrc_arm::{ArmConfig, DriverConfig};
+pub use people::{HumanConfig, Population};
+
 use hrc_core::Vec3;
 use hrc_core::cost::{Attractor, Huber};
 use hrc_core::policy::{Control, Hindsight, HindsightConfig, Policy, PolicyKind, PredictThenAct};
@@ -61,6 +75,8 @@ pub struct RobotConfig {
     pub hindsight: HindsightConfig,
     pub predict_then_act: PredictThenActConfig,
     pub arm: ArmConfig,
+    /// The arm driver: its loop, watchdog, ramps and speed and separation monitoring.
+    pub driver: DriverConfig,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -68,10 +84,7 @@ pub struct RobotConfig {
 pub struct SimConfig {
     /// Control period, s.
     pub dt: f64,
-    /// Hand tracker rate, Hz (a Kinect: 30).
-    pub tracker_rate: f64,
-    /// Tracker noise, standard deviation per axis, m.
-    pub tracker_noise: f64,
+    pub tracker: TrackerConfig,
     /// Hand to end-effector distance that counts as a collision, m.
     pub collision_distance: f64,
     /// A trial that has not finished by then is cut off and reported incomplete, s.
@@ -82,10 +95,39 @@ impl Default for SimConfig {
     fn default() -> Self {
         Self {
             dt: 0.01,
-            tracker_rate: 30.0,
-            tracker_noise: 0.004,
+            tracker: TrackerConfig::default(),
             collision_distance: 0.08,
             max_trial_time: 300.0,
+        }
+    }
+}
+
+/// The simulated hand tracker (`[sim.tracker]`). Ranges `[low, high]` are drawn once per trial;
+/// write `[x, x]` for a fixed value.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrackerConfig {
+    /// Frames per second (a Kinect: 30).
+    pub rate: f64,
+    /// Noise, standard deviation per axis, m.
+    pub noise: [f64; 2],
+    /// From the frame to its sample arriving, s. Samples carry the frame's time.
+    pub latency: [f64; 2],
+    /// How often a person's hand is lost, per minute of trial (0: never).
+    pub dropouts_per_min: f64,
+    /// How long a hand stays lost, s (drawn per dropout).
+    pub dropout: [f64; 2],
+}
+
+impl Default for TrackerConfig {
+    /// A good marker-based tracker: 4 mm noise, no latency, no dropouts.
+    fn default() -> Self {
+        Self {
+            rate: 30.0,
+            noise: [0.004, 0.004],
+            latency: [0.0, 0.0],
+            dropouts_per_min: 0.0,
+            dropout: [0.1, 0.5],
         }
     }
 }
@@ -186,7 +228,7 @@ impl Scene {
             ),
             ("robot.task.decisiveness", self.robot.task.decisiveness),
             ("sim.dt", self.sim.dt),
-            ("sim.tracker_rate", self.sim.tracker_rate),
+            ("sim.tracker.rate", self.sim.tracker.rate),
             ("sim.collision_distance", self.sim.collision_distance),
             ("sim.max_trial_time", self.sim.max_trial_time),
         ];
@@ -194,7 +236,20 @@ impl Scene {
             ("predictor.beta", self.predictor.beta),
             ("predictor.rest_dwell", self.predictor.rest_dwell),
             ("robot.task.stamp_time", self.robot.task.stamp_time),
-            ("sim.tracker_noise", self.sim.tracker_noise),
+            ("robot.task.commit_radius", self.robot.task.commit_radius),
+            (
+                "robot.hindsight.occupied_radius",
+                self.robot.hindsight.occupied_radius,
+            ),
+            (
+                "robot.hindsight.contention_preference",
+                self.robot.hindsight.contention_preference,
+            ),
+            ("predictor.dwell_cost", self.predictor.dwell_cost),
+            (
+                "sim.tracker.dropouts_per_min",
+                self.sim.tracker.dropouts_per_min,
+            ),
         ];
         for (name, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -206,12 +261,29 @@ impl Scene {
                 return Err(format!("{name} must be a non-negative number, got {v}"));
             }
         }
+        for (name, [lo, hi]) in [
+            ("sim.tracker.noise", self.sim.tracker.noise),
+            ("sim.tracker.latency", self.sim.tracker.latency),
+            ("sim.tracker.dropout", self.sim.tracker.dropout),
+        ] {
+            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
+                return Err(format!(
+                    "{name} = [{lo}, {hi}] must be finite, not negative, low ≤ high"
+                ));
+            }
+        }
+        if self.robot.task.commit_radius < self.robot.task.arrive_tolerance {
+            return Err(format!(
+                "robot.task.commit_radius ({}) must be at least robot.task.arrive_tolerance ({}): \
+                 the robot could never commit to a box",
+                self.robot.task.commit_radius, self.robot.task.arrive_tolerance
+            ));
+        }
         if !self.robot.task.home.iter().all(|c| c.is_finite()) {
             return Err("robot.task.home must be finite".into());
         }
-        if self.human.rest.is_empty() {
-            return Err("human.rest needs at least one position".into());
-        }
+        self.robot.driver.check().map_err(|e| e.to_string())?;
+        self.human.check()?;
         for (name, v) in [
             (
                 "robot.predict_then_act.threshold",
@@ -333,6 +405,41 @@ mod tests {
                 .to_string()
                 .contains("sim.dt")
         );
+    }
+
+    #[test]
+    fn bad_populations_and_trackers_are_reported() {
+        let goals = "[[goals]]\nname = \"a\"\nposition = [0, 0, 0]\n";
+        for (extra, says) in [
+            (
+                "[[human.populations]]\nname = \"x\"\nshare = 0.0\n",
+                "share",
+            ),
+            (
+                "[[human.populations]]\nname = \"x\"\navoid_prob = [0.5, 1.5]\n",
+                "avoid_prob",
+            ),
+            (
+                "[[human.populations]]\nname = \"x\"\n[[human.populations]]\nname = \"x\"\n",
+                "twice",
+            ),
+            ("[human]\npopulations = []\n", "at least one population"),
+            (
+                "[sim.tracker]\nlatency = [0.06, 0.03]\n",
+                "sim.tracker.latency",
+            ),
+            ("[robot.driver]\nwatchdog = 0.0\n", "robot.driver.watchdog"),
+            (
+                "[robot.driver.ssm]\nretreat_speed = -1.0\n",
+                "retreat_speed",
+            ),
+            ("[robot.task]\ncommit_radius = 0.001\n", "commit_radius"),
+        ] {
+            let err = Scene::from_toml(&format!("{goals}{extra}"), "t")
+                .unwrap_err()
+                .to_string();
+            assert!(err.contains(says), "{extra}: {err}");
+        }
     }
 
     #[test]

@@ -1,0 +1,166 @@
+//! The people at the table, as a scene configures them: where they sit, how their hands move, and the
+//! populations the simulated participants are drawn from (`[human]`, `[[human.populations]]`).
+//!
+//! A scene may mix populations: each participant is drawn from one, with probability its `share`
+//! (the shares are normalised). Behaviour toward the robot is a trait of the population, not of the
+//! cell, so a careless population can sit beside a cooperative one.
+
+use serde::{Deserialize, Serialize};
+
+/// Where people sit and how their hands move, and the populations participants are drawn from.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HumanConfig {
+    /// Where each person's hand rests before and after the task (one entry per person).
+    pub rest: Vec<[f64; 3]>,
+    /// Where the hand ties, relative to the box's top centre.
+    pub tie_offset: [f64; 3],
+    /// Where the hand waits, relative to the box's top centre (toward the person and up).
+    pub standoff_offset: [f64; 3],
+    /// Amplitude of the hand's motion while tying, m.
+    pub tie_jitter: f64,
+    /// How far a reach between boxes bows toward the body and up at its middle, m.
+    pub reach_arc: f64,
+    /// The populations participants are drawn from; the cooperative one if absent.
+    pub populations: Vec<Population>,
+}
+
+impl Default for HumanConfig {
+    fn default() -> Self {
+        Self {
+            rest: vec![[1.05, 0.0, -0.25]],
+            tie_offset: [0.03, 0.0, 0.0],
+            standoff_offset: [0.16, 0.0, 0.06],
+            tie_jitter: 0.01,
+            reach_arc: 0.04,
+            populations: vec![Population::default()],
+        }
+    }
+}
+
+/// One population: its name, its share of the participants, the ranges `[low, high]` each
+/// participant's traits are drawn from uniformly, and how its people behave toward the robot.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Population {
+    pub name: String,
+    /// Relative share of the participants (normalised over the scene's populations).
+    pub share: f64,
+    /// Average hand speed of a reach, m/s.
+    pub reach_speed: [f64; 2],
+    /// Mean time to tie one bow, s.
+    pub tie_time: [f64; 2],
+    /// Spread of tying time from box to box, as a fraction of the mean.
+    pub tie_spread: f64,
+    /// Reaction time, s.
+    pub reaction: [f64; 2],
+    /// Probability that a reach changes goal midway.
+    pub switch_prob: [f64; 2],
+    /// Probability of choosing another box over one the robot is at.
+    pub avoid_prob: [f64; 2],
+    /// Fractional speed-up of tying per trial already done.
+    pub learning: [f64; 2],
+    /// The robot is "at" a box, for these people, when its tool is within this of the box's top
+    /// centre: they avoid it (with `avoid_prob`) or wait at the stand-off. 0: they never notice, m.
+    pub occupy_radius: f64,
+    /// A tying person pulls back when the tool comes this close to the hand; 0: never, m.
+    pub flinch_radius: f64,
+    /// A reach whose straight path would pass closer than this to the tool bows around it; 0:
+    /// reaches go straight through, m.
+    pub tool_clearance: f64,
+}
+
+impl Default for Population {
+    /// The cooperative people of the paper's study: they watch the arm, wait for it, flinch, and
+    /// plan around it.
+    fn default() -> Self {
+        Self {
+            name: "cooperative".into(),
+            share: 1.0,
+            reach_speed: [0.35, 0.7],
+            tie_time: [11.0, 16.0],
+            tie_spread: 0.12,
+            reaction: [0.2, 0.4],
+            switch_prob: [0.0, 0.25],
+            avoid_prob: [0.6, 1.0],
+            learning: [0.0, 0.08],
+            occupy_radius: 0.12,
+            flinch_radius: 0.10,
+            tool_clearance: 0.15,
+        }
+    }
+}
+
+impl HumanConfig {
+    /// Why the people's settings cannot work, if they cannot.
+    pub(crate) fn check(&self) -> Result<(), String> {
+        if self.rest.is_empty() {
+            return Err("human.rest needs at least one position".into());
+        }
+        if self.populations.is_empty() {
+            return Err("human.populations needs at least one population".into());
+        }
+        for (i, p) in self.populations.iter().enumerate() {
+            let at = format!("human.populations[{i}] ({:?})", p.name);
+            if p.name.is_empty() {
+                return Err(format!("{at}: the name is empty"));
+            }
+            if self.populations[..i].iter().any(|o| o.name == p.name) {
+                return Err(format!("{at}: the name is used twice"));
+            }
+            if !(p.share.is_finite() && p.share > 0.0) {
+                return Err(format!("{at}: share must be positive, got {}", p.share));
+            }
+            let ranges = [
+                ("reach_speed", p.reach_speed, false),
+                ("tie_time", p.tie_time, false),
+                ("reaction", p.reaction, false),
+                ("switch_prob", p.switch_prob, true),
+                ("avoid_prob", p.avoid_prob, true),
+                ("learning", p.learning, true),
+            ];
+            for (field, [lo, hi], probability) in ranges {
+                if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
+                    return Err(format!(
+                        "{at}: {field} = [{lo}, {hi}] must be finite, not negative, low ≤ high"
+                    ));
+                }
+                if probability && hi > 1.0 {
+                    return Err(format!("{at}: {field} = [{lo}, {hi}] must lie in [0, 1]"));
+                }
+            }
+            if p.reach_speed[0] <= 0.0 {
+                return Err(format!("{at}: reach_speed must be positive"));
+            }
+            for (field, v) in [
+                ("tie_spread", p.tie_spread),
+                ("occupy_radius", p.occupy_radius),
+                ("flinch_radius", p.flinch_radius),
+                ("tool_clearance", p.tool_clearance),
+            ] {
+                if !(v.is_finite() && v >= 0.0) {
+                    return Err(format!(
+                        "{at}: {field} must be a non-negative number, got {v}"
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The population whose cumulative share covers `u` in [0, 1).
+    pub fn population_at(&self, u: f64) -> Population {
+        let total: f64 = self.populations.iter().map(|p| p.share).sum();
+        let mut acc = 0.0;
+        self.populations
+            .iter()
+            .find(|p| {
+                acc += p.share / total;
+                u < acc
+            })
+            // Rounding can leave the last share's end a hair under 1.
+            .or(self.populations.last())
+            .cloned()
+            .unwrap_or_default()
+    }
+}

@@ -1,0 +1,227 @@
+//! Studies side by side: the ablation of every rule beyond the paper, and the same cell with other
+//! people or another tracker. Each variant is a whole study (same participants count and seed), so
+//! the rows differ only by what the variant changes.
+
+use crate::stats::{self, MeanSd};
+use crate::study::{PerAlgorithm, StudyConfig, StudyResult, run_study};
+use crate::trial::TrialError;
+use hrc_core::metrics::TrialMetrics;
+use hrc_scene::Scene;
+use serde::Serialize;
+use std::fmt::Write as _;
+
+/// A named cell to run the study on.
+#[derive(Clone, Debug)]
+pub struct Variant {
+    pub name: String,
+    pub scene: Scene,
+}
+
+/// A rule of ours, beyond the paper, and how to switch it off.
+pub struct Rule {
+    pub name: &'static str,
+    /// The scene key that switches it off, as the ablation table names it.
+    pub off: &'static str,
+    pub switch_off: fn(&mut Scene),
+}
+
+/// Every rule beyond the paper that a scene can switch off, in the README's order.
+pub const RULES: [Rule; 7] = [
+    Rule {
+        name: "dwell evidence in the predictor",
+        off: "predictor.dwell_cost = 0",
+        switch_off: |s| s.predictor.dwell_cost = 0.0,
+    },
+    Rule {
+        name: "contention preference",
+        off: "robot.hindsight.contention_preference = 0",
+        switch_off: |s| s.robot.hindsight.contention_preference = 0.0,
+    },
+    Rule {
+        name: "hand-proximity rule",
+        off: "robot.hindsight.occupied_radius = 0",
+        switch_off: |s| s.robot.hindsight.occupied_radius = 0.0,
+    },
+    Rule {
+        name: "commit radius",
+        off: "robot.task.commit_radius = arrive_tolerance",
+        switch_off: |s| s.robot.task.commit_radius = s.robot.task.arrive_tolerance,
+    },
+    Rule {
+        name: "decisiveness 2",
+        off: "robot.task.decisiveness = 1",
+        switch_off: |s| s.robot.task.decisiveness = 1.0,
+    },
+    Rule {
+        name: "backing away in a protective stop",
+        off: "robot.driver.ssm.retreat_speed = 0",
+        switch_off: |s| s.robot.driver.ssm.retreat_speed = 0.0,
+    },
+    Rule {
+        name: "speed and separation monitoring",
+        off: "robot.driver.ssm.enabled = false",
+        switch_off: |s| s.robot.driver.ssm.enabled = false,
+    },
+];
+
+/// `base` with every rule beyond the paper off: the paper's models (`scenes/paper-exact.toml`).
+pub fn paper_exact(base: &Scene) -> Scene {
+    let mut scene = base.clone();
+    for rule in &RULES {
+        (rule.switch_off)(&mut scene);
+    }
+    scene
+}
+
+/// The ablation: `base`, then each rule off on its own, then all of them off.
+pub fn ablation(base: &Scene) -> Vec<Variant> {
+    let mut variants = vec![Variant {
+        name: "every rule on (the default)".into(),
+        scene: base.clone(),
+    }];
+    for rule in &RULES {
+        let mut scene = base.clone();
+        (rule.switch_off)(&mut scene);
+        variants.push(Variant {
+            name: format!("− {} (`{}`)", rule.name, rule.off),
+            scene,
+        });
+    }
+    variants.push(Variant {
+        name: "every rule off: the paper's models (`scenes/paper-exact.toml`)".into(),
+        scene: paper_exact(base),
+    });
+    variants
+}
+
+/// One variant's study, as the comparison tables give it.
+#[derive(Clone, Debug, Serialize)]
+pub struct Row {
+    pub variant: String,
+    /// Mean collision time, % (hand within 8 cm of the tool).
+    pub collision_time_pct: PerAlgorithm<f64>,
+    /// Mean robot time, s.
+    pub robot_time_s: PerAlgorithm<f64>,
+    /// Hindsight's mean robot time over control's.
+    pub robot_time_ratio_hindsight_to_control: f64,
+    /// Human idle time, mean and SD, s.
+    pub idle_time_s: PerAlgorithm<MeanSd>,
+    /// Arm within the collision distance of a hand at all, % of trials.
+    pub trials_with_collision_pct: PerAlgorithm<f64>,
+    pub incomplete_trials: usize,
+}
+
+impl Row {
+    fn of(variant: &str, result: &StudyResult) -> Self {
+        let metric = |name: &str| {
+            TrialMetrics::NAMES
+                .iter()
+                .position(|&n| n == name)
+                .unwrap_or(0)
+        };
+        let (collision, robot, idle) = (
+            metric("collision_time_pct"),
+            metric("robot_time_s"),
+            metric("idle_time_s"),
+        );
+        let mean = |k, m| stats::mean_sd(&result.values(k, m)).mean;
+        let robot_time_s = PerAlgorithm::from_fn(|k| mean(k, robot));
+        Self {
+            variant: variant.to_owned(),
+            collision_time_pct: PerAlgorithm::from_fn(|k| mean(k, collision)),
+            robot_time_ratio_hindsight_to_control: robot_time_s.hindsight / robot_time_s.control,
+            robot_time_s,
+            idle_time_s: PerAlgorithm::from_fn(|k| stats::mean_sd(&result.values(k, idle))),
+            trials_with_collision_pct: PerAlgorithm::from_fn(|k| {
+                let v = result.values(k, collision);
+                100.0 * v.iter().filter(|&&x| x > 0.0).count() as f64 / v.len().max(1) as f64
+            }),
+            incomplete_trials: result.rows.iter().filter(|r| !r.completed).count(),
+        }
+    }
+
+    /// Hindsight keeps the hand clearest (least collision time) and idles the person least.
+    pub fn hindsight_wins(&self) -> (bool, bool) {
+        let c = &self.collision_time_pct;
+        let i = &self.idle_time_s;
+        (
+            c.hindsight <= c.predict_then_act && c.hindsight <= c.control,
+            i.hindsight.mean <= i.predict_then_act.mean && i.hindsight.mean <= i.control.mean,
+        )
+    }
+}
+
+/// Run the study on every variant.
+pub fn compare(
+    variants: &[Variant],
+    config: &StudyConfig,
+    mut progress: impl FnMut(&str),
+) -> Result<Vec<Row>, TrialError> {
+    variants
+        .iter()
+        .map(|v| {
+            progress(&v.name);
+            let result = run_study(&v.scene, config, |_, _| {})?;
+            Ok(Row::of(&v.name, &result))
+        })
+        .collect()
+}
+
+/// The rows as a markdown table: collision %, robot time, idle time per algorithm (H, P, C).
+pub fn markdown(first_column: &str, rows: &[Row]) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "| {first_column} | collision % H / P / C | robot s H / P / C | H ÷ C robot time | idle s H / P / C | hindsight clearest, least idle |"
+    );
+    let _ = writeln!(out, "|---|---|---|---|---|---|");
+    let yes = |b: bool| if b { "yes" } else { "**no**" };
+    for r in rows {
+        let c = &r.collision_time_pct;
+        let t = &r.robot_time_s;
+        let i = &r.idle_time_s;
+        let (clear, idle) = r.hindsight_wins();
+        let incomplete = if r.incomplete_trials > 0 {
+            format!(" ({} trials incomplete)", r.incomplete_trials)
+        } else {
+            String::new()
+        };
+        let _ = writeln!(
+            out,
+            "| {}{incomplete} | {:.2} / {:.2} / {:.2} | {:.1} / {:.1} / {:.1} | {:.3} | {:.2} / {:.2} / {:.2} | {}, {} |",
+            r.variant,
+            c.hindsight,
+            c.predict_then_act,
+            c.control,
+            t.hindsight,
+            t.predict_then_act,
+            t.control,
+            r.robot_time_ratio_hindsight_to_control,
+            i.hindsight.mean,
+            i.predict_then_act.mean,
+            i.control.mean,
+            yes(clear),
+            yes(idle),
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    #[test]
+    fn the_shipped_paper_exact_scene_is_every_rule_off() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes");
+        let shipped = Scene::load(&dir.join("paper-exact.toml")).unwrap();
+        assert_eq!(shipped, paper_exact(&Scene::default()));
+        // And each rule really changes the scene: none is a no-op.
+        for rule in &RULES {
+            let mut s = Scene::default();
+            (rule.switch_off)(&mut s);
+            assert_ne!(s, Scene::default(), "{}", rule.name);
+        }
+    }
+}
