@@ -1,0 +1,59 @@
+#!/usr/bin/env python3
+"""Every README table marked `<!-- from: COMMAND -->` is what COMMAND prints now.
+
+For each marker, runs COMMAND from the repository's root and compares the markdown table (the run of
+lines starting with `|`) that follows the marker with the first such table in the command's output.
+With --write, puts the fresh tables into the README instead. Exits 1 on a difference.
+"""
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+MARKER = re.compile(r"^<!-- from: (.+) -->$")
+
+
+def table(lines, start=0):
+    """The first run of `|` lines at or after `start`: (first index, lines)."""
+    i = start
+    while i < len(lines) and not lines[i].startswith("|"):
+        i += 1
+    j = i
+    while j < len(lines) and lines[j].startswith("|"):
+        j += 1
+    return i, lines[i:j]
+
+
+def main():
+    root = Path(__file__).resolve().parent.parent
+    readme = root / "README.md"
+    lines = readme.read_text().splitlines()
+    write = "--write" in sys.argv[1:]
+    failed = 0
+    out = list(lines)
+    # Walk backwards so replacements do not shift the markers still to come.
+    markers = [(i, m.group(1)) for i, l in enumerate(lines) if (m := MARKER.match(l.strip()))]
+    if not markers:
+        sys.exit("README.md has no `<!-- from: COMMAND -->` markers")
+    for i, command in reversed(markers):
+        printed = subprocess.run(
+            command, shell=True, cwd=root, check=True, capture_output=True, text=True
+        ).stdout.splitlines()
+        _, fresh = table(printed)
+        at, old = table(lines, i + 1)
+        if not fresh:
+            print(f"`{command}` printed no table", file=sys.stderr)
+            failed += 1
+        elif fresh != old:
+            failed += not write
+            print(f"README.md line {i + 1}: the table differs from what `{command}` prints", file=sys.stderr)
+            out[at : at + len(old)] = fresh
+        else:
+            print(f"README.md line {i + 1}: `{command}`: same table")
+    if write:
+        readme.write_text("\n".join(out) + "\n")
+    sys.exit(1 if failed else 0)
+
+
+if __name__ == "__main__":
+    main()
