@@ -109,7 +109,7 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "participant,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed"
+        "participant,population,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed,protective_stop_s"
     );
     assert_eq!(lines.count(), 18);
 }
@@ -223,23 +223,63 @@ fn a_trial_prints_its_events_and_can_trace() {
     assert!(text.lines().count() > 3000);
 }
 
+/// A metric of `hrc run`'s table (the first algorithm's column).
+fn run_metric(stdout: &str, name: &str) -> f64 {
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with(name))
+        .unwrap_or_else(|| panic!("no {name} in {stdout}"));
+    line.split_whitespace().nth(1).unwrap().parse().unwrap()
+}
+
+/// Hindsight keeps clear of the person on the embedded stack; control with the monitor off, the same
+/// person and seed, does not, so a collision would show.
 #[test]
 fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
     let stdout = ok(hrc(&["run", "--algorithm", "hindsight", "--speed", "10"]));
     assert!(stdout.contains("completed in"), "{stdout}");
-    let metric = |name: &str| -> f64 {
-        let line = stdout
-            .lines()
-            .find(|l| l.starts_with(name))
-            .unwrap_or_else(|| panic!("no {name} in {stdout}"));
-        line.split_whitespace().nth(1).unwrap().parse().unwrap()
-    };
-    assert_eq!(metric("boxes_completed"), 4.0);
-    assert_eq!(metric("collision_time_pct"), 0.0);
+    assert_eq!(run_metric(&stdout, "boxes_completed"), 4.0);
+    assert_eq!(run_metric(&stdout, "collision_time_pct"), 0.0);
     assert!(
         stdout.contains("robot done") && stdout.contains("h1 tied"),
         "{stdout}"
     );
+    let control = ok(hrc(&[
+        "run",
+        "--algorithm",
+        "control",
+        "--speed",
+        "10",
+        "--no-ssm",
+    ]));
+    assert!(
+        run_metric(&control, "collision_time_pct") > 0.0,
+        "{control}"
+    );
+}
+
+/// `hrc ablation` and `hrc compare` print one row per variant, and reject what they cannot run.
+#[test]
+fn ablation_and_compare_print_a_row_per_variant() {
+    let stdout = ok(hrc(&["ablation", "--participants", "2", "--seed", "3"]));
+    let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ")).collect();
+    // The header, the default, seven rules, all off.
+    assert_eq!(rows.len(), 1 + 1 + 7 + 1, "{stdout}");
+    assert!(rows.last().unwrap().contains("paper-exact"), "{stdout}");
+    let json = ok(hrc(&[
+        "compare",
+        "--participants",
+        "2",
+        "--json",
+        "scenes/gift-wrapping.toml",
+        "scenes/careless.toml",
+    ]));
+    let rows: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 2);
+    assert!(rows[1]["collision_time_pct"]["control"].is_f64(), "{json}");
+    let missing = hrc(&["compare", "scenes/no-such.toml"]);
+    assert!(!missing.status.success());
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no-such.toml"));
 }
 
 /// `hrc run --listen` in one process; `hrc belief`, `hrc health` and `hrc estop` from others, over
@@ -338,5 +378,52 @@ fn bench_study_reports_its_speed_as_json() {
             v[key].as_f64().is_some_and(|x| x > 0.0),
             "{key} in {stdout}"
         );
+    }
+}
+
+/// `--seeds K` writes the spread of every mean across K studies, `stats.json` gives each pairwise
+/// test its effect size, and `--no-ssm` says it turned the monitor off.
+#[test]
+fn study_over_seeds_with_effect_sizes() {
+    let dir = tmp("seeds");
+    let out = hrc(&[
+        "study",
+        "--participants",
+        "4",
+        "--seeds",
+        "2",
+        "--no-ssm",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    let stdout = ok(out.clone());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("monitoring off"));
+    assert!(stdout.contains("Across 2 seeds"), "{stdout}");
+    let seeds: serde_json::Value = serde_json::from_str(&read(&dir.join("seeds.json"))).unwrap();
+    assert_eq!(seeds["seeds"], serde_json::json!([1, 2]));
+    let robot = &seeds["algorithms"]["hindsight"]["robot_time_s"];
+    let (min, mean, max) = (
+        robot["min"].as_f64().unwrap(),
+        robot["mean"].as_f64().unwrap(),
+        robot["max"].as_f64().unwrap(),
+    );
+    assert!(min <= mean && mean <= max && min < max, "{robot}");
+    let stats: serde_json::Value = serde_json::from_str(&read(&dir.join("stats.json"))).unwrap();
+    let robot = stats["metrics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|m| m["metric"] == "robot_time_s")
+        .unwrap();
+    for pair in robot["pairwise"].as_array().unwrap() {
+        let t = &pair["test"];
+        let (d, [lo, hi]) = (
+            t["d_z"].as_f64().unwrap(),
+            [
+                t["d_z_ci95"][0].as_f64().unwrap(),
+                t["d_z_ci95"][1].as_f64().unwrap(),
+            ],
+        );
+        assert!(lo < d && d < hi, "{t}");
     }
 }

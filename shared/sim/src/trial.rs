@@ -352,6 +352,9 @@ mod several_people {
         )
         .unwrap();
         assert_eq!(scene.human.rest.len(), 2);
+        let mut unmonitored = scene.clone();
+        unmonitored.robot.driver.ssm.enabled = false;
+        let mut control_collided = 0;
         for seed in 0..4 {
             let people = crate::study::participant(&scene, seed, 0);
             assert_eq!(people.len(), 2);
@@ -377,6 +380,23 @@ mod several_people {
             };
             assert!(tied_by(0) > 0 && tied_by(1) > 0, "both people work");
             assert_eq!(tied_by(0) + tied_by(1), 6, "each box tied once");
+            // The same people, control, no monitor: a collision shows when there is one.
+            let setup = TrialSetup {
+                algorithm: PolicyKind::Control,
+                ..setup
+            };
+            if run_trial(&unmonitored, &setup)
+                .unwrap()
+                .metrics
+                .collision_time_pct
+                > 0.0
+            {
+                control_collided += 1;
+            }
         }
+        assert!(
+            control_collided > 0,
+            "control never collided with two people"
+        );
     }
 }
