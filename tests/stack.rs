@@ -7,7 +7,7 @@
 
 use hrc_core::Vec3;
 use hrc_msgs::Keys;
-use hrc_msgs::msg::{ArmMode, BeliefMsg, HandSample, RobotState, TaskEvent, TaskEventMsg};
+use hrc_msgs::msg::{ArmMode, BeliefMsg, Fault, HandSample, RobotState, TaskEvent, TaskEventMsg};
 use hrc_node::CommonArgs;
 use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
@@ -269,12 +269,7 @@ async fn separate_processes_through_a_router_with_faults() {
         let st = decode::<RobotState>(&states.recv_async().await.unwrap())
             .unwrap()
             .body;
-        if st.mode == ArmMode::Holding
-            && st
-                .fault
-                .as_deref()
-                .is_some_and(|f| f.contains("no command") || f.contains("expired"))
-        {
+        if st.mode == ArmMode::Holding && st.fault.as_ref().is_some_and(Fault::is_watchdog) {
             break;
         }
         assert!(

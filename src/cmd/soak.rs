@@ -14,7 +14,7 @@
 
 use super::procs::{Proc, RunBus, percentile, service_dir, wait_until};
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{ArmCommand, ArmMode, BeliefMsg, HandSample, RobotState};
+use hrc_msgs::msg::{ArmCommand, ArmMode, BeliefMsg, Fault, HandSample, RobotState};
 use hrc_msgs::{ArmId, HumanId, Keys};
 use hrc_node::clock::unix_now;
 use hrc_node::session::alive_services;
@@ -297,11 +297,7 @@ async fn observe(
                         return;
                     };
                     let watchdog = env.body.mode == ArmMode::Holding
-                        && env
-                            .body
-                            .fault
-                            .as_deref()
-                            .is_some_and(|f| f.contains("no command") || f.contains("expired"));
+                        && env.body.fault.as_ref().is_some_and(Fault::is_watchdog);
                     with(&r, &mut |rec| rec.states.push((now, watchdog)));
                 })
                 .await

@@ -110,7 +110,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.seeds > 1 {
         let mut results = vec![result];
-        for seed in args.seed + 1..args.seed + args.seeds {
+        let end = args.seed.checked_add(args.seeds).ok_or_else(|| {
+            anyhow::anyhow!("--seed {} plus --seeds {} overflows", args.seed, args.seeds)
+        })?;
+        for seed in args.seed + 1..end {
             eprintln!("  seed {seed}");
             let config = StudyConfig {
                 seed,

@@ -11,12 +11,12 @@
 
 use hrc_arm::Driver;
 use hrc_arm::backend::ArmBackend;
-use hrc_msgs::ArmId;
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{ArmCommand, ArmMode, EStopAction, EStopMsg, HandSample, RobotState};
+use hrc_msgs::msg::{ArmCommand, ArmMode, EStopAction, EStopMsg, Fault, HandSample, RobotState};
+use hrc_msgs::{ArmId, Envelope};
 use hrc_node::clock::Ticker;
-use hrc_node::wire::{Qos, decode};
-use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
+use hrc_node::wire::Qos;
+use hrc_node::{Clock, Depth, Node, NodeError, Publisher, Received, Rejects, Subscriber};
 use std::future::Future;
 use std::sync::Arc;
 
@@ -46,6 +46,18 @@ impl Default for Counters {
     }
 }
 
+/// What the driver's loop waits for.
+enum Input {
+    Stop,
+    /// The session closed under us.
+    Closed,
+    EStop(Received<Envelope<EStopMsg>>),
+    Hand(Received<Envelope<HandSample>>),
+    Command(Received<Envelope<ArmCommand>>),
+    /// The control period is up.
+    Tick,
+}
+
 /// Drive `arm` from the bus until `stop` resolves.
 pub async fn run<B: ArmBackend>(
     node: &Node,
@@ -55,25 +67,14 @@ pub async fn run<B: ArmBackend>(
     counters: Arc<Counters>,
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
-    let commands = node
-        .session
-        .declare_subscriber(node.keys.robot_cmd(arm))
-        .await
-        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
-    let estops = node
-        .session
-        .declare_subscriber(node.keys.estop(arm))
-        .await
-        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    let session = &node.session;
+    let commands = Subscriber::declare(session, node.keys.robot_cmd(arm), Depth::All).await?;
+    let estops = Subscriber::declare(session, node.keys.estop(arm), Depth::All).await?;
     // Speed and separation monitoring takes the hands straight from perception, not through
     // intent or the planner.
-    let hands = node
-        .session
-        .declare_subscriber(node.keys.hands())
-        .await
-        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+    let hands = Subscriber::declare(session, node.keys.hands(), Depth::All).await?;
     let mut state: Publisher<RobotState> =
-        Publisher::declare(&node.session, node.keys.robot_state(arm), Qos::Latest).await?;
+        Publisher::declare(session, node.keys.robot_state(arm), Qos::Latest).await?;
     let period = 1.0 / driver.config().rate_hz;
     let every = (driver.config().rate_hz / driver.config().state_rate_hz)
         .round()
@@ -86,55 +87,66 @@ pub async fn run<B: ArmBackend>(
     let mut last_mode = ArmMode::Holding;
     tokio::pin!(stop);
     loop {
-        tokio::select! {
+        // In order of precedence (`biased`): a stop, the e-stop before anything else, the hands the
+        // monitor needs before the commands it limits, and the control tick last. Each input above
+        // the tick takes microseconds, so the soak's 800 hand samples a second leave the 2 ms tick on
+        // time; a flood that starved it would leave the arm where it is, as only ticks move it.
+        let input = tokio::select! {
             biased;
-            _ = &mut stop => break,
-            sample = estops.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<EStopMsg>(&sample) {
-                    Ok(env) => {
-                        let m = env.body;
-                        match m.action {
-                            EStopAction::Engage => tracing::error!(reason = %m.reason, "E-STOP engaged"),
-                            EStopAction::Reset => tracing::warn!(reason = %m.reason, "e-stop reset"),
+            _ = &mut stop => Input::Stop,
+            r = estops.recv() => r.map_or(Input::Closed, Input::EStop),
+            r = hands.recv() => r.map_or(Input::Closed, Input::Hand),
+            r = commands.recv() => r.map_or(Input::Closed, Input::Command),
+            _ = clock.sleep_until(ticker.due()) => Input::Tick,
+        };
+        match input {
+            Input::Stop | Input::Closed => break,
+            Input::EStop(r) => {
+                if let Some(env) = r.accept(&counters.malformed_estop) {
+                    let m = env.body;
+                    match m.action {
+                        EStopAction::Engage => {
+                            tracing::error!(reason = %m.reason, "E-STOP engaged")
                         }
-                        driver.estop(m.action, &m.reason);
+                        EStopAction::Reset => tracing::warn!(reason = %m.reason, "e-stop reset"),
                     }
-                    Err(e) => counters.malformed_estop.reject(sample.key_expr().as_str(), e),
+                    driver.estop(m.action, &m.reason);
                 }
             }
-            sample = hands.recv_async() => {
-                let Ok(sample) = sample else { break };
-                let key = sample.key_expr().as_str();
-                match (node.keys.parse(key), decode::<HandSample>(&sample)) {
-                    (Some(Key::Hand(human)), Ok(env)) => {
-                        driver.hand(&human, env.body.position.into(), clock.now());
+            Input::Hand(r) => match node.keys.parse(r.key()) {
+                Some(Key::Hand(human)) => {
+                    if let Some(env) = r.accept(&counters.malformed_hand) {
+                        // Seen when the tracker saw it, if its clock says so: a late sample goes
+                        // stale sooner. Never later than now, whatever a wrong clock claims.
+                        let seen = env.stamp.min(clock.now());
+                        driver.hand(&human, env.body.position.into(), seen);
                     }
-                    (_, Err(e)) => counters.malformed_hand.reject(key, e),
-                    (_, Ok(_)) => counters.malformed_hand.reject(key, "not a hand key of this cell"),
+                }
+                _ => counters
+                    .malformed_hand
+                    .reject(r.key(), "not a hand key of this cell"),
+            },
+            Input::Command(r) => {
+                let key = r.key().to_owned();
+                if let Some(env) = r.accept(&counters.malformed)
+                    && let Err(e) = driver.command(clock.now(), env)
+                {
+                    counters.refused.reject(&key, e);
                 }
             }
-            sample = commands.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<ArmCommand>(&sample) {
-                    Ok(env) => {
-                        if let Err(e) = driver.command(clock.now(), env) {
-                            counters.refused.reject(sample.key_expr().as_str(), e);
-                        }
-                    }
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
-                }
-            }
-            _ = clock.sleep_until(ticker.due()) => {
+            Input::Tick => {
                 let now = ticker.due();
                 driver.tick(now, period);
                 ticks += 1;
                 if ticks.is_multiple_of(every) {
                     let st = driver.state();
                     if st.mode != last_mode {
+                        let why = st.fault.as_ref().map_or(String::new(), Fault::to_string);
                         match st.mode {
-                            ArmMode::Moving | ArmMode::Holding => tracing::info!(mode = ?st.mode, "arm"),
-                            _ => tracing::warn!(mode = ?st.mode, why = st.fault.as_deref().unwrap_or(""), "arm"),
+                            ArmMode::Moving | ArmMode::Holding => {
+                                tracing::info!(mode = ?st.mode, "arm")
+                            }
+                            _ => tracing::warn!(mode = ?st.mode, why, "arm"),
                         }
                         last_mode = st.mode;
                     }

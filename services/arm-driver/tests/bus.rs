@@ -9,7 +9,7 @@ use hrc_arm::driver::{Driver, DriverConfig};
 use hrc_arm::ssm::SsmConfig;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, RobotState};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, Fault, RobotState};
 use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
@@ -154,7 +154,7 @@ async fn commands_and_bad_input(bus: TestBus) {
         );
     };
     assert!(
-        held.fault.as_deref().unwrap_or("").contains("no command"),
+        held.fault.as_ref().is_some_and(Fault::is_watchdog),
         "{held:?}"
     );
 
@@ -397,7 +397,12 @@ async fn estop_scenario(bus: TestBus) {
         if env.stamp > engaged_at + period + 1e-3 {
             assert_eq!(st.mode, ArmMode::EStop, "{st:?}");
             assert!(st.joint_velocities.iter().all(|&v| v == 0.0), "{st:?}");
-            assert_eq!(st.fault.as_deref(), Some("e-stop: test"));
+            assert_eq!(
+                st.fault,
+                Some(Fault::EStop {
+                    reason: "test".into()
+                })
+            );
             checked += 1;
         }
     }

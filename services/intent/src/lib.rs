@@ -9,7 +9,7 @@
 //! publishes `hrc/{cell}/belief/{human}` on every hand sample (its seq is the hand sample's);
 //! answers queries on `hrc/{cell}/belief/*`:
 //!
-//! - `hrc/{cell}/belief/{human}`: the current belief, postcard (Encoding `application/x-hrc-belief;v1`);
+//! - `hrc/{cell}/belief/{human}`: the current belief, postcard (Encoding `application/x-hrc-belief;v2`);
 //! - `?format=json`: the same as JSON, `{"seq", "stamp", "body": {"human", "goals": [{"goal", "p"}], "hand_seq", "hand"}}`;
 //! - `?history=SECONDS`: every belief of the last SECONDS, one reply each, oldest first. The replies
 //!   share one key, so ask with `ConsolidationMode::None` (Python: `consolidation=zenoh.ConsolidationMode.NONE`),
@@ -20,10 +20,9 @@ pub mod state;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg};
 use hrc_msgs::{Envelope, HumanId};
-use hrc_node::wire::{Qos, decode};
-use hrc_node::{Node, NodeError, Publisher, Rejects};
+use hrc_node::wire::Qos;
+use hrc_node::{Depth, Node, NodeError, PerKey, Received, Rejects, Subscriber};
 use state::Intent;
-use std::collections::BTreeMap;
 use std::future::Future;
 use std::sync::Arc;
 use zenoh::bytes::Encoding;
@@ -50,8 +49,15 @@ impl Default for Counters {
     }
 }
 
-fn zerr(e: impl std::fmt::Display) -> NodeError {
-    NodeError::Zenoh(e.to_string())
+/// What intent's loop waits for.
+enum Input {
+    Stop,
+    /// The session closed under us.
+    Closed,
+    Goals(Received<Envelope<GoalSet>>),
+    Event(Received<Envelope<TaskEventMsg>>),
+    Hand(Received<Envelope<HandSample>>),
+    Query(zenoh::query::Query),
 }
 
 /// A scene's goals as a goal set, nothing done yet.
@@ -67,77 +73,75 @@ pub async fn run(
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
-    let hands = node
-        .session
-        .declare_subscriber(keys.hands())
+    let session = &node.session;
+    let hands: Subscriber<Envelope<HandSample>> =
+        Subscriber::declare(session, keys.hands(), Depth::All).await?;
+    let goals: Subscriber<Envelope<GoalSet>> =
+        Subscriber::declare(session, keys.goals(), Depth::All).await?;
+    let events: Subscriber<Envelope<TaskEventMsg>> =
+        Subscriber::declare(session, keys.task_events(), Depth::All).await?;
+    let belief_keys = keys.beliefs();
+    let queries = session
+        .declare_queryable(&belief_keys)
         .await
-        .map_err(zerr)?;
-    let goals = node
-        .session
-        .declare_subscriber(keys.goals())
-        .await
-        .map_err(zerr)?;
-    let events = node
-        .session
-        .declare_subscriber(keys.task_events())
-        .await
-        .map_err(zerr)?;
-    let queries = node
-        .session
-        .declare_queryable(keys.beliefs())
-        .await
-        .map_err(zerr)?;
-    let mut publishers: BTreeMap<HumanId, Publisher<BeliefMsg>> = BTreeMap::new();
+        .map_err(NodeError::zenoh("declare the queryable", &belief_keys))?;
+    let mut beliefs: PerKey<HumanId, BeliefMsg> = PerKey::new(Qos::Latest);
     let _alive = node.announce().await?;
     tracing::info!(goals = intent.has_goals(), "intent up");
 
     tokio::pin!(stop);
     loop {
-        tokio::select! {
+        // Goal sets and events before hands (`biased`): a hand sample is then judged against the
+        // newest goals. There is no tick: intent answers what arrives.
+        let input = tokio::select! {
             biased;
-            _ = &mut stop => break,
-            sample = goals.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<GoalSet>(&sample) {
-                    Ok(env) => if let Err(e) = intent.set_goals(&env.body) { counters.refused_goals.reject(sample.key_expr().as_str(), e) },
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            _ = &mut stop => Input::Stop,
+            r = goals.recv() => r.map_or(Input::Closed, Input::Goals),
+            r = events.recv() => r.map_or(Input::Closed, Input::Event),
+            r = hands.recv() => r.map_or(Input::Closed, Input::Hand),
+            q = queries.recv_async() => q.map_or(Input::Closed, Input::Query),
+        };
+        match input {
+            Input::Stop | Input::Closed => break,
+            Input::Goals(r) => {
+                let key = r.key().to_owned();
+                if let Some(env) = r.accept(&counters.malformed)
+                    && let Err(e) = intent.set_goals(&env.body)
+                {
+                    counters.refused_goals.reject(&key, e);
                 }
             }
-            sample = events.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<TaskEventMsg>(&sample) {
-                    Ok(env) => if let Err(e) = intent.on_event(&env.body.event) { counters.refused_events.reject(sample.key_expr().as_str(), e) },
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            Input::Event(r) => {
+                let key = r.key().to_owned();
+                if let Some(env) = r.accept(&counters.malformed)
+                    && let Err(e) = intent.on_event(&env.body.event)
+                {
+                    counters.refused_events.reject(&key, e);
                 }
             }
-            sample = hands.recv_async() => {
-                let Ok(sample) = sample else { break };
-                let key = sample.key_expr().as_str();
-                let Some(Key::Hand(human)) = keys.parse(key) else {
-                    counters.malformed.reject(key, "not a hand key of this cell");
+            Input::Hand(r) => {
+                let key = r.key().to_owned();
+                let Some(Key::Hand(human)) = keys.parse(&key) else {
+                    counters
+                        .malformed
+                        .reject(&key, "not a hand key of this cell");
                     continue;
                 };
-                let env = match decode::<HandSample>(&sample) {
-                    Ok(env) => env,
-                    Err(e) => { counters.malformed.reject(key, e); continue; }
+                let Some(env) = r.accept(&counters.malformed) else {
+                    continue;
                 };
                 match intent.on_hand(&human, &env) {
                     Ok(belief) => {
-                        if !publishers.contains_key(&human) {
-                            let p = Publisher::declare(&node.session, keys.belief(&human), Qos::Latest).await?;
-                            publishers.insert(human.clone(), p);
-                        }
-                        if let Some(p) = publishers.get_mut(&human) {
-                            p.put_envelope(&belief).await?;
-                        }
+                        beliefs
+                            .get(session, &human, |h| keys.belief(h))
+                            .await?
+                            .put_envelope(&belief)
+                            .await?;
                     }
-                    Err(e) => counters.refused_hands.reject(key, e),
+                    Err(e) => counters.refused_hands.reject(&key, e),
                 }
             }
-            query = queries.recv_async() => {
-                let Ok(query) = query else { break };
-                answer(node, &intent, &counters, &query).await;
-            }
+            Input::Query(query) => answer(node, &intent, &counters, &query).await,
         }
     }
     Ok(())

@@ -25,10 +25,10 @@ pub mod sim;
 use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{GoalSet, HandSample, RobotState, TaskEvent, TaskEventMsg, TrackerJson};
-use hrc_msgs::{ArmId, HumanId};
+use hrc_msgs::{ArmId, Envelope, HumanId};
 use hrc_node::clock::Ticker;
-use hrc_node::wire::{Qos, decode};
-use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
+use hrc_node::wire::Qos;
+use hrc_node::{Clock, Depth, Node, NodeError, PerKey, Publisher, Received, Rejects, Subscriber};
 use hrc_sim::track::TrackSample;
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -47,9 +47,20 @@ impl Default for Counters {
     }
 }
 
-fn zerr(e: impl std::fmt::Display) -> NodeError {
-    NodeError::Zenoh(e.to_string())
+/// What the simulated source's loop waits for.
+enum SimInput {
+    Stop,
+    /// The session closed under us.
+    Closed,
+    State(Received<Envelope<RobotState>>),
+    Event(Received<Envelope<TaskEventMsg>>),
+    /// Time for the people's next step.
+    Step,
 }
+
+/// How often the goal set is published besides on every tie, so an intent started or restarted
+/// mid-trial learns within a second which boxes are done (s, cell time).
+pub const GOAL_SET_EVERY: f64 = 1.0;
 
 /// Before the arm reports where it is, the simulated people see it far away, above its base.
 const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
@@ -66,28 +77,22 @@ pub async fn run_sim(
     stop: impl Future<Output = ()>,
 ) -> Result<sim::SimPeople, NodeError> {
     let keys = &node.keys;
-    let states = node
-        .session
-        .declare_subscriber(keys.robot_state(arm))
-        .with(zenoh::handlers::RingChannel::new(1))
-        .await
-        .map_err(zerr)?;
-    let robot_events = node
-        .session
-        .declare_subscriber(keys.task_events())
-        .await
-        .map_err(zerr)?;
+    let session = &node.session;
+    let states: Subscriber<Envelope<RobotState>> =
+        Subscriber::declare(session, keys.robot_state(arm), Depth::Latest).await?;
+    let robot_events: Subscriber<Envelope<TaskEventMsg>> =
+        Subscriber::declare(session, keys.task_events(), Depth::All).await?;
     let mut hands = BTreeMap::new();
     for id in people.people() {
         hands.insert(
             id.clone(),
-            Publisher::<HandSample>::declare(&node.session, keys.hand(id), Qos::Stream).await?,
+            Publisher::<HandSample>::declare(session, keys.hand(id), Qos::Stream).await?,
         );
     }
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(&node.session, keys.task_events(), Qos::Event).await?;
+        Publisher::declare(session, keys.task_events(), Qos::Event).await?;
     let mut goals: Publisher<hrc_msgs::msg::GoalSet> =
-        Publisher::declare(&node.session, keys.goals(), Qos::Latest).await?;
+        Publisher::declare(session, keys.goals(), Qos::Latest).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / rate_hz;
     let mut next_goals = clock.now();
@@ -95,31 +100,31 @@ pub async fn run_sim(
     let mut ticker = Ticker::new(clock.now(), period);
     tokio::pin!(stop);
     loop {
-        tokio::select! {
+        // Robot state and events first (`biased`), so a step sees the newest arm; they are rare next
+        // to the 100 Hz step, which comes last.
+        let input = tokio::select! {
             biased;
-            _ = &mut stop => break,
-            sample = states.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<RobotState>(&sample) {
-                    Ok(env) => {
-                        tool = Vec3::from(env.body.tool);
-                        people.set_joints(env.body.joints);
-                    }
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            _ = &mut stop => SimInput::Stop,
+            r = states.recv() => r.map_or(SimInput::Closed, SimInput::State),
+            r = robot_events.recv() => r.map_or(SimInput::Closed, SimInput::Event),
+            _ = clock.sleep_until(ticker.due()) => SimInput::Step,
+        };
+        match input {
+            SimInput::Stop | SimInput::Closed => break,
+            SimInput::State(r) => {
+                if let Some(env) = r.accept(&counters.malformed) {
+                    tool = Vec3::from(env.body.tool);
+                    people.set_joints(env.body.joints);
                 }
             }
-            sample = robot_events.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<TaskEventMsg>(&sample) {
-                    Ok(env) => match &env.body.event {
-                        TaskEvent::Stamped { goal } => people.on_robot_event(Some(goal), env.stamp),
-                        TaskEvent::RobotDone => people.on_robot_event(None, env.stamp),
-                        _ => {}
-                    },
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            SimInput::Event(r) => match r.accept(&counters.malformed).map(|env| env.body.event) {
+                Some(TaskEvent::Stamped { goal }) => {
+                    people.on_robot_event(Some(&goal), clock.now())
                 }
-            }
-            _ = clock.sleep_until(ticker.due()) => {
+                Some(TaskEvent::RobotDone) => people.on_robot_event(None, clock.now()),
+                _ => {}
+            },
+            SimInput::Step => {
                 let now = ticker.due();
                 let out = people.step(now, tool);
                 // Stamped with the tracker frame's time: a late sample says how old it is.
@@ -135,7 +140,7 @@ pub async fn run_sim(
                 }
                 if tied || now >= next_goals {
                     goals.put(now, people.goal_set()).await?;
-                    next_goals = now + 1.0;
+                    next_goals = now + GOAL_SET_EVERY;
                 }
                 ticker.advance(clock.now());
             }
@@ -260,7 +265,7 @@ pub async fn run_synthetic(
                 let now = clock.now();
                 if now >= next_goals {
                     goal_pub.put(now, goals.clone()).await?;
-                    next_goals = now + 1.0;
+                    next_goals = now + GOAL_SET_EVERY;
                 }
                 for (publisher, offset) in hands.iter_mut().zip(&offsets) {
                     let p = synthetic_hand(&boxes, now - start + offset);
@@ -281,38 +286,36 @@ pub async fn run_external(
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
-    let tracker = node
-        .session
-        .declare_subscriber(keys.trackers())
-        .await
-        .map_err(zerr)?;
-    let mut hands: BTreeMap<HumanId, Publisher<HandSample>> = BTreeMap::new();
+    let tracker: Subscriber<TrackerJson> =
+        Subscriber::declare(&node.session, keys.trackers(), Depth::All).await?;
+    let mut hands: PerKey<HumanId, HandSample> = PerKey::new(Qos::Stream);
     let _alive = node.announce().await?;
     tokio::pin!(stop);
     loop {
-        tokio::select! {
+        let input = tokio::select! {
             biased;
-            _ = &mut stop => break,
-            sample = tracker.recv_async() => {
-                let Ok(sample) = sample else { break };
-                let key = sample.key_expr().as_str();
-                let Some(Key::Tracker(human)) = keys.parse(key) else {
-                    counters.malformed.reject(key, "not a tracker key of this cell");
-                    continue;
-                };
-                let m = match TrackerJson::parse(&sample.payload().to_bytes()) {
-                    Ok(m) => m,
-                    Err(e) => { counters.malformed.reject(key, e); continue; }
-                };
-                if !hands.contains_key(&human) {
-                    let p = Publisher::declare(&node.session, keys.hand(&human), Qos::Stream).await?;
-                    hands.insert(human.clone(), p);
-                }
-                if let Some(p) = hands.get_mut(&human) {
-                    p.put(clock.now(), HandSample { position: [m.x, m.y, m.z], confidence: m.confidence }).await?;
-                }
-            }
-        }
+            _ = &mut stop => None,
+            r = tracker.recv() => r,
+        };
+        let Some(r) = input else { break };
+        let Some(Key::Tracker(human)) = keys.parse(r.key()) else {
+            counters
+                .malformed
+                .reject(r.key(), "not a tracker key of this cell");
+            continue;
+        };
+        let Some(m) = r.accept(&counters.malformed) else {
+            continue;
+        };
+        let sample = HandSample {
+            position: [m.x, m.y, m.z],
+            confidence: m.confidence,
+        };
+        hands
+            .get(&node.session, &human, |h| keys.hand(h))
+            .await?
+            .put(clock.now(), sample)
+            .await?;
     }
     Ok(())
 }

@@ -29,7 +29,8 @@ pub struct Step {
 }
 
 impl SimPeople {
-    /// The people of `scene` as participant `participant` (0-based) of the study with `seed`.
+    /// The people of `scene` as participant `participant` (0-based) of the study with `seed`, in
+    /// their hindsight trial (its seed and its place in their sequence).
     pub fn new(scene: &Scene, seed: u64, participant: usize) -> Result<Self, hrc_msgs::IdError> {
         let setup = hrc_sim::study::trial_setup(
             scene,
@@ -37,7 +38,7 @@ impl SimPeople {
             participant,
             hrc_core::policy::PolicyKind::Hindsight,
         );
-        let people = People::new(scene, &setup.participants, 0, setup.seed);
+        let people = People::new(scene, &setup.participants, setup.trial_index, setup.seed);
         Ok(Self {
             ids: (1..=people.len()).map(HumanId::numbered).collect(),
             people,

@@ -17,10 +17,10 @@
 pub mod state;
 
 use hrc_msgs::msg::{ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEventMsg};
-use hrc_msgs::{ArmId, Service};
+use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::clock::Ticker;
-use hrc_node::wire::{Qos, decode};
-use hrc_node::{Clock, Node, NodeError, Publisher, Rejects};
+use hrc_node::wire::Qos;
+use hrc_node::{Clock, Depth, Node, NodeError, Publisher, Received, Rejects, Subscriber};
 use state::Planner;
 use std::collections::BTreeSet;
 use std::future::Future;
@@ -42,8 +42,24 @@ impl Default for Counters {
     }
 }
 
-fn zerr(e: impl std::fmt::Display) -> NodeError {
-    NodeError::Zenoh(e.to_string())
+/// How long the planner's last command, a hold, stays valid as it stops (s, cell time): long
+/// enough that a driver still running holds on it rather than on its watchdog's stop, short enough
+/// that no planner started after it is overruled.
+pub const FINAL_HOLD: f64 = 1.0;
+
+/// What the planner's loop waits for.
+enum Input {
+    Stop,
+    /// The session closed under us.
+    Closed,
+    /// Intent's liveliness token came or went.
+    Intent(zenoh::sample::Sample),
+    State(Received<Envelope<RobotState>>),
+    Belief(Received<Envelope<BeliefMsg>>),
+    Goals(Received<Envelope<GoalSet>>),
+    Event(Received<Envelope<TaskEventMsg>>),
+    /// The control period is up.
+    Tick,
 }
 
 /// Plan for `arm` until `stop` resolves.
@@ -56,39 +72,26 @@ pub async fn run(
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
-    let beliefs = node
-        .session
-        .declare_subscriber(keys.beliefs())
-        .await
-        .map_err(zerr)?;
-    let states = node
-        .session
-        .declare_subscriber(keys.robot_state(arm))
-        .with(zenoh::handlers::RingChannel::new(1))
-        .await
-        .map_err(zerr)?;
-    let events_in = node
-        .session
-        .declare_subscriber(keys.task_events())
-        .await
-        .map_err(zerr)?;
-    let goals = node
-        .session
-        .declare_subscriber(keys.goals())
-        .with(zenoh::handlers::RingChannel::new(1))
-        .await
-        .map_err(zerr)?;
-    let intent = node
-        .session
+    let session = &node.session;
+    let beliefs: Subscriber<Envelope<BeliefMsg>> =
+        Subscriber::declare(session, keys.beliefs(), Depth::All).await?;
+    let states: Subscriber<Envelope<RobotState>> =
+        Subscriber::declare(session, keys.robot_state(arm), Depth::Latest).await?;
+    let events_in: Subscriber<Envelope<TaskEventMsg>> =
+        Subscriber::declare(session, keys.task_events(), Depth::All).await?;
+    let goals: Subscriber<Envelope<GoalSet>> =
+        Subscriber::declare(session, keys.goals(), Depth::Latest).await?;
+    let intent_key = keys.alive_service(Service::Intent);
+    let intent = session
         .liveliness()
-        .declare_subscriber(keys.alive_service(Service::Intent))
+        .declare_subscriber(&intent_key)
         .history(true)
         .await
-        .map_err(zerr)?;
+        .map_err(NodeError::zenoh("watch the liveliness of", &intent_key))?;
     let mut commands: Publisher<ArmCommand> =
-        Publisher::declare(&node.session, keys.robot_cmd(arm), Qos::Command).await?;
+        Publisher::declare(session, keys.robot_cmd(arm), Qos::Command).await?;
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(&node.session, keys.task_events(), Qos::Event).await?;
+        Publisher::declare(session, keys.task_events(), Qos::Event).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / planner.config().rate_hz;
     tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().rate_hz, "planner up");
@@ -98,55 +101,70 @@ pub async fn run(
     let mut held: Option<state::Hold> = None;
     tokio::pin!(stop);
     loop {
-        tokio::select! {
+        // Intent's token and the arm's state before beliefs (`biased`), so a plan uses both as they
+        // are now; the control tick last, as a floor: a fresh belief plans at once and pushes it back.
+        let input = tokio::select! {
             biased;
-            _ = &mut stop => break,
-            token = intent.recv_async() => {
-                let Ok(token) = token else { break };
+            _ = &mut stop => Input::Stop,
+            t = intent.recv_async() => t.map_or(Input::Closed, Input::Intent),
+            r = states.recv() => r.map_or(Input::Closed, Input::State),
+            r = beliefs.recv() => r.map_or(Input::Closed, Input::Belief),
+            r = goals.recv() => r.map_or(Input::Closed, Input::Goals),
+            r = events_in.recv() => r.map_or(Input::Closed, Input::Event),
+            _ = clock.sleep_until(ticker.due()) => Input::Tick,
+        };
+        match input {
+            Input::Stop | Input::Closed => break,
+            Input::Intent(token) => {
                 let key = token.key_expr().as_str().to_owned();
                 match token.kind() {
-                    SampleKind::Put => { intents.insert(key); }
-                    SampleKind::Delete => { intents.remove(&key); }
+                    SampleKind::Put => {
+                        intents.insert(key);
+                    }
+                    SampleKind::Delete => {
+                        intents.remove(&key);
+                    }
                 }
                 planner.set_intent_alive(!intents.is_empty());
             }
-            sample = states.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<RobotState>(&sample) {
-                    Ok(env) => planner.on_robot_state(&env),
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            Input::State(r) => {
+                if let Some(env) = r.accept(&counters.malformed) {
+                    planner.on_robot_state(&env);
                 }
             }
-            sample = beliefs.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<BeliefMsg>(&sample) {
-                    Ok(env) => match planner.on_belief(&env) {
-                        Ok(()) => {
-                            let now = clock.now();
-                            step(&mut planner, now, &mut commands, &mut events, &mut held).await?;
-                            ticker = Ticker::new(now + period, period);
-                        }
-                        Err(e) => counters.refused_beliefs.reject(sample.key_expr().as_str(), e),
-                    },
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            Input::Belief(r) => {
+                let key = r.key().to_owned();
+                let Some(env) = r.accept(&counters.malformed) else {
+                    continue;
+                };
+                match planner.on_belief(&env) {
+                    Ok(()) => {
+                        let now = clock.now();
+                        step(&mut planner, now, &mut commands, &mut events, &mut held).await?;
+                        ticker = Ticker::new(now + period, period);
+                    }
+                    Err(e) => counters.refused_beliefs.reject(&key, e),
                 }
             }
-            sample = goals.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<GoalSet>(&sample) {
-                    Ok(env) => planner.on_goals(&env.body),
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            Input::Goals(r) => {
+                if let Some(env) = r.accept(&counters.malformed) {
+                    planner.on_goals(&env.body);
                 }
             }
-            sample = events_in.recv_async() => {
-                let Ok(sample) = sample else { break };
-                match decode::<TaskEventMsg>(&sample) {
-                    Ok(env) => planner.on_event(&env.body.event),
-                    Err(e) => counters.malformed.reject(sample.key_expr().as_str(), e),
+            Input::Event(r) => {
+                if let Some(env) = r.accept(&counters.malformed) {
+                    planner.on_event(&env.body.event);
                 }
             }
-            _ = clock.sleep_until(ticker.due()) => {
-                step(&mut planner, ticker.due(), &mut commands, &mut events, &mut held).await?;
+            Input::Tick => {
+                step(
+                    &mut planner,
+                    ticker.due(),
+                    &mut commands,
+                    &mut events,
+                    &mut held,
+                )
+                .await?;
                 ticker.advance(clock.now());
             }
         }
@@ -158,7 +176,7 @@ pub async fn run(
             now,
             ArmCommand {
                 action: hrc_msgs::msg::ArmAction::Hold,
-                expires: now + 1.0,
+                expires: now + FINAL_HOLD,
                 hand_seq: None,
             },
         )
@@ -184,6 +202,10 @@ async fn step(
     if planner.hold() != held.as_ref() {
         *held = planner.hold().cloned();
         match held {
+            // Waiting for the arm's first state is how every trial starts, not an event.
+            Some(state::Hold::NoRobotState) => {
+                tracing::info!("holding the arm until it reports its state")
+            }
             Some(why) => tracing::warn!(?why, "holding the arm"),
             None => tracing::info!("resuming"),
         }

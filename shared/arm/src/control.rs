@@ -5,9 +5,7 @@
 
 use crate::wam::{DOF, Frames, JOINT_LIMITS, Joints, VELOCITY_LIMITS, Wam};
 use hrc_core::Vec3;
-use nalgebra::{Matrix3, Point3};
-use parry3d::query::PointQuery;
-use parry3d::shape::Capsule;
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -69,7 +67,7 @@ pub fn rest_posture(config: &ArmConfig, home: Vec3) -> Result<Joints, ArmError> 
 }
 
 /// Tool velocity to joint velocity for a WAM: damped least squares with a null-space pull toward a
-/// rest posture. Shared by the simulated arm and the arm driver, whatever the backend.
+/// rest posture. The driver's, whatever the backend.
 #[derive(Clone, Copy, Debug)]
 pub struct CartesianController<'a> {
     pub wam: &'a Wam,
@@ -136,23 +134,37 @@ impl JointLimiter {
     }
 }
 
-/// Minimum distance from `point` to an arm in the pose `frames`, its links capsules of `radii`
-/// (upper arm, elbow, forearm, wrist and tool).
-pub fn distance_to_arm(frames: &Frames, radii: [f64; 4], point: &Vec3) -> f64 {
+/// Signed distance from `point` to the surface of an arm in the pose `frames`, its links capsules
+/// of `radii` (upper arm, elbow, forearm, wrist and tool): negative inside a link, by how deep.
+pub fn signed_distance_to_arm(frames: &Frames, radii: [f64; 4], point: &Vec3) -> f64 {
     let o = &frames.origins;
-    let segments = [
+    let links = [
         (o[0], o[3], radii[0]),
         (o[3], o[4], radii[1]),
         (o[4], o[5], radii[2]),
         (o[5], frames.tool, radii[3]),
     ];
-    let p = Point3::from(*point);
-    segments
+    links
         .iter()
-        .map(|&(a, b, radius)| {
-            Capsule::new(Point3::from(a), Point3::from(b), radius).distance_to_local_point(&p, true)
-        })
+        .map(|&(a, b, radius)| segment_distance(&a, &b, point) - radius)
         .fold(f64::INFINITY, f64::min)
+}
+
+/// Distance from `point` to the surface of an arm in the pose `frames` (0 inside a link).
+pub fn distance_to_arm(frames: &Frames, radii: [f64; 4], point: &Vec3) -> f64 {
+    signed_distance_to_arm(frames, radii, point).max(0.0)
+}
+
+/// Distance from `p` to the segment from `a` to `b`.
+fn segment_distance(a: &Vec3, b: &Vec3, p: &Vec3) -> f64 {
+    let ab = b - a;
+    let len2 = ab.norm_squared();
+    let t = if len2 > 0.0 {
+        ((p - a).dot(&ab) / len2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    (p - (a + ab * t)).norm()
 }
 
 fn clamp_to_limits(mut q: Joints) -> Joints {
@@ -265,6 +277,11 @@ mod tests {
         let d = distance_to_arm(&frames, config.link_radii, &p);
         assert!(d <= 0.10 - 0.045 + 1e-9, "{d}");
         assert!(d < (p - frames.tool).norm());
+        // Inside a link the signed distance says how deep; the distance is 0.
+        let inside = frames.tool;
+        let depth = signed_distance_to_arm(&frames, config.link_radii, &inside);
+        assert!((depth + config.link_radii[3]).abs() < 1e-9, "{depth}");
+        assert_eq!(distance_to_arm(&frames, config.link_radii, &inside), 0.0);
     }
 
     #[test]

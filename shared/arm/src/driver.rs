@@ -10,12 +10,14 @@
 //! it. After a reset the arm holds until a command newer than the reset arrives.
 
 use crate::backend::ArmBackend;
-use crate::control::{ArmConfig, CartesianController, JointLimiter, distance_to_arm};
+use crate::control::{
+    ArmConfig, CartesianController, JointLimiter, distance_to_arm, signed_distance_to_arm,
+};
 use crate::ssm::{Hands, Limit, SsmConfig};
 use crate::wam::{Frames, Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, RobotState};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, Fault, RobotState};
 use hrc_msgs::{Envelope, HumanId};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -93,8 +95,8 @@ pub enum CommandReject {
     NotNewer { seq: u64, last: u64 },
     #[error("command {seq} expired at {expires:.3} s, before it arrived at {now:.3} s")]
     Expired { seq: u64, expires: f64, now: f64 },
-    #[error("command {seq} refused: the e-stop is engaged ({why})")]
-    EStopped { seq: u64, why: String },
+    #[error("command {seq} refused: the e-stop is engaged ({reason:?})")]
+    EStopped { seq: u64, reason: String },
 }
 
 pub struct Driver<B> {
@@ -108,7 +110,7 @@ pub struct Driver<B> {
     /// The tool velocity the driver is applying (ramped toward the command).
     velocity: Vec3,
     mode: ArmMode,
-    reason: Option<String>,
+    reason: Option<Fault>,
     /// Why the e-stop is engaged, while it is.
     estop: Option<String>,
     hands: Hands,
@@ -130,7 +132,7 @@ impl<B: ArmBackend> Driver<B> {
             command: None,
             velocity: Vec3::zeros(),
             mode: ArmMode::Holding,
-            reason: Some("no command yet".into()),
+            reason: Some(Fault::NoCommandYet),
             estop: None,
             hands: Hands::default(),
             limit: None,
@@ -156,11 +158,7 @@ impl<B: ArmBackend> Driver<B> {
         match action {
             EStopAction::Engage => {
                 if self.estop.is_none() {
-                    self.estop = Some(if reason.is_empty() {
-                        "e-stop".to_owned()
-                    } else {
-                        format!("e-stop: {reason}")
-                    });
+                    self.estop = Some(reason.to_owned());
                 }
             }
             EStopAction::Reset => {
@@ -169,7 +167,7 @@ impl<B: ArmBackend> Driver<B> {
                     if let Some((_, arrived)) = &mut self.command {
                         *arrived = f64::NEG_INFINITY;
                     }
-                    self.reason = Some("e-stop reset; waiting for a command".into());
+                    self.reason = Some(Fault::EStopReset);
                 }
             }
         }
@@ -191,10 +189,10 @@ impl<B: ArmBackend> Driver<B> {
 
     /// Take a command that arrived at cell time `now`.
     pub fn command(&mut self, now: f64, env: Envelope<ArmCommand>) -> Result<(), CommandReject> {
-        if let Some(why) = &self.estop {
+        if let Some(reason) = &self.estop {
             return Err(CommandReject::EStopped {
                 seq: env.seq,
-                why: why.clone(),
+                reason: reason.clone(),
             });
         }
         if let Some((last, _)) = &self.command
@@ -218,12 +216,14 @@ impl<B: ArmBackend> Driver<B> {
 
     /// One control period of `dt` seconds ending at cell time `now`.
     pub fn tick(&mut self, now: f64, dt: f64) {
-        if let Some(why) = &self.estop {
+        if let Some(reason) = &self.estop {
             let (q, _) = self.backend.joints();
             self.backend.apply(&Joints::zeros(), &q, dt);
             self.velocity = Vec3::zeros();
             self.mode = ArmMode::EStop;
-            self.reason = Some(why.clone());
+            self.reason = Some(Fault::EStop {
+                reason: reason.clone(),
+            });
             return;
         }
         let fresh = match &self.command {
@@ -249,29 +249,39 @@ impl<B: ArmBackend> Driver<B> {
             self.config.max_speed
         };
         let (target, mode) = match fresh {
-            Some(ArmAction::Velocity(v)) if cap == 0.0 && v != [0.0; 3] => {
-                let back = clamp_speed(Vec3::from(v), self.config.ssm.retreat_speed);
-                if self.backs_away(&frames, &q, &back, now) {
+            Some(ArmAction::Velocity(v)) => {
+                let v = Vec3::from(v);
+                let back = clamp_speed(v, self.retreat_cap());
+                if cap < back.norm() && self.backs_away(&frames, &q, &back) {
                     (back, ArmMode::Moving)
-                } else {
+                } else if cap == 0.0 && v.norm() > 0.0 {
                     (Vec3::zeros(), ArmMode::ProtectiveStop)
+                } else {
+                    (clamp_speed(v, cap), ArmMode::Moving)
                 }
             }
-            Some(ArmAction::Velocity(v)) => (clamp_speed(Vec3::from(v), cap), ArmMode::Moving),
             Some(ArmAction::Hold) => (Vec3::zeros(), ArmMode::Holding),
             None => (Vec3::zeros(), ArmMode::Stopping),
         };
         // Why the arm is not following commands: decided when it stops following, kept until a fresh one.
         if mode == ArmMode::ProtectiveStop {
-            let d = self.limit.as_ref().map_or(f64::NAN, |l| l.separation);
-            self.reason = Some(format!("protective stop: a hand {d:.3} m from the arm"));
+            let separation = self
+                .limit
+                .as_ref()
+                .map(|l| l.separation)
+                .filter(|d| d.is_finite());
+            self.reason = Some(Fault::ProtectiveStop { separation });
         } else if fresh.is_some() {
             self.reason = None;
         } else if self.reason.is_none() {
             self.reason = Some(match &self.command {
-                Some((env, _)) if env.body.expires < now => format!("command {} expired", env.seq),
-                Some((_, arrived)) => format!("no command for {:.0} ms", 1000.0 * (now - arrived)),
-                None => "no command yet".to_owned(),
+                Some((env, _)) if env.body.expires < now => Fault::CommandExpired { seq: env.seq },
+                Some((_, arrived)) if arrived.is_finite() => Fault::Watchdog {
+                    silent_for: now - arrived,
+                },
+                // Before any command, and after an e-stop reset (which forgets the last one).
+                Some(_) => Fault::EStopReset,
+                None => Fault::NoCommandYet,
             });
         }
         // Ramp the tool velocity: stops (and a lower speed cap) at the stop deceleration, speed-ups at
@@ -296,13 +306,8 @@ impl<B: ArmBackend> Driver<B> {
             } else {
                 0.0
             };
-            let controller = CartesianController {
-                wam: &self.wam,
-                damping: self.arm.damping,
-                posture_gain,
-                rest: self.rest,
-            };
-            controller.joint_velocity(&frames, &q, &self.velocity)
+            self.controller(posture_gain)
+                .joint_velocity(&frames, &q, &self.velocity)
         } else {
             Joints::zeros()
         };
@@ -313,29 +318,61 @@ impl<B: ArmBackend> Driver<B> {
         self.backend.apply(&qd, &q_next, dt);
     }
 
-    /// Whether tool velocity `v` from `q` takes every link farther from every fresh hand: the
-    /// separation after `RETREAT_LOOKAHEAD` at that velocity exceeds the present one.
-    fn backs_away(&self, frames: &Frames, q: &Joints, v: &Vec3, now: f64) -> bool {
-        if v.norm() == 0.0 {
+    /// How fast the arm may back away from the hands: the retreat speed, and no more than the
+    /// stale-tracking speed while some hand is stale (0 with the monitor off: no retreat rule then).
+    fn retreat_cap(&self) -> f64 {
+        let ssm = &self.config.ssm;
+        match &self.limit {
+            Some(limit) if ssm.enabled && limit.stale => ssm.retreat_speed.min(ssm.stale_speed),
+            Some(_) if ssm.enabled => ssm.retreat_speed,
+            _ => 0.0,
+        }
+    }
+
+    /// Whether tool velocity `v` from `q` backs the arm away: after `RETREAT_LOOKAHEAD` at `v`, no
+    /// hand the protective distance at `v` covers (fresh or stale, at its last place) is closer to
+    /// the arm, and the closest has gained at least half the tool's motion. Signed distances, so a
+    /// hand inside a link counts by how deep.
+    fn backs_away(&self, frames: &Frames, q: &Joints, v: &Vec3) -> bool {
+        let speed = v.norm();
+        if speed == 0.0 {
             return false;
         }
-        let controller = CartesianController {
-            wam: &self.wam,
-            damping: self.arm.damping,
-            posture_gain: self.arm.posture_gain,
-            rest: self.rest,
-        };
-        let ahead = q + controller.joint_velocity(frames, q, v) * RETREAT_LOOKAHEAD;
+        let ahead = q + self
+            .controller(self.arm.posture_gain)
+            .joint_velocity(frames, q, v)
+            * RETREAT_LOOKAHEAD;
         let ahead = self.wam.frames(&ahead);
         let radii = self.arm.link_radii;
-        let ssm = &self.config.ssm;
-        let now_sep = self
-            .hands
-            .separation(ssm, now, |p| distance_to_arm(frames, radii, p));
-        let then_sep = self
-            .hands
-            .separation(ssm, now, |p| distance_to_arm(&ahead, radii, p));
-        then_sep > now_sep
+        let reach = self
+            .config
+            .ssm
+            .protective_distance(speed, self.config.stop_decel);
+        let mut closest: Option<(f64, f64)> = None;
+        for p in self.hands.positions() {
+            let now = signed_distance_to_arm(frames, radii, p);
+            if now > reach {
+                continue;
+            }
+            let then = signed_distance_to_arm(&ahead, radii, p);
+            if then < now {
+                return false;
+            }
+            if closest.is_none_or(|(c, _)| now < c) {
+                closest = Some((now, then));
+            }
+        }
+        closest.is_some_and(|(now, then)| then - now >= 0.5 * speed * RETREAT_LOOKAHEAD)
+    }
+
+    /// The Cartesian controller toward the rest posture, pulling there at `posture_gain`.
+    fn controller(&self, posture_gain: f64) -> CartesianController<'_> {
+        CartesianController {
+            wam: &self.wam,
+            damping: self.arm.damping,
+            posture_gain,
+            rest: self.rest,
+        }
     }
 
     pub fn state(&self) -> RobotState {
@@ -429,10 +466,10 @@ mod tests {
                 d.tick(t, dt);
             }
             assert_eq!(d.mode(), ArmMode::ProtectiveStop, "at {hand:?}");
-            let why = d.state().fault.unwrap_or_default();
+            let why = d.state().fault;
             assert!(
-                why.starts_with("protective stop"),
-                "the state says why: {why}"
+                matches!(why, Some(Fault::ProtectiveStop { separation: Some(s) }) if s < 0.08),
+                "the state says why: {why:?}"
             );
             assert!(Vec3::from(d.state().tool_velocity).norm() < 1e-9);
             // Back off: the hand leaves, the stop lifts.
@@ -504,10 +541,12 @@ mod tests {
                 fastest
             };
             let start = separation(&d);
-            // Toward the hand: held.
-            drive(&mut d, [0.0, 0.0, -0.2], 200);
-            assert_eq!(d.mode(), ArmMode::ProtectiveStop);
-            assert!((separation(&d) - start).abs() < 1e-6);
+            // Toward the hand, and across it (which would creep nearer): held.
+            for v in [[0.0, 0.0, -0.2], [0.2, 0.0, 0.0], [0.0, 0.2, -0.01]] {
+                drive(&mut d, v, 200);
+                assert_eq!(d.mode(), ArmMode::ProtectiveStop, "{v:?}");
+                assert!((separation(&d) - start).abs() < 1e-6, "{v:?}");
+            }
             // Straight up, away from the hand below, for 0.5 s: still inside the protective
             // distance at rest (8 cm) at the retreat speed.
             let fastest = drive(&mut d, [0.0, 0.0, 0.3], 250);
@@ -585,7 +624,7 @@ mod tests {
         // These commands expire when the watchdog fires (both 50 ms): either reason is right.
         let why = d.state().fault.unwrap();
         assert!(
-            why.contains("no command") || why.contains("expired"),
+            matches!(why, Fault::Watchdog { .. } | Fault::CommandExpired { .. }),
             "{why}"
         );
     }
@@ -614,7 +653,11 @@ mod tests {
         let st = d.state();
         assert_eq!(st.mode, ArmMode::EStop);
         assert!(st.joint_velocities.iter().all(|&v| v == 0.0), "{st:?}");
-        assert_eq!(st.fault.as_deref(), Some("e-stop: operator"));
+        let operator = Fault::EStop {
+            reason: "operator".into(),
+        };
+        assert_eq!(st.fault.as_ref(), Some(&operator));
+        assert_eq!(operator.to_string(), "e-stop: operator");
         // A planner that keeps commanding is refused, and the arm does not move.
         let at = d.tool();
         for _ in 0..500 {
@@ -629,7 +672,7 @@ mod tests {
         assert_eq!((d.tool() - at).norm(), 0.0);
         // A second engage keeps the first reason.
         d.estop(EStopAction::Engage, "again");
-        assert_eq!(d.state().fault.as_deref(), Some("e-stop: operator"));
+        assert_eq!(d.state().fault, Some(operator));
         // Reset: the arm holds until a command newer than the reset arrives, then follows it.
         d.estop(EStopAction::Reset, "");
         step(&mut d, &mut t, &mut seq, false);

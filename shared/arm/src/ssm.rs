@@ -10,10 +10,11 @@
 //! bus, one driver period), `C` the intrusion distance, `Z_d` and `Z_r` the position uncertainty of
 //! the hand and of the arm. The driver measures the separation `S` from the latest hand samples to
 //! the whole arm (the four link capsules, not only the tool) and caps the tool speed at the largest
-//! `v` with `S_p(v) ≤ S`, down to 0, a protective stop, when `S ≤ S_p(0)`. In a protective stop the
-//! arm may still back away (`retreat_speed`): a command under which every link ends farther from
-//! every hand does not bring the arm toward anyone, the case `S_p` exists for. Without it, an arm
-//! stopped where a person then puts their hand would stay there, in contact, until they left. A hand that was seen and
+//! `v` with `S_p(v) ≤ S`, down to 0, a protective stop, when `S ≤ S_p(0)`. Near and inside that
+//! distance the arm may still back away, at up to `retreat_speed` (and no more than `stale_speed`
+//! while tracking is stale): when, 50 ms ahead, no hand within `S_p` of the arm (its last place if
+//! stale) is closer to it and the closest has gained at least half the tool's motion. Without it,
+//! an arm stopped where a person then puts their hand stays there, in contact, until they leave. A hand that was seen and
 //! has gone stale, or no hand at all, caps the speed at `stale_speed`: no tracking is treated as
 //! the worst case, not the best.
 
@@ -47,7 +48,7 @@ pub struct SsmConfig {
     /// The tool speed cap while tracking is stale or absent, m/s.
     pub stale_speed: f64,
     /// Inside the protective distance the arm may still back away, at up to this tool speed, when
-    /// the command takes every link farther from the hands (0: a protective stop holds the arm
+    /// the command takes the arm away from every hand near it (0: a protective stop holds the arm
     /// where it is until the hand leaves), m/s.
     pub retreat_speed: f64,
 }
@@ -154,13 +155,9 @@ impl Hands {
         }
     }
 
-    /// The smallest distance from a fresh hand to the arm, by `distance` (infinite with none).
-    pub fn separation(&self, config: &SsmConfig, now: f64, distance: impl Fn(&Vec3) -> f64) -> f64 {
-        self.latest
-            .iter()
-            .filter(|(_, _, at)| now - at <= config.stale_after)
-            .map(|(_, p, _)| distance(p))
-            .fold(f64::INFINITY, f64::min)
+    /// Where every hand was last seen, fresh or stale.
+    pub fn positions(&self) -> impl Iterator<Item = &Vec3> {
+        self.latest.iter().map(|(_, p, _)| p)
     }
 
     /// The cap at cell time `now`, the arm's distance to a point given by `distance`.

@@ -1,13 +1,14 @@
 //! The one codec. `encode` and `decode` are the only functions that name postcard.
 //!
-//! Layout, wire version 1: `[WIRE_VERSION, M::KIND]` then postcard of `{seq, stamp, body}`.
+//! Layout, wire version 2: `[WIRE_VERSION, M::KIND]` then postcard of `{seq, stamp, body}`.
+//! Version 2 made robot state's fault a typed [`Fault`](crate::msg::Fault), not a sentence.
 //! Decoding checks the version and the kind, rejects trailing bytes, and validates the body.
 
-use crate::msg::Message;
+use crate::msg::{Invalid, Message};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub const WIRE_VERSION: u8 = 1;
+pub const WIRE_VERSION: u8 = 2;
 
 /// A message with its sequence number and stamp (seconds on the cell's clock).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -29,19 +30,41 @@ pub enum DecodeError {
         want: u8,
         name: &'static str,
     },
-    #[error("malformed {name}: {reason}")]
-    Malformed { name: &'static str, reason: String },
+    /// Postcard could not read a message of this type. Its custom errors carry no text; ours come
+    /// only from id validation, hence the hint.
+    #[error("malformed {name}: {source}{}", custom_hint(.source))]
+    Malformed {
+        name: &'static str,
+        #[source]
+        source: postcard::Error,
+    },
     #[error("{extra} trailing bytes after the {name}")]
     Trailing { name: &'static str, extra: usize },
+    #[error("invalid {name}: stamp is not finite ({stamp})")]
+    Stamp { name: &'static str, stamp: f64 },
     #[error("invalid {name}: {reason}")]
-    Invalid { name: &'static str, reason: String },
+    Invalid {
+        name: &'static str,
+        #[source]
+        reason: Invalid,
+    },
+}
+
+fn custom_hint(e: &postcard::Error) -> &'static str {
+    match e {
+        postcard::Error::SerdeDeCustom => {
+            " (an id with characters outside a-z, 0-9, '_' and '-', or empty or too long)"
+        }
+        _ => "",
+    }
 }
 
 #[derive(Debug, Error)]
-#[error("cannot encode {name}: {reason}")]
+#[error("cannot encode {name}")]
 pub struct EncodeError {
     pub name: &'static str,
-    pub reason: String,
+    #[source]
+    pub source: postcard::Error,
 }
 
 /// Encode one message. Postcard cannot fail on these types; the error is there so that a future type
@@ -50,9 +73,9 @@ pub fn encode<M: Message>(env: &Envelope<M>) -> Result<Vec<u8>, EncodeError> {
     // One allocation: the header, then postcard straight behind it.
     let mut out = Vec::with_capacity(64);
     out.extend_from_slice(&[WIRE_VERSION, M::KIND]);
-    postcard::to_extend(env, out).map_err(|e| EncodeError {
+    postcard::to_extend(env, out).map_err(|source| EncodeError {
         name: M::NAME,
-        reason: e.to_string(),
+        source,
     })
 }
 
@@ -74,16 +97,9 @@ pub fn decode<M: Message>(bytes: &[u8]) -> Result<Envelope<M>, DecodeError> {
         });
     }
     let (env, left): (Envelope<M>, &[u8]) =
-        postcard::take_from_bytes(rest).map_err(|e| DecodeError::Malformed {
+        postcard::take_from_bytes(rest).map_err(|source| DecodeError::Malformed {
             name: M::NAME,
-            reason: match e {
-                // Postcard drops the text of custom errors; ours come only from id validation.
-                postcard::Error::SerdeDeCustom => {
-                    "an id with characters outside a-z, 0-9, '_' and '-', or empty or too long"
-                        .to_owned()
-                }
-                e => e.to_string(),
-            },
+            source,
         })?;
     if !left.is_empty() {
         return Err(DecodeError::Trailing {
@@ -92,9 +108,9 @@ pub fn decode<M: Message>(bytes: &[u8]) -> Result<Envelope<M>, DecodeError> {
         });
     }
     if !env.stamp.is_finite() {
-        return Err(DecodeError::Invalid {
+        return Err(DecodeError::Stamp {
             name: M::NAME,
-            reason: format!("stamp is not finite ({})", env.stamp),
+            stamp: env.stamp,
         });
     }
     env.body.validate().map_err(|reason| DecodeError::Invalid {
@@ -188,7 +204,7 @@ mod tests {
                     tool: [0.3, 0.0, 0.05],
                     tool_velocity: [0.0; 3],
                     mode: ArmMode::Stopping,
-                    fault: Some("no command for 50 ms".into()),
+                    fault: Some(Fault::Watchdog { silent_for: 0.05 }),
                     cmd_seq: 42,
                 },
             },
@@ -259,15 +275,15 @@ mod tests {
     }
 
     const GOLDEN_HAND: &str =
-        "0101ac02000000000000f83f333333333333e33f9a9999999999b9bf333333333333d3bf0000403f";
+        "0201ac02000000000000f83f333333333333e33f9a9999999999b9bf333333333333d3bf0000403f";
     const GOLDEN_GOALS: &str =
-        "01020100000000000000000104626f7831333333333333e33f333333333333d3bf333333333333d3bf0100";
-    const GOLDEN_BELIEF: &str = "01030700000000000002400268310204626f7831000000000000d03f04626f7832000000000000e83fac02000000000000f03f0000000000000000000000000000d0bf";
-    const GOLDEN_STATE: &str = "01040900000000000008400000000000000000000000000000e03f000000000000000000000000000000400000000000000000000000000000f03f00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000333333333333d33f00000000000000009a9999999999a93f0000000000000000000000000000000000000000000000000201146e6f20636f6d6d616e6420666f72203530206d732a";
-    const GOLDEN_CMD: &str = "01052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02";
-    const GOLDEN_EVENT: &str = "01060300000000000010400502683104626f7832";
-    const GOLDEN_CLOCK: &str = "0107e807000000000000244000000000000024400000000000003440";
-    const GOLDEN_ESTOP: &str = "010802000000000000144000026f70";
+        "02020100000000000000000104626f7831333333333333e33f333333333333d3bf333333333333d3bf0100";
+    const GOLDEN_BELIEF: &str = "02030700000000000002400268310204626f7831000000000000d03f04626f7832000000000000e83fac02000000000000f03f0000000000000000000000000000d0bf";
+    const GOLDEN_STATE: &str = "02040900000000000008400000000000000000000000000000e03f000000000000000000000000000000400000000000000000000000000000f03f00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000333333333333d33f00000000000000009a9999999999a93f0000000000000000000000000000000000000000000000000201029a9999999999a93f2a";
+    const GOLDEN_CMD: &str = "02052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02";
+    const GOLDEN_EVENT: &str = "02060300000000000010400502683104626f7832";
+    const GOLDEN_CLOCK: &str = "0207e807000000000000244000000000000024400000000000003440";
+    const GOLDEN_ESTOP: &str = "020802000000000000144000026f70";
 
     #[test]
     fn every_sample_round_trips_and_has_its_encoding() {
@@ -301,7 +317,7 @@ mod tests {
             decode::<ClockTick>(&encode(&clock).unwrap()).unwrap(),
             clock
         );
-        assert_eq!(BeliefMsg::ENCODING, "application/x-hrc-belief;v1");
+        assert_eq!(BeliefMsg::ENCODING, "application/x-hrc-belief;v2");
         let kinds = [
             HandSample::KIND,
             GoalSet::KIND,
@@ -329,8 +345,8 @@ mod tests {
             Err(DecodeError::Short { len: 0 })
         );
         assert!(matches!(
-            decode::<HandSample>(&[2, 1, 0]),
-            Err(DecodeError::Version { got: 2, want: 1 })
+            decode::<HandSample>(&[1, 1, 0]),
+            Err(DecodeError::Version { got: 1, want: 2 })
         ));
         assert!(matches!(
             decode::<BeliefMsg>(&good),
@@ -385,7 +401,29 @@ mod tests {
         };
         assert!(matches!(
             decode::<HandSample>(&encode(&stamp).unwrap()),
-            Err(DecodeError::Invalid { .. })
+            Err(DecodeError::Stamp { .. })
+        ));
+    }
+
+    /// Robot state's fault is typed on the wire (version 2): a program matches it, a person reads
+    /// its sentence, and a non-finite number inside it is refused like any other.
+    #[test]
+    fn the_fault_is_typed_and_validated() {
+        let Samples { state, .. } = samples();
+        let back = decode::<RobotState>(&encode(&state).unwrap()).unwrap();
+        let fault = back.body.fault.unwrap();
+        assert!(fault.is_watchdog());
+        assert_eq!(fault.to_string(), "no command for 50 ms");
+        let mut bad = state.clone();
+        bad.body.fault = Some(Fault::ProtectiveStop {
+            separation: Some(f64::NAN),
+        });
+        assert!(matches!(
+            decode::<RobotState>(&encode(&bad).unwrap()),
+            Err(DecodeError::Invalid {
+                reason: Invalid::NotFinite { .. },
+                ..
+            })
         ));
     }
 

@@ -4,6 +4,29 @@
 
 use crate::ids::{GoalId, HumanId};
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use thiserror::Error;
+
+/// Why a decoded message is not valid: a field outside its domain.
+#[derive(Clone, Debug, Error, PartialEq)]
+pub enum Invalid {
+    #[error("{field} is not finite ({value})")]
+    NotFinite { field: &'static str, value: f64 },
+    #[error("goal {goal}'s position is not finite ({value})")]
+    GoalPosition { goal: GoalId, value: f64 },
+    #[error("confidence {0} is outside [0, 1]")]
+    Confidence(f32),
+    #[error("goal {0} appears twice")]
+    DuplicateGoal(GoalId),
+    #[error("probability of {goal} is {p}")]
+    Probability { goal: GoalId, p: f64 },
+    #[error("probabilities sum to {0}")]
+    NotNormalised(f64),
+    #[error("rate {0} is not positive")]
+    Rate(f64),
+    #[error("e-stop reason of {0} bytes, more than {ESTOP_REASON_MAX}")]
+    ReasonTooLong(usize),
+}
 
 /// A message type of the wire: its kind byte, name and validation.
 pub trait Message: Serialize + for<'de> Deserialize<'de> {
@@ -11,10 +34,10 @@ pub trait Message: Serialize + for<'de> Deserialize<'de> {
     const KIND: u8;
     /// Short name, as in the Encoding string.
     const NAME: &'static str;
-    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v1`.
+    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v2`.
     const ENCODING: &'static str;
     /// `Err(what is wrong)` if a field is out of its domain.
-    fn validate(&self) -> Result<(), String>;
+    fn validate(&self) -> Result<(), Invalid>;
 }
 
 macro_rules! message {
@@ -22,17 +45,17 @@ macro_rules! message {
         impl Message for $ty {
             const KIND: u8 = $kind;
             const NAME: &'static str = $name;
-            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v1");
-            fn validate(&self) -> Result<(), String> {
+            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v2");
+            fn validate(&self) -> Result<(), Invalid> {
                 self.check()
             }
         }
     };
 }
 
-fn finite(name: &str, v: &[f64]) -> Result<(), String> {
+fn finite(field: &'static str, v: &[f64]) -> Result<(), Invalid> {
     match v.iter().find(|x| !x.is_finite()) {
-        Some(x) => Err(format!("{name} is not finite ({x})")),
+        Some(&value) => Err(Invalid::NotFinite { field, value }),
         None => Ok(()),
     }
 }
@@ -46,10 +69,10 @@ pub struct HandSample {
 }
 
 impl HandSample {
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         finite("position", &self.position)?;
         if !(0.0..=1.0).contains(&self.confidence) {
-            return Err(format!("confidence {} is outside [0, 1]", self.confidence));
+            return Err(Invalid::Confidence(self.confidence));
         }
         Ok(())
     }
@@ -92,11 +115,16 @@ impl GoalSet {
         Ok(Self { goals })
     }
 
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         for (i, g) in self.goals.iter().enumerate() {
-            finite(&format!("goal {} position", g.id), &g.position)?;
+            if let Some(&value) = g.position.iter().find(|x| !x.is_finite()) {
+                return Err(Invalid::GoalPosition {
+                    goal: g.id.clone(),
+                    value,
+                });
+            }
             if self.goals[..i].iter().any(|o| o.id == g.id) {
-                return Err(format!("goal {} appears twice", g.id));
+                return Err(Invalid::DuplicateGoal(g.id.clone()));
             }
         }
         Ok(())
@@ -124,17 +152,20 @@ pub struct BeliefMsg {
 }
 
 impl BeliefMsg {
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         finite("hand", &self.hand)?;
         let mut sum = 0.0;
         for g in &self.goals {
             if !(g.p.is_finite() && (0.0..=1.0).contains(&g.p)) {
-                return Err(format!("probability of {} is {}", g.goal, g.p));
+                return Err(Invalid::Probability {
+                    goal: g.goal.clone(),
+                    p: g.p,
+                });
             }
             sum += g.p;
         }
         if !self.goals.is_empty() && (sum - 1.0).abs() > 1e-6 {
-            return Err(format!("probabilities sum to {sum}"));
+            return Err(Invalid::NotNormalised(sum));
         }
         Ok(())
     }
@@ -166,18 +197,76 @@ pub struct RobotState {
     pub tool: [f64; 3],
     pub tool_velocity: [f64; 3],
     pub mode: ArmMode,
-    /// Why the arm is in `Fault` (or why it last stopped).
-    pub fault: Option<String>,
+    /// Why the arm is not following commands, while it is not (or why it last stopped).
+    pub fault: Option<Fault>,
     /// Sequence number of the last command applied.
     pub cmd_seq: u64,
 }
 
+/// Why the arm is not following commands: what the driver decided, for people (its `Display`)
+/// and for programs (a match, not a grep).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Fault {
+    /// No command has arrived since the driver started.
+    NoCommandYet,
+    /// The last command's expiry passed (the planner's stream stopped or lags).
+    CommandExpired { seq: u64 },
+    /// The watchdog: no fresh command for this long, s.
+    Watchdog { silent_for: f64 },
+    /// Speed and separation monitoring: a hand this close to the arm, m (`None`: no hand is
+    /// tracked, and the stale-tracking speed is 0).
+    ProtectiveStop { separation: Option<f64> },
+    /// The e-stop is latched, engaged for this reason.
+    EStop { reason: String },
+    /// The e-stop was reset; the arm holds until a command newer than the reset.
+    EStopReset,
+}
+
+impl Fault {
+    /// The watchdog stopped the arm: commands stopped coming, or the last one expired.
+    pub fn is_watchdog(&self) -> bool {
+        matches!(self, Fault::Watchdog { .. } | Fault::CommandExpired { .. })
+    }
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Fault::NoCommandYet => f.write_str("no command yet"),
+            Fault::CommandExpired { seq } => write!(f, "command {seq} expired"),
+            Fault::Watchdog { silent_for } => {
+                write!(f, "no command for {:.0} ms", 1000.0 * silent_for)
+            }
+            Fault::ProtectiveStop {
+                separation: Some(d),
+            } => write!(f, "protective stop: a hand {d:.3} m from the arm"),
+            Fault::ProtectiveStop { separation: None } => {
+                f.write_str("protective stop: no hand tracked")
+            }
+            Fault::EStop { reason } if reason.is_empty() => f.write_str("e-stop"),
+            Fault::EStop { reason } => write!(f, "e-stop: {reason}"),
+            Fault::EStopReset => f.write_str("e-stop reset; waiting for a command"),
+        }
+    }
+}
+
 impl RobotState {
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         finite("joints", &self.joints)?;
         finite("joint_velocities", &self.joint_velocities)?;
         finite("tool", &self.tool)?;
-        finite("tool_velocity", &self.tool_velocity)
+        finite("tool_velocity", &self.tool_velocity)?;
+        match &self.fault {
+            Some(Fault::Watchdog { silent_for }) => finite("fault.silent_for", &[*silent_for]),
+            Some(Fault::ProtectiveStop {
+                separation: Some(d),
+            }) => finite("fault.separation", &[*d]),
+            Some(Fault::EStop { reason }) if reason.len() > ESTOP_REASON_MAX => {
+                Err(Invalid::ReasonTooLong(reason.len()))
+            }
+            _ => Ok(()),
+        }
     }
 }
 message!(RobotState, 4, "robot-state");
@@ -202,7 +291,7 @@ pub struct ArmCommand {
 }
 
 impl ArmCommand {
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         finite("expires", &[self.expires])?;
         if let ArmAction::Velocity(v) = &self.action {
             finite("velocity", v)?;
@@ -232,7 +321,7 @@ pub struct TaskEventMsg {
 }
 
 impl TaskEventMsg {
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         Ok(())
     }
 }
@@ -248,10 +337,11 @@ pub struct ClockTick {
 }
 
 impl ClockTick {
-    fn check(&self) -> Result<(), String> {
-        finite("time", &[self.time, self.rate])?;
+    fn check(&self) -> Result<(), Invalid> {
+        finite("time", &[self.time])?;
+        finite("rate", &[self.rate])?;
         if self.rate <= 0.0 {
-            return Err(format!("rate {} is not positive", self.rate));
+            return Err(Invalid::Rate(self.rate));
         }
         Ok(())
     }
@@ -279,12 +369,9 @@ pub struct EStopMsg {
 pub const ESTOP_REASON_MAX: usize = 200;
 
 impl EStopMsg {
-    fn check(&self) -> Result<(), String> {
+    fn check(&self) -> Result<(), Invalid> {
         if self.reason.len() > ESTOP_REASON_MAX {
-            return Err(format!(
-                "e-stop reason of {} bytes, more than {ESTOP_REASON_MAX}",
-                self.reason.len()
-            ));
+            return Err(Invalid::ReasonTooLong(self.reason.len()));
         }
         Ok(())
     }
@@ -309,14 +396,23 @@ fn one() -> f32 {
     1.0
 }
 
+/// Why bytes on a tracker key are not a tracker message.
+#[derive(Debug, Error)]
+pub enum TrackerJsonError {
+    #[error("not tracker JSON")]
+    Json(#[from] serde_json::Error),
+    #[error(transparent)]
+    Invalid(#[from] Invalid),
+}
+
 impl TrackerJson {
     /// Parse and validate one tracker message.
-    pub fn parse(bytes: &[u8]) -> Result<Self, String> {
-        let m: TrackerJson =
-            serde_json::from_slice(bytes).map_err(|e| format!("not tracker JSON: {e}"))?;
-        finite("t, x, y, z", &[m.t, m.x, m.y, m.z])?;
+    pub fn parse(bytes: &[u8]) -> Result<Self, TrackerJsonError> {
+        let m: TrackerJson = serde_json::from_slice(bytes)?;
+        finite("t", &[m.t])?;
+        finite("x, y, z", &[m.x, m.y, m.z])?;
         if !(0.0..=1.0).contains(&m.confidence) {
-            return Err(format!("confidence {} is outside [0, 1]", m.confidence));
+            return Err(Invalid::Confidence(m.confidence).into());
         }
         Ok(m)
     }

@@ -7,9 +7,9 @@
 //! trial at rate 10 takes a tenth of its simulated length.
 
 use crate::session::NodeError;
-use crate::wire::{Publisher, Qos, Rejects, decode};
-use hrc_msgs::Keys;
+use crate::wire::{Depth, Publisher, Qos, Rejects, Subscriber};
 use hrc_msgs::msg::ClockTick;
+use hrc_msgs::{Envelope, Keys};
 use std::sync::Arc;
 use std::time::{Duration, SystemTime};
 use tokio::sync::watch;
@@ -35,25 +35,19 @@ impl Clock {
         rejects: Arc<Rejects>,
     ) -> Result<Self, NodeError> {
         let (tx, rx) = watch::channel(0.0);
-        let sub = session
-            .declare_subscriber(keys.clock())
-            .with(zenoh::handlers::RingChannel::new(1))
-            .await
-            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        let sub: Subscriber<Envelope<ClockTick>> =
+            Subscriber::declare(session, keys.clock(), Depth::Latest).await?;
         tokio::spawn(async move {
-            while let Ok(sample) = sub.recv_async().await {
-                match decode::<ClockTick>(&sample) {
-                    // Time never runs backwards for a follower, even if a restarted source starts at 0.
-                    Ok(env) => {
-                        tx.send_if_modified(|t| {
-                            let newer = env.body.time > *t;
-                            if newer {
-                                *t = env.body.time;
-                            }
-                            newer
-                        });
-                    }
-                    Err(e) => rejects.reject(sample.key_expr().as_str(), e),
+            while let Some(received) = sub.recv().await {
+                // Time never runs backwards for a follower, even if a restarted source starts at 0.
+                if let Some(env) = received.accept(&rejects) {
+                    tx.send_if_modified(|t| {
+                        let newer = env.body.time > *t;
+                        if newer {
+                            *t = env.body.time;
+                        }
+                        newer
+                    });
                 }
                 if tx.is_closed() {
                     break;

@@ -4,7 +4,7 @@
 //! |---|---|
 //! | [`args`] | [`CommonArgs`], flattened into every binary: config file, cell, mode, endpoints, credentials, `--cfg` |
 //! | [`session`] | the zenoh configuration built from them, and [`Node`]: session, keys, liveliness token |
-//! | [`wire`] | typed publishing ([`Publisher`]) and decoding with counted, rate-limited rejects ([`Rejects`]) |
+//! | [`wire`] | typed publishing ([`Publisher`], [`PerKey`]) and subscribing ([`Subscriber`]), with counted, rate-limited rejects ([`Rejects`]) |
 //! | [`credentials`] | the cell's users, their passwords and the router's dictionary |
 //! | [`clock`] | the cell's clock: wall time, or the shared accelerated simulation clock |
 //! | [`shutdown`] | SIGINT/SIGTERM as a future |
@@ -23,5 +23,5 @@ pub mod wire;
 
 pub use args::{CommonArgs, Credentials};
 pub use clock::Clock;
-pub use session::{Node, NodeError};
-pub use wire::{Publisher, Rejects};
+pub use session::{HealthError, Node, NodeError};
+pub use wire::{Depth, PerKey, Publisher, Received, Rejects, Subscriber};

@@ -5,24 +5,77 @@ use hrc_msgs::{InstanceId, Keys, Service};
 use thiserror::Error;
 use zenoh::Config;
 
+/// Why a service could not join the bus or use it. Each keeps its cause.
 #[derive(Debug, Error)]
 pub enum NodeError {
-    #[error("zenoh configuration {what}: {reason}")]
-    Config { what: String, reason: String },
-    #[error("cannot open the zenoh session: {0}")]
-    Open(String),
-    #[error("zenoh: {0}")]
-    Zenoh(String),
+    /// zenoh refused a configuration file or a setting.
+    #[error("zenoh configuration {what}")]
+    Config {
+        what: String,
+        #[source]
+        source: zenoh::Error,
+    },
+    /// Arguments that cannot work together.
+    #[error("{what}: {reason}")]
+    Arguments { what: String, reason: &'static str },
+    #[error("cannot read {what} {}", path.display())]
+    Read {
+        what: &'static str,
+        path: std::path::PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("cannot open the zenoh session")]
+    Open(#[source] zenoh::Error),
+    /// A declaration, put or query on the open session failed.
+    #[error("zenoh could not {action} {key}")]
+    Zenoh {
+        action: &'static str,
+        key: String,
+        #[source]
+        source: zenoh::Error,
+    },
+    #[error(transparent)]
+    Encode(#[from] hrc_msgs::codec::EncodeError),
+    /// Something the code just made is not there: a bug, reported rather than panicking.
+    #[error("internal: {0} is missing")]
+    Missing(&'static str),
+}
+
+impl NodeError {
+    /// `map_err` for a zenoh call that `action`s `key`.
+    pub fn zenoh(action: &'static str, key: &str) -> impl FnOnce(zenoh::Error) -> NodeError {
+        let key = key.to_owned();
+        move |source| NodeError::Zenoh {
+            action,
+            key,
+            source,
+        }
+    }
+
+    fn config(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> NodeError {
+        let what = what.into();
+        move |source| NodeError::Config { what, source }
+    }
+}
+
+/// A health check that did not pass.
+#[derive(Debug, Error)]
+pub enum HealthError {
+    #[error(transparent)]
+    Node(#[from] NodeError),
+    /// The bus answered, and the service's liveliness token is not on it.
+    #[error("no liveliness token {key}: the service is not up, or not ready")]
+    NotAlive { key: String },
 }
 
 /// The zenoh configuration for these arguments: the file (or defaults), then mode, endpoints,
 /// scouting and `--cfg`, in that order, so the command line wins.
 pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
     let mut c = match &args.config {
-        Some(path) => Config::from_file(path).map_err(|e| NodeError::Config {
-            what: path.display().to_string(),
-            reason: e.to_string(),
-        })?,
+        Some(path) => {
+            Config::from_file(path).map_err(NodeError::config(path.display().to_string()))?
+        }
         None => with_hrc_defaults(Config::default())?,
     };
     let router = match &args.mode {
@@ -30,10 +83,8 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
         None => c.get_json("mode").is_ok_and(|m| m.contains("router")),
     };
     let mut set = |key: &str, value: String| {
-        c.insert_json5(key, &value).map_err(|e| NodeError::Config {
-            what: format!("{key} = {value}"),
-            reason: e.to_string(),
-        })
+        c.insert_json5(key, &value)
+            .map_err(NodeError::config(format!("{key} = {value}")))
     };
     if let Some(mode) = &args.mode {
         set("mode", json_string(mode))?;
@@ -55,9 +106,9 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
         }
     }
     for kv in &args.cfg {
-        let (key, value) = kv.split_once(':').ok_or_else(|| NodeError::Config {
-            what: kv.clone(),
-            reason: "expected KEY:VALUE".into(),
+        let (key, value) = kv.split_once(':').ok_or_else(|| NodeError::Arguments {
+            what: format!("--cfg {kv}"),
+            reason: "expected KEY:VALUE",
         })?;
         set(key, value.to_owned())?;
     }
@@ -75,10 +126,8 @@ fn with_hrc_defaults(mut c: Config) -> Result<Config, NodeError> {
         ("transport/link/tx/queue/size/data_high", "16"),
         ("transport/link/tx/queue/size/data", "16"),
     ] {
-        c.insert_json5(key, value).map_err(|e| NodeError::Config {
-            what: format!("{key} = {value}"),
-            reason: e.to_string(),
-        })?;
+        c.insert_json5(key, value)
+            .map_err(NodeError::config(format!("{key} = {value}")))?;
     }
     Ok(c)
 }
@@ -88,25 +137,28 @@ fn credentials(c: &Credentials) -> Result<Option<(String, String)>, NodeError> {
     let (Some(user), Some(file)) = (&c.user, &c.password_file) else {
         return match (&c.user, &c.password_file) {
             (None, None) => Ok(None),
-            _ => Err(NodeError::Config {
+            _ => Err(NodeError::Arguments {
                 what: "credentials".into(),
-                reason: "--user and --password-file go together".into(),
+                reason: "--user and --password-file go together",
             }),
         };
     };
-    let bad = |reason: String| NodeError::Config {
-        what: format!("password file {}", file.display()),
-        reason,
-    };
-    let text = std::fs::read_to_string(file).map_err(|e| bad(e.to_string()))?;
+    let text = std::fs::read_to_string(file).map_err(|source| NodeError::Read {
+        what: "password file",
+        path: file.clone(),
+        source,
+    })?;
     let password = text.lines().next().unwrap_or("").trim_end();
     if password.is_empty() {
-        return Err(bad("it is empty".into()));
+        return Err(NodeError::Arguments {
+            what: format!("password file {}", file.display()),
+            reason: "it is empty",
+        });
     }
     if user.is_empty() || user.contains(':') {
-        return Err(NodeError::Config {
+        return Err(NodeError::Arguments {
             what: format!("user {user:?}"),
-            reason: "a user name is not empty and has no ':'".into(),
+            reason: "a user name is not empty and has no ':'",
         });
     }
     Ok(Some((user.clone(), password.to_owned())))
@@ -123,18 +175,18 @@ fn tls_settings(
         (true, _) => "router",
         (false, Some(u)) => u,
         (false, None) => {
-            return Err(NodeError::Config {
+            return Err(NodeError::Arguments {
                 what: format!("--tls-dir {}", dir.display()),
-                reason: "a client needs --user: whose certificate to present".into(),
+                reason: "a client needs --user: whose certificate to present",
             });
         }
     };
     let file = |f: String| -> Result<String, NodeError> {
         let path = dir.join(&f);
         if !path.is_file() {
-            return Err(NodeError::Config {
-                what: format!("--tls-dir {}", dir.display()),
-                reason: format!("{f} is not there (deploy/tls/make-test-ca.sh makes it)"),
+            return Err(NodeError::Arguments {
+                what: format!("--tls-dir {}: {f}", dir.display()),
+                reason: "it is not there (deploy/tls/make-test-ca.sh makes it)",
             });
         }
         Ok(json_string(&path.display().to_string()))
@@ -189,7 +241,7 @@ impl Node {
     pub async fn open(args: &CommonArgs, service: Service) -> Result<Self, NodeError> {
         let session = zenoh::open(zenoh_config(args)?)
             .await
-            .map_err(|e| NodeError::Open(e.to_string()))?;
+            .map_err(NodeError::Open)?;
         Self::on(session, args, service).await
     }
 
@@ -216,11 +268,12 @@ impl Node {
     /// subscription and queryable is declared, so "alive" means "ready". The token is withdrawn when
     /// the returned handle drops (and by zenoh when the process dies).
     pub async fn announce(&self) -> Result<zenoh::liveliness::LivelinessToken, NodeError> {
+        let key = self.keys.alive(self.service, &self.instance);
         self.session
             .liveliness()
-            .declare_token(self.keys.alive(self.service, &self.instance))
+            .declare_token(&key)
             .await
-            .map_err(|e| NodeError::Zenoh(e.to_string()))
+            .map_err(NodeError::zenoh("declare the liveliness token", &key))
     }
 }
 
@@ -230,12 +283,13 @@ pub async fn alive_services(
     keys: &Keys,
     timeout: std::time::Duration,
 ) -> Result<std::collections::BTreeSet<Service>, NodeError> {
+    let key = keys.alive_all();
     let replies = session
         .liveliness()
-        .get(keys.alive_all())
+        .get(&key)
         .timeout(timeout)
         .await
-        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        .map_err(NodeError::zenoh("query the liveliness of", &key))?;
     let mut up = std::collections::BTreeSet::new();
     while let Ok(reply) = replies.recv_async().await {
         if let Ok(token) = reply.result()
@@ -254,7 +308,7 @@ const HEALTH_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(2);
 /// The check behind `--health`: a session of its own (which declares nothing) asks the bus for the
 /// liveliness token of `service`, instance as in `args`. Ok once the token answers: the service is
 /// connected and every subscription of it is declared.
-pub async fn check_health(args: &CommonArgs, service: Service) -> Result<(), NodeError> {
+pub async fn check_health(args: &CommonArgs, service: Service) -> Result<(), HealthError> {
     let instance = args.instance.clone().unwrap_or_else(default_instance);
     let keys = Keys::new(&args.cell);
     let mut config = zenoh_config(args)?;
@@ -265,20 +319,15 @@ pub async fn check_health(args: &CommonArgs, service: Service) -> Result<(), Nod
             &HEALTH_TIMEOUT.as_millis().to_string(),
         )
         .and_then(|_| config.insert_json5("listen/endpoints", "[]"))
-        .map_err(|e| NodeError::Config {
-            what: "health check".into(),
-            reason: e.to_string(),
-        })?;
-    let session = zenoh::open(config)
-        .await
-        .map_err(|e| NodeError::Open(e.to_string()))?;
+        .map_err(NodeError::config("of the health check"))?;
+    let session = zenoh::open(config).await.map_err(NodeError::Open)?;
     let key = keys.alive(service, &instance);
     let replies = session
         .liveliness()
         .get(&key)
         .timeout(HEALTH_TIMEOUT)
         .await
-        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        .map_err(NodeError::zenoh("query the liveliness of", &key))?;
     let alive = replies
         .recv_async()
         .await
@@ -287,7 +336,7 @@ pub async fn check_health(args: &CommonArgs, service: Service) -> Result<(), Nod
     if alive {
         Ok(())
     } else {
-        Err(NodeError::Zenoh(format!("no liveliness token {key}")))
+        Err(HealthError::NotAlive { key })
     }
 }
 

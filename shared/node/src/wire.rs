@@ -59,13 +59,13 @@ impl<M: Message> Publisher<M> {
     ) -> Result<Self, NodeError> {
         let (cc, prio, express) = qos.zenoh();
         let inner = session
-            .declare_publisher(key)
+            .declare_publisher(key.clone())
             .encoding(Encoding::from(M::ENCODING))
             .congestion_control(cc)
             .priority(prio)
             .express(express)
             .await
-            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+            .map_err(NodeError::zenoh("declare a publisher on", &key))?;
         Ok(Self {
             inner,
             seq: 0,
@@ -80,12 +80,8 @@ impl<M: Message> Publisher<M> {
             seq: self.seq,
             stamp,
             body,
-        })
-        .map_err(|e| NodeError::Zenoh(e.to_string()))?;
-        self.inner
-            .put(bytes)
-            .await
-            .map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        })?;
+        self.put_bytes(bytes).await?;
         Ok(self.seq)
     }
 
@@ -93,11 +89,15 @@ impl<M: Message> Publisher<M> {
     /// the hand sample it came from).
     pub async fn put_envelope(&mut self, env: &Envelope<M>) -> Result<(), NodeError> {
         self.seq = env.seq;
-        let bytes = hrc_msgs::encode(env).map_err(|e| NodeError::Zenoh(e.to_string()))?;
+        self.put_bytes(hrc_msgs::encode(env)?).await
+    }
+
+    async fn put_bytes(&self, bytes: Vec<u8>) -> Result<(), NodeError> {
+        let key = self.inner.key_expr().as_str();
         self.inner
             .put(bytes)
             .await
-            .map_err(|e| NodeError::Zenoh(e.to_string()))
+            .map_err(NodeError::zenoh("put on", key))
     }
 
     pub fn key(&self) -> &str {
@@ -108,6 +108,137 @@ impl<M: Message> Publisher<M> {
 /// Decode a sample's payload as `M`.
 pub fn decode<M: Message>(sample: &Sample) -> Result<Envelope<M>, DecodeError> {
     hrc_msgs::decode(&sample.payload().to_bytes())
+}
+
+/// What a [`Subscriber`] can turn a sample into: any bus message in its envelope, or an outside
+/// format (a tracker's JSON).
+pub trait Incoming: Sized {
+    type Error: Display;
+    fn from_sample(sample: &Sample) -> Result<Self, Self::Error>;
+}
+
+impl<M: Message> Incoming for Envelope<M> {
+    type Error = DecodeError;
+    fn from_sample(sample: &Sample) -> Result<Self, DecodeError> {
+        decode(sample)
+    }
+}
+
+impl Incoming for hrc_msgs::msg::TrackerJson {
+    type Error = hrc_msgs::msg::TrackerJsonError;
+    fn from_sample(sample: &Sample) -> Result<Self, Self::Error> {
+        Self::parse(&sample.payload().to_bytes())
+    }
+}
+
+/// How much a [`Subscriber`] keeps while its service is busy.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Depth {
+    /// Every sample, in order: streams where each one counts (hands, events, commands).
+    All,
+    /// Only the newest: state where a newer sample replaces an older one (robot state, goal sets).
+    Latest,
+}
+
+/// A subscriber of one kind of message on one key expression.
+pub struct Subscriber<T> {
+    inner: Handler,
+    _t: PhantomData<fn() -> T>,
+}
+
+enum Handler {
+    All(zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<Sample>>),
+    Latest(zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<Sample>>),
+}
+
+/// One sample from a [`Subscriber`]: the message, or why the bytes are not one.
+pub struct Received<T: Incoming> {
+    pub sample: Sample,
+    pub msg: Result<T, T::Error>,
+}
+
+impl<T: Incoming> Received<T> {
+    /// The key the sample came on.
+    pub fn key(&self) -> &str {
+        self.sample.key_expr().as_str()
+    }
+
+    /// The message; a sample that is not one is counted in `rejects` (and logged, rate-limited).
+    pub fn accept(self, rejects: &Rejects) -> Option<T> {
+        match self.msg {
+            Ok(m) => Some(m),
+            Err(e) => {
+                rejects.reject(self.sample.key_expr().as_str(), e);
+                None
+            }
+        }
+    }
+}
+
+impl<T: Incoming> Subscriber<T> {
+    pub async fn declare(
+        session: &zenoh::Session,
+        key: String,
+        depth: Depth,
+    ) -> Result<Self, NodeError> {
+        let builder = session.declare_subscriber(key.clone());
+        let inner = match depth {
+            Depth::All => Handler::All(builder.await.map_err(NodeError::zenoh("subscribe", &key))?),
+            Depth::Latest => Handler::Latest(
+                builder
+                    .with(zenoh::handlers::RingChannel::new(1))
+                    .await
+                    .map_err(NodeError::zenoh("subscribe", &key))?,
+            ),
+        };
+        Ok(Self {
+            inner,
+            _t: PhantomData,
+        })
+    }
+
+    /// The next sample, decoded; `None` once the session has closed.
+    pub async fn recv(&self) -> Option<Received<T>> {
+        let sample = match &self.inner {
+            Handler::All(s) => s.recv_async().await.ok()?,
+            Handler::Latest(s) => s.recv_async().await.ok()?,
+        };
+        let msg = T::from_sample(&sample);
+        Some(Received { sample, msg })
+    }
+}
+
+/// One publisher per key, declared the first time it is needed: a belief or a hand per person, for
+/// people who appear while the service runs.
+pub struct PerKey<K, M> {
+    qos: Qos,
+    publishers: std::collections::BTreeMap<K, Publisher<M>>,
+}
+
+impl<K: Ord + Clone, M: Message> PerKey<K, M> {
+    pub fn new(qos: Qos) -> Self {
+        Self {
+            qos,
+            publishers: std::collections::BTreeMap::new(),
+        }
+    }
+
+    /// The publisher of `id`, declaring it on `key(id)` if it is new.
+    pub async fn get(
+        &mut self,
+        session: &zenoh::Session,
+        id: &K,
+        key: impl FnOnce(&K) -> String,
+    ) -> Result<&mut Publisher<M>, NodeError> {
+        if !self.publishers.contains_key(id) {
+            let p = Publisher::declare(session, key(id), self.qos).await?;
+            self.publishers.insert(id.clone(), p);
+        }
+        // Inserted just above if it was missing.
+        self.publishers
+            .get_mut(id)
+            .ok_or(NodeError::Missing("a publisher declared a moment ago"))
+    }
 }
 
 /// Counts what a service refused, and logs it at most once a second per kind, with the total.

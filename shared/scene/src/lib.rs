@@ -162,6 +162,17 @@ pub enum SceneError {
     Invalid { origin: String, message: String },
 }
 
+/// `[low, high]` finite, not negative, in order.
+pub(crate) fn check_range(name: &str, [lo, hi]: [f64; 2]) -> Result<(), String> {
+    if lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi {
+        Ok(())
+    } else {
+        Err(format!(
+            "{name} = [{lo}, {hi}] must be finite, not negative, low ≤ high"
+        ))
+    }
+}
+
 /// The paper's cell: four boxes in a row on the table between the person and the robot.
 pub const DEFAULT_SCENE: &str = include_str!("../../../scenes/gift-wrapping.toml");
 
@@ -261,16 +272,19 @@ impl Scene {
                 return Err(format!("{name} must be a non-negative number, got {v}"));
             }
         }
-        for (name, [lo, hi]) in [
+        for (name, range) in [
             ("sim.tracker.noise", self.sim.tracker.noise),
             ("sim.tracker.latency", self.sim.tracker.latency),
             ("sim.tracker.dropout", self.sim.tracker.dropout),
         ] {
-            if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
-                return Err(format!(
-                    "{name} = [{lo}, {hi}] must be finite, not negative, low ≤ high"
-                ));
-            }
+            check_range(name, range)?;
+        }
+        if self.sim.dt >= self.robot.driver.watchdog {
+            return Err(format!(
+                "sim.dt ({} s) must be shorter than robot.driver.watchdog ({} s): the study commands \
+                 the arm once a control tick, and the watchdog would stop it between commands",
+                self.sim.dt, self.robot.driver.watchdog
+            ));
         }
         if self.robot.task.commit_radius < self.robot.task.arrive_tolerance {
             return Err(format!(

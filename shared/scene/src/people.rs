@@ -120,11 +120,7 @@ impl HumanConfig {
                 ("learning", p.learning, true),
             ];
             for (field, [lo, hi], probability) in ranges {
-                if !(lo.is_finite() && hi.is_finite() && lo >= 0.0 && lo <= hi) {
-                    return Err(format!(
-                        "{at}: {field} = [{lo}, {hi}] must be finite, not negative, low ≤ high"
-                    ));
-                }
+                crate::check_range(&format!("{at}: {field}"), [lo, hi])?;
                 if probability && hi > 1.0 {
                     return Err(format!("{at}: {field} = [{lo}, {hi}] must lie in [0, 1]"));
                 }

@@ -9,15 +9,15 @@
 //!   nearest first, or no pattern). A box the robot is at is skipped with the participant's
 //!   `avoid_prob`; otherwise they go there and wait.
 //! - **Tying** takes the participant's own time per box, with the hand moving a little around the
-//!   box. If the arm comes within `flinch_radius` of the hand, they pull back to a stand-off after their
+//!   box. If the tool comes within `flinch_radius` of the hand, they pull back to a stand-off after their
 //!   reaction time and wait; the time already spent on the bow is kept.
 //! - **Waiting** (hands still, at the stand-off, until the robot leaves the box) is the idle time of
 //!   the paper.
 //! - Each participant gets a little faster from one trial to the next (`learning`), which is why the
 //!   study counterbalances the order of the algorithms.
-
 //!
-//! Their configuration (where they sit, the populations they are drawn from) is the scene's:
+//! How they treat the robot (`occupy_radius`, `flinch_radius`, `tool_clearance`, `avoid_prob`) is
+//! their population's. Their configuration (where they sit, the populations they are drawn from) is the scene's:
 //! [`hrc_scene::people`].
 
 use hrc_core::Vec3;

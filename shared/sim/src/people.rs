@@ -103,7 +103,10 @@ impl Tracker {
     /// Take a frame of `hands` if one is due at `t`, then deliver what has arrived.
     fn step(&mut self, t: f64, hands: &[Vec3], out: &mut Vec<Sample>) {
         if t + 1e-9 >= self.next_frame {
-            self.next_frame += self.period;
+            // The next frame a period on, or past a gap in the steps: at most one frame a step.
+            while self.next_frame <= t + 1e-9 {
+                self.next_frame += self.period;
+            }
             for (human, hand) in hands.iter().enumerate() {
                 let n = Vec3::new(
                     self.noise.normal(),

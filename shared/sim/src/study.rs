@@ -150,7 +150,7 @@ fn run_participant(scene: &Scene, seed: u64, i: usize) -> Result<Vec<TrialRow>, 
                 metrics: out.metrics,
                 sim_time: out.sim_time,
                 population,
-                protective_stop_s: out.protective_stop_ticks as f64 / scene.robot.driver.rate_hz,
+                protective_stop_s: out.protective_stop_s,
             })
         })
         .collect()

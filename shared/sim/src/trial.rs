@@ -63,8 +63,8 @@ pub struct TrialOutcome {
     pub completed: bool,
     /// Simulated seconds run.
     pub sim_time: f64,
-    /// Driver ticks in a protective stop (speed and separation monitoring stopped the arm).
-    pub protective_stop_ticks: u64,
+    /// Simulated seconds the arm spent in a protective stop (speed and separation monitoring).
+    pub protective_stop_s: f64,
     pub events: Vec<Event>,
 }
 
@@ -125,7 +125,7 @@ pub fn run_trial_traced(
     let mut open = vec![true; n_boxes];
     let mut out = Output::default();
     let mut events = Vec::new();
-    let mut protective_stop_ticks = 0;
+    let mut protective_stop_s = 0.0;
 
     let mut tick: u64 = 0;
     loop {
@@ -156,7 +156,8 @@ pub fn run_trial_traced(
             };
             beliefs[s.human].clone_from(predictors[s.human].observe(sample)?);
             tracked[s.human] = s.position;
-            driver.hand(&ids[s.human], s.position, t);
+            // Seen at the frame's time: a late sample goes stale sooner.
+            driver.hand(&ids[s.human], s.position, s.t);
         }
 
         // The policy, as the planner runs it.
@@ -203,7 +204,7 @@ pub fn run_trial_traced(
         for k in 1..=substeps {
             driver.tick(t + f64::from(k) * period, period);
             if driver.mode() == hrc_msgs::msg::ArmMode::ProtectiveStop {
-                protective_stop_ticks += 1;
+                protective_stop_s += period;
             }
         }
 
@@ -223,7 +224,7 @@ pub fn run_trial_traced(
                 metrics: people.metrics(t),
                 completed,
                 sim_time: t,
-                protective_stop_ticks,
+                protective_stop_s,
                 events,
             });
         }
