@@ -13,20 +13,12 @@
 //! with access control on) are tested in each service's `tests/bus.rs`, across the same
 //! configuration.
 
+use hrc_harness::{Proc, built_beside};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
-
-/// A child process that is killed when the test is done with it, whatever happens.
-struct Proc(Child);
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
 
 fn hrc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hrc"))
@@ -46,18 +38,10 @@ fn text(out: &Output) -> String {
 
 /// The arm driver binary beside `hrc`, built if it is not there.
 fn driver_bin() -> PathBuf {
-    let path = Path::new(env!("CARGO_BIN_EXE_hrc"))
-        .with_file_name("hrc-arm-driver")
-        .to_path_buf();
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args(["build", "-p", "hrc-arm-driver"])
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the arm driver failed");
-    }
-    path
+    let exe = Path::new(env!("CARGO_BIN_EXE_hrc"));
+    built_beside(exe, &["hrc-arm-driver"], &["hrc-arm-driver"])
+        .expect("the arm driver binary")
+        .join("hrc-arm-driver")
 }
 
 /// `hrc credentials --dir DIR`.
@@ -67,10 +51,7 @@ fn make_credentials(dir: &Path) {
 }
 
 fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .unwrap()
-        .port()
+    hrc_harness::free_port().expect("a free loopback port")
 }
 
 /// `hrc router` with the shipped configuration on `listen`, the dictionary of `secrets`, and mutual
@@ -87,12 +68,7 @@ fn router(listen: &str, secrets: &Path, tls: Option<&Path>) -> Proc {
     if let Some(dir) = tls {
         cmd.arg("--tls-dir").arg(dir);
     }
-    Proc(
-        cmd.stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap(),
-    )
+    Proc::start(cmd.stdout(Stdio::null()).stderr(Stdio::null())).unwrap()
 }
 
 #[test]
@@ -169,17 +145,16 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
     // The arm driver, as itself.
     let driver_log =
         std::env::temp_dir().join(format!("hrc-security-{}-driver.log", std::process::id()));
-    let _driver = Proc(
+    let _driver = Proc::start(
         Command::new(driver_bin())
             .args(["--mode", "client", "--connect", &ep, "--cell", cell])
             .args(["--cfg", "connect/timeout_ms:-1", "--no-ssm"])
             .args(["--user", "arm-driver", "--password-file"])
             .arg(password("arm-driver"))
             .stdout(Stdio::null())
-            .stderr(std::fs::File::create(&driver_log).unwrap())
-            .spawn()
-            .unwrap(),
-    );
+            .stderr(std::fs::File::create(&driver_log).unwrap()),
+    )
+    .unwrap();
     let deadline = Instant::now() + Duration::from_secs(30);
     loop {
         let observer = ("observer", password("observer"));

@@ -6,65 +6,28 @@
 //! completes; the planner killed lets the arm driver's watchdog stop the arm.
 
 use hrc_core::Vec3;
+use hrc_harness::{Proc, SERVICES, built_beside};
 use hrc_msgs::Keys;
 use hrc_msgs::msg::{ArmMode, BeliefMsg, Fault, HandSample, RobotState, TaskEvent, TaskEventMsg};
 use hrc_node::CommonArgs;
 use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
-use std::path::PathBuf;
-use std::process::{Child, Command, Stdio};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// The two tests here load the machine; they run one at a time.
 static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
 
-/// A child process that is killed when the test is done with it, whatever happens.
-struct Proc(Child);
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-/// The service binaries live beside `hrc` in the target directory; build them if they are not there.
+/// The service binaries live beside `hrc` in the target directory; built if they are not there.
 fn service_bin(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_BIN_EXE_hrc"))
-        .parent()
-        .unwrap()
-        .to_path_buf();
-    let path = dir.join(name);
-    if !path.exists() {
-        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-        let status = Command::new(cargo)
-            .args([
-                "build",
-                "-p",
-                "hrc-perception",
-                "-p",
-                "hrc-intent",
-                "-p",
-                "hrc-planner",
-                "-p",
-                "hrc-arm-driver",
-            ])
-            .status()
-            .expect("cargo runs");
-        assert!(status.success(), "building the service binaries failed");
-    }
-    path
+    all_services_built().join(name)
 }
 
-/// Every service binary beside `hrc`, for the commands that start them themselves.
-fn all_services_built() {
-    for name in [
-        "hrc-perception",
-        "hrc-intent",
-        "hrc-planner",
-        "hrc-arm-driver",
-    ] {
-        service_bin(name);
-    }
+/// Every service binary beside `hrc` (for the commands that start them themselves): their folder.
+fn all_services_built() -> PathBuf {
+    built_beside(Path::new(env!("CARGO_BIN_EXE_hrc")), &SERVICES, &SERVICES)
+        .expect("the service binaries")
 }
 
 /// `hrc ARGS`, which must succeed; the JSON object it prints.
@@ -87,14 +50,13 @@ fn spawn(program: PathBuf, args: &[&str], log: &str) -> Proc {
         std::env::temp_dir().join(format!("hrc-stack-{}-{log}.log", std::process::id())),
     )
     .unwrap();
-    Proc(
+    Proc::start(
         Command::new(program)
             .args(args)
             .stdout(Stdio::null())
-            .stderr(log)
-            .spawn()
-            .unwrap(),
+            .stderr(log),
     )
+    .unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

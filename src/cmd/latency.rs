@@ -18,12 +18,13 @@
 //! access control, every process authenticated as its user: what authentication and access
 //! control cost, against the open router of the same run.
 
-use super::procs::{Proc, RunBus, percentile, service_dir, wait_until};
+use hrc_harness::{Proc, READY_WITHIN, RunBus, SERVICES, beside, percentile, wait_until};
 use hrc_msgs::msg::{ArmCommand, HandSample};
 use hrc_msgs::{ArmId, HumanId, Keys, Service};
 use hrc_node::clock::{Ticker, unix_now};
 use hrc_node::session::alive_services;
 use hrc_node::wire::Qos;
+use serde::Serialize;
 use std::collections::BTreeMap;
 use std::path::Path;
 use std::sync::{Arc, Mutex};
@@ -93,20 +94,21 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         args.seconds > 0.0 && args.seconds <= 600.0,
         "--seconds must be in (0, 600]"
     );
-    let bin_dir = service_dir()?;
+    let hrc = std::env::current_exe()?;
+    let bin_dir = beside(&hrc, &SERVICES)?;
     let pid = std::process::id();
-    let open = RunBus::open(format!("bench{pid}").parse()?)?;
+    let open = RunBus::open(&hrc, format!("bench{pid}").parse()?)?;
     let secure = match args.secure {
-        true => Some(RunBus::secure(format!("bench-acl{pid}").parse()?)?),
+        true => Some(RunBus::secure(&hrc, format!("bench-acl{pid}").parse()?)?),
         false => None,
     };
     super::runtime()?.block_on(async {
-        let session = open.observer().await?;
+        let session = super::observer(&open).await?;
         let raw = raw_phase(&session, &open.endpoint, &args).await?;
         let services = services_phase(&session, &bin_dir, &open, &args).await?;
         let secured = match &secure {
             Some(bus) => {
-                let session = bus.observer().await?;
+                let session = super::observer(bus).await?;
                 Some(services_phase(&session, &bin_dir, bus, &args).await?)
             }
             None => None,
@@ -116,33 +118,64 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
     })
 }
 
+/// `--json`: one object, the secure run's figures beside the others when there is one.
+#[derive(Serialize)]
+struct JsonReport {
+    rate_hz: f64,
+    samples: usize,
+    p50_us: f64,
+    p99_us: f64,
+    max_us: f64,
+    raw_p50_us: f64,
+    raw_p99_us: f64,
+    ratio_p50: f64,
+    ratio_p99: f64,
+    lost: usize,
+    raw_samples: usize,
+    raw_lost: usize,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    secure: Option<SecureReport>,
+}
+
+#[derive(Serialize)]
+struct SecureReport {
+    secure_samples: usize,
+    secure_lost: usize,
+    secure_p50_us: f64,
+    secure_p99_us: f64,
+    secure_max_us: f64,
+    secure_ratio_p50: f64,
+}
+
 fn report(args: &LatencyArgs, s: &Phase, raw: &Phase, secure: Option<&Phase>) {
     let (r50, r99) = (s.p50_us / raw.p50_us, s.p99_us / raw.p99_us);
     if args.json {
-        let secure = secure.map_or(String::new(), |p| {
-            format!(
-                ",\"secure_samples\":{},\"secure_lost\":{},\"secure_p50_us\":{:.1},\"secure_p99_us\":{:.1},\"secure_max_us\":{:.1},\"secure_ratio_p50\":{:.3}",
-                p.samples,
-                p.lost,
-                p.p50_us,
-                p.p99_us,
-                p.max_us,
-                p.p50_us / s.p50_us
-            )
+        let json = serde_json::to_string(&JsonReport {
+            rate_hz: args.rate,
+            samples: s.samples,
+            p50_us: s.p50_us,
+            p99_us: s.p99_us,
+            max_us: s.max_us,
+            raw_p50_us: raw.p50_us,
+            raw_p99_us: raw.p99_us,
+            ratio_p50: r50,
+            ratio_p99: r99,
+            lost: s.lost,
+            raw_samples: raw.samples,
+            raw_lost: raw.lost,
+            secure: secure.map(|p| SecureReport {
+                secure_samples: p.samples,
+                secure_lost: p.lost,
+                secure_p50_us: p.p50_us,
+                secure_p99_us: p.p99_us,
+                secure_max_us: p.max_us,
+                secure_ratio_p50: p.p50_us / s.p50_us,
+            }),
         });
-        println!(
-            "{{\"rate_hz\":{},\"samples\":{},\"p50_us\":{:.1},\"p99_us\":{:.1},\"max_us\":{:.1},\"raw_p50_us\":{:.1},\"raw_p99_us\":{:.1},\"ratio_p50\":{r50:.3},\"ratio_p99\":{r99:.3},\"lost\":{},\"raw_samples\":{},\"raw_lost\":{}{secure}}}",
-            args.rate,
-            s.samples,
-            s.p50_us,
-            s.p99_us,
-            s.max_us,
-            raw.p50_us,
-            raw.p99_us,
-            s.lost,
-            raw.samples,
-            raw.lost
-        );
+        match json {
+            Ok(json) => println!("{json}"),
+            Err(e) => eprintln!("hrc bench latency: cannot write the report as JSON: {e}"),
+        }
         return;
     }
     println!(
@@ -244,7 +277,7 @@ async fn services_phase(
     let _intent = svc("hrc-intent", "intent", &[])?;
     let _planner = svc("hrc-planner", "planner", &["--algorithm", "hindsight"])?;
     let keys2 = keys.clone();
-    wait_until(Duration::from_secs(30), || async {
+    wait_until(READY_WITHIN, || async {
         let up = alive_services(session, &keys2, Duration::from_millis(300)).await?;
         Ok(up.len() == 3)
     })
@@ -328,7 +361,7 @@ impl Probe {
     /// Wait for the first sample, then measure: samples stamped within `seconds` after a warm-up.
     async fn measure(&self, args: &LatencyArgs) -> anyhow::Result<Phase> {
         let record = self.0.clone();
-        wait_until(Duration::from_secs(30), || {
+        wait_until(READY_WITHIN, || {
             let r = record.clone();
             async move {
                 Ok(!r
@@ -447,7 +480,7 @@ async fn client(endpoint: &str) -> anyhow::Result<zenoh::Session> {
 }
 
 async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyhow::Result<()> {
-    wait_until(Duration::from_secs(30), || async {
+    wait_until(READY_WITHIN, || async {
         let replies = session
             .liveliness()
             .get(key.to_owned())

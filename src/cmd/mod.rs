@@ -9,7 +9,6 @@ mod estop;
 mod health;
 mod latency;
 mod predict;
-mod procs;
 mod router;
 mod run;
 mod soak;
@@ -145,6 +144,17 @@ async fn bus_client(args: &ClientArgs, timeout_ms: Option<u64>) -> anyhow::Resul
                 args.connect.join(", ")
             )
         })
+}
+
+/// A session of this process on a harness's bus, as the observer when it is secure; waits for the
+/// router.
+async fn observer(bus: &hrc_harness::RunBus) -> anyhow::Result<zenoh::Session> {
+    let mut me = ClientArgs::at(bus.cell.clone(), &bus.endpoint);
+    if let Some((user, file)) = bus.credentials("observer") {
+        me.credentials.user = Some(user);
+        me.credentials.password_file = Some(file);
+    }
+    bus_client(&me, None).await
 }
 
 /// The scene from `path`, or the built-in gift-wrapping cell.

@@ -12,12 +12,13 @@
 //! - commands per second, the longest gap between two, and the arm driver's watchdog stops;
 //! - every process's resident memory at the start and the end of the window.
 
-use super::procs::{Proc, RunBus, percentile, service_dir, wait_until};
+use hrc_harness::{Proc, READY_WITHIN, RunBus, SERVICES, beside, percentile, wait_until};
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{ArmCommand, ArmMode, BeliefMsg, Fault, HandSample, RobotState};
 use hrc_msgs::{ArmId, HumanId, Keys};
 use hrc_node::clock::unix_now;
 use hrc_node::session::alive_services;
+use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -67,11 +68,13 @@ struct Record {
     states: Vec<(f64, bool)>,
 }
 
-#[derive(Debug)]
+#[derive(Debug, Serialize)]
 struct Report {
     humans: usize,
     goals: usize,
+    #[serde(rename = "rate_hz")]
     rate: f64,
+    #[serde(rename = "history_s")]
     history: f64,
     seconds: f64,
     hand_samples: usize,
@@ -89,8 +92,26 @@ struct Report {
     max_command_gap_ms: f64,
     watchdog_states: usize,
     states: usize,
-    /// (process, RSS at the start, at the end), MiB.
+    /// (process, RSS at the start, at the end), MiB; in JSON `{process: {start_mib, end_mib}}`.
+    #[serde(serialize_with = "rss_map")]
     rss: Vec<(String, f64, f64)>,
+}
+
+fn rss_map<S: serde::Serializer>(rss: &[(String, f64, f64)], s: S) -> Result<S::Ok, S::Error> {
+    #[derive(Serialize)]
+    struct Mib {
+        start_mib: f64,
+        end_mib: f64,
+    }
+    s.collect_map(rss.iter().map(|(name, a, b)| {
+        (
+            name,
+            Mib {
+                start_mib: *a,
+                end_mib: *b,
+            },
+        )
+    }))
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -114,20 +135,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.history >= 0.0 && args.history <= 600.0,
         "--history must be in [0, 600] s"
     );
-    let bin_dir = service_dir()?;
+    let hrc = std::env::current_exe()?;
+    let bin_dir = beside(&hrc, &SERVICES)?;
     let dir = std::env::temp_dir().join(format!("hrc-soak-{}", std::process::id()));
     std::fs::create_dir_all(&dir)?;
     let _cleanup = RemoveOnDrop(dir.clone());
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, grid_scene(args.goals))?;
-    let bus = RunBus::secure(format!("soak{}", std::process::id()).parse()?)?;
+    let bus = RunBus::secure(&hrc, format!("soak{}", std::process::id()).parse()?)?;
     super::runtime()?.block_on(soak(&args, &bin_dir, &scene, bus))
 }
 
 async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> anyhow::Result<()> {
     let keys = Keys::new(&bus.cell);
     let arm: ArmId = "wam".parse()?;
-    let session = bus.observer().await?;
+    let session = super::observer(&bus).await?;
     let record = Arc::new(Mutex::new(Record::default()));
     let _subs = observe(&session, &keys, &arm, &record).await?;
 
@@ -145,7 +167,7 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         "planner",
         &["--scene", &scene, "--algorithm", "hindsight"],
     )?;
-    wait_until(Duration::from_secs(30), || async {
+    wait_until(READY_WITHIN, || async {
         Ok(alive_services(&session, &keys, Duration::from_millis(300))
             .await?
             .len()
@@ -174,7 +196,7 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         ("arm-driver", driver),
     ];
     // The first command: everything is flowing.
-    wait_until(Duration::from_secs(30), || {
+    wait_until(READY_WITHIN, || {
         let r = record.clone();
         async move {
             Ok(!r
@@ -367,13 +389,6 @@ fn summarise(
         .iter()
         .filter(|s| s.0 >= from && s.0 < to)
         .collect();
-    let pick = |v: &[f64], q: f64| {
-        if v.is_empty() {
-            f64::NAN
-        } else {
-            percentile(v, q)
-        }
-    };
     Ok(Report {
         humans: args.humans,
         goals: args.goals,
@@ -388,8 +403,8 @@ fn summarise(
         belief_max_us: percentile(&belief_us, 1.0),
         ticks: ticks.len(),
         ticks_without_command: ticks.len() - command_us.len(),
-        command_p50_us: pick(&command_us, 0.5),
-        command_p99_us: pick(&command_us, 0.99),
+        command_p50_us: percentile(&command_us, 0.5),
+        command_p99_us: percentile(&command_us, 0.99),
         commands_per_s: in_window.len() as f64 / (to - from),
         max_command_gap_ms: max_gap * 1e3,
         watchdog_states: states.iter().filter(|s| s.1).count(),
@@ -400,34 +415,10 @@ fn summarise(
 
 fn print(args: &Args, r: &Report) {
     if args.json {
-        let rss: Vec<String> = r
-            .rss
-            .iter()
-            .map(|(n, a, b)| format!("\"{n}\":{{\"start_mib\":{a:.1},\"end_mib\":{b:.1}}}"))
-            .collect();
-        println!(
-            "{{\"humans\":{},\"goals\":{},\"rate_hz\":{},\"history_s\":{},\"seconds\":{:.1},\"hand_samples\":{},\"lost_samples\":{},\"unseen_samples\":{},\"belief_p50_us\":{:.1},\"belief_p99_us\":{:.1},\"belief_max_us\":{:.1},\"ticks\":{},\"ticks_without_command\":{},\"command_p50_us\":{:.1},\"command_p99_us\":{:.1},\"commands_per_s\":{:.1},\"max_command_gap_ms\":{:.1},\"watchdog_states\":{},\"states\":{},\"rss\":{{{}}}}}",
-            r.humans,
-            r.goals,
-            r.rate,
-            r.history,
-            r.seconds,
-            r.hand_samples,
-            r.lost_samples,
-            r.unseen_samples,
-            r.belief_p50_us,
-            r.belief_p99_us,
-            r.belief_max_us,
-            r.ticks,
-            r.ticks_without_command,
-            r.command_p50_us,
-            r.command_p99_us,
-            r.commands_per_s,
-            r.max_command_gap_ms,
-            r.watchdog_states,
-            r.states,
-            rss.join(",")
-        );
+        match serde_json::to_string(r) {
+            Ok(json) => println!("{json}"),
+            Err(e) => eprintln!("hrc soak: cannot write the report as JSON: {e}"),
+        }
         return;
     }
     println!(

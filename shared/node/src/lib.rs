@@ -24,4 +24,11 @@ pub mod wire;
 pub use args::{CommonArgs, Credentials};
 pub use clock::Clock;
 pub use session::{HealthError, Node, NodeError};
+
+/// A loopback TCP port the kernel just gave out, free again for a router to take.
+pub fn free_port() -> std::io::Result<u16> {
+    Ok(std::net::TcpListener::bind("127.0.0.1:0")?
+        .local_addr()?
+        .port())
+}
 pub use wire::{Depth, PerKey, Publisher, Received, Rejects, Subscriber};

@@ -59,7 +59,7 @@ impl TestBus {
             cell.as_str()
         ));
         crate::credentials::write(&dir).expect("credentials written");
-        let port = free_port();
+        let port = crate::free_port().expect("a free loopback port");
         let endpoint = format!("tcp/127.0.0.1:{port}");
         let mut args = CommonArgs::local(cell.clone());
         args.config = Some(ROUTER_CONFIG.into());
@@ -138,12 +138,4 @@ impl Drop for Secure {
     fn drop(&mut self) {
         let _ = std::fs::remove_dir_all(&self.dir);
     }
-}
-
-/// A loopback port nobody listens on now.
-pub fn free_port() -> u16 {
-    std::net::TcpListener::bind("127.0.0.1:0")
-        .and_then(|l| l.local_addr())
-        .map(|a| a.port())
-        .expect("a free loopback port")
 }

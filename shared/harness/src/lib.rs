@@ -1,0 +1,285 @@
+//! # hrc-harness: the cell's programs as processes
+//!
+//! What `hrc bench latency`, `hrc soak` and the end-to-end tests share when they start the router
+//! and the services as separate processes: where the binaries are, a child killed when it is
+//! dropped, a router of their own on a free loopback port (open, or with the shipped access
+//! control and fresh credentials), waiting for a condition with a bound, percentiles.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub use hrc_node::free_port;
+
+/// The service binaries, as cargo builds them beside `hrc`.
+pub const SERVICES: [&str; 4] = [
+    "hrc-perception",
+    "hrc-intent",
+    "hrc-planner",
+    "hrc-arm-driver",
+];
+
+/// How long a process started by the harness may take to be ready (its liveliness token, a router
+/// that answers). A service is ready in well under a second on an idle machine; the first start of
+/// a debug build on a loaded 2-core CI machine took several seconds. Past this, a run is broken.
+pub const READY_WITHIN: Duration = Duration::from_secs(30);
+
+/// The directory of `exe` (the `hrc` binary), which must hold every binary of `names` too.
+pub fn beside(exe: &Path, names: &[&str]) -> anyhow::Result<PathBuf> {
+    let dir = exe
+        .parent()
+        .map(Path::to_path_buf)
+        .ok_or_else(|| anyhow::anyhow!("no directory for {}", exe.display()))?;
+    for name in names {
+        anyhow::ensure!(
+            dir.join(name).exists(),
+            "{name} is not beside {} in {}: build every binary first (cargo build --release --workspace)",
+            exe.file_name()
+                .map_or("hrc".into(), |n| n.to_string_lossy()),
+            dir.display()
+        );
+    }
+    Ok(dir)
+}
+
+/// For tests: the directory of `exe`, with the binaries of `packages` built there by cargo (the
+/// same profile as the test) if any of `names` is missing.
+pub fn built_beside(exe: &Path, packages: &[&str], names: &[&str]) -> anyhow::Result<PathBuf> {
+    if beside(exe, names).is_err() {
+        let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut cmd = Command::new(cargo);
+        cmd.arg("build");
+        for p in packages {
+            cmd.args(["-p", p]);
+        }
+        let status = cmd.status()?;
+        anyhow::ensure!(status.success(), "building {packages:?} failed");
+    }
+    beside(exe, names)
+}
+
+/// Poll `ready` every 50 ms until it says so, or fail after `limit`.
+pub async fn wait_until<F, Fut>(limit: Duration, mut ready: F) -> anyhow::Result<()>
+where
+    F: FnMut() -> Fut,
+    Fut: std::future::Future<Output = anyhow::Result<bool>>,
+{
+    let started = Instant::now();
+    while !ready().await? {
+        anyhow::ensure!(
+            started.elapsed() < limit,
+            "not ready after {} s",
+            limit.as_secs()
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    Ok(())
+}
+
+/// The `q` quantile (0 to 1) of sorted values, by the nearest rank; NaN for none.
+pub fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * q.clamp(0.0, 1.0)).round() as usize]
+}
+
+/// A child process, killed when dropped, whatever happens to the code that started it.
+pub struct Proc(Child);
+
+impl Proc {
+    /// `program args`, its logs on stderr at warning level, no stdin or stdout.
+    pub fn spawn(program: &Path, args: &[&str]) -> anyhow::Result<Self> {
+        let mut cmd = Command::new(program);
+        cmd.args(args)
+            .env("RUST_LOG", "warn")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null());
+        Self::start(&mut cmd)
+    }
+
+    /// Any command, as the caller set it up.
+    pub fn start(cmd: &mut Command) -> anyhow::Result<Self> {
+        cmd.spawn()
+            .map(Proc)
+            .map_err(|e| anyhow::anyhow!("starting {:?}: {e}", cmd.get_program()))
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.0.id()
+    }
+
+    /// Resident memory now, KiB (`VmRSS` of /proc/PID/status); `None` once it has exited.
+    pub fn rss_kib(&self) -> Option<u64> {
+        let status = std::fs::read_to_string(format!("/proc/{}/status", self.pid())).ok()?;
+        status
+            .lines()
+            .find_map(|l| l.strip_prefix("VmRSS:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+    }
+
+    /// Whether it is still running.
+    pub fn running(&mut self) -> bool {
+        matches!(self.0.try_wait(), Ok(None))
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// A router of its own for a run of services as processes, on a free loopback port: open, or with
+/// the shipped access control (`deploy/zenoh/router.json5`) and fresh credentials, every process
+/// then its own authenticated client.
+pub struct RunBus {
+    pub endpoint: String,
+    pub cell: hrc_msgs::CellId,
+    /// The credentials and the router's configuration, removed with the bus; `None` when open.
+    secrets: Option<PathBuf>,
+    router: Proc,
+}
+
+/// The shipped router configuration, written beside fresh credentials for a secure run.
+const ROUTER_CONFIG: &str = include_str!("../../../deploy/zenoh/router.json5");
+
+impl RunBus {
+    /// An open router, `hrc router` of the binary `hrc`.
+    pub fn open(hrc: &Path, cell: hrc_msgs::CellId) -> anyhow::Result<Self> {
+        let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+        let router = Proc::spawn(hrc, &["router", "--listen", &endpoint])?;
+        Ok(Self {
+            endpoint,
+            cell,
+            secrets: None,
+            router,
+        })
+    }
+
+    /// A router with the shipped access control and fresh credentials.
+    pub fn secure(hrc: &Path, cell: hrc_msgs::CellId) -> anyhow::Result<Self> {
+        let dir = std::env::temp_dir().join(format!("hrc-run-{}-{cell}", std::process::id()));
+        hrc_node::credentials::write(&dir)?;
+        let config = dir.join("router.json5");
+        let started = std::fs::write(&config, ROUTER_CONFIG)
+            .map_err(anyhow::Error::from)
+            .and_then(|()| -> anyhow::Result<(String, Proc)> {
+                let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
+                let dictionary = dir.join(hrc_node::credentials::DICTIONARY);
+                let router = Proc::spawn(
+                    hrc,
+                    &[
+                        "router",
+                        "--config",
+                        &config.display().to_string(),
+                        "--listen",
+                        &endpoint,
+                        "--credentials",
+                        &dictionary.display().to_string(),
+                    ],
+                )?;
+                Ok((endpoint, router))
+            });
+        match started {
+            Ok((endpoint, router)) => Ok(Self {
+                endpoint,
+                cell,
+                secrets: Some(dir),
+                router,
+            }),
+            Err(e) => {
+                let _ = std::fs::remove_dir_all(&dir);
+                Err(e)
+            }
+        }
+    }
+
+    /// The router's process.
+    pub fn router(&mut self) -> &mut Proc {
+        &mut self.router
+    }
+
+    /// The user and password file a client of this bus authenticates with as `user`; `None` when
+    /// the bus is open.
+    pub fn credentials(&self, user: &str) -> Option<(String, PathBuf)> {
+        self.secrets.as_ref().map(|dir| {
+            (
+                user.to_owned(),
+                hrc_node::credentials::password_file(dir, user),
+            )
+        })
+    }
+
+    /// The bus flags of a service process that runs as `user` (no credentials when open).
+    pub fn service_args(&self, user: &str) -> Vec<String> {
+        let mut a: Vec<String> = [
+            "--mode",
+            "client",
+            "--connect",
+            &self.endpoint,
+            "--cell",
+            self.cell.as_str(),
+            "--cfg",
+            "connect/timeout_ms:-1",
+        ]
+        .map(str::to_owned)
+        .into();
+        if let Some((user, file)) = self.credentials(user) {
+            a.extend(["--user".to_owned(), user, "--password-file".to_owned()]);
+            a.push(file.display().to_string());
+        }
+        a
+    }
+
+    /// Start the service binary `program` on this bus as `user`, with `extra` arguments.
+    pub fn spawn(&self, program: &Path, user: &str, extra: &[&str]) -> anyhow::Result<Proc> {
+        let mut a = self.service_args(user);
+        a.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        Proc::spawn(program, &a)
+    }
+}
+
+impl Drop for RunBus {
+    fn drop(&mut self) {
+        if let Some(dir) = &self.secrets {
+            let _ = std::fs::remove_dir_all(dir);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn percentiles_by_nearest_rank() {
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 0.0), 1.0);
+        assert_eq!(percentile(&v, 0.5), 51.0);
+        assert_eq!(percentile(&v, 0.99), 99.0);
+        assert_eq!(percentile(&v, 1.0), 100.0);
+        assert!(percentile(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn a_dropped_proc_is_killed_and_a_missing_binary_is_named() {
+        let mut p = Proc::spawn(Path::new("/bin/sleep"), &["30"]).unwrap();
+        assert!(p.running());
+        let pid = p.pid();
+        assert!(p.rss_kib().is_some());
+        drop(p);
+        assert!(
+            !Path::new(&format!("/proc/{pid}")).exists() || {
+                // A zombie reaped by wait is gone; a recycled pid would not be our sleep.
+                let cmdline =
+                    std::fs::read_to_string(format!("/proc/{pid}/cmdline")).unwrap_or_default();
+                !cmdline.starts_with("/bin/sleep")
+            }
+        );
+        let err = beside(Path::new("/bin/sleep"), &["no-such-binary"]).unwrap_err();
+        assert!(err.to_string().contains("no-such-binary"), "{err}");
+    }
+}
