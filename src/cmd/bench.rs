@@ -6,7 +6,7 @@
 //!   relays in the same run ([`super::latency`]).
 
 use super::load_scene;
-use hrc_sim::study::{StudyConfig, run_study};
+use hrc_sim::study::run_study;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -23,10 +23,9 @@ pub enum Bench {
 
 #[derive(clap::Args, Debug)]
 pub struct StudyArgs {
-    #[arg(long, default_value_t = 28)]
-    participants: usize,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    pick: super::StudyPick,
+    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Repetitions of each measurement; the best is reported (the least disturbed by other work).
@@ -46,18 +45,11 @@ pub fn run(bench: Bench) -> anyhow::Result<()> {
 }
 
 fn study(args: StudyArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(
-        args.participants > 0 && args.repeat > 0,
-        "--participants and --repeat must be at least 1"
-    );
+    anyhow::ensure!(args.repeat > 0, "--repeat must be at least 1");
     let scene = load_scene(args.scene.as_deref())?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let measure = |threads: usize| -> anyhow::Result<(f64, f64)> {
-        let config = StudyConfig {
-            participants: args.participants,
-            seed: args.seed,
-            threads,
-        };
+        let config = args.pick.config(Some(threads))?;
         let mut best = f64::INFINITY;
         let mut simulated = 0.0;
         for _ in 0..args.repeat {
@@ -71,16 +63,23 @@ fn study(args: StudyArgs) -> anyhow::Result<()> {
     let (simulated, one) = measure(1)?;
     let (_, all) = measure(cores)?;
     let (rate_one, rate_all) = (simulated / one, simulated / all);
+    let participants = args.pick.participants;
     if args.json {
-        println!(
-            "{{\"participants\":{},\"simulated_s\":{simulated:.1},\"cores\":{cores},\"wall_s_one_thread\":{one:.4},\"wall_s_all_cores\":{all:.4},\"sim_s_per_wall_s_one_thread\":{rate_one:.0},\"sim_s_per_wall_s_all_cores\":{rate_all:.0},\"speedup\":{:.2}}}",
-            args.participants,
-            rate_all / rate_one
-        );
+        let report = serde_json::json!({
+            "participants": participants,
+            "simulated_s": simulated,
+            "cores": cores,
+            "wall_s_one_thread": one,
+            "wall_s_all_cores": all,
+            "sim_s_per_wall_s_one_thread": rate_one,
+            "sim_s_per_wall_s_all_cores": rate_all,
+            "speedup": rate_all / rate_one,
+        });
+        println!("{report}");
     } else {
         println!(
-            "study of {} participants: {simulated:.0} simulated s (best of {})",
-            args.participants, args.repeat
+            "study of {participants} participants: {simulated:.0} simulated s (best of {})",
+            args.repeat
         );
         println!("  1 thread:   {one:.3} s wall, {rate_one:>8.0} simulated s per wall s");
         println!(

@@ -2,18 +2,13 @@
 
 use super::load_scene;
 use hrc_sim::compare::{Variant, ablation, compare, markdown};
-use hrc_sim::study::StudyConfig;
 use std::path::PathBuf;
 
 /// What every comparison shares with `hrc study`.
 #[derive(clap::Args, Debug)]
 pub struct StudyArgs {
-    /// Simulated participants per study (the paper had 28).
-    #[arg(long, default_value_t = 28)]
-    participants: usize,
-    /// Seed of every study.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    pick: super::StudyPick,
     /// Worker threads; results do not depend on it. Default: every core.
     #[arg(long)]
     threads: Option<usize>,
@@ -60,14 +55,7 @@ pub fn run_compare(args: CompareArgs) -> anyhow::Result<()> {
 }
 
 fn print(variants: &[Variant], args: &StudyArgs, first_column: &str) -> anyhow::Result<()> {
-    anyhow::ensure!(args.participants > 0, "--participants must be at least 1");
-    let config = StudyConfig {
-        participants: args.participants,
-        seed: args.seed,
-        threads: args
-            .threads
-            .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
-    };
+    let config = args.pick.config(args.threads)?;
     eprintln!(
         "{} studies of {} participants × 3 algorithms, seed {}",
         variants.len(),

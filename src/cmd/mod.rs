@@ -157,6 +157,31 @@ async fn observer(bus: &hrc_harness::RunBus) -> anyhow::Result<zenoh::Session> {
     bus_client(&me, None).await
 }
 
+/// Which study: its size and its seed, as `hrc study`, `ablation`, `compare` and `bench study` take
+/// them.
+#[derive(clap::Args, Clone, Debug)]
+struct StudyPick {
+    /// Simulated participants (the paper had 28).
+    #[arg(long, default_value_t = 28)]
+    participants: usize,
+    /// Seed of everything random in the study.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+impl StudyPick {
+    /// The study on `threads` worker threads (every core if `None`; results do not depend on it).
+    fn config(&self, threads: Option<usize>) -> anyhow::Result<hrc_sim::study::StudyConfig> {
+        anyhow::ensure!(self.participants > 0, "--participants must be at least 1");
+        Ok(hrc_sim::study::StudyConfig {
+            participants: self.participants,
+            seed: self.seed,
+            threads: threads
+                .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
+        })
+    }
+}
+
 /// The scene from `path`, or the built-in gift-wrapping cell.
 fn load_scene(path: Option<&Path>) -> anyhow::Result<Scene> {
     match path {

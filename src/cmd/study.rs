@@ -9,12 +9,8 @@ use std::time::Instant;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Simulated participants (the paper had 28).
-    #[arg(long, default_value_t = 28)]
-    participants: usize,
-    /// Seed of everything random in the study.
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    #[command(flatten)]
+    pick: super::StudyPick,
     /// Scene file (TOML); the built-in gift-wrapping cell if absent.
     #[arg(long)]
     scene: Option<PathBuf>,
@@ -33,42 +29,21 @@ pub struct Args {
     seeds: u64,
 }
 
-impl Default for Args {
-    fn default() -> Self {
-        Self {
-            participants: 28,
-            seed: 1,
-            scene: None,
-            out: PathBuf::from("out/study"),
-            threads: None,
-            no_ssm: false,
-            seeds: 1,
-        }
-    }
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.participants > 0, "--participants must be at least 1");
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
     let mut scene = load_scene(args.scene.as_deref())?;
     if args.no_ssm {
         scene.robot.driver.ssm.enabled = false;
     }
-    let threads = args
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    let config = StudyConfig {
-        participants: args.participants,
-        seed: args.seed,
-        threads,
-    };
+    let config = args.pick.config(args.threads)?;
+    let threads = config.threads;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
     eprintln!(
         "hrc study: {} participants × 3 algorithms, seed {}, {} threads, speed and separation monitoring {}",
-        args.participants,
-        args.seed,
+        config.participants,
+        config.seed,
         threads,
         if scene.robot.driver.ssm.enabled {
             "on"
@@ -110,10 +85,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     if args.seeds > 1 {
         let mut results = vec![result];
-        let end = args.seed.checked_add(args.seeds).ok_or_else(|| {
-            anyhow::anyhow!("--seed {} plus --seeds {} overflows", args.seed, args.seeds)
+        let end = config.seed.checked_add(args.seeds).ok_or_else(|| {
+            anyhow::anyhow!(
+                "--seed {} plus --seeds {} overflows",
+                config.seed,
+                args.seeds
+            )
         })?;
-        for seed in args.seed + 1..end {
+        for seed in config.seed + 1..end {
             eprintln!("  seed {seed}");
             let config = StudyConfig {
                 seed,

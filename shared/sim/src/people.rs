@@ -228,10 +228,6 @@ impl People {
     pub fn robot_done(&self) -> bool {
         self.robot_done.is_some()
     }
-    /// The tracker's latency this trial, s.
-    pub fn tracker_latency(&self) -> f64 {
-        self.tracker.latency
-    }
 
     /// Cell time `t` as time since the first step.
     pub fn trial_time(&self, t: f64) -> f64 {

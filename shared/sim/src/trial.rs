@@ -128,9 +128,11 @@ pub fn run_trial_traced(
     let mut protective_stop_s = 0.0;
 
     let mut tick: u64 = 0;
+    // Where the tool is: computed once after the driver's ticks, used by the trace and by the next
+    // control tick (nothing moves the arm in between).
+    let mut tool = driver.tool();
     loop {
         let t = tick as f64 * sim.dt;
-        let tool = driver.tool();
 
         people.step(t, tool, Some(&driver.joints()), &mut out);
         for &(human, goal) in &out.ties {
@@ -208,9 +210,10 @@ pub fn run_trial_traced(
             }
         }
 
+        tool = driver.tool();
         trace(&TraceTick {
             t,
-            tool: driver.tool(),
+            tool,
             hands: people.hands(),
             beliefs: &beliefs,
             phase: task.phase(),
