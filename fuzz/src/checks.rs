@@ -4,7 +4,7 @@
 
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{
-    ArmCommand, BeliefMsg, ClockTick, EStopMsg, GoalSet, HandSample, Message, RobotState,
+    ArmCommand, BeliefMsg, ClockTick, EStopMsg, GoalSet, HandSample, Message, RobotState, SimTruth,
     TaskEventMsg, TrackerJson,
 };
 use hrc_msgs::{Keys, decode, encode};
@@ -42,6 +42,7 @@ pub fn any_message(data: &[u8]) {
         Some(6) => message::<TaskEventMsg>(data),
         Some(7) => message::<ClockTick>(data),
         Some(8) => message::<EStopMsg>(data),
+        Some(9) => message::<SimTruth>(data),
         _ => {
             // Wrong kinds are refused by every decoder.
             assert!(decode::<HandSample>(data).is_err());

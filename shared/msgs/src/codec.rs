@@ -152,6 +152,7 @@ mod tests {
         event: Envelope<TaskEventMsg>,
         clock: Envelope<ClockTick>,
         estop: Envelope<EStopMsg>,
+        truth: Envelope<SimTruth>,
     }
 
     fn samples() -> Samples {
@@ -243,6 +244,22 @@ mod tests {
                     reason: "op".into(),
                 },
             },
+            truth: Envelope {
+                seq: 4,
+                stamp: 6.0,
+                body: SimTruth {
+                    trial_time: 5.5,
+                    dt: 0.01,
+                    hands: vec![[0.5, 0.0, -0.25]],
+                    idle: vec![true],
+                    tool: [0.3, 0.0, 0.05],
+                    arm_distance: Some(0.25),
+                    robot_working: true,
+                    robot_done: None,
+                    human_done: Some(5.0),
+                    boxes_completed: 2,
+                },
+            },
         }
     }
 
@@ -258,6 +275,7 @@ mod tests {
             event,
             clock,
             estop,
+            truth,
         } = samples();
         let cases = [
             (hex(&encode(&hand).unwrap()), GOLDEN_HAND),
@@ -268,6 +286,7 @@ mod tests {
             (hex(&encode(&event).unwrap()), GOLDEN_EVENT),
             (hex(&encode(&clock).unwrap()), GOLDEN_CLOCK),
             (hex(&encode(&estop).unwrap()), GOLDEN_ESTOP),
+            (hex(&encode(&truth).unwrap()), GOLDEN_TRUTH),
         ];
         for (got, want) in cases {
             assert_eq!(got, want);
@@ -284,6 +303,7 @@ mod tests {
     const GOLDEN_EVENT: &str = "02060300000000000010400502683104626f7832";
     const GOLDEN_CLOCK: &str = "0207e807000000000000244000000000000024400000000000003440";
     const GOLDEN_ESTOP: &str = "020802000000000000144000026f70";
+    const GOLDEN_TRUTH: &str = "020904000000000000184000000000000016407b14ae47e17a843f01000000000000e03f0000000000000000000000000000d0bf0101333333333333d33f00000000000000009a9999999999a93f01000000000000d03f010001000000000000144002";
 
     #[test]
     fn every_sample_round_trips_and_has_its_encoding() {
@@ -296,8 +316,10 @@ mod tests {
             event,
             clock,
             estop,
+            truth,
         } = samples();
         assert_eq!(decode::<EStopMsg>(&encode(&estop).unwrap()).unwrap(), estop);
+        assert_eq!(decode::<SimTruth>(&encode(&truth).unwrap()).unwrap(), truth);
         assert_eq!(decode::<HandSample>(&encode(&hand).unwrap()).unwrap(), hand);
         assert_eq!(decode::<GoalSet>(&encode(&goals).unwrap()).unwrap(), goals);
         assert_eq!(
@@ -327,6 +349,7 @@ mod tests {
             TaskEventMsg::KIND,
             ClockTick::KIND,
             EStopMsg::KIND,
+            SimTruth::KIND,
         ];
         let mut sorted = kinds.to_vec();
         sorted.dedup();

@@ -10,6 +10,7 @@
 //! | `hrc/{cell}/robot/{arm}/cmd` | planner → arm driver | [`ArmCommand`](crate::msg::ArmCommand) |
 //! | `hrc/{cell}/robot/{arm}/estop` | any authorised client → arm driver | [`EStopMsg`](crate::msg::EStopMsg) |
 //! | `hrc/{cell}/task/events` | planner, perception → observers | [`TaskEventMsg`](crate::msg::TaskEventMsg) |
+//! | `hrc/{cell}/sim/truth` | a simulated source → recorders (ground truth for the metrics) | [`SimTruth`](crate::msg::SimTruth) |
 //! | `hrc/{cell}/clock` | the clock source → all (accelerated simulation time) | [`ClockTick`](crate::msg::ClockTick) |
 //! | `hrc/{cell}/alive/{service}/{instance}` | liveliness tokens | — |
 
@@ -34,6 +35,7 @@ pub enum Key {
     EStop(ArmId),
     TaskEvents,
     Clock,
+    SimTruth,
     Alive(Service, InstanceId),
 }
 
@@ -86,6 +88,13 @@ impl Keys {
     pub fn task_events(&self) -> String {
         format!("{}/task/events", self.prefix)
     }
+    pub fn sim_truth(&self) -> String {
+        format!("{}/sim/truth", self.prefix)
+    }
+    /// Everything of this cell (a recorder's subscription).
+    pub fn all(&self) -> String {
+        format!("{}/**", self.prefix)
+    }
     pub fn clock(&self) -> String {
         format!("{}/clock", self.prefix)
     }
@@ -115,6 +124,7 @@ impl Keys {
             ["robot", a, "estop"] => Key::EStop(a.parse().ok()?),
             ["task", "events"] => Key::TaskEvents,
             ["clock"] => Key::Clock,
+            ["sim", "truth"] => Key::SimTruth,
             ["alive", s, i] => Key::Alive(s.parse().ok()?, i.parse().ok()?),
             _ => return None,
         })
@@ -140,6 +150,7 @@ mod tests {
             (keys.robot_cmd(&a), Key::RobotCmd(a.clone())),
             (keys.task_events(), Key::TaskEvents),
             (keys.clock(), Key::Clock),
+            (keys.sim_truth(), Key::SimTruth),
             (keys.estop(&a), Key::EStop(a.clone())),
             (
                 keys.alive(Service::ArmDriver, &i),

@@ -26,6 +26,12 @@ pub enum Invalid {
     Rate(f64),
     #[error("e-stop reason of {0} bytes, more than {ESTOP_REASON_MAX}")]
     ReasonTooLong(usize),
+    #[error("{field} has {got} entries for {want}")]
+    Mismatch {
+        field: &'static str,
+        got: usize,
+        want: usize,
+    },
 }
 
 /// A message type of the wire: its kind byte, name and validation.
@@ -377,6 +383,59 @@ impl EStopMsg {
     }
 }
 message!(EStopMsg, 8, "estop");
+
+/// The simulation's ground truth after one step of the cell loop, on `hrc/{cell}/sim/truth`: what
+/// the paper's metrics take and only a simulation knows (true hands, who is idle). Recorded, it lets
+/// `hrc analyze` score a simulated trial exactly as the simulation did; a real cell never
+/// publishes it, and its recordings are scored from the tracked hands instead.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SimTruth {
+    /// Seconds since the trial's first step.
+    pub trial_time: f64,
+    /// Seconds since the previous step: 0 for the first, and for the last step sent again on stop
+    /// (with the robot's and the people's finish as known then; it adds nothing else to the metrics).
+    pub dt: f64,
+    /// The true hands, one per person in scene order.
+    pub hands: Vec<[f64; 3]>,
+    /// Per person: hands still, not working (the paper's idle).
+    pub idle: Vec<bool>,
+    /// The tool the people saw this step.
+    pub tool: [f64; 3],
+    /// The closest any hand came to any part of the arm, m (`None` before the arm reported joints).
+    pub arm_distance: Option<f64>,
+    /// The robot still had work to do at this step (idle counts only then).
+    pub robot_working: bool,
+    /// Trial time the robot finished its task, when it has.
+    pub robot_done: Option<f64>,
+    /// Trial time the people finished theirs, when they have.
+    pub human_done: Option<f64>,
+    /// Boxes both stamped and tied.
+    pub boxes_completed: u32,
+}
+
+impl SimTruth {
+    fn check(&self) -> Result<(), Invalid> {
+        finite("trial_time", &[self.trial_time])?;
+        finite("dt", &[self.dt])?;
+        finite("tool", &self.tool)?;
+        for h in &self.hands {
+            finite("hands", h)?;
+        }
+        if self.idle.len() != self.hands.len() {
+            return Err(Invalid::Mismatch {
+                field: "idle",
+                got: self.idle.len(),
+                want: self.hands.len(),
+            });
+        }
+        let opt = [self.arm_distance, self.robot_done, self.human_done];
+        finite(
+            "arm_distance, robot_done, human_done",
+            &opt.map(|x| x.unwrap_or(0.0)),
+        )
+    }
+}
+message!(SimTruth, 9, "sim-truth");
 
 /// What an external tracker publishes on `hrc/{cell}/tracker/{human}/hand`, as JSON:
 /// `{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25}`, with an optional `"confidence"` in [0, 1]

@@ -22,5 +22,6 @@ pub mod people;
 pub mod plot;
 pub mod stats;
 pub mod study;
+pub mod tap;
 pub mod track;
 pub mod trial;

@@ -18,6 +18,7 @@ use hrc_arm::wam::{Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::metrics::{Tick, TrialMetrics, TrialRecorder};
 use hrc_core::rng::Rng;
+use hrc_msgs::msg::SimTruth;
 use hrc_scene::{Scene, TrackerConfig};
 use std::collections::VecDeque;
 
@@ -165,6 +166,11 @@ pub struct People {
     last_t: Option<f64>,
     robot_done: Option<f64>,
     human_done: Option<f64>,
+    /// The last step's contribution to the metrics, for [`People::truth`].
+    last_dt: f64,
+    last_arm_distance: f64,
+    last_tool: Vec3,
+    last_robot_working: bool,
 }
 
 impl People {
@@ -203,6 +209,10 @@ impl People {
             last_t: None,
             robot_done: None,
             human_done: None,
+            last_dt: 0.0,
+            last_arm_distance: f64::INFINITY,
+            last_tool: Vec3::zeros(),
+            last_robot_working: true,
         }
     }
 
@@ -250,14 +260,35 @@ impl People {
     /// The paper's metrics so far (a trial cut off at cell time `t` counts its times up to `t`).
     pub fn metrics(&self, t: f64) -> TrialMetrics {
         let t = self.trial_time(t);
-        let done = (0..self.tied.len())
-            .filter(|&b| self.tied[b] && self.stamped[b])
-            .count();
         self.recorder.finish(
             self.robot_done.unwrap_or(t),
             self.human_done.unwrap_or(t),
-            done,
+            self.boxes_completed(),
         )
+    }
+
+    /// The ground truth of the last step, as the metrics took it, with the robot's and the
+    /// people's finish as known now. Recorded, it lets `hrc analyze` score the trial exactly as
+    /// [`People::metrics`] does.
+    pub fn truth(&self) -> SimTruth {
+        SimTruth {
+            trial_time: self.last_t.unwrap_or(0.0),
+            dt: self.last_dt,
+            hands: self.hands.iter().map(|&h| h.into()).collect(),
+            idle: self.humans.iter().map(SimHuman::is_idle).collect(),
+            tool: self.last_tool.into(),
+            arm_distance: Some(self.last_arm_distance).filter(|d| d.is_finite()),
+            robot_working: self.last_robot_working,
+            robot_done: self.robot_done,
+            human_done: self.human_done,
+            boxes_completed: self.boxes_completed() as u32,
+        }
+    }
+
+    fn boxes_completed(&self) -> usize {
+        (0..self.tied.len())
+            .filter(|&b| self.tied[b] && self.stamped[b])
+            .count()
     }
 
     /// Advance everyone to cell time `t`, the arm's tool at `tool` and its joints at `joints` (for
@@ -313,13 +344,16 @@ impl People {
         };
         let dt = self.last_t.map_or(0.0, |last| t - last);
         self.last_t = Some(t);
+        let robot_working = self.robot_done.is_none();
+        (self.last_dt, self.last_arm_distance) = (dt, arm_distance);
+        (self.last_tool, self.last_robot_working) = (tool, robot_working);
         self.recorder.record(&Tick {
             dt,
             hands: &self.hands,
             ee: tool,
             arm_distance,
             idle_humans: self.humans.iter().filter(|h| h.is_idle()).count(),
-            robot_working: self.robot_done.is_none(),
+            robot_working,
         });
 
         self.tracker.step(t, &self.hands, &mut out.samples);

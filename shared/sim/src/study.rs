@@ -10,7 +10,7 @@
 use crate::human::Participant;
 use crate::plot;
 use crate::stats::{self, Anova, MeanSd, PairedT};
-use crate::trial::{TrialError, TrialSetup, run_trial};
+use crate::trial::{TrialError, TrialOutcome, TrialSetup, run_trial};
 use hrc_core::metrics::{Metrics, TrialMetrics};
 use hrc_core::policy::PolicyKind;
 use hrc_core::rng::Rng;
@@ -72,10 +72,32 @@ pub fn run_study(
     config: &StudyConfig,
     progress: impl Fn(usize, usize) + Sync,
 ) -> Result<StudyResult, TrialError> {
+    run_study_with(scene, config, progress, |_, setup| run_trial(scene, setup))
+}
+
+/// Which trial of the study a [`run_study_with`] call runs.
+#[derive(Clone, Debug)]
+pub struct TrialInfo {
+    /// 1-based.
+    pub participant: usize,
+    /// 1-based position in the participant's sequence.
+    pub order: usize,
+    /// The population of each person at the table, `+`-joined.
+    pub population: String,
+}
+
+/// Run the study with `trial` running each trial (from worker threads): [`run_trial`], or a trial
+/// whose messages are recorded.
+pub fn run_study_with<E: From<TrialError> + Send>(
+    scene: &Scene,
+    config: &StudyConfig,
+    progress: impl Fn(usize, usize) + Sync,
+    trial: impl Fn(&TrialInfo, &TrialSetup) -> Result<TrialOutcome, E> + Sync,
+) -> Result<StudyResult, E> {
     let n = config.participants;
     let next = AtomicUsize::new(0);
     let done = AtomicUsize::new(0);
-    let results: Mutex<Vec<Result<Vec<TrialRow>, TrialError>>> = Mutex::new(Vec::with_capacity(n));
+    let results: Mutex<Vec<Result<Vec<TrialRow>, E>>> = Mutex::new(Vec::with_capacity(n));
     std::thread::scope(|s| {
         for _ in 0..config.threads.max(1).min(n.max(1)) {
             s.spawn(|| {
@@ -84,7 +106,7 @@ pub fn run_study(
                     if i >= n {
                         break;
                     }
-                    let rows = run_participant(scene, config.seed, i);
+                    let rows = run_participant(scene, config.seed, i, &trial);
                     results.lock().unwrap_or_else(|e| e.into_inner()).push(rows);
                     progress(done.fetch_add(1, Ordering::Relaxed) + 1, n);
                 }
@@ -129,27 +151,36 @@ pub fn trial_setup(scene: &Scene, seed: u64, i: usize, algorithm: PolicyKind) ->
     }
 }
 
-fn run_participant(scene: &Scene, seed: u64, i: usize) -> Result<Vec<TrialRow>, TrialError> {
+fn run_participant<E>(
+    scene: &Scene,
+    seed: u64,
+    i: usize,
+    trial: impl Fn(&TrialInfo, &TrialSetup) -> Result<TrialOutcome, E>,
+) -> Result<Vec<TrialRow>, E> {
     ORDERS[i % ORDERS.len()]
         .iter()
         .enumerate()
         .map(|(pos, &algorithm)| {
             let setup = trial_setup(scene, seed, i, algorithm);
-            let out = run_trial(scene, &setup)?;
-            let population = setup
-                .participants
-                .iter()
-                .map(|p| p.population.as_str())
-                .collect::<Vec<_>>()
-                .join("+");
-            Ok(TrialRow {
+            let info = TrialInfo {
                 participant: i + 1,
-                algorithm,
                 order: pos + 1,
+                population: setup
+                    .participants
+                    .iter()
+                    .map(|p| p.population.as_str())
+                    .collect::<Vec<_>>()
+                    .join("+"),
+            };
+            let out = trial(&info, &setup)?;
+            Ok(TrialRow {
+                participant: info.participant,
+                algorithm,
+                order: info.order,
                 completed: out.completed,
                 metrics: out.metrics,
                 sim_time: out.sim_time,
-                population,
+                population: info.population,
                 protective_stop_s: out.protective_stop_s,
             })
         })

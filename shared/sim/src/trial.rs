@@ -9,6 +9,7 @@
 
 use crate::human::Participant;
 use crate::people::{Output, People};
+use crate::tap::{NoTap, Publish, Tap};
 use hrc_arm::backend::SimWam;
 use hrc_arm::control::ArmError;
 use hrc_arm::driver::{CommandReject, Driver};
@@ -18,7 +19,7 @@ use hrc_core::policy::{self, PolicyKind};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictError};
 use hrc_core::task::{Phase, StampTask, TaskEvent};
 use hrc_msgs::msg::{ArmAction, ArmCommand};
-use hrc_msgs::{Envelope, HumanId};
+use hrc_msgs::{Envelope, HumanId, Keys};
 use hrc_scene::Scene;
 use serde::Serialize;
 use thiserror::Error;
@@ -34,6 +35,8 @@ pub enum TrialError {
     Predictor(#[from] PredictError),
     #[error("the arm driver refused the policy's command: {0}")]
     Command(#[from] CommandReject),
+    #[error("a goal's name is not a bus id")]
+    GoalId(#[from] hrc_msgs::IdError),
 }
 
 /// Something that happened in a trial, for logs and task events.
@@ -100,7 +103,33 @@ pub fn run_trial(scene: &Scene, setup: &TrialSetup) -> Result<TrialOutcome, Tria
 pub fn run_trial_traced(
     scene: &Scene,
     setup: &TrialSetup,
+    trace: impl FnMut(&TraceTick),
+) -> Result<TrialOutcome, TrialError> {
+    run_trial_with(scene, setup, trace, &Keys::new(&cell()), &mut NoTap)
+}
+
+/// Run one trial to the end, handing `tap` every message the deployed services would have put on
+/// `keys`' bus, and the simulation's ground truth after every tick.
+pub fn run_trial_tapped(
+    scene: &Scene,
+    setup: &TrialSetup,
+    keys: &Keys,
+    tap: &mut impl Tap,
+) -> Result<TrialOutcome, TrialError> {
+    run_trial_with(scene, setup, |_| {}, keys, tap)
+}
+
+/// The cell a simulated trial's messages name by default, as `hrc run` does.
+pub fn cell() -> hrc_msgs::CellId {
+    "cell1".parse().expect("a valid id")
+}
+
+fn run_trial_with<T: Tap>(
+    scene: &Scene,
+    setup: &TrialSetup,
     mut trace: impl FnMut(&TraceTick),
+    keys: &Keys,
+    tap: &mut T,
 ) -> Result<TrialOutcome, TrialError> {
     let sim = &scene.sim;
     let boxes = scene.goal_positions();
@@ -126,6 +155,12 @@ pub fn run_trial_traced(
     let mut out = Output::default();
     let mut events = Vec::new();
     let mut protective_stop_s = 0.0;
+    let mut bus = Publish::new(tap, keys.clone(), scene, people.len())?;
+    if T::ON {
+        let algorithm = setup.algorithm.name().to_owned();
+        bus.event(0.0, hrc_msgs::msg::TaskEvent::TrialStarted { algorithm });
+        bus.goal_set(0.0, people.tied(), people.stamped());
+    }
 
     let mut tick: u64 = 0;
     // Where the tool is: computed once after the driver's ticks, used by the trace and by the next
@@ -144,6 +179,12 @@ pub fn run_trial_traced(
             for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
                 belief.clone_from(pred.remove_goal(goal)?);
             }
+            if T::ON {
+                bus.tied(t, human, goal);
+            }
+        }
+        if T::ON && !out.ties.is_empty() {
+            bus.goal_set(t, people.tied(), people.stamped());
         }
         for &human in &out.done {
             events.push(Event {
@@ -160,6 +201,9 @@ pub fn run_trial_traced(
             tracked[s.human] = s.position;
             // Seen at the frame's time: a late sample goes stale sooner.
             driver.hand(&ids[s.human], s.position, s.t);
+            if T::ON {
+                bus.hand(s.t, s.human, s.position, &beliefs[s.human], people.tied());
+            }
         }
 
         // The policy, as the planner runs it.
@@ -173,6 +217,22 @@ pub fn run_trial_traced(
         };
         let (v, ev) = task.step(t, tool, who, &restrictions, policy.as_mut());
         if let Some(ev) = ev {
+            if T::ON {
+                use hrc_msgs::msg::TaskEvent as Msg;
+                let msg = match ev {
+                    TaskEvent::Committed { goal } => Msg::Committed {
+                        goal: bus.goal(goal),
+                    },
+                    TaskEvent::StampStarted { goal } => Msg::StampStarted {
+                        goal: bus.goal(goal),
+                    },
+                    TaskEvent::Stamped { goal } => Msg::Stamped {
+                        goal: bus.goal(goal),
+                    },
+                    TaskEvent::RobotDone => Msg::RobotDone,
+                };
+                bus.event(t, msg);
+            }
             events.push(Event {
                 t,
                 what: match ev {
@@ -191,18 +251,22 @@ pub fn run_trial_traced(
         }
 
         // The arm, as the driver runs it.
-        driver.command(
-            t,
-            Envelope {
-                seq: tick + 1,
-                stamp: t,
-                body: ArmCommand {
-                    action: ArmAction::Velocity(v.into()),
-                    expires: t + COMMAND_TTL,
-                    hand_seq: None,
-                },
+        let command = Envelope {
+            seq: tick + 1,
+            stamp: t,
+            body: ArmCommand {
+                action: ArmAction::Velocity(v.into()),
+                expires: t + COMMAND_TTL,
+                hand_seq: None,
             },
-        )?;
+        };
+        if T::ON {
+            bus.command(command.clone());
+            if matches!(ev, Some(TaskEvent::Stamped { .. })) {
+                bus.goal_set(t, people.tied(), people.stamped());
+            }
+        }
+        driver.command(t, command)?;
         for k in 1..=substeps {
             driver.tick(t + f64::from(k) * period, period);
             if driver.mode() == hrc_msgs::msg::ArmMode::ProtectiveStop {
@@ -211,6 +275,11 @@ pub fn run_trial_traced(
         }
 
         tool = driver.tool();
+        if T::ON {
+            // Stamped as the next tick will be: the arm as the people see it then.
+            bus.robot_state((tick + 1) as f64 * sim.dt, driver.state());
+            bus.truth(t, people.truth());
+        }
         trace(&TraceTick {
             t,
             tool,
@@ -222,6 +291,9 @@ pub fn run_trial_traced(
         tick += 1;
         let completed = people.robot_done() && people.all_tied();
         if completed || t >= sim.max_trial_time {
+            if T::ON {
+                bus.event(t, hrc_msgs::msg::TaskEvent::TrialEnded { completed });
+            }
             return Ok(TrialOutcome {
                 algorithm: setup.algorithm,
                 metrics: people.metrics(t),

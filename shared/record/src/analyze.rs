@@ -1,0 +1,436 @@
+//! The paper's metrics of a recorded trial, through the study's metrics code
+//! ([`hrc_core::metrics::TrialRecorder`]).
+//!
+//! Two ways to score, said in [`Score::scored_from`]:
+//! - **ground truth**: a simulated trial's recording holds the simulation's truth after every step
+//!   (`hrc/{cell}/sim/truth`: true hands, who is idle, the whole-arm distance). The recorder takes
+//!   exactly the ticks the simulation took, so the metrics are the simulation's, to the bit.
+//! - **tracked**: a real trial has only what travelled on the bus. One tick per robot state: the
+//!   latest tracked hand of each person, the tool and the arm's links from the state's joints; a
+//!   person is idle while their tracked hand moves slower than [`IDLE_SPEED`] (the paper's "hands
+//!   still"), counted while the robot still works and before the last box is tied. The times come
+//!   from the task events: the trial's start, the robot done, the last box tied.
+//!
+//! What cannot be computed is said, with why, in [`Score::missing`] (a recording with no robot state
+//! has no tool to measure a distance to).
+
+use hrc_arm::control::distance_to_arm;
+use hrc_arm::wam::{Joints, Wam};
+use hrc_core::Vec3;
+use hrc_core::metrics::{Metrics, Tick, TrialMetrics, TrialRecorder};
+use hrc_msgs::keys::Key;
+use hrc_msgs::msg::{ArmMode, GoalSet, HandSample, RobotState, SimTruth, TaskEvent, TaskEventMsg};
+use hrc_msgs::{CellId, Envelope, GoalId, HumanId, Keys, decode};
+use hrc_scene::Scene;
+use serde::Serialize;
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
+
+use crate::Recording;
+
+/// A tracked hand whose path over the last [`SPEED_WINDOW`] is slower than this is still (m/s):
+/// idle, when the person is not done and the robot still works. The simulated people's bow moves
+/// the hand at 3.5 to 7 cm/s and a waiting hand not at all; a tracker's noise adds its own speed
+/// (about `noise × √(2 × rate)`), so a noisy tracker under-counts idle (measured in the README).
+pub const IDLE_SPEED: f64 = 0.02;
+/// The window a hand's speed is taken over, s.
+pub const SPEED_WINDOW: f64 = 0.2;
+/// A hand not seen for this long is lost: not counted idle, s.
+pub const HAND_LOST_AFTER: f64 = 0.5;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ScoredFrom {
+    /// The simulation's ground truth, recorded beside the bus's samples.
+    GroundTruth,
+    /// The tracked hands, robot state and task events.
+    Tracked,
+}
+
+/// Metrics that cannot be computed from a recording, and why.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Missing {
+    pub metrics: Vec<&'static str>,
+    pub reason: String,
+}
+
+/// A recorded trial, scored.
+#[derive(Clone, Debug, Serialize)]
+pub struct Score {
+    /// Each metric (named as in `summary.json`), `None` where it cannot be computed.
+    pub metrics: Metrics<Option<f64>>,
+    pub missing: Vec<Missing>,
+    pub scored_from: ScoredFrom,
+    /// Every box stamped and tied.
+    pub completed: bool,
+    /// From the trial's start to its last step, s.
+    pub duration_s: f64,
+    /// Time the arm spent in a protective stop, from robot state, s.
+    pub protective_stop_s: Option<f64>,
+    /// Samples in the recording that are not valid messages of their key, per key (skipped).
+    pub invalid: BTreeMap<String, u64>,
+}
+
+impl Score {
+    /// All nine metrics, or the first reason one is missing.
+    pub fn complete(&self) -> Result<TrialMetrics, &Missing> {
+        match self.missing.first() {
+            Some(m) => Err(m),
+            None => Ok(TrialMetrics::from_array(
+                self.metrics.into_array().map(|v| v.unwrap_or(f64::NAN)),
+            )),
+        }
+    }
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Options {
+    /// Score from the ground truth when the recording has it (otherwise from the tracked hands).
+    pub ground_truth: bool,
+    /// A tracked hand slower than this is still, m/s ([`IDLE_SPEED`]).
+    pub idle_speed: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Self {
+            ground_truth: true,
+            idle_speed: IDLE_SPEED,
+        }
+    }
+}
+
+/// What the recording holds, decoded.
+#[derive(Default)]
+struct Decoded {
+    hands: Vec<(f64, HumanId, Vec3)>,
+    states: Vec<(f64, RobotState)>,
+    events: Vec<(f64, TaskEvent)>,
+    truth: Vec<SimTruth>,
+    goals: Option<GoalSet>,
+    invalid: BTreeMap<String, u64>,
+}
+
+fn decoded(rec: &Recording, keys: &Keys) -> Decoded {
+    let mut d = Decoded::default();
+    let mut arm = None;
+    for m in &rec.messages {
+        fn env<M: hrc_msgs::msg::Message>(
+            d: &mut Decoded,
+            m: &crate::read::RawMessage,
+        ) -> Option<Envelope<M>> {
+            let env = decode::<M>(&m.data).ok();
+            if env.is_none() {
+                *d.invalid.entry(m.key.clone()).or_default() += 1;
+            }
+            env
+        }
+        match keys.parse(&m.key) {
+            Some(Key::Hand(h)) => {
+                if let Some(e) = env::<HandSample>(&mut d, m) {
+                    d.hands.push((e.stamp, h, Vec3::from(e.body.position)));
+                }
+            }
+            Some(Key::RobotState(a)) => {
+                // One arm is scored: the first that reported.
+                if arm.get_or_insert_with(|| a.clone()) == &a
+                    && let Some(e) = env::<RobotState>(&mut d, m)
+                {
+                    d.states.push((e.stamp, e.body));
+                }
+            }
+            Some(Key::TaskEvents) => {
+                if let Some(e) = env::<TaskEventMsg>(&mut d, m) {
+                    d.events.push((e.stamp, e.body.event));
+                }
+            }
+            Some(Key::SimTruth) => {
+                if let Some(e) = env::<SimTruth>(&mut d, m) {
+                    d.truth.push(e.body);
+                }
+            }
+            Some(Key::Goals) => {
+                if let Some(e) = env::<GoalSet>(&mut d, m)
+                    && d.goals.is_none()
+                {
+                    d.goals = Some(e.body);
+                }
+            }
+            _ => {}
+        }
+    }
+    d
+}
+
+/// The task's course, from the events.
+struct Course {
+    start: Option<f64>,
+    robot_done: Option<f64>,
+    /// When the last box was tied.
+    human_done: Option<f64>,
+    boxes_completed: usize,
+    ended: Option<bool>,
+}
+
+fn course(d: &Decoded, goals: usize) -> Course {
+    let (mut tied, mut stamped) = (BTreeSet::<&GoalId>::new(), BTreeSet::<&GoalId>::new());
+    let mut c = Course {
+        start: None,
+        robot_done: None,
+        human_done: None,
+        boxes_completed: 0,
+        ended: None,
+    };
+    for (t, e) in &d.events {
+        match e {
+            TaskEvent::TrialStarted { .. } => {
+                c.start.get_or_insert(*t);
+            }
+            TaskEvent::Stamped { goal } => {
+                stamped.insert(goal);
+            }
+            TaskEvent::RobotDone => {
+                c.robot_done.get_or_insert(*t);
+            }
+            TaskEvent::Tied { goal, .. } => {
+                tied.insert(goal);
+                if tied.len() >= goals {
+                    c.human_done.get_or_insert(*t);
+                }
+            }
+            TaskEvent::TrialEnded { completed } => c.ended = Some(*completed),
+            TaskEvent::Committed { .. } | TaskEvent::StampStarted { .. } => {}
+        }
+    }
+    c.boxes_completed = tied.intersection(&stamped).count();
+    c
+}
+
+/// Score one recorded trial of `cell` in `scene` (its collision distance, arm and goals).
+pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) -> Score {
+    let keys = Keys::new(cell);
+    let d = decoded(rec, &keys);
+    let goals = d
+        .goals
+        .as_ref()
+        .map_or(scene.goals.len(), |g| g.goals.len());
+    let course = course(&d, goals);
+    let protective_stop_s = (!d.states.is_empty()).then(|| {
+        d.states
+            .windows(2)
+            .filter(|w| w[0].1.mode == ArmMode::ProtectiveStop)
+            .map(|w| w[1].0 - w[0].0)
+            .sum()
+    });
+    let mut score = if options.ground_truth && !d.truth.is_empty() {
+        from_truth(&d.truth, scene)
+    } else {
+        tracked(&d, scene, &course, options)
+    };
+    score.completed = course
+        .ended
+        .unwrap_or(course.robot_done.is_some() && course.human_done.is_some());
+    score.protective_stop_s = protective_stop_s;
+    score.invalid = d.invalid;
+    score
+}
+
+fn some(m: TrialMetrics) -> Metrics<Option<f64>> {
+    Metrics::from_array(m.into_array().map(Some))
+}
+
+fn from_truth(truth: &[SimTruth], scene: &Scene) -> Score {
+    let mut rec = TrialRecorder::new(scene.sim.collision_distance);
+    let mut hands = vec![];
+    for t in truth {
+        hands.clear();
+        hands.extend(t.hands.iter().map(|&h| Vec3::from(h)));
+        rec.record(&Tick {
+            dt: t.dt,
+            hands: &hands,
+            ee: Vec3::from(t.tool),
+            arm_distance: t.arm_distance.unwrap_or(f64::INFINITY),
+            idle_humans: t.idle.iter().filter(|&&i| i).count(),
+            robot_working: t.robot_working,
+        });
+    }
+    let last = truth
+        .last()
+        .expect("scored from truth only when there is some");
+    let cut = last.trial_time;
+    Score {
+        metrics: some(rec.finish(
+            last.robot_done.unwrap_or(cut),
+            last.human_done.unwrap_or(cut),
+            last.boxes_completed as usize,
+        )),
+        missing: vec![],
+        scored_from: ScoredFrom::GroundTruth,
+        completed: false,
+        duration_s: cut,
+        protective_stop_s: None,
+        invalid: BTreeMap::new(),
+    }
+}
+
+/// One person's tracked hand: its latest position and the samples of the speed window.
+struct Track {
+    window: VecDeque<(f64, Vec3)>,
+}
+
+impl Track {
+    fn push(&mut self, t: f64, p: Vec3) {
+        self.window.push_back((t, p));
+        while self
+            .window
+            .front()
+            .is_some_and(|&(t0, _)| t - t0 > SPEED_WINDOW)
+        {
+            self.window.pop_front();
+        }
+    }
+    fn latest(&self) -> Option<(f64, Vec3)> {
+        self.window.back().copied()
+    }
+    /// Still at `now`: seen lately, and its path over the window slower than `speed`.
+    fn still(&self, now: f64, speed: f64) -> bool {
+        let (Some(&(t0, _)), Some(&(t1, _))) = (self.window.front(), self.window.back()) else {
+            return false;
+        };
+        let path: f64 = (1..self.window.len())
+            .map(|i| (self.window[i].1 - self.window[i - 1].1).norm())
+            .sum();
+        now - t1 < HAND_LOST_AFTER && t1 - t0 >= 0.5 * SPEED_WINDOW && path < speed * (t1 - t0)
+    }
+}
+
+fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Score {
+    let mut missing = vec![];
+    if d.states.is_empty() {
+        missing.push(Missing {
+            metrics: vec!["collision_time_pct", "min_distance_m", "arm_min_distance_m"],
+            reason: "the recording has no robot state: where the tool and the arm were is unknown"
+                .into(),
+        });
+    }
+    if d.hands.is_empty() {
+        missing.push(Missing {
+            metrics: vec![
+                "collision_time_pct",
+                "min_distance_m",
+                "arm_min_distance_m",
+                "idle_time_s",
+                "idle_pct",
+            ],
+            reason: "the recording has no tracked hand".into(),
+        });
+    }
+    if d.events.is_empty() {
+        missing.push(Missing {
+            metrics: vec!["robot_time_s", "human_time_s", "total_time_s", "boxes_completed"],
+            reason: "the recording has no task events: when the robot and the person finished is unknown"
+                .into(),
+        });
+    }
+    let first = [
+        d.hands.first().map(|h| h.0),
+        d.states.first().map(|s| s.0),
+        d.events.first().map(|e| e.0),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(f64::INFINITY, f64::min);
+    let start = course.start.unwrap_or(first);
+    let last = [
+        d.hands.last().map(|h| h.0),
+        d.states.last().map(|s| s.0),
+        d.events.last().map(|e| e.0),
+    ]
+    .into_iter()
+    .flatten()
+    .fold(f64::NEG_INFINITY, f64::max);
+    let cut = (last - start).max(0.0);
+
+    // People in the order they first appear.
+    let mut people: Vec<&HumanId> = vec![];
+    for (_, h, _) in &d.hands {
+        if !people.contains(&h) {
+            people.push(h);
+        }
+    }
+    let mut tracks: Vec<Track> = people
+        .iter()
+        .map(|_| Track {
+            window: VecDeque::new(),
+        })
+        .collect();
+    let wam = Wam::new(scene.robot.arm.tool_length);
+    let mut rec = TrialRecorder::new(scene.sim.collision_distance);
+    let (mut next_hand, mut last_tick) = (0, None);
+    let mut hands = Vec::with_capacity(people.len());
+    let ticks: Vec<(f64, Option<&RobotState>)> = if d.states.is_empty() {
+        d.hands.iter().map(|h| (h.0, None)).collect()
+    } else {
+        d.states.iter().map(|(t, s)| (*t, Some(s))).collect()
+    };
+    for (t, state) in ticks {
+        if t < start {
+            continue;
+        }
+        while let Some((th, h, p)) = d.hands.get(next_hand)
+            && *th <= t
+        {
+            if let Some(i) = people.iter().position(|q| *q == h) {
+                tracks[i].push(*th, *p);
+            }
+            next_hand += 1;
+        }
+        hands.clear();
+        hands.extend(tracks.iter().filter_map(|k| k.latest().map(|l| l.1)));
+        let human_working = course.human_done.is_none_or(|done| t < done);
+        let idle = if human_working {
+            tracks
+                .iter()
+                .filter(|k| k.still(t, options.idle_speed))
+                .count()
+        } else {
+            0
+        };
+        let (ee, arm_distance) = match state {
+            Some(s) => {
+                let frames = wam.frames(&Joints::from(s.joints));
+                let arm = hands
+                    .iter()
+                    .map(|h| distance_to_arm(&frames, scene.robot.arm.link_radii, h))
+                    .fold(f64::INFINITY, f64::min);
+                (Vec3::from(s.tool), arm)
+            }
+            None => (Vec3::repeat(f64::INFINITY), f64::INFINITY),
+        };
+        rec.record(&Tick {
+            dt: last_tick.map_or(0.0, |l| t - l),
+            hands: &hands,
+            ee,
+            arm_distance,
+            idle_humans: idle,
+            robot_working: course.robot_done.is_none_or(|done| t < done),
+        });
+        last_tick = Some(t);
+    }
+    let m = rec.finish(
+        course.robot_done.map_or(cut, |t| t - start),
+        course.human_done.map_or(cut, |t| t - start),
+        course.boxes_completed,
+    );
+    let gone = |name: &str| missing.iter().any(|m| m.metrics.contains(&name));
+    let values = m.into_array();
+    let metrics = Metrics::from_fn(|i| Some(values[i]).filter(|_| !gone(TrialMetrics::NAMES[i])));
+    Score {
+        metrics,
+        missing,
+        scored_from: ScoredFrom::Tracked,
+        completed: false,
+        duration_s: cut,
+        protective_stop_s: None,
+        invalid: BTreeMap::new(),
+    }
+}

@@ -1,0 +1,281 @@
+//! Writing a recording: per key a raw channel and its JSON mirror, created as keys first appear;
+//! the run's metadata and its scene at the start; the recorder's own counts at the end.
+//!
+//! The file is chunked (1 MiB chunks, as the MCAP library writes them) and [`RecordWriter::flush`]
+//! closes the open chunk and flushes the file: a recorder that dies leaves a file whose every
+//! complete chunk is readable (readers scan it when the summary at the end is missing; ours does,
+//! and so does `mcap recover`). `hrc record` flushes once a second.
+
+use crate::mirror;
+use crate::schema;
+use crate::{Meta, ROLE, ROLE_JSON, ROLE_RAW};
+use hrc_msgs::Keys;
+use std::collections::{BTreeMap, HashMap};
+use std::io::{Seek, Write};
+use thiserror::Error;
+
+#[derive(Debug, Error)]
+#[error("cannot write the recording")]
+pub struct WriteError(#[from] pub mcap::McapError);
+
+impl WriteError {
+    /// The operating system's error underneath, when there is one (disk full, permission denied).
+    pub fn io(&self) -> Option<&std::io::Error> {
+        match &self.0 {
+            mcap::McapError::Io(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// One sample off the bus, as a recorder saw it.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample<'a> {
+    pub key: &'a str,
+    /// The sample's zenoh Encoding, e.g. `application/x-hrc-hand;v2`.
+    pub encoding: &'a str,
+    pub payload: &'a [u8],
+    /// When it was received, ns (UNIX time for a live recording; the cell's clock for a simulated one).
+    pub log_time: u64,
+}
+
+/// What a recorder counted; written into the file as the `hrc.recorder` metadata on finish.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Counts {
+    /// Samples written, per key.
+    pub messages: BTreeMap<String, u64>,
+    pub bytes: u64,
+    /// Samples recorded raw only: their bytes are not a valid message of their key (what a
+    /// subscriber would have refused), or the key is not one of the cell's.
+    pub not_mirrored: BTreeMap<String, u64>,
+    /// Liveliness changes written.
+    pub liveliness: u64,
+}
+
+impl Counts {
+    pub fn total(&self) -> u64 {
+        self.messages.values().sum()
+    }
+}
+
+struct Channels {
+    raw: u16,
+    json: Option<u16>,
+    raw_seq: u32,
+    json_seq: u32,
+}
+
+/// An MCAP recording being written.
+pub struct RecordWriter<W: Write + Seek> {
+    mcap: Option<mcap::Writer<W>>,
+    keys: Keys,
+    channels: HashMap<String, Channels>,
+    schemas: HashMap<&'static str, u16>,
+    liveliness: Option<(u16, u32)>,
+    counts: Counts,
+}
+
+impl<W: Write + Seek> RecordWriter<W> {
+    /// Start a recording of `meta.cell` on `out`: the header, the run's metadata and the scene.
+    pub fn new(out: W, meta: &Meta) -> Result<Self, WriteError> {
+        let mut mcap = mcap::WriteOptions::new()
+            .profile("")
+            .library(concat!("hrc ", env!("CARGO_PKG_VERSION"), "; mcap"))
+            .compression(None)
+            .create(out)?;
+        mcap.write_metadata(&mcap::records::Metadata {
+            name: crate::META_RUN.into(),
+            metadata: meta.to_map(),
+        })?;
+        if let Some(scene) = &meta.scene {
+            mcap.attach(&mcap::Attachment {
+                log_time: meta.start_ns,
+                create_time: meta.start_ns,
+                name: scene.name.clone(),
+                media_type: "application/toml".into(),
+                data: scene.text.as_bytes().into(),
+            })?;
+        }
+        // The metadata and the scene reach the disk before the first message.
+        mcap.flush()?;
+        Ok(Self {
+            mcap: Some(mcap),
+            keys: Keys::new(&meta.cell),
+            channels: HashMap::new(),
+            schemas: HashMap::new(),
+            liveliness: None,
+            counts: Counts::default(),
+        })
+    }
+
+    fn mcap(&mut self) -> &mut mcap::Writer<W> {
+        // `finish` takes `self`: the writer is there until then.
+        self.mcap
+            .as_mut()
+            .expect("a recording is open until finish")
+    }
+
+    fn schema(
+        &mut self,
+        name: &'static str,
+        schema: &serde_json::Value,
+    ) -> Result<u16, WriteError> {
+        if let Some(&id) = self.schemas.get(name) {
+            return Ok(id);
+        }
+        let data = serde_json::to_vec(schema).unwrap_or_default();
+        let id = self.mcap().add_schema(name, "jsonschema", &data)?;
+        self.schemas.insert(name, id);
+        Ok(id)
+    }
+
+    fn channels(&mut self, key: &str, encoding: &str) -> Result<&mut Channels, WriteError> {
+        if !self.channels.contains_key(key) {
+            let parsed = self.keys.parse(key);
+            let raw = self.mcap().add_channel(
+                0,
+                key,
+                encoding,
+                &BTreeMap::from([(ROLE.into(), ROLE_RAW.into())]),
+            )?;
+            let json = match parsed.as_ref().and_then(schema::for_key) {
+                Some((name, schema)) => {
+                    let schema = self.schema(name, &schema)?;
+                    Some(self.mcap().add_channel(
+                        schema,
+                        &crate::json_topic(key),
+                        "json",
+                        &BTreeMap::from([
+                            (ROLE.into(), ROLE_JSON.into()),
+                            ("hrc.key".into(), key.into()),
+                        ]),
+                    )?)
+                }
+                None => None,
+            };
+            self.channels.insert(
+                key.to_owned(),
+                Channels {
+                    raw,
+                    json,
+                    raw_seq: 0,
+                    json_seq: 0,
+                },
+            );
+        }
+        Ok(self.channels.get_mut(key).expect("inserted above"))
+    }
+
+    /// Record one sample: its raw bytes, and its JSON when they are a valid message of its key.
+    pub fn write(&mut self, s: &Sample) -> Result<(), WriteError> {
+        let json = match self.keys.parse(s.key) {
+            Some(key) => mirror::to_json(&key, s.payload).ok(),
+            None => None,
+        };
+        let ch = self.channels(s.key, s.encoding)?;
+        let (raw, raw_seq) = (ch.raw, ch.raw_seq);
+        ch.raw_seq = ch.raw_seq.wrapping_add(1);
+        let mirror = match (ch.json, &json) {
+            (Some(id), Some(_)) => {
+                ch.json_seq = ch.json_seq.wrapping_add(1);
+                Some((id, ch.json_seq - 1))
+            }
+            _ => None,
+        };
+        let header = |channel_id, sequence| mcap::records::MessageHeader {
+            channel_id,
+            sequence,
+            log_time: s.log_time,
+            publish_time: s.log_time,
+        };
+        self.mcap()
+            .write_to_known_channel(&header(raw, raw_seq), s.payload)?;
+        match (mirror, json) {
+            (Some((id, seq)), Some(json)) => {
+                self.mcap()
+                    .write_to_known_channel(&header(id, seq), json.as_bytes())?;
+            }
+            _ => {
+                *self
+                    .counts
+                    .not_mirrored
+                    .entry(s.key.to_owned())
+                    .or_default() += 1
+            }
+        }
+        *self.counts.messages.entry(s.key.to_owned()).or_default() += 1;
+        self.counts.bytes += s.payload.len() as u64;
+        Ok(())
+    }
+
+    /// A liveliness token appeared (`alive`) or went away.
+    pub fn liveliness(&mut self, key: &str, alive: bool, log_time: u64) -> Result<(), WriteError> {
+        let (id, seq) = match self.liveliness {
+            Some(ch) => ch,
+            None => {
+                let (name, schema) = schema::liveliness();
+                let schema = self.schema(name, &schema)?;
+                let topic = crate::liveliness_topic(&self.keys);
+                let id = self.mcap().add_channel(
+                    schema,
+                    &topic,
+                    "json",
+                    &BTreeMap::from([(ROLE.into(), crate::ROLE_LIVELINESS.into())]),
+                )?;
+                (id, 0)
+            }
+        };
+        self.liveliness = Some((id, seq.wrapping_add(1)));
+        let (service, instance) = match self.keys.parse(key) {
+            Some(hrc_msgs::keys::Key::Alive(s, i)) => (s.to_string(), i.to_string()),
+            _ => (String::new(), String::new()),
+        };
+        let json = serde_json::json!({
+            "key": key, "service": service, "instance": instance, "alive": alive,
+        });
+        self.mcap().write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: seq,
+                log_time,
+                publish_time: log_time,
+            },
+            json.to_string().as_bytes(),
+        )?;
+        self.counts.liveliness += 1;
+        Ok(())
+    }
+
+    /// Close the open chunk and flush the file: everything written so far survives a crash.
+    pub fn flush(&mut self) -> Result<(), WriteError> {
+        self.mcap().flush()?;
+        Ok(())
+    }
+
+    pub fn counts(&self) -> &Counts {
+        &self.counts
+    }
+
+    /// Write the recorder's counts (and `dropped`: samples the recorder's queue had to drop, per
+    /// key) as the `hrc.recorder` metadata, then the summary; give back the output.
+    pub fn finish(mut self, dropped: &BTreeMap<String, u64>) -> Result<(Counts, W), WriteError> {
+        let json = |m: &BTreeMap<String, u64>| serde_json::to_string(m).unwrap_or_default();
+        let counts = std::mem::take(&mut self.counts);
+        let metadata = BTreeMap::from([
+            ("messages".into(), counts.total().to_string()),
+            ("bytes".into(), counts.bytes.to_string()),
+            ("dropped".into(), dropped.values().sum::<u64>().to_string()),
+            ("dropped_per_key".into(), json(dropped)),
+            ("messages_per_key".into(), json(&counts.messages)),
+            ("not_mirrored_per_key".into(), json(&counts.not_mirrored)),
+            ("liveliness_changes".into(), counts.liveliness.to_string()),
+        ]);
+        let mut mcap = self.mcap.take().expect("a recording is open until finish");
+        mcap.write_metadata(&mcap::records::Metadata {
+            name: crate::META_RECORDER.into(),
+            metadata,
+        })?;
+        mcap.finish()?;
+        Ok((counts, mcap.into_inner()))
+    }
+}
