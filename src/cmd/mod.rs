@@ -1,5 +1,6 @@
 //! The subcommands, one module each.
 
+mod analyze;
 mod belief;
 mod bench;
 mod clock;
@@ -9,6 +10,8 @@ mod estop;
 mod health;
 mod latency;
 mod predict;
+mod record;
+mod replay;
 mod router;
 mod run;
 mod soak;
@@ -60,6 +63,12 @@ enum Command {
     /// Many people and goals through the services, with access control, for a bounded time:
     /// dropped samples, latency percentiles, resident memory.
     Soak(soak::Args),
+    /// Everything of one cell on the bus, into an MCAP file (raw envelopes and a JSON mirror).
+    Record(record::Args),
+    /// A recording's samples back onto the bus, in order, at their recorded spacing.
+    Replay(replay::Args),
+    /// The paper's metrics from recordings; with --study, the study's files from a manifest of them.
+    Analyze(analyze::Args),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -80,6 +89,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Health(args)) => health::run(args),
         Some(Command::Estop(args)) => estop::run(args),
         Some(Command::Soak(args)) => soak::run(args),
+        Some(Command::Record(args)) => record::run(args),
+        Some(Command::Analyze(args)) => analyze::run(args),
+        Some(Command::Replay(args)) => replay::run(args),
         Some(Command::Bench(b)) => bench::run(b),
         None => run::run(run::Args::default()),
     }

@@ -48,6 +48,10 @@ pub struct Args {
     /// Run the arm driver without speed and separation monitoring (to see what it changes).
     #[arg(long)]
     no_ssm: bool,
+    /// Record each trial into this directory (`<cell>-p<participant>-<algorithm>.mcap`), as
+    /// `hrc record` would from outside.
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
 }
 
 impl Default for Args {
@@ -61,6 +65,7 @@ impl Default for Args {
             cell: "cell1".parse().expect("valid id"),
             listen: vec![],
             no_ssm: false,
+            record: None,
         }
     }
 }
@@ -71,7 +76,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.speed > 0.0 && args.speed.is_finite(),
         "--speed must be positive"
     );
-    let scene = load_scene(args.scene.as_deref())?;
+    let mut scene = load_scene(args.scene.as_deref())?;
+    scene.robot.driver.ssm.enabled &= !args.no_ssm;
+    if let Some(dir) = &args.record {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
     let runtime = super::runtime()?;
     runtime.block_on(run_all(args, scene))
 }
@@ -154,9 +163,7 @@ async fn trial(
     // The arm driver.
     let backend = SimWam::at_home(&scene.robot.arm, scene.robot.task.home())
         .context("placing the simulated arm")?;
-    let mut config = scene.robot.driver.clone();
-    config.ssm.enabled &= !args.no_ssm;
-    let driver = Driver::new(backend, scene.robot.arm.clone(), config);
+    let driver = Driver::new(backend, scene.robot.arm.clone(), scene.robot.driver.clone());
     let node = Node::on(session.clone(), common, Service::ArmDriver).await?;
     let (a, clock, stop) = (arm.clone(), follow().await?, stopped(stop_rx.clone()));
     let driver_task = tokio::spawn(async move {
@@ -250,6 +257,10 @@ async fn trial(
         .declare_subscriber(keys.task_events())
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let recorder = match &args.record {
+        Some(dir) => Some(start_recorder(session, scene, args, algorithm, dir).await?),
+        None => None,
+    };
     let now = follow().await?;
     let source = ClockSource::new(session, &keys, args.speed, Duration::from_millis(1)).await?;
     let clock_task = tokio::spawn(source.run(stopped(stop_rx.clone())));
@@ -288,7 +299,6 @@ async fn trial(
         };
         println!("  {:7.2} s  {line}", env.stamp);
     }
-    let end = now.now();
     let wall = started.elapsed().as_secs_f64();
     stop_tx.send(true)?;
     let people = perception_task.await??;
@@ -296,5 +306,49 @@ async fn trial(
     intent_task.await??;
     driver_task.await??;
     clock_task.await??;
-    Ok((people.metrics(end), robot_done && tied >= goals, wall))
+    if let Some(recorder) = recorder {
+        let report = recorder.stop().await?;
+        println!(
+            "  recorded {} samples into {}",
+            report.counts.total(),
+            report.path.display()
+        );
+    }
+    // As of perception's last step: what a recording of the trial scores to.
+    Ok((
+        people.metrics_at_last_step(),
+        robot_done && tied >= goals,
+        wall,
+    ))
+}
+
+/// A recorder of this trial on the stack's own session.
+async fn start_recorder(
+    session: &zenoh::Session,
+    scene: &Scene,
+    args: &Args,
+    algorithm: PolicyKind,
+    dir: &std::path::Path,
+) -> anyhow::Result<super::record::LiveRecorder> {
+    let path = dir.join(format!(
+        "{}-p{}-{}.mcap",
+        args.cell,
+        args.participant,
+        algorithm.name()
+    ));
+    let mut meta = hrc_record::Meta::new(args.cell.clone(), "hrc run", super::record::now_ns());
+    meta.algorithm = Some(algorithm.name().to_owned());
+    meta.participant = Some(args.participant);
+    meta.seed = Some(args.seed);
+    meta.scene = Some(hrc_record::SceneFile {
+        name: args
+            .scene
+            .as_ref()
+            .map_or("gift-wrapping.toml (built in)".to_owned(), |p| {
+                p.display().to_string()
+            }),
+        text: scene.to_toml(),
+    });
+    meta.extra.insert("speed".into(), args.speed.to_string());
+    super::record::LiveRecorder::start(session, &args.cell, vec![], &path, &meta).await
 }

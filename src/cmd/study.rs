@@ -2,9 +2,11 @@
 
 use super::{load_scene, write_file};
 use anyhow::Context as _;
-use hrc_sim::study::{SeedSpread, StudyConfig, run_study};
+use hrc_scene::Scene;
+use hrc_sim::study::{SeedSpread, StudyConfig, StudyResult, run_study, run_study_with};
+use hrc_sim::trial::run_trial_tapped;
 use std::io::{IsTerminal as _, Write as _};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 #[derive(clap::Args, Debug)]
@@ -27,6 +29,26 @@ pub struct Args {
     /// mean across them (seeds.json); the table and files are the first seed's.
     #[arg(long, default_value_t = 1)]
     seeds: u64,
+    /// Also write every trial as a recording into this directory (one MCAP file per trial, as
+    /// `hrc record` writes them, and `manifest.csv` for `hrc analyze --study`).
+    #[arg(long, value_name = "DIR")]
+    record: Option<PathBuf>,
+}
+
+/// `summary.json`, `stats.json`, `trials.csv` and the figures of a study, into `out`: for
+/// `hrc study`, and for `hrc analyze --study` over recordings.
+pub fn write_outputs(result: &StudyResult, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let summary = serde_json::to_string_pretty(&result.summary())? + "\n";
+    let stats = serde_json::to_string_pretty(&result.analysis())? + "\n";
+    let mut written = vec![
+        write_file(out, "summary.json", &summary)?,
+        write_file(out, "stats.json", &stats)?,
+        write_file(out, "trials.csv", &result.trials_csv())?,
+    ];
+    for (name, svg) in result.figures() {
+        written.push(write_file(out, name, &svg)?);
+    }
+    Ok(written)
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -53,7 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let tty = std::io::stderr().is_terminal();
     let started = Instant::now();
-    let result = run_study(&scene, &config, |done, total| {
+    let progress = |done: usize, total: usize| {
         let mut err = std::io::stderr().lock();
         if tty {
             let _ = write!(err, "\r  participants done: {done}/{total}");
@@ -63,7 +85,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         } else if done == total || done % (total / 4).max(1) == 0 {
             let _ = writeln!(err, "  participants done: {done}/{total}");
         }
-    })?;
+    };
+    let result = match &args.record {
+        None => run_study(&scene, &config, progress)?,
+        Some(dir) => recorded_study(&scene, &config, progress, dir)?,
+    };
     let wall = started.elapsed().as_secs_f64();
     let simulated: f64 = result.rows.iter().map(|r| r.sim_time).sum();
 
@@ -73,16 +99,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         simulated / wall
     );
 
-    let summary = serde_json::to_string_pretty(&result.summary())? + "\n";
-    let stats = serde_json::to_string_pretty(&result.analysis())? + "\n";
-    let mut written = vec![
-        write_file(&args.out, "summary.json", &summary)?,
-        write_file(&args.out, "stats.json", &stats)?,
-        write_file(&args.out, "trials.csv", &result.trials_csv())?,
-    ];
-    for (name, svg) in result.figures() {
-        written.push(write_file(&args.out, name, &svg)?);
-    }
+    let mut written = write_outputs(&result, &args.out)?;
     if args.seeds > 1 {
         let mut results = vec![result];
         let end = config.seed.checked_add(args.seeds).ok_or_else(|| {
@@ -105,7 +122,64 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let json = serde_json::to_string_pretty(&spread)? + "\n";
         written.push(write_file(&args.out, "seeds.json", &json)?);
     }
+    if let Some(dir) = &args.record {
+        written.push(dir.join("manifest.csv"));
+    }
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     println!("Wrote {}.", names.join(", "));
     Ok(())
+}
+
+/// The study with every trial recorded into `dir`, and the manifest of the recordings.
+fn recorded_study(
+    scene: &Scene,
+    config: &StudyConfig,
+    progress: impl Fn(usize, usize) + Sync,
+    dir: &Path,
+) -> anyhow::Result<StudyResult> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let cell = hrc_sim::trial::cell();
+    let keys = hrc_msgs::Keys::new(&cell);
+    let start = super::record::now_ns();
+    let scene_file = hrc_record::SceneFile {
+        name: "scene.toml".into(),
+        text: scene.to_toml(),
+    };
+    let result = run_study_with(scene, config, progress, |info, setup| {
+        let name = file_name(info.participant, info.order, setup.algorithm);
+        let path = dir.join(&name);
+        let mut meta = hrc_record::Meta::new(cell.clone(), "hrc study", start);
+        meta.algorithm = Some(setup.algorithm.name().to_owned());
+        meta.participant = Some(info.participant);
+        meta.seed = Some(config.seed);
+        meta.scene = Some(scene_file.clone());
+        meta.extra = [
+            ("order", info.order.to_string()),
+            ("population", info.population.clone()),
+            ("trial_seed", setup.seed.to_string()),
+        ]
+        .map(|(k, v)| (k.to_owned(), v))
+        .into();
+        let file = std::fs::File::create(&path)
+            .with_context(|| format!("cannot create {}", path.display()))?;
+        let cannot = || format!("cannot write the recording {}", path.display());
+        let writer = hrc_record::RecordWriter::new(std::io::BufWriter::new(file), &meta)
+            .with_context(cannot)?;
+        let mut tap = hrc_record::tap::RecordTap::new(writer);
+        let outcome = run_trial_tapped(scene, setup, &keys, &mut tap)?;
+        let mut out = tap.finish().with_context(cannot)?;
+        out.flush().with_context(cannot)?;
+        Ok::<_, anyhow::Error>(outcome)
+    })?;
+    let mut manifest = String::from("participant,algorithm,order,file\n");
+    for r in &result.rows {
+        let name = file_name(r.participant, r.order, r.algorithm);
+        manifest += &format!("{},{},{},{name}\n", r.participant, r.algorithm, r.order);
+    }
+    write_file(dir, "manifest.csv", &manifest)?;
+    Ok(result)
+}
+
+fn file_name(participant: usize, order: usize, algorithm: hrc_core::policy::PolicyKind) -> String {
+    format!("p{participant:02}-{order}-{}.mcap", algorithm.name())
 }

@@ -67,6 +67,14 @@ const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
 
 /// Run the simulated people at `rate_hz` (cell time) until `stop`; returns them, with the trial's
 /// ground-truth metrics.
+fn robot_event(people: &mut sim::SimPeople, env: Option<Envelope<TaskEventMsg>>, now: f64) {
+    match env.map(|env| env.body.event) {
+        Some(TaskEvent::Stamped { goal }) => people.on_robot_event(Some(&goal), now),
+        Some(TaskEvent::RobotDone) => people.on_robot_event(None, now),
+        _ => {}
+    }
+}
+
 pub async fn run_sim(
     node: &Node,
     arm: &ArmId,
@@ -93,6 +101,9 @@ pub async fn run_sim(
         Publisher::declare(session, keys.task_events(), Qos::Event).await?;
     let mut goals: Publisher<hrc_msgs::msg::GoalSet> =
         Publisher::declare(session, keys.goals(), Qos::Latest).await?;
+    // Only a simulation knows the truth; recorders keep it to score the trial exactly.
+    let mut truth: Publisher<hrc_msgs::msg::SimTruth> =
+        Publisher::declare(session, keys.sim_truth(), Qos::Stream).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / rate_hz;
     let mut next_goals = clock.now();
@@ -110,20 +121,27 @@ pub async fn run_sim(
             _ = clock.sleep_until(ticker.due()) => SimInput::Step,
         };
         match input {
-            SimInput::Stop | SimInput::Closed => break,
+            SimInput::Stop | SimInput::Closed => {
+                // The robot's news that has arrived counts (the robot done that ended the trial),
+                // then the last step goes out again with the finish as known now; with dt = 0 it
+                // adds nothing else to the metrics.
+                while let Some(r) = robot_events.try_recv() {
+                    robot_event(&mut people, r.accept(&counters.malformed), clock.now());
+                }
+                let mut last = people.truth();
+                last.dt = 0.0;
+                truth.put(clock.now(), last).await?;
+                break;
+            }
             SimInput::State(r) => {
                 if let Some(env) = r.accept(&counters.malformed) {
                     tool = Vec3::from(env.body.tool);
                     people.set_joints(env.body.joints);
                 }
             }
-            SimInput::Event(r) => match r.accept(&counters.malformed).map(|env| env.body.event) {
-                Some(TaskEvent::Stamped { goal }) => {
-                    people.on_robot_event(Some(&goal), clock.now())
-                }
-                Some(TaskEvent::RobotDone) => people.on_robot_event(None, clock.now()),
-                _ => {}
-            },
+            SimInput::Event(r) => {
+                robot_event(&mut people, r.accept(&counters.malformed), clock.now())
+            }
             SimInput::Step => {
                 let now = ticker.due();
                 let out = people.step(now, tool);
@@ -133,6 +151,7 @@ pub async fn run_sim(
                         p.put(frame, sample).await?;
                     }
                 }
+                truth.put(now, people.truth()).await?;
                 let tied = !out.events.is_empty();
                 for event in out.events {
                     tracing::info!(?event, "person");

@@ -88,9 +88,14 @@ impl SimPeople {
         self.people.robot_done()
     }
 
-    /// The paper's metrics so far (a trial cut off at `t` counts its times up to `t`).
-    pub fn metrics(&self, t: f64) -> TrialMetrics {
-        self.people.metrics(t)
+    /// The paper's metrics as of the last step (what a recording of the trial scores to).
+    pub fn metrics_at_last_step(&self) -> TrialMetrics {
+        self.people.metrics_at_last_step()
+    }
+
+    /// The simulation's ground truth after the last step.
+    pub fn truth(&self) -> hrc_msgs::msg::SimTruth {
+        self.people.truth()
     }
 
     pub fn all_tied(&self) -> bool {

@@ -18,30 +18,7 @@ const ZENOH_PY: &str = "eclipse-zenoh==1.10.2";
 /// A virtual environment with eclipse-zenoh, made once per target directory.
 fn python() -> PathBuf {
     let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pyvenv-eclipse-zenoh-1.10.2");
-    let py = venv.join("bin/python");
-    let ready = venv.join(".ready");
-    if !ready.exists() {
-        let status = Command::new("python3")
-            .args(["-m", "venv"])
-            .arg(&venv)
-            .status()
-            .expect("python3 (with venv) must be installed for this test");
-        assert!(status.success(), "python3 -m venv failed");
-        let status = Command::new(&py)
-            .args([
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--disable-pip-version-check",
-                ZENOH_PY,
-            ])
-            .status()
-            .unwrap();
-        assert!(status.success(), "pip install {ZENOH_PY} failed");
-        std::fs::write(&ready, ZENOH_PY).unwrap();
-    }
-    py
+    hrc_harness::python_venv(&venv, &[ZENOH_PY]).unwrap()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

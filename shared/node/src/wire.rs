@@ -206,6 +206,16 @@ impl<T: Incoming> Subscriber<T> {
         let msg = T::from_sample(&sample);
         Some(Received { sample, msg })
     }
+
+    /// A sample that has already arrived, if any (what is left to handle on stop).
+    pub fn try_recv(&self) -> Option<Received<T>> {
+        let sample = match &self.inner {
+            Handler::All(s) => s.try_recv().ok()??,
+            Handler::Latest(s) => s.try_recv().ok()??,
+        };
+        let msg = T::from_sample(&sample);
+        Some(Received { sample, msg })
+    }
 }
 
 /// One publisher per key, declared the first time it is needed: a belief or a hand per person, for

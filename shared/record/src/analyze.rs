@@ -219,7 +219,8 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
             .windows(2)
             .filter(|w| w[0].1.mode == ArmMode::ProtectiveStop)
             .map(|w| w[1].0 - w[0].0)
-            .sum()
+            // From +0: an empty sum of floats is -0.
+            .fold(0.0, |a, b| a + b)
     });
     let mut score = if options.ground_truth && !d.truth.is_empty() {
         from_truth(&d.truth, scene)

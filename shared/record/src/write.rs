@@ -18,9 +18,15 @@ use thiserror::Error;
 #[error("cannot write the recording")]
 pub struct WriteError(#[from] pub mcap::McapError);
 
+impl From<std::io::Error> for WriteError {
+    fn from(e: std::io::Error) -> Self {
+        Self(mcap::McapError::Io(e))
+    }
+}
+
 impl WriteError {
     /// The operating system's error underneath, when there is one (disk full, permission denied).
-    pub fn io(&self) -> Option<&std::io::Error> {
+    pub fn io_error(&self) -> Option<&std::io::Error> {
         match &self.0 {
             mcap::McapError::Io(e) => Some(e),
             _ => None,

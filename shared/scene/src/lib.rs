@@ -193,6 +193,13 @@ impl Scene {
         Self::from_toml(&text, &origin)
     }
 
+    /// The scene as TOML, every setting spelled out: what a recording attaches, so it says which
+    /// scene ran even when flags changed the file's.
+    pub fn to_toml(&self) -> String {
+        // Every field is a number, a string, a bool or a table of them: TOML can hold them all.
+        toml::to_string(self).unwrap_or_else(|e| format!("# cannot write the scene as TOML: {e}\n"))
+    }
+
     /// Parse and validate; `origin` names the source in errors.
     pub fn from_toml(text: &str, origin: &str) -> Result<Self, SceneError> {
         let scene: Scene = toml::from_str(text).map_err(|e| SceneError::Parse {
@@ -463,7 +470,15 @@ mod tests {
         for entry in std::fs::read_dir(&dir).unwrap() {
             let path = entry.unwrap().path();
             if path.extension().is_some_and(|e| e == "toml") {
-                Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                let scene = Scene::load(&path).unwrap_or_else(|e| panic!("{e}"));
+                let again = Scene::from_toml(&scene.to_toml(), "to_toml")
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                assert_eq!(
+                    again,
+                    scene,
+                    "{} round-trips through to_toml",
+                    path.display()
+                );
                 n += 1;
             }
         }

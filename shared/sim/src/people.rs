@@ -259,12 +259,7 @@ impl People {
 
     /// The paper's metrics so far (a trial cut off at cell time `t` counts its times up to `t`).
     pub fn metrics(&self, t: f64) -> TrialMetrics {
-        let t = self.trial_time(t);
-        self.recorder.finish(
-            self.robot_done.unwrap_or(t),
-            self.human_done.unwrap_or(t),
-            self.boxes_completed(),
-        )
+        self.finish_at(self.trial_time(t))
     }
 
     /// The ground truth of the last step, as the metrics took it, with the robot's and the
@@ -289,6 +284,19 @@ impl People {
         (0..self.tied.len())
             .filter(|&b| self.tied[b] && self.stamped[b])
             .count()
+    }
+
+    /// The paper's metrics as of the last step: a trial cut off counts its times up to it.
+    pub fn metrics_at_last_step(&self) -> TrialMetrics {
+        self.finish_at(self.last_t.unwrap_or(0.0))
+    }
+
+    fn finish_at(&self, t: f64) -> TrialMetrics {
+        self.recorder.finish(
+            self.robot_done.unwrap_or(t),
+            self.human_done.unwrap_or(t),
+            self.boxes_completed(),
+        )
     }
 
     /// Advance everyone to cell time `t`, the arm's tool at `tool` and its joints at `joints` (for

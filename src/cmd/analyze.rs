@@ -1,0 +1,258 @@
+//! `hrc analyze`: the paper's metrics from recordings, with the study's metrics code; and, over a
+//! manifest of trials, the study's files and figures, as `hrc study` writes them.
+
+use anyhow::Context as _;
+use hrc_core::metrics::TrialMetrics;
+use hrc_core::policy::PolicyKind;
+use hrc_msgs::CellId;
+use hrc_record::Recording;
+use hrc_record::analyze::{Options, Score, ScoredFrom, score};
+use hrc_scene::Scene;
+use hrc_sim::study::{StudyResult, TrialRow};
+use serde::Serialize;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// Recordings to score, one trial each.
+    files: Vec<PathBuf>,
+    /// One JSON object per file (metrics named as in summary.json), instead of the table.
+    #[arg(long)]
+    json: bool,
+    /// A CSV of trials (participant,algorithm,order,file; files relative to it): write the
+    /// study's summary.json, trials.csv, stats.json and figures into --out.
+    #[arg(long, value_name = "MANIFEST", conflicts_with = "files")]
+    study: Option<PathBuf>,
+    /// Where --study writes.
+    #[arg(long, default_value = "out/analysis")]
+    out: PathBuf,
+    /// The scene to score with when a recording has none attached.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Score from the tracked hands even when a simulated recording has its ground truth.
+    #[arg(long)]
+    tracked: bool,
+    /// A tracked hand slower than this is still (idle), m/s.
+    #[arg(long, default_value_t = hrc_record::analyze::IDLE_SPEED)]
+    idle_speed: f64,
+}
+
+/// One scored recording, as `--json` prints it.
+#[derive(Serialize)]
+struct Scored {
+    file: String,
+    algorithm: Option<String>,
+    participant: Option<usize>,
+    seed: Option<u64>,
+    population: Option<String>,
+    /// The recording stops short of its end (a recorder that died): why reading stopped.
+    truncated: Option<String>,
+    /// Where the scene came from.
+    scene: String,
+    #[serde(flatten)]
+    score: Score,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.idle_speed > 0.0 && args.idle_speed.is_finite(),
+        "--idle-speed must be positive"
+    );
+    let options = Options {
+        ground_truth: !args.tracked,
+        idle_speed: args.idle_speed,
+    };
+    let fallback = super::load_scene(args.scene.as_deref())?;
+    if let Some(manifest) = &args.study {
+        return study(manifest, &args.out, &fallback, options);
+    }
+    anyhow::ensure!(
+        !args.files.is_empty(),
+        "name the recordings to score, or --study MANIFEST.csv"
+    );
+    let scored = args
+        .files
+        .iter()
+        .map(|f| scored(f, &fallback, args.scene.is_some(), options))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    if args.json {
+        for s in &scored {
+            println!("{}", serde_json::to_string(s)?);
+        }
+    } else {
+        print!("{}", table(&scored));
+    }
+    Ok(())
+}
+
+fn scored(path: &Path, fallback: &Scene, forced: bool, options: Options) -> anyhow::Result<Scored> {
+    let rec = Recording::open(path).with_context(|| format!("reading {}", path.display()))?;
+    let cell: CellId = rec
+        .meta("cell")
+        .ok_or_else(|| anyhow::anyhow!("{}: no hrc metadata naming its cell", path.display()))?
+        .parse()
+        .with_context(|| format!("{}: the cell in its metadata", path.display()))?;
+    let (scene, origin) = match rec.scene() {
+        Some((name, text)) if !forced => (
+            Scene::from_toml(text, name)
+                .with_context(|| format!("{}: its attached scene", path.display()))?,
+            format!("attached ({name})"),
+        ),
+        _ if forced => (fallback.clone(), "--scene".to_owned()),
+        _ => (
+            fallback.clone(),
+            "none attached: the built-in gift-wrapping scene".to_owned(),
+        ),
+    };
+    Ok(Scored {
+        file: path.display().to_string(),
+        algorithm: rec.meta("algorithm").map(str::to_owned),
+        participant: rec.meta("participant").and_then(|p| p.parse().ok()),
+        seed: rec.meta("seed").and_then(|p| p.parse().ok()),
+        population: rec.meta("population").map(str::to_owned),
+        truncated: rec.truncated.clone(),
+        scene: origin,
+        score: score(&rec, &cell, &scene, options),
+    })
+}
+
+/// The metrics as `hrc run` prints them, one column per recording, then what each cannot say.
+fn table(scored: &[Scored]) -> String {
+    let mut out = format!("{:<20}", "metric");
+    let name = |s: &Scored| {
+        s.algorithm.clone().unwrap_or_else(|| {
+            Path::new(&s.file)
+                .file_stem()
+                .map_or(String::new(), |n| n.to_string_lossy().into())
+        })
+    };
+    for s in scored {
+        out += &format!(" {:>17}", name(s));
+    }
+    out.push('\n');
+    for (i, metric) in TrialMetrics::NAMES.iter().enumerate() {
+        out += &format!("{metric:<20}");
+        for s in scored {
+            match s.score.metrics.into_array()[i] {
+                Some(v) => out += &format!(" {v:>17.3}"),
+                None => out += &format!(" {:>17}", "—"),
+            }
+        }
+        out.push('\n');
+    }
+    for s in scored {
+        out += &format!(
+            "\n{}: {}, scored from {}, scene {}",
+            s.file,
+            if s.score.completed {
+                "completed"
+            } else {
+                "NOT completed"
+            },
+            match s.score.scored_from {
+                ScoredFrom::GroundTruth => "the simulation's ground truth",
+                ScoredFrom::Tracked => "the tracked hands",
+            },
+            s.scene
+        );
+        if let Some(why) = &s.truncated {
+            out += &format!(
+                "\n  the file ends early (its recorder stopped without finishing it): read up to {why}"
+            );
+        }
+        for m in &s.score.missing {
+            out += &format!("\n  cannot compute {}: {}", m.metrics.join(", "), m.reason);
+        }
+        for (key, n) in &s.score.invalid {
+            out += &format!("\n  skipped {n} samples on {key} that are not valid messages");
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// `hrc analyze --study`: the manifest's trials scored, then the study's files.
+fn study(manifest: &Path, out: &Path, fallback: &Scene, options: Options) -> anyhow::Result<()> {
+    let text = std::fs::read_to_string(manifest)
+        .with_context(|| format!("cannot read {}", manifest.display()))?;
+    let dir = manifest.parent().unwrap_or(Path::new("."));
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let header = lines.next().map(|(_, h)| h.trim()).unwrap_or_default();
+    anyhow::ensure!(
+        header == "participant,algorithm,order,file",
+        "{}:1: the header must be participant,algorithm,order,file (it is {header:?})",
+        manifest.display()
+    );
+    let mut rows = vec![];
+    let mut seeds = std::collections::BTreeSet::new();
+    for (n, line) in lines {
+        let at = || format!("{}:{}", manifest.display(), n + 1);
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        let [participant, algorithm, order, file] = f[..] else {
+            anyhow::bail!("{}: 4 fields, not {}", at(), f.len());
+        };
+        let participant: usize = participant
+            .parse()
+            .with_context(|| format!("{}: participant", at()))?;
+        let algorithm: PolicyKind = algorithm
+            .parse()
+            .map_err(|e| anyhow::anyhow!("{}: algorithm: {e}", at()))?;
+        let order: usize = order.parse().with_context(|| format!("{}: order", at()))?;
+        let path = dir.join(file);
+        let s = scored(&path, fallback, false, options).with_context(at)?;
+        let metrics = s.score.complete().map_err(|m| {
+            anyhow::anyhow!(
+                "{}: {} cannot give {}: {}",
+                at(),
+                path.display(),
+                m.metrics.join(", "),
+                m.reason
+            )
+        })?;
+        seeds.insert(s.seed);
+        rows.push(TrialRow {
+            participant,
+            algorithm,
+            order,
+            completed: s.score.completed,
+            metrics,
+            sim_time: s.score.duration_s,
+            population: s.population.unwrap_or_else(|| "recorded".into()),
+            protective_stop_s: s.score.protective_stop_s.unwrap_or(0.0),
+        });
+    }
+    let participants: std::collections::BTreeSet<usize> =
+        rows.iter().map(|r| r.participant).collect();
+    for p in &participants {
+        for k in PolicyKind::ALL {
+            let n = rows
+                .iter()
+                .filter(|r| r.participant == *p && r.algorithm == k)
+                .count();
+            anyhow::ensure!(
+                n == 1,
+                "{}: participant {p} has {n} {k} trials; the within-subjects analysis needs one per algorithm",
+                manifest.display()
+            );
+        }
+    }
+    rows.sort_by_key(|r| (r.participant, r.order));
+    let result = StudyResult {
+        participants: participants.len(),
+        // The study's seed when every recording names the same one.
+        seed: match seeds.len() {
+            1 => seeds.first().copied().flatten().unwrap_or(0),
+            _ => 0,
+        },
+        rows,
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    print!("{}", result.table());
+    let written = super::study::write_outputs(&result, out)?;
+    let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
+    println!("Wrote {}.", names.join(", "));
+    Ok(())
+}
