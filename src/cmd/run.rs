@@ -157,6 +157,11 @@ async fn trial(
     let stopped = |mut rx: tokio::sync::watch::Receiver<bool>| async move {
         let _ = rx.wait_for(|s| *s).await;
     };
+    // Before any service: perception steps once as it starts.
+    let recorder = match &args.record {
+        Some(dir) => Some(start_recorder(session, scene, args, algorithm, dir).await?),
+        None => None,
+    };
     let clock_rejects = Arc::new(Rejects::new("clock tick"));
     let follow = || Clock::follow(session, &keys, clock_rejects.clone());
 
@@ -257,10 +262,6 @@ async fn trial(
         .declare_subscriber(keys.task_events())
         .await
         .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let recorder = match &args.record {
-        Some(dir) => Some(start_recorder(session, scene, args, algorithm, dir).await?),
-        None => None,
-    };
     let now = follow().await?;
     let source = ClockSource::new(session, &keys, args.speed, Duration::from_millis(1)).await?;
     let clock_task = tokio::spawn(source.run(stopped(stop_rx.clone())));

@@ -20,8 +20,8 @@ pub mod state;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg};
 use hrc_msgs::{Envelope, HumanId};
-use hrc_node::wire::Qos;
-use hrc_node::{Depth, Node, NodeError, PerKey, Received, Rejects, Subscriber};
+use hrc_node::wire::{Inbox, Qos};
+use hrc_node::{Node, NodeError, PerKey, Received, Rejects};
 use state::Intent;
 use std::future::Future;
 use std::sync::Arc;
@@ -65,6 +65,10 @@ pub fn goal_set(scene: &hrc_scene::Scene) -> Result<GoalSet, hrc_msgs::IdError> 
     GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position)))
 }
 
+/// Inputs intent holds before delivery waits: hands, goal sets and events, in arrival order.
+/// 8 people at 100 Hz fill it in over a second; intent answers each in microseconds.
+const INBOX: usize = 1024;
+
 /// Serve beliefs until `stop` resolves.
 pub async fn run(
     node: &Node,
@@ -74,12 +78,18 @@ pub async fn run(
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
     let session = &node.session;
-    let hands: Subscriber<Envelope<HandSample>> =
-        Subscriber::declare(session, keys.hands(), Depth::All).await?;
-    let goals: Subscriber<Envelope<GoalSet>> =
-        Subscriber::declare(session, keys.goals(), Depth::All).await?;
-    let events: Subscriber<Envelope<TaskEventMsg>> =
-        Subscriber::declare(session, keys.task_events(), Depth::All).await?;
+    // One queue for the three, in arrival order: a belief then depends only on what came before
+    // its hand sample, and a replayed recording gives the recorded beliefs.
+    let mut inbox = Inbox::new(INBOX);
+    inbox
+        .subscribe::<Envelope<GoalSet>>(session, keys.goals(), Input::Goals)
+        .await?;
+    inbox
+        .subscribe::<Envelope<TaskEventMsg>>(session, keys.task_events(), Input::Event)
+        .await?;
+    inbox
+        .subscribe::<Envelope<HandSample>>(session, keys.hands(), Input::Hand)
+        .await?;
     let belief_keys = keys.beliefs();
     let queries = session
         .declare_queryable(&belief_keys)
@@ -91,14 +101,13 @@ pub async fn run(
 
     tokio::pin!(stop);
     loop {
-        // Goal sets and events before hands (`biased`): a hand sample is then judged against the
-        // newest goals. There is no tick: intent answers what arrives.
+        // Stop first (`biased`), then the bus's inputs in the order they arrived: a hand sample is
+        // judged against the goals as they were when it came. Queries last. There is no tick:
+        // intent answers what arrives.
         let input = tokio::select! {
             biased;
             _ = &mut stop => Input::Stop,
-            r = goals.recv() => r.map_or(Input::Closed, Input::Goals),
-            r = events.recv() => r.map_or(Input::Closed, Input::Event),
-            r = hands.recv() => r.map_or(Input::Closed, Input::Hand),
+            i = inbox.recv() => i.unwrap_or(Input::Closed),
             q = queries.recv_async() => q.map_or(Input::Closed, Input::Query),
         };
         match input {

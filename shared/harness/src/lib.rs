@@ -122,6 +122,36 @@ impl Proc {
     pub fn running(&mut self) -> bool {
         matches!(self.0.try_wait(), Ok(None))
     }
+
+    /// Ask it to stop as Ctrl-C does (SIGINT), then wait at most `within` for it to exit.
+    pub fn interrupt(&mut self, within: Duration) -> anyhow::Result<std::process::ExitStatus> {
+        let status = Command::new("kill")
+            .args(["-INT", &self.pid().to_string()])
+            .status()?;
+        anyhow::ensure!(status.success(), "kill -INT {} failed", self.pid());
+        self.wait(within)
+    }
+
+    /// Wait at most `within` for it to exit.
+    pub fn wait(&mut self, within: Duration) -> anyhow::Result<std::process::ExitStatus> {
+        let deadline = Instant::now() + within;
+        loop {
+            if let Some(status) = self.0.try_wait()? {
+                return Ok(status);
+            }
+            anyhow::ensure!(
+                Instant::now() < deadline,
+                "process {} still runs after {within:?}",
+                self.pid()
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// Its standard error, when it was started with a pipe there.
+    pub fn stderr(&mut self) -> Option<std::process::ChildStderr> {
+        self.0.stderr.take()
+    }
 }
 
 impl Drop for Proc {
@@ -300,7 +330,13 @@ pub fn python_venv(dir: &Path, packages: &[&str]) -> anyhow::Result<PathBuf> {
         .map_err(|e| anyhow::anyhow!("python3 (with venv) is needed for this test: {e}"))?;
     anyhow::ensure!(status.success(), "python3 -m venv {} failed", dir.display());
     let status = Command::new(&py)
-        .args(["-m", "pip", "install", "--quiet", "--disable-pip-version-check"])
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+        ])
         .args(packages)
         .status()?;
     anyhow::ensure!(status.success(), "pip install {packages:?} failed");

@@ -218,6 +218,56 @@ impl<T: Incoming> Subscriber<T> {
     }
 }
 
+/// Several subscriptions feeding one FIFO queue, in the order their samples arrived: a service
+/// whose result depends on the order of different keys' samples (intent: a goal done, then a hand)
+/// handles them exactly in arrival order, so a recording replayed into it gives the same output.
+/// Separate queues polled by a biased `select!` would order them by readiness instead.
+///
+/// Bounded like zenoh's own FIFO handler: when it is full, delivery waits for the service.
+pub struct Inbox<I> {
+    tx: flume::Sender<I>,
+    rx: flume::Receiver<I>,
+    subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
+}
+
+impl<I: Send + 'static> Inbox<I> {
+    /// An inbox holding at most `capacity` inputs.
+    pub fn new(capacity: usize) -> Self {
+        let (tx, rx) = flume::bounded(capacity);
+        Self {
+            tx,
+            rx,
+            subscribers: vec![],
+        }
+    }
+
+    /// Subscribe to `key`, decoding each sample as a `T` and queueing it as `wrap` makes it.
+    pub async fn subscribe<T: Incoming + 'static>(
+        &mut self,
+        session: &zenoh::Session,
+        key: String,
+        wrap: fn(Received<T>) -> I,
+    ) -> Result<(), NodeError> {
+        let tx = self.tx.clone();
+        let sub = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample: Sample| {
+                let msg = T::from_sample(&sample);
+                // Only fails once the inbox is gone, and then nobody wants the sample.
+                let _ = tx.send(wrap(Received { sample, msg }));
+            })
+            .await
+            .map_err(NodeError::zenoh("subscribe", &key))?;
+        self.subscribers.push(sub);
+        Ok(())
+    }
+
+    /// The next input, in arrival order.
+    pub async fn recv(&self) -> Option<I> {
+        self.rx.recv_async().await.ok()
+    }
+}
+
 /// One publisher per key, declared the first time it is needed: a belief or a hand per person, for
 /// people who appear while the service runs.
 pub struct PerKey<K, M> {

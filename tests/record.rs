@@ -1,0 +1,379 @@
+//! Recording, replay and analysis, as a user runs them, checked with libraries we did not write:
+//! PyPI `mcap` (CRCs validated) and `jsonschema` read our files, an `eclipse-zenoh` subscriber
+//! receives what `hrc replay` puts, and a fresh intent service fed a replayed trial publishes the
+//! recorded beliefs, bit for bit.
+
+use hrc_harness::{Proc, RunBus};
+use hrc_record::Recording;
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+const HRC: &str = env!("CARGO_BIN_EXE_hrc");
+const PYTHON_PACKAGES: [&str; 3] = ["eclipse-zenoh==1.10.2", "mcap==1.6.0", "jsonschema==4.26.0"];
+
+fn python() -> PathBuf {
+    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pyvenv-recording");
+    hrc_harness::python_venv(&venv, &PYTHON_PACKAGES).unwrap()
+}
+
+fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/recording.py")
+}
+
+fn hrc(args: &[&str]) -> Output {
+    Command::new(HRC).args(args).output().expect("hrc runs")
+}
+
+fn ok(out: Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("hrc-record-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// One hindsight trial of `hrc run --record`, shared by the tests: its file and what it printed.
+fn recorded_run() -> &'static (PathBuf, String) {
+    static RUN: OnceLock<(PathBuf, String)> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let dir = tmp("run");
+        let stdout = ok(hrc(&[
+            "run",
+            "--algorithm",
+            "hindsight",
+            "--speed",
+            "20",
+            "--record",
+            dir.to_str().unwrap(),
+        ]));
+        (dir.join("cell1-p1-hindsight.mcap"), stdout)
+    })
+}
+
+/// The metric table `hrc run` printed: name → value.
+fn printed_metrics(stdout: &str) -> BTreeMap<String, String> {
+    stdout
+        .lines()
+        .skip_while(|l| !l.starts_with("metric "))
+        .skip(1)
+        .filter_map(|l| {
+            let mut f = l.split_whitespace();
+            Some((f.next()?.to_owned(), f.next()?.to_owned()))
+        })
+        .collect()
+}
+
+#[test]
+fn a_recorded_run_scores_to_the_metrics_the_run_printed() {
+    let (file, stdout) = recorded_run();
+    assert!(stdout.contains("recorded"), "{stdout}");
+    let printed = printed_metrics(stdout);
+    assert_eq!(printed.len(), 9, "{stdout}");
+    let json: Value =
+        serde_json::from_str(&ok(hrc(&["analyze", "--json", file.to_str().unwrap()]))).unwrap();
+    assert_eq!(json["scored_from"], "ground_truth");
+    assert_eq!(json["completed"], true);
+    assert_eq!(json["algorithm"], "hindsight");
+    for (name, value) in &printed {
+        let got = json["metrics"][name]
+            .as_f64()
+            .unwrap_or_else(|| panic!("{name}: {json}"));
+        assert_eq!(&format!("{got:.3}"), value, "{name}");
+    }
+    // The same table, as people read it.
+    let table = ok(hrc(&["analyze", file.to_str().unwrap()]));
+    for (name, value) in &printed {
+        assert!(
+            table
+                .lines()
+                .any(|l| l.starts_with(name.as_str()) && l.ends_with(value.as_str())),
+            "{name} {value}\n{table}"
+        );
+    }
+    // From the tracked hands instead: the same times and boxes, distances a tracker frame apart.
+    let tracked: Value = serde_json::from_str(&ok(hrc(&[
+        "analyze",
+        "--json",
+        "--tracked",
+        file.to_str().unwrap(),
+    ])))
+    .unwrap();
+    assert_eq!(tracked["scored_from"], "tracked");
+    assert_eq!(tracked["metrics"]["boxes_completed"], 4.0);
+    let d = |m: &str| {
+        (tracked["metrics"][m].as_f64().unwrap() - json["metrics"][m].as_f64().unwrap()).abs()
+    };
+    assert!(
+        d("robot_time_s") < 0.05 && d("human_time_s") < 0.05,
+        "{tracked}"
+    );
+    assert!(d("min_distance_m") < 0.03, "{tracked}");
+}
+
+#[test]
+fn python_mcap_reads_every_channel_schema_and_the_metadata_and_jsonschema_accepts_every_message() {
+    let (file, _) = recorded_run();
+    let out = Command::new(python())
+        .arg(script())
+        .args(["check", file.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let check: Value = serde_json::from_str(&ok(out)).unwrap();
+    let rec = Recording::open(file).unwrap();
+    let meta = &check["metadata"]["hrc"];
+    for (k, v) in [
+        ("cell", "cell1"),
+        ("algorithm", "hindsight"),
+        ("participant", "1"),
+        ("seed", "1"),
+        ("source", "hrc run"),
+    ] {
+        assert_eq!(meta[k], v, "{meta}");
+    }
+    assert!(
+        meta["wall_clock_start"].as_str().unwrap().starts_with("20"),
+        "{meta}"
+    );
+    assert_eq!(meta["hrc_version"], env!("CARGO_PKG_VERSION"));
+    assert_eq!(
+        check["attachments"].as_array().unwrap().len(),
+        1,
+        "the scene"
+    );
+    let recorder = &check["metadata"]["hrc.recorder"];
+    assert_eq!(recorder["dropped"], "0");
+    let per_key: BTreeMap<String, u64> =
+        serde_json::from_str(recorder["messages_per_key"].as_str().unwrap()).unwrap();
+    let channels = check["channels"].as_array().unwrap();
+    let channel = |topic: &str| channels.iter().find(|c| c["topic"] == topic);
+    // Every key the cell uses, raw and mirrored, as many messages as the recorder counted.
+    for key in [
+        "human/h1/hand",
+        "belief/h1",
+        "robot/wam/state",
+        "robot/wam/cmd",
+        "task/events",
+        "scene/goals",
+        "sim/truth",
+        "clock",
+    ] {
+        let key = format!("hrc/cell1/{key}");
+        let raw = channel(&key).unwrap_or_else(|| panic!("{key}: {channels:?}"));
+        let json = channel(&format!("json/{key}")).unwrap();
+        assert_eq!(raw["role"], "raw");
+        assert!(
+            raw["encoding"]
+                .as_str()
+                .unwrap()
+                .starts_with("application/x-hrc-")
+        );
+        assert_eq!(json["encoding"], "json");
+        assert!(json["schema"].as_str().unwrap().starts_with("hrc."));
+        let n = per_key[&key];
+        assert!(n > 0);
+        for c in [raw, json] {
+            assert_eq!(c["messages"], n, "{c}");
+            assert_eq!(c["read"], n, "{c}");
+        }
+        assert_eq!(
+            rec.messages.iter().filter(|m| m.key == key).count() as u64,
+            n
+        );
+    }
+    let alive = channel("liveliness/hrc/cell1/alive/**").unwrap();
+    assert!(
+        alive["messages"].as_u64().unwrap() >= 4,
+        "four services came up: {alive}"
+    );
+    let mirrored: u64 = channels
+        .iter()
+        .filter(|c| c["encoding"] == "json")
+        .map(|c| c["messages"].as_u64().unwrap())
+        .sum();
+    assert_eq!(check["validated"], mirrored);
+}
+
+/// Lines of a child's stderr, until one contains `what`.
+fn wait_for_line(p: &mut Proc, what: &str) {
+    let err = p.stderr().expect("stderr piped");
+    let mut lines = BufReader::new(err).lines();
+    loop {
+        match lines.next() {
+            Some(Ok(l)) if l.contains(what) => break,
+            Some(Ok(_)) => {}
+            _ => panic!("the process ended before saying {what:?}"),
+        }
+    }
+    // Keep draining, so the child never blocks on a full pipe.
+    std::thread::spawn(move || for _ in lines {});
+}
+
+fn recorder(bus: &RunBus, out: &Path, extra: &[&str]) -> Proc {
+    let mut cmd = Command::new(HRC);
+    cmd.args([
+        "record",
+        "--connect",
+        &bus.endpoint,
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .args(extra)
+    .stdin(Stdio::null())
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    let mut p = Proc::start(&mut cmd).unwrap();
+    wait_for_line(&mut p, "hrc record:");
+    p
+}
+
+#[test]
+fn replay_puts_the_recorded_bytes_in_order_and_a_fresh_intent_publishes_the_recorded_beliefs() {
+    let (file, _) = recorded_run();
+    let original = Recording::open(file).unwrap();
+    let dir = tmp("replay");
+    let mut bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let bin = hrc_harness::built_beside(Path::new(HRC), &["hrc-intent"], &["hrc-intent"]).unwrap();
+
+    // A fresh intent service on the router, and a recorder of what it believes.
+    let mut args: Vec<String> = bus.service_args("intent");
+    args.extend(["--scene".into(), "scenes/gift-wrapping.toml".into()]);
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let mut intent = Proc::spawn(&bin.join("hrc-intent"), &args).unwrap();
+    let beliefs = dir.join("beliefs.mcap");
+    let mut rec = recorder(&bus, &beliefs, &["--keys", "hrc/cell1/belief/**"]);
+    // Python, subscribed to what is replayed.
+    let heard = dir.join("heard.jsonl");
+    let mut py = Command::new(python());
+    py.arg(script())
+        .args([
+            "subscribe",
+            &bus.endpoint,
+            "hrc/cell1/**",
+            "3",
+            heard.to_str().unwrap(),
+        ])
+        .stdout(Stdio::piped());
+    let mut py = py.spawn().unwrap();
+    let mut ready = String::new();
+    BufReader::new(py.stdout.take().unwrap())
+        .read_line(&mut ready)
+        .unwrap();
+    assert_eq!(ready.trim(), "ready");
+    // Intent is up when `hrc health` finds its liveliness token.
+    let started = std::time::Instant::now();
+    while !hrc(&["health", "--connect", &bus.endpoint, "--service", "intent"])
+        .status
+        .success()
+    {
+        assert!(
+            started.elapsed() < hrc_harness::READY_WITHIN,
+            "intent did not come up"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+
+    let replayed = [
+        "hrc/cell1/human/**",
+        "hrc/cell1/scene/goals",
+        "hrc/cell1/task/events",
+    ];
+    let mut replay = vec![
+        "replay",
+        file.to_str().unwrap(),
+        "--connect",
+        &bus.endpoint,
+        "--speed",
+        "10",
+        "--keys",
+    ];
+    replay.extend(replayed);
+    let said = ok(hrc(&replay));
+    assert!(said.contains("replayed"), "{said}");
+    assert!(py.wait().unwrap().success());
+    assert!(rec.interrupt(Duration::from_secs(20)).unwrap().success());
+    assert!(intent.running(), "intent survived the replay");
+    assert!(bus.router().running());
+
+    // Python heard the recorded bytes of the replayed keys, in the recorded order.
+    let want: Vec<(&str, String)> = original
+        .messages
+        .iter()
+        .filter(|m| {
+            ["/human/", "/scene/goals", "/task/events"]
+                .iter()
+                .any(|k| m.key.contains(k))
+        })
+        .map(|m| {
+            (
+                m.key.as_str(),
+                m.data.iter().map(|b| format!("{b:02x}")).collect(),
+            )
+        })
+        .collect();
+    let text = std::fs::read_to_string(&heard).unwrap();
+    let got: Vec<Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let got_replayed: Vec<(&str, String)> = got
+        .iter()
+        .filter(|g| !g["key"].as_str().unwrap().contains("/belief/"))
+        .map(|g| {
+            (
+                g["key"].as_str().unwrap(),
+                g["payload"].as_str().unwrap().to_owned(),
+            )
+        })
+        .collect();
+    assert_eq!(got_replayed.len(), want.len());
+    assert!(
+        got_replayed == want,
+        "the replayed samples differ from the recorded ones, or their order does"
+    );
+    assert!(
+        got.iter()
+            .any(|g| g["encoding"] == "application/x-hrc-hand;v2"),
+        "the recorded encoding"
+    );
+
+    // The fresh intent believed what the trial's intent believed, bit for bit.
+    let fresh = Recording::open(&beliefs).unwrap();
+    let of = |r: &Recording| -> Vec<Vec<u8>> {
+        r.messages
+            .iter()
+            .filter(|m| m.key == "hrc/cell1/belief/h1")
+            .map(|m| m.data.clone())
+            .collect()
+    };
+    let (a, b) = (of(&original), of(&fresh));
+    assert!(a.len() > 1000, "{}", a.len());
+    // The trial's intent may stop before the last hand sample of the trial reaches it; the fresh
+    // one has the whole recording.
+    assert!(
+        b.len() == a.len() || b.len() == a.len() + 1,
+        "{} beliefs for {}",
+        b.len(),
+        a.len()
+    );
+    assert!(a[..] == b[..a.len()], "the beliefs differ");
+
+    // A recording with no robot state says what it cannot compute.
+    let said = ok(hrc(&["analyze", beliefs.to_str().unwrap()]));
+    assert!(
+        said.contains("cannot compute") && said.contains("no robot state"),
+        "{said}"
+    );
+}
