@@ -6,7 +6,8 @@
 mod checks;
 
 use hrc_msgs::msg::{
-    ArmCommand, BeliefMsg, ClockTick, EStopMsg, GoalSet, HandSample, RobotState, TaskEventMsg,
+    ArmCommand, BeliefMsg, ClockTick, EStopMsg, GoalSet, HandSample, RobotState, SimTruth,
+    TaskEventMsg,
 };
 use std::path::Path;
 
@@ -14,7 +15,7 @@ use std::path::Path;
 type Check = fn(&[u8]);
 
 /// Each target's name (its folder) and its check.
-const TARGETS: [(&str, Check); 13] = [
+const TARGETS: [(&str, Check); 15] = [
     ("any_message", checks::any_message),
     ("decode_hand", checks::message::<HandSample>),
     ("decode_goals", checks::message::<GoalSet>),
@@ -24,6 +25,8 @@ const TARGETS: [(&str, Check); 13] = [
     ("decode_task_event", checks::message::<TaskEventMsg>),
     ("decode_clock", checks::message::<ClockTick>),
     ("decode_estop", checks::message::<EStopMsg>),
+    ("decode_sim_truth", checks::message::<SimTruth>),
+    ("recording", checks::recording),
     ("tracker_json", checks::tracker_json),
     ("key", checks::key),
     ("track", checks::track),

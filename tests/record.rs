@@ -377,3 +377,160 @@ fn replay_puts_the_recorded_bytes_in_order_and_a_fresh_intent_publishes_the_reco
         "{said}"
     );
 }
+
+#[test]
+fn the_study_from_its_recordings_is_the_study() {
+    let (rec, study, analysis) = (tmp("study-rec"), tmp("study-out"), tmp("study-analysis"));
+    ok(hrc(&[
+        "study",
+        "--participants",
+        "3",
+        "--scene",
+        "scenes/mixed.toml",
+        "--record",
+        rec.to_str().unwrap(),
+        "--out",
+        study.to_str().unwrap(),
+    ]));
+    let manifest = rec.join("manifest.csv");
+    let text = std::fs::read_to_string(&manifest).unwrap();
+    assert_eq!(text.lines().count(), 1 + 9, "{text}");
+    ok(hrc(&[
+        "analyze",
+        "--study",
+        manifest.to_str().unwrap(),
+        "--out",
+        analysis.to_str().unwrap(),
+    ]));
+    for file in ["summary.json", "stats.json", "trials.csv"] {
+        let a = std::fs::read_to_string(study.join(file)).unwrap();
+        let b = std::fs::read_to_string(analysis.join(file)).unwrap();
+        assert_eq!(a, b, "{file}: hrc study and hrc analyze --study differ");
+    }
+    // A study recording is what a live one is, to Python too.
+    let first = text.lines().nth(1).unwrap().rsplit(',').next().unwrap();
+    let out = Command::new(python())
+        .arg(script())
+        .args(["check", rec.join(first).to_str().unwrap()])
+        .output()
+        .unwrap();
+    let check: Value = serde_json::from_str(&ok(out)).unwrap();
+    assert_eq!(check["metadata"]["hrc"]["source"], "hrc study");
+    assert!(
+        check["validated"].as_u64().unwrap() > 1000,
+        "{}",
+        check["validated"]
+    );
+
+    // A manifest that misses a trial is refused, naming the participant.
+    let short: String = text.lines().take(3).map(|l| format!("{l}\n")).collect();
+    std::fs::write(rec.join("short.csv"), short).unwrap();
+    let out = hrc(&[
+        "analyze",
+        "--study",
+        rec.join("short.csv").to_str().unwrap(),
+        "--out",
+        analysis.to_str().unwrap(),
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("participant 1 has 0"), "{err}");
+}
+
+#[test]
+fn the_recorder_joins_the_secure_bus_as_the_observer_and_says_when_it_cannot_write() {
+    let (file, _) = recorded_run();
+    let original = Recording::open(file).unwrap();
+    let dir = tmp("secure");
+    let bus = RunBus::secure(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let as_user = |user: &str| -> Vec<String> {
+        let (user, password) = bus.credentials(user).unwrap();
+        [
+            "--connect".into(),
+            bus.endpoint.clone(),
+            "--user".into(),
+            user,
+            "--password-file".into(),
+            password.display().to_string(),
+        ]
+        .into()
+    };
+    let out = dir.join("observed.mcap");
+    let observer = as_user("observer");
+    let observer: Vec<&str> = observer.iter().map(String::as_str).collect();
+    let mut rec = recorder(&bus, &out, &observer);
+    // Perception's keys, put by perception's user.
+    let perception = as_user("perception");
+    let mut replay = vec![
+        "replay",
+        file.to_str().unwrap(),
+        "--speed",
+        "20",
+        "--keys",
+        "hrc/cell1/human/**",
+        "hrc/cell1/task/events",
+    ];
+    replay.extend(perception.iter().map(String::as_str));
+    ok(hrc(&replay));
+    assert!(rec.interrupt(Duration::from_secs(20)).unwrap().success());
+    let observed = Recording::open(&out).unwrap();
+    let count = |r: &Recording, k: &str| r.messages.iter().filter(|m| m.key == k).count();
+    for key in ["hrc/cell1/human/h1/hand", "hrc/cell1/task/events"] {
+        assert_eq!(count(&observed, key), count(&original, key), "{key}");
+    }
+    assert_eq!(observed.metadata["hrc.recorder"]["dropped"], "0");
+
+    // A full disk, and a directory that is not there: clear errors.
+    for (path, says) in [
+        ("/dev/full", "No space left on device"),
+        (
+            "/nonexistent-hrc/x.mcap",
+            "cannot create /nonexistent-hrc/x.mcap",
+        ),
+    ] {
+        let mut args = vec!["record", "--out", path, "--seconds", "1"];
+        args.extend(observer.iter().copied());
+        let out = hrc(&args);
+        assert!(!out.status.success(), "{path}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(says), "{path}: {err}");
+    }
+}
+
+#[test]
+fn a_killed_recorder_leaves_a_file_readable_to_its_last_flush() {
+    let (file, _) = recorded_run();
+    let dir = tmp("killed");
+    let bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let out = dir.join("killed.mcap");
+    let rec = recorder(&bus, &out, &[]);
+    let mut replay = Proc::spawn(
+        Path::new(HRC),
+        &[
+            "replay",
+            file.to_str().unwrap(),
+            "--connect",
+            &bus.endpoint,
+            "--speed",
+            "10",
+        ],
+    )
+    .unwrap();
+    // Three flushes' worth, then SIGKILL: no chance to finish the file.
+    std::thread::sleep(Duration::from_millis(3500));
+    drop(rec);
+    assert!(replay.running(), "the replay outlives the recorder");
+    let cut = Recording::open(&out).unwrap();
+    assert!(
+        cut.truncated.is_some(),
+        "a killed recorder's file has no end"
+    );
+    assert!(
+        cut.messages.len() > 1000,
+        "{} messages survived",
+        cut.messages.len()
+    );
+    assert!(cut.metadata.contains_key("hrc") && !cut.metadata.contains_key("hrc.recorder"));
+    let said = ok(hrc(&["analyze", out.to_str().unwrap()]));
+    assert!(said.contains("the file ends early"), "{said}");
+}

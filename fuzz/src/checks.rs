@@ -79,6 +79,7 @@ pub fn key(data: &[u8]) {
         Key::EStop(a) => keys.estop(a),
         Key::TaskEvents => keys.task_events(),
         Key::Clock => keys.clock(),
+        Key::SimTruth => keys.sim_truth(),
         Key::Alive(s, i) => keys.alive(*s, i),
     };
     assert_eq!(rendered, text, "{k:?}");
@@ -124,4 +125,17 @@ pub fn scene(data: &[u8]) {
     let _ = scene.restriction_set();
     let _ = scene.attractor();
     let _ = hrc_core::predict::GoalPredictor::new(scene.predictor.clone(), goals);
+}
+
+/// A recording, whole or cut anywhere: read without a panic, and a read one scores without one.
+pub fn recording(data: &[u8]) {
+    let Ok(rec) = hrc_record::Recording::from_bytes(data) else {
+        return;
+    };
+    let scene = hrc_scene::Scene::default();
+    let cell = "cell1".parse().expect("a valid cell");
+    let score = hrc_record::analyze::score(&rec, &cell, &scene, Default::default());
+    for v in score.metrics.into_array().into_iter().flatten() {
+        assert!(!v.is_nan(), "{score:?}");
+    }
 }

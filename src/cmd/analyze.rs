@@ -157,7 +157,7 @@ fn table(scored: &[Scored]) -> String {
         );
         if let Some(why) = &s.truncated {
             out += &format!(
-                "\n  the file ends early (its recorder stopped without finishing it): read up to {why}"
+                "\n  the file ends early, {why}: its recorder stopped without finishing it; what it holds is scored"
             );
         }
         for m in &s.score.missing {

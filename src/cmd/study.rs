@@ -82,7 +82,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             if done == total {
                 let _ = writeln!(err);
             }
-        } else if done == total || done % (total / 4).max(1) == 0 {
+        } else if done == total || done.is_multiple_of((total / 4).max(1)) {
             let _ = writeln!(err, "  participants done: {done}/{total}");
         }
     };

@@ -280,6 +280,36 @@ impl Drop for RunBus {
     }
 }
 
+/// For tests that check our output with libraries we did not write: a Python virtual environment
+/// in `dir` with `packages` (pinned PyPI requirements) installed, made once; its interpreter.
+pub fn python_venv(dir: &Path, packages: &[&str]) -> anyhow::Result<PathBuf> {
+    let py = dir.join("bin/python");
+    let ready = dir.join(".ready");
+    let want = packages.join("\n");
+    if std::fs::read_to_string(&ready).is_ok_and(|have| have == want) {
+        return Ok(py);
+    }
+    let status = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(dir)
+        .status()
+        .map_err(|e| anyhow::anyhow!("python3 (with venv) is needed for this test: {e}"))?;
+    anyhow::ensure!(status.success(), "python3 -m venv {} failed", dir.display());
+    let status = Command::new(&py)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--disable-pip-version-check",
+        ])
+        .args(packages)
+        .status()?;
+    anyhow::ensure!(status.success(), "pip install {packages:?} failed");
+    std::fs::write(&ready, want)?;
+    Ok(py)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -312,34 +342,4 @@ mod tests {
         let err = beside(Path::new("/bin/sleep"), &["no-such-binary"]).unwrap_err();
         assert!(err.to_string().contains("no-such-binary"), "{err}");
     }
-}
-
-/// For tests that check our output with libraries we did not write: a Python virtual environment
-/// in `dir` with `packages` (pinned PyPI requirements) installed, made once; its interpreter.
-pub fn python_venv(dir: &Path, packages: &[&str]) -> anyhow::Result<PathBuf> {
-    let py = dir.join("bin/python");
-    let ready = dir.join(".ready");
-    let want = packages.join("\n");
-    if std::fs::read_to_string(&ready).is_ok_and(|have| have == want) {
-        return Ok(py);
-    }
-    let status = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(dir)
-        .status()
-        .map_err(|e| anyhow::anyhow!("python3 (with venv) is needed for this test: {e}"))?;
-    anyhow::ensure!(status.success(), "python3 -m venv {} failed", dir.display());
-    let status = Command::new(&py)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-        ])
-        .args(packages)
-        .status()?;
-    anyhow::ensure!(status.success(), "pip install {packages:?} failed");
-    std::fs::write(&ready, want)?;
-    Ok(py)
 }

@@ -2,8 +2,8 @@
 //! complete record (every chunk the recorder flushed).
 
 use crate::{META_RUN, ROLE, ROLE_LIVELINESS, ROLE_RAW};
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 use thiserror::Error;
@@ -76,19 +76,18 @@ impl Recording {
     }
 
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, ReadError> {
-        let options = Options::IgnoreEndMagic | Options::ValidateChunkCrcs;
-        let records =
-            ChunkFlattener::new_with_options(bytes, options).map_err(ReadError::NotMcap)?;
+        let records = Records::new(bytes);
         let mut rec = Recording::default();
         let mut channels: HashMap<u16, Role> = HashMap::new();
         let mut first = true;
+        let mut ended = false;
         for r in records {
             let r = match r {
                 Ok(r) => r,
                 // Not even a header: not MCAP at all.
                 Err(e) if first => return Err(ReadError::NotMcap(e)),
                 Err(e) => {
-                    rec.truncated = Some(e.to_string());
+                    rec.truncated = Some(format!("it is cut mid-record ({e})"));
                     break;
                 }
             };
@@ -133,9 +132,15 @@ impl Recording {
                     });
                 }
                 // The summary repeats the data section's records; nothing after it is new.
-                Record::DataEnd(_) => break,
+                Record::DataEnd(_) => {
+                    ended = true;
+                    break;
+                }
                 _ => {}
             }
+        }
+        if !ended && rec.truncated.is_none() {
+            rec.truncated = Some("it has no end of data".into());
         }
         Ok(rec)
     }
@@ -151,5 +156,129 @@ impl Recording {
             .iter()
             .find(|a| a.media_type == "application/toml")
             .and_then(|a| Some((a.name.as_str(), std::str::from_utf8(&a.data).ok()?)))
+    }
+}
+
+/// Every record of a file, chunks unpacked and their CRCs checked, up to the first error. The
+/// library reads the file's records, bounded by the file's length; the records inside a chunk are
+/// read here, bounded by the chunk's. (The library's own chunk reading trusts a length inside a
+/// chunk, and its arithmetic overflows on a corrupt one: found by `fuzz/run.sh`.)
+struct Records<'a> {
+    buf: &'a [u8],
+    reader: LinearReader,
+    inner: std::collections::VecDeque<Record<'static>>,
+}
+
+impl<'a> Records<'a> {
+    fn new(buf: &'a [u8]) -> Self {
+        let options = LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_emit_chunks(true)
+            .with_record_length_limit(buf.len());
+        Self {
+            buf,
+            reader: LinearReader::new_with_options(options),
+            inner: Default::default(),
+        }
+    }
+}
+
+fn corrupt(what: &str) -> mcap::McapError {
+    mcap::McapError::Io(std::io::Error::new(
+        std::io::ErrorKind::InvalidData,
+        what.to_owned(),
+    ))
+}
+
+/// One record, parsed by the library once its layout is known to fit its body. (The library
+/// slices an attachment's body before checking its length: found by `fuzz/run.sh`.)
+fn parse(opcode: u8, body: &[u8]) -> Result<Record<'static>, mcap::McapError> {
+    if opcode == mcap::records::op::ATTACHMENT {
+        // log time, create time, name, media type, data length, data, CRC.
+        let mut at = 16;
+        for _ in 0..2 {
+            let n = body
+                .get(at..at + 4)
+                .map(|b| u32::from_le_bytes(b.try_into().expect("four bytes")) as usize)
+                .ok_or_else(|| corrupt("an attachment cut short"))?;
+            at = at
+                .checked_add(4 + n)
+                .ok_or_else(|| corrupt("an attachment cut short"))?;
+        }
+        if body.len() < at.saturating_add(8 + 4) {
+            return Err(corrupt("an attachment cut short"));
+        }
+    }
+    Ok(mcap::parse_record(opcode, body)?.into_owned())
+}
+
+/// The records of an uncompressed chunk.
+fn unchunk(
+    header: &mcap::records::ChunkHeader,
+    mut data: &[u8],
+) -> Result<Vec<Record<'static>>, mcap::McapError> {
+    if !header.compression.is_empty() {
+        return Err(corrupt(&format!(
+            "a {} chunk: hrc reads uncompressed recordings (recompress with `mcap compress --compression none`)",
+            header.compression
+        )));
+    }
+    if header.uncompressed_crc != 0 && crc32fast::hash(data) != header.uncompressed_crc {
+        return Err(corrupt("a chunk whose CRC does not match"));
+    }
+    let mut out = vec![];
+    while !data.is_empty() {
+        // A record: opcode (1 byte), length (8 bytes, little-endian), body.
+        let head = data
+            .get(..9)
+            .ok_or_else(|| corrupt("a chunk cut mid-record"))?;
+        let (opcode, len) = (
+            head[0],
+            u64::from_le_bytes(head[1..].try_into().expect("eight bytes")),
+        );
+        let body = usize::try_from(len)
+            .ok()
+            .and_then(|n| data.get(9..9usize.checked_add(n)?))
+            .ok_or_else(|| corrupt("a record longer than its chunk"))?;
+        out.push(parse(opcode, body)?);
+        data = &data[9 + body.len()..];
+    }
+    Ok(out)
+}
+
+impl Iterator for Records<'_> {
+    type Item = Result<Record<'static>, mcap::McapError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(r) = self.inner.pop_front() {
+            return Some(Ok(r));
+        }
+        while let Some(event) = self.reader.next_event() {
+            match event {
+                Ok(LinearReadEvent::ReadRequest(need)) => {
+                    let n = need.min(self.buf.len());
+                    self.reader.insert(n).copy_from_slice(&self.buf[..n]);
+                    self.reader.notify_read(n);
+                    self.buf = &self.buf[n..];
+                }
+                Ok(LinearReadEvent::Record { data, opcode }) => {
+                    return Some(match parse(opcode, data) {
+                        Ok(Record::Chunk { header, data }) => match unchunk(&header, &data) {
+                            Ok(records) => {
+                                self.inner.extend(records);
+                                match self.inner.pop_front() {
+                                    Some(r) => Ok(r),
+                                    None => continue,
+                                }
+                            }
+                            Err(e) => Err(e),
+                        },
+                        other => other,
+                    });
+                }
+                Err(e) => return Some(Err(e)),
+            }
+        }
+        None
     }
 }
