@@ -206,37 +206,8 @@ fn python_mcap_reads_every_channel_schema_and_the_metadata_and_jsonschema_accept
     assert_eq!(check["validated"], mirrored);
 }
 
-/// Lines of a child's stderr, until one contains `what`.
-fn wait_for_line(p: &mut Proc, what: &str) {
-    let err = p.stderr().expect("stderr piped");
-    let mut lines = BufReader::new(err).lines();
-    loop {
-        match lines.next() {
-            Some(Ok(l)) if l.contains(what) => break,
-            Some(Ok(_)) => {}
-            _ => panic!("the process ended before saying {what:?}"),
-        }
-    }
-    // Keep draining, so the child never blocks on a full pipe.
-    std::thread::spawn(move || for _ in lines {});
-}
-
 fn recorder(bus: &RunBus, out: &Path, extra: &[&str]) -> Proc {
-    let mut cmd = Command::new(HRC);
-    cmd.args([
-        "record",
-        "--connect",
-        &bus.endpoint,
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .args(extra)
-    .stdin(Stdio::null())
-    .stdout(Stdio::null())
-    .stderr(Stdio::piped());
-    let mut p = Proc::start(&mut cmd).unwrap();
-    wait_for_line(&mut p, "hrc record:");
-    p
+    bus.recorder(Path::new(HRC), out, extra).unwrap()
 }
 
 #[test]
@@ -458,7 +429,7 @@ fn the_recorder_joins_the_secure_bus_as_the_observer_and_says_when_it_cannot_wri
     let out = dir.join("observed.mcap");
     let observer = as_user("observer");
     let observer: Vec<&str> = observer.iter().map(String::as_str).collect();
-    let mut rec = recorder(&bus, &out, &observer);
+    let mut rec = recorder(&bus, &out, &[]);
     // Perception's keys, put by perception's user.
     let perception = as_user("perception");
     let mut replay = vec![

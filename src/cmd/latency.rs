@@ -42,6 +42,10 @@ pub struct LatencyArgs {
     /// authenticated, and compare.
     #[arg(long)]
     secure: bool,
+    /// Also run the services a second time with `hrc record` attached to their router, and
+    /// compare: what recording costs the bus.
+    #[arg(long)]
+    record: bool,
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
@@ -102,18 +106,39 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         true => Some(RunBus::secure(&hrc, format!("bench-acl{pid}").parse()?)?),
         false => None,
     };
+    let recorded = match args.record {
+        true => Some(RunBus::open(&hrc, format!("bench-rec{pid}").parse()?)?),
+        false => None,
+    };
     super::runtime()?.block_on(async {
         let session = super::observer(&open).await?;
         let raw = raw_phase(&session, &open.endpoint, &args).await?;
-        let services = services_phase(&session, &bin_dir, &open, &args).await?;
+        let services = services_phase(&session, &bin_dir, &open, &args, None).await?;
         let secured = match &secure {
             Some(bus) => {
                 let session = super::observer(bus).await?;
-                Some(services_phase(&session, &bin_dir, bus, &args).await?)
+                Some(services_phase(&session, &bin_dir, bus, &args, None).await?)
             }
             None => None,
         };
-        report(&args, &services, &raw, secured.as_ref());
+        let with_recorder = match &recorded {
+            Some(bus) => {
+                let session = super::observer(bus).await?;
+                let file = std::env::temp_dir().join(format!("hrc-bench-{pid}.mcap"));
+                let phase =
+                    services_phase(&session, &bin_dir, bus, &args, Some((&hrc, &file))).await;
+                let _ = std::fs::remove_file(&file);
+                Some(phase?)
+            }
+            None => None,
+        };
+        report(
+            &args,
+            &services,
+            &raw,
+            secured.as_ref(),
+            with_recorder.as_ref(),
+        );
         Ok(())
     })
 }
@@ -135,6 +160,19 @@ struct JsonReport {
     raw_lost: usize,
     #[serde(flatten, skip_serializing_if = "Option::is_none")]
     secure: Option<SecureReport>,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    recorded: Option<RecordedReport>,
+}
+
+#[derive(Serialize)]
+struct RecordedReport {
+    recorded_samples: usize,
+    recorded_lost: usize,
+    recorded_p50_us: f64,
+    recorded_p99_us: f64,
+    recorded_max_us: f64,
+    recorded_ratio_p50: f64,
+    recorded_ratio_p99: f64,
 }
 
 #[derive(Serialize)]
@@ -147,7 +185,13 @@ struct SecureReport {
     secure_ratio_p50: f64,
 }
 
-fn report(args: &LatencyArgs, s: &Phase, raw: &Phase, secure: Option<&Phase>) {
+fn report(
+    args: &LatencyArgs,
+    s: &Phase,
+    raw: &Phase,
+    secure: Option<&Phase>,
+    recorded: Option<&Phase>,
+) {
     let (r50, r99) = (s.p50_us / raw.p50_us, s.p99_us / raw.p99_us);
     if args.json {
         let json = serde_json::to_string(&JsonReport {
@@ -171,6 +215,15 @@ fn report(args: &LatencyArgs, s: &Phase, raw: &Phase, secure: Option<&Phase>) {
                 secure_max_us: p.max_us,
                 secure_ratio_p50: p.p50_us / s.p50_us,
             }),
+            recorded: recorded.map(|p| RecordedReport {
+                recorded_samples: p.samples,
+                recorded_lost: p.lost,
+                recorded_p50_us: p.p50_us,
+                recorded_p99_us: p.p99_us,
+                recorded_max_us: p.max_us,
+                recorded_ratio_p50: p.p50_us / s.p50_us,
+                recorded_ratio_p99: p.p99_us / s.p99_us,
+            }),
         });
         match json {
             Ok(json) => println!("{json}"),
@@ -185,6 +238,7 @@ fn report(args: &LatencyArgs, s: &Phase, raw: &Phase, secure: Option<&Phase>) {
     let rows = [
         ("services", Some(s)),
         ("access control", secure),
+        ("with a recorder", recorded),
         ("raw zenoh relays", Some(raw)),
     ];
     for (name, p) in rows {
@@ -198,6 +252,13 @@ fn report(args: &LatencyArgs, s: &Phase, raw: &Phase, secure: Option<&Phase>) {
     if let Some(p) = secure {
         println!(
             "  access control / services: p50 {:.2}×, p99 {:.2}×",
+            p.p50_us / s.p50_us,
+            p.p99_us / s.p99_us
+        );
+    }
+    if let Some(p) = recorded {
+        println!(
+            "  with a recorder / services: p50 {:.2}×, p99 {:.2}×",
             p.p50_us / s.p50_us,
             p.p99_us / s.p99_us
         );
@@ -248,12 +309,14 @@ async fn raw_phase(
     probe.measure(args).await
 }
 
-/// The services: perception (synthetic hand), intent, planner, arm driver.
+/// The services: perception (synthetic hand), intent, planner, arm driver; with `recorder`
+/// (the `hrc` binary and a file), `hrc record` on the same router from before perception starts.
 async fn services_phase(
     session: &zenoh::Session,
     bin_dir: &Path,
     bus: &RunBus,
     args: &LatencyArgs,
+    recorder: Option<(&Path, &Path)>,
 ) -> anyhow::Result<Phase> {
     let keys = Keys::new(&bus.cell);
     let human: HumanId = "h1".parse()?;
@@ -282,6 +345,10 @@ async fn services_phase(
         Ok(up.len() == 3)
     })
     .await?;
+    let _recorder = match recorder {
+        Some((hrc, file)) => Some(bus.recorder(hrc, file, &[])?),
+        None => None,
+    };
     let rate = args.rate.to_string();
     let _perception = svc(
         "hrc-perception",

@@ -45,6 +45,11 @@ pub struct Args {
     /// Print one JSON object instead of text.
     #[arg(long)]
     json: bool,
+    /// Also run `hrc record` (as the observer) from before perception starts to after the window,
+    /// and report what it took: samples and MB a second, drops, and the window's hand samples and
+    /// beliefs missing from its file.
+    #[arg(long)]
+    record: bool,
 }
 
 /// Warm-up after the first command, on top of the history filling.
@@ -95,6 +100,29 @@ struct Report {
     /// (process, RSS at the start, at the end), MiB; in JSON `{process: {start_mib, end_mib}}`.
     #[serde(serialize_with = "rss_map")]
     rss: Vec<(String, f64, f64)>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    recorder: Option<RecorderReport>,
+}
+
+/// What `hrc record` took during the window.
+#[derive(Debug, Serialize)]
+struct RecorderReport {
+    /// Samples it wrote whose arrival falls in the window, per second.
+    samples_per_s: f64,
+    /// Their bytes as they travelled, MB per second.
+    bus_mb_per_s: f64,
+    /// The file (raw and JSON mirror), MB per second of the recording.
+    file_mb_per_s: f64,
+    file_mb: f64,
+    /// Its CPU time over the window, percent of one core.
+    cpu_pct: f64,
+    /// Its resident memory at the end of the window, MiB.
+    rss_mib: f64,
+    /// Samples its queue dropped (written into the file on stop).
+    dropped: u64,
+    /// Hand samples of the window, and their beliefs, that the observer saw and the file lacks.
+    missing_hand_samples: usize,
+    missing_beliefs: usize,
 }
 
 fn rss_map<S: serde::Serializer>(rss: &[(String, f64, f64)], s: S) -> Result<S::Ok, S::Error> {
@@ -174,6 +202,11 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
             == 3)
     })
     .await?;
+    let recording = Path::new(&scene).with_file_name("soak.mcap");
+    let mut recorder = match args.record {
+        true => Some(bus.recorder(&std::env::current_exe()?, &recording, &[])?),
+        false => None,
+    };
     let (rate, humans) = (args.rate.to_string(), args.humans.to_string());
     let perception = svc(
         "hrc-perception",
@@ -214,10 +247,16 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
             .collect()
     };
     let from = unix_now();
+    let cpu_start = recorder.as_ref().and_then(Proc::cpu_seconds);
     let rss_start = rss_now(&mut bus, &services);
     tokio::time::sleep(Duration::from_secs_f64(args.seconds)).await;
     let to = unix_now();
     let rss_end = rss_now(&mut bus, &services);
+    let recorder_use = recorder.as_ref().map(|p| {
+        let cpu = p.cpu_seconds().zip(cpu_start).map(|(b, a)| b - a);
+        let pct = cpu.map_or(f64::NAN, |c| 100.0 * c / (to - from));
+        (pct, p.rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0))
+    });
     tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
     anyhow::ensure!(bus.router().running(), "the router exited during the soak");
     for (name, p) in &mut services {
@@ -229,10 +268,19 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         .zip(rss_start.iter().zip(&rss_end))
         .map(|(name, (a, b))| (name.to_string(), mib(*a), mib(*b)))
         .collect();
-    let report = {
+    let mut report = {
         let r = record.lock().unwrap_or_else(|e| e.into_inner());
         summarise(args, &r, from, to, rss)?
     };
+    if let Some(mut p) = recorder.take() {
+        anyhow::ensure!(p.running(), "the recorder exited during the soak");
+        let status = p.interrupt(Duration::from_secs(120))?;
+        anyhow::ensure!(status.success(), "the recorder failed: {status}");
+        let r = record.lock().unwrap_or_else(|e| e.into_inner());
+        let mut rec = recorded(&recording, &keys, &r, from, to)?;
+        (rec.cpu_pct, rec.rss_mib) = recorder_use.unwrap_or((f64::NAN, f64::NAN));
+        report.recorder = Some(rec);
+    }
     print(args, &report);
     let _ = session.close().await;
     Ok(())
@@ -410,6 +458,79 @@ fn summarise(
         watchdog_states: states.iter().filter(|s| s.1).count(),
         states: states.len(),
         rss,
+        recorder: None,
+    })
+}
+
+/// What the recording holds of the window, against what the observer saw.
+fn recorded(
+    path: &Path,
+    keys: &Keys,
+    r: &Record,
+    from: f64,
+    to: f64,
+) -> anyhow::Result<RecorderReport> {
+    let file_mb = std::fs::metadata(path)?.len() as f64 / 1e6;
+    let rec = hrc_record::Recording::open(path)?;
+    anyhow::ensure!(
+        rec.truncated.is_none(),
+        "the recorder did not finish its file"
+    );
+    let dropped = rec
+        .metadata
+        .get(hrc_record::META_RECORDER)
+        .and_then(|m| m.get("dropped"))
+        .and_then(|d| d.parse().ok())
+        .ok_or_else(|| anyhow::anyhow!("the recording has no recorder counts"))?;
+    let (mut samples, mut bytes) = (0usize, 0usize);
+    let (mut hands, mut beliefs) = (
+        std::collections::HashSet::new(),
+        std::collections::HashSet::new(),
+    );
+    let window = (from * 1e9) as u64..(to * 1e9) as u64;
+    for m in &rec.messages {
+        if window.contains(&m.log_time) {
+            samples += 1;
+            bytes += m.data.len();
+        }
+        match keys.parse(&m.key) {
+            Some(Key::Hand(h)) => {
+                if let Ok(e) = hrc_msgs::decode::<HandSample>(&m.data) {
+                    hands.insert((h, e.seq));
+                }
+            }
+            Some(Key::Belief(h)) => {
+                if let Ok(e) = hrc_msgs::decode::<BeliefMsg>(&m.data) {
+                    beliefs.insert((h, e.body.hand_seq));
+                }
+            }
+            _ => {}
+        }
+    }
+    let in_window = |t: f64| t >= from && t < to;
+    let secs = to - from;
+    let span = match (rec.messages.first(), rec.messages.last()) {
+        (Some(a), Some(b)) => (b.log_time.saturating_sub(a.log_time) as f64 / 1e9).max(1e-9),
+        _ => secs,
+    };
+    Ok(RecorderReport {
+        cpu_pct: f64::NAN,
+        rss_mib: f64::NAN,
+        samples_per_s: samples as f64 / secs,
+        bus_mb_per_s: bytes as f64 / 1e6 / secs,
+        file_mb_per_s: file_mb / span,
+        file_mb,
+        dropped,
+        missing_hand_samples: r
+            .hands
+            .iter()
+            .filter(|(k, t)| in_window(**t) && !hands.contains(*k))
+            .count(),
+        missing_beliefs: r
+            .beliefs
+            .iter()
+            .filter(|(k, t)| in_window(**t) && !beliefs.contains(*k))
+            .count(),
     })
 }
 
@@ -445,6 +566,20 @@ fn print(args: &Args, r: &Report) {
         "  commands       {:.1} per s, longest gap {:.1} ms; {} of {} robot states a watchdog stop",
         r.commands_per_s, r.max_command_gap_ms, r.watchdog_states, r.states
     );
+    if let Some(rec) = &r.recorder {
+        println!(
+            "  recorder       {:.0} samples/s, {:.2} MB/s off the bus, {:.2} MB/s to disk ({:.0} MB), {:.0} % of a core, {:.0} MiB; {} dropped; {} hand samples and {} beliefs of the window missing from the file",
+            rec.samples_per_s,
+            rec.bus_mb_per_s,
+            rec.file_mb_per_s,
+            rec.file_mb,
+            rec.cpu_pct,
+            rec.rss_mib,
+            rec.dropped,
+            rec.missing_hand_samples,
+            rec.missing_beliefs
+        );
+    }
     println!("  resident memory, start → end of the window:");
     for (name, a, b) in &r.rss {
         println!(

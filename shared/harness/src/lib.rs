@@ -118,6 +118,17 @@ impl Proc {
             .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
     }
 
+    /// CPU time it has used so far, user and system, s (`/proc/PID/stat`, at the usual 100 ticks a
+    /// second); `None` once it has exited.
+    pub fn cpu_seconds(&self) -> Option<f64> {
+        let stat = std::fs::read_to_string(format!("/proc/{}/stat", self.pid())).ok()?;
+        // After the command name, which is in parentheses and may hold spaces.
+        let rest = &stat[stat.rfind(')')? + 2..];
+        let f: Vec<&str> = rest.split(' ').collect();
+        let ticks: u64 = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+        Some(ticks as f64 / 100.0)
+    }
+
     /// Whether it is still running.
     pub fn running(&mut self) -> bool {
         matches!(self.0.try_wait(), Ok(None))
@@ -148,9 +159,25 @@ impl Proc {
         }
     }
 
-    /// Its standard error, when it was started with a pipe there.
-    pub fn stderr(&mut self) -> Option<std::process::ChildStderr> {
-        self.0.stderr.take()
+    /// Wait until a line of its standard error (started with a pipe there) contains `what`, then
+    /// keep draining it on a thread, so that it never blocks on a full pipe.
+    pub fn wait_for_stderr(&mut self, what: &str) -> anyhow::Result<()> {
+        use std::io::BufRead as _;
+        let err = self
+            .0
+            .stderr
+            .take()
+            .ok_or_else(|| anyhow::anyhow!("process {}: stderr is not piped", self.pid()))?;
+        let mut lines = std::io::BufReader::new(err).lines();
+        loop {
+            match lines.next() {
+                Some(Ok(l)) if l.contains(what) => break,
+                Some(Ok(_)) => {}
+                _ => anyhow::bail!("process {} ended before saying {what:?}", self.pid()),
+            }
+        }
+        std::thread::spawn(move || lines.for_each(drop));
+        Ok(())
     }
 }
 
@@ -269,6 +296,34 @@ impl RunBus {
         a.extend(extra.iter().map(|s| s.to_string()));
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         Proc::spawn(program, &a)
+    }
+}
+
+impl RunBus {
+    /// `hrc record` of this bus's cell into `out`, as the observer when the bus is secure, once it
+    /// has subscribed (`hrc` is the binary). Stop it with [`Proc::interrupt`] to finish the file.
+    pub fn recorder(&self, hrc: &Path, out: &Path, extra: &[&str]) -> anyhow::Result<Proc> {
+        let mut cmd = Command::new(hrc);
+        cmd.args([
+            "record",
+            "--connect",
+            &self.endpoint,
+            "--cell",
+            self.cell.as_str(),
+        ])
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+        if let Some((user, file)) = self.credentials("observer") {
+            cmd.args(["--user", &user]).arg("--password-file").arg(file);
+        }
+        let mut p = Proc::start(&mut cmd)?;
+        p.wait_for_stderr("hrc record:")?;
+        Ok(p)
     }
 }
 
