@@ -6,6 +6,8 @@
 #   export HRC_CONNECT=tcp/127.0.0.1:7447 HRC_USER=operator HRC_PASSWORD_FILE=deploy/secrets/operator.password
 #   cargo run --release -- health --all
 #   cargo run --release -- belief
+#   docker compose up -d recorder    # record the cell into the `recordings` volume (profile record)
+#   docker compose stop recorder     # finishes the file (SIGTERM); docker cp gets it out
 #   docker compose down -v
 #
 # Every client authenticates to the router (user and password, deploy/secrets/, made by
@@ -128,9 +130,34 @@ services:
         target: hrc-password
     networks: [compute]
 
+  # Everything of the cell, and its liveliness, into an MCAP file per start in the `recordings`
+  # volume, as the read-only observer. Not part of a plain `up`: name it, or `--profile record`.
+  # SIGTERM (docker stop) finishes the file; one killed outright is readable to its last second.
+  recorder:
+    <<: *client
+    image: hrc:local
+    profiles: [record]
+    restart: "no"
+    command: ["record", "--out", "/recordings"]
+    hostname: recorder
+    environment:
+      <<: *env
+      HRC_USER: observer
+    volumes:
+      - ./deploy/zenoh/client.json5:/etc/hrc/zenoh.json5:ro
+      - recordings:/recordings
+    secrets:
+      - source: observer-password
+        target: hrc-password
+    networks: [cell]
+    stop_grace_period: 30s
+
 networks:
   cell: {}
   compute: {}
+
+volumes:
+  recordings: {}
 
 # Made by `hrc credentials` (git ignores deploy/secrets/).
 secrets:

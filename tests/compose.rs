@@ -186,6 +186,77 @@ impl Stack {
     }
 
     /// Start the clock: the trial begins.
+    /// The recorder container (profile `record`), once it says it has subscribed.
+    fn start_recorder(&self) {
+        self.compose(&["up", "-d", "recorder"]);
+        let id = self.container("recorder");
+        let started = Instant::now();
+        // The container's stderr comes out on `docker logs`'s.
+        let said = || {
+            let out = run("docker", &["logs", &id], &[]);
+            String::from_utf8_lossy(&out.stderr).contains("hrc record:")
+                || String::from_utf8_lossy(&out.stdout).contains("hrc record:")
+        };
+        while !said() {
+            assert!(
+                started.elapsed() < Duration::from_secs(30),
+                "the recorder did not start"
+            );
+            std::thread::sleep(Duration::from_millis(200));
+        }
+    }
+
+    /// Stop the recorder (SIGTERM finishes its file), copy the volume out and read it: the whole
+    /// trial, scored as completed.
+    fn check_recording(&self, name: &str) {
+        let id = self.container("recorder");
+        self.compose(&["stop", "recorder"]);
+        let out = std::env::temp_dir().join(format!("hrc-compose-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&out);
+        docker(&["cp", &format!("{id}:/recordings/."), out.to_str().unwrap()]);
+        let files: Vec<PathBuf> = std::fs::read_dir(&out)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "mcap"))
+            .collect();
+        assert_eq!(files.len(), 1, "{files:?}");
+        let rec = hrc_record::Recording::open(&files[0]).unwrap();
+        assert_eq!(
+            rec.truncated, None,
+            "the recorder finished its file on SIGTERM"
+        );
+        assert_eq!(rec.meta("source"), Some("hrc record"));
+        assert_eq!(rec.metadata["hrc.recorder"]["dropped"], "0");
+        for key in [
+            "human/h1/hand",
+            "belief/h1",
+            "robot/wam/state",
+            "robot/wam/cmd",
+            "sim/truth",
+        ] {
+            let key = format!("hrc/cell1/{key}");
+            assert!(
+                rec.messages.iter().any(|m| m.key == key),
+                "{name}: nothing on {key}"
+            );
+        }
+        let analyzed = run(
+            env!("CARGO_BIN_EXE_hrc"),
+            &["analyze", "--json", files[0].to_str().unwrap()],
+            &[],
+        );
+        let json: serde_json::Value = serde_json::from_slice(&analyzed.stdout)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&analyzed.stderr)));
+        assert_eq!(json["completed"], true, "{json}");
+        assert_eq!(json["scored_from"], "ground_truth", "{json}");
+        eprintln!(
+            "{name}: the recorder container wrote {} samples; the trial scores robot time {:.1} s",
+            rec.messages.len(),
+            json["metrics"]["robot_time_s"]
+        );
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
     fn start_clock(&self) {
         self.compose(&["up", "-d", "clock"]);
     }
@@ -517,7 +588,9 @@ fn in_runtime(f: impl std::future::Future<Output = ()>) {
 }
 
 /// Prepare a scenario: one at a time, images built, a fresh stack, the host on its bus.
-fn scenario(name: &str, body: impl AsyncFnOnce(&Stack, &Observer)) {
+/// With `record`, the recorder container records the scenario from before the clock starts, and
+/// its file is checked afterwards.
+fn scenario(name: &str, record: bool, body: impl AsyncFnOnce(&Stack, &Observer)) {
     let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     if !docker_available() {
         return;
@@ -529,9 +602,15 @@ fn scenario(name: &str, body: impl AsyncFnOnce(&Stack, &Observer)) {
         let obs = Observer::join(stack.port).await;
         let up = obs.alive().await;
         assert_eq!(up.len(), 4, "services on the bus: {up:?}");
+        if record {
+            stack.start_recorder();
+        }
         stack.start_clock();
         body(&stack, &obs).await;
     });
+    if record {
+        stack.check_recording(name);
+    }
 }
 
 fn ms(d: Duration) -> f64 {
@@ -543,7 +622,7 @@ fn ms(d: Duration) -> f64 {
 
 #[test]
 fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches() {
-    scenario("trial", async |_stack, obs| {
+    scenario("trial", true, async |_stack, obs| {
         obs.until(TRIAL_LIMIT, "the first stamp", |t| {
             (!t.stamped.is_empty()).then_some(())
         })
@@ -628,7 +707,7 @@ fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches() {
 
 #[test]
 fn killing_intent_holds_the_arm_and_the_trial_completes_after_it_restarts() {
-    scenario("kill-intent", async |stack, obs| {
+    scenario("kill-intent", false, async |stack, obs| {
         let intent = stack.container("intent");
         obs.fault_and_repair(
             "kill-intent",
@@ -646,7 +725,7 @@ fn killing_intent_holds_the_arm_and_the_trial_completes_after_it_restarts() {
 
 #[test]
 fn cutting_the_planner_off_lets_the_watchdog_stop_the_arm_and_reconnecting_resumes() {
-    scenario("partition", async |stack, obs| {
+    scenario("partition", false, async |stack, obs| {
         let planner = stack.container("planner");
         let compute = stack.network("compute");
         obs.fault_and_repair(
@@ -668,7 +747,7 @@ fn cutting_the_planner_off_lets_the_watchdog_stop_the_arm_and_reconnecting_resum
 
 #[test]
 fn restarting_the_router_reconnects_every_service_and_the_trial_completes() {
-    scenario("router", async |stack, obs| {
+    scenario("router", false, async |stack, obs| {
         obs.mid_reach().await;
         let router = stack.container("router");
         let fault = Instant::now();

@@ -29,7 +29,8 @@ pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
 pub struct Args {
     #[command(flatten)]
     bus: super::ClientArgs,
-    /// The file to write; `hrc-<cell>-<UTC time>.mcap` if absent.
+    /// The file to write, or a directory to write `hrc-<cell>-<UTC time>.mcap` into; that name
+    /// in the working directory if absent.
     #[arg(long)]
     out: Option<PathBuf>,
     /// Stop after this many seconds (otherwise at Ctrl-C or SIGTERM).
@@ -70,14 +71,17 @@ async fn record(args: Args) -> anyhow::Result<()> {
     }
     let cell = args.bus.cell.clone();
     let start = now_ns();
-    let out = args.out.clone().unwrap_or_else(|| {
-        let stamp: String = hrc_record::rfc3339(start)
-            .chars()
-            .filter(|c| c.is_ascii_alphanumeric())
-            .take(15)
-            .collect();
-        PathBuf::from(format!("hrc-{cell}-{stamp}.mcap"))
-    });
+    let stamp: String = hrc_record::rfc3339(start)
+        .chars()
+        .filter(|c| c.is_ascii_alphanumeric())
+        .take(15)
+        .collect();
+    let name = format!("hrc-{cell}-{stamp}.mcap");
+    let out = match &args.out {
+        Some(dir) if dir.is_dir() => dir.join(name),
+        Some(file) => file.clone(),
+        None => PathBuf::from(name),
+    };
     let mut meta = Meta::new(cell.clone(), "hrc record", start);
     meta.algorithm.clone_from(&args.algorithm);
     meta.participant = args.participant;
