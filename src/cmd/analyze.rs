@@ -10,6 +10,7 @@ use hrc_record::analyze::{Options, Score, ScoredFrom, score};
 use hrc_scene::Scene;
 use hrc_sim::study::{StudyResult, TrialRow};
 use serde::Serialize;
+use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 #[derive(clap::Args, Debug)]
@@ -75,12 +76,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .iter()
         .map(|f| scored(f, &fallback, args.scene.is_some(), options))
         .collect::<anyhow::Result<Vec<_>>>()?;
+    // Written, not printed: `hrc analyze … | head` closing the pipe is an error main handles.
+    let mut out = std::io::stdout().lock();
     if args.json {
         for s in &scored {
-            println!("{}", serde_json::to_string(s)?);
+            writeln!(out, "{}", serde_json::to_string(s)?)?;
         }
     } else {
-        print!("{}", table(&scored));
+        write!(out, "{}", table(&scored))?;
     }
     Ok(())
 }
@@ -250,9 +253,10 @@ fn study(manifest: &Path, out: &Path, fallback: &Scene, options: Options) -> any
         rows,
     };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    print!("{}", result.table());
     let written = super::study::write_outputs(&result, out)?;
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
-    println!("Wrote {}.", names.join(", "));
+    let mut stdout = std::io::stdout().lock();
+    write!(stdout, "{}", result.table())?;
+    writeln!(stdout, "Wrote {}.", names.join(", "))?;
     Ok(())
 }

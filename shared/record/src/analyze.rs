@@ -27,13 +27,15 @@ use std::collections::{BTreeMap, BTreeSet, VecDeque};
 
 use crate::Recording;
 
-/// A tracked hand whose path over the last [`SPEED_WINDOW`] is slower than this is still (m/s):
-/// idle, when the person is not done and the robot still works. The simulated people's bow moves
-/// the hand at 3.5 to 7 cm/s and a waiting hand not at all; a tracker's noise adds its own speed
-/// (about `noise × √(2 × rate)`), so a noisy tracker under-counts idle (measured in the README).
-pub const IDLE_SPEED: f64 = 0.02;
+/// A tracked hand is still (idle, when the person is not done and the robot still works) when the
+/// mean of its samples over the second half of the last [`SPEED_WINDOW`] is this close to the mean
+/// over the first half, per second, m/s. Means, not sample to sample: a tracker's noise averages
+/// out. Against the simulation's own idle on recordings of the simulated study (README), 1 cm/s
+/// comes closest in total (8.2 s for 12.7 s) but agrees poorly trial by trial: the simulated bow
+/// moves the hand 1 cm, barely above the default tracker's noise.
+pub const IDLE_SPEED: f64 = 0.01;
 /// The window a hand's speed is taken over, s.
-pub const SPEED_WINDOW: f64 = 0.2;
+pub const SPEED_WINDOW: f64 = 0.5;
 /// A hand not seen for this long is lost: not counted idle, s.
 pub const HAND_LOST_AFTER: f64 = 0.5;
 
@@ -292,15 +294,26 @@ impl Track {
     fn latest(&self) -> Option<(f64, Vec3)> {
         self.window.back().copied()
     }
-    /// Still at `now`: seen lately, and its path over the window slower than `speed`.
+    /// Still at `now`: seen lately, the window at least half full, and the mean of its second half
+    /// of samples moved from the first half's slower than `speed`.
     fn still(&self, now: f64, speed: f64) -> bool {
+        let n = self.window.len();
         let (Some(&(t0, _)), Some(&(t1, _))) = (self.window.front(), self.window.back()) else {
             return false;
         };
-        let path: f64 = (1..self.window.len())
-            .map(|i| (self.window[i].1 - self.window[i - 1].1).norm())
-            .sum();
-        now - t1 < HAND_LOST_AFTER && t1 - t0 >= 0.5 * SPEED_WINDOW && path < speed * (t1 - t0)
+        if n < 4 || now - t1 >= HAND_LOST_AFTER || t1 - t0 < 0.5 * SPEED_WINDOW {
+            return false;
+        }
+        let mean = |from: usize, to: usize| {
+            let (t, p) = self
+                .window
+                .range(from..to)
+                .fold((0.0, Vec3::zeros()), |(t, p), (ti, pi)| (t + ti, p + pi));
+            let k = (to - from) as f64;
+            (t / k, p / k)
+        };
+        let ((ta, a), (tb, b)) = (mean(0, n / 2), mean(n / 2, n));
+        (b - a).norm() < speed * (tb - ta)
     }
 }
 
