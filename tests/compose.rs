@@ -185,7 +185,6 @@ impl Stack {
         String::from_utf8_lossy(&out.stdout).trim().to_owned()
     }
 
-    /// Start the clock: the trial begins.
     /// The recorder container (profile `record`), once it says it has subscribed.
     fn start_recorder(&self) {
         self.compose(&["up", "-d", "recorder"]);
@@ -257,6 +256,7 @@ impl Stack {
         let _ = std::fs::remove_dir_all(&out);
     }
 
+    /// Start the clock: the trial begins.
     fn start_clock(&self) {
         self.compose(&["up", "-d", "clock"]);
     }

@@ -357,7 +357,7 @@ fn the_study_from_its_recordings_is_the_study() {
         "--participants",
         "3",
         "--scene",
-        "scenes/mixed.toml",
+        "scenes/careless.toml",
         "--record",
         rec.to_str().unwrap(),
         "--out",
@@ -373,11 +373,37 @@ fn the_study_from_its_recordings_is_the_study() {
         "--out",
         analysis.to_str().unwrap(),
     ]));
-    for file in ["summary.json", "stats.json", "trials.csv"] {
+    for file in ["summary.json", "stats.json"] {
         let a = std::fs::read_to_string(study.join(file)).unwrap();
         let b = std::fs::read_to_string(analysis.join(file)).unwrap();
         assert_eq!(a, b, "{file}: hrc study and hrc analyze --study differ");
     }
+    // trials.csv too, but for the protective-stop seconds: the study counts the driver's 500 Hz
+    // ticks, a recording has robot state at 100 Hz.
+    let rows = |dir: &Path| -> Vec<Vec<String>> {
+        std::fs::read_to_string(dir.join("trials.csv"))
+            .unwrap()
+            .lines()
+            .map(|l| l.split(',').map(str::to_owned).collect())
+            .collect()
+    };
+    let (a, b) = (rows(&study), rows(&analysis));
+    assert_eq!(a.len(), b.len());
+    let mut stopped = 0;
+    for (x, y) in a.iter().zip(&b).skip(1) {
+        let n = x.len() - 1;
+        assert_eq!(x[..n], y[..n], "a trial's metrics differ");
+        let (p, q): (f64, f64) = (x[n].parse().unwrap(), y[n].parse().unwrap());
+        assert!(
+            (p - q).abs() <= 0.01,
+            "protective stop {p} s in the study, {q} s recorded"
+        );
+        stopped += usize::from(p > 0.0);
+    }
+    assert!(
+        stopped > 0,
+        "careless people put the arm in a protective stop in some trial"
+    );
     // A study recording is what a live one is, to Python too.
     let first = text.lines().nth(1).unwrap().rsplit(',').next().unwrap();
     let out = Command::new(python())
@@ -475,18 +501,15 @@ fn a_killed_recorder_leaves_a_file_readable_to_its_last_flush() {
     let bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
     let out = dir.join("killed.mcap");
     let rec = recorder(&bus, &out, &[]);
-    let mut replay = Proc::spawn(
-        Path::new(HRC),
-        &[
-            "replay",
-            file.to_str().unwrap(),
-            "--connect",
-            &bus.endpoint,
-            "--speed",
-            "10",
-        ],
-    )
-    .unwrap();
+    // At the recorded pace, over and over: still playing when the recorder dies.
+    let replay = [
+        "replay",
+        file.to_str().unwrap(),
+        "--connect",
+        &bus.endpoint,
+        "--loop",
+    ];
+    let mut replay = Proc::spawn(Path::new(HRC), &replay).unwrap();
     // Three flushes' worth, then SIGKILL: no chance to finish the file.
     std::thread::sleep(Duration::from_millis(3500));
     drop(rec);
@@ -502,6 +525,22 @@ fn a_killed_recorder_leaves_a_file_readable_to_its_last_flush() {
         cut.messages.len()
     );
     assert!(cut.metadata.contains_key("hrc") && !cut.metadata.contains_key("hrc.recorder"));
+    // What survived is the start of what was replayed (every key but the arm's and the clock's).
+    let original = Recording::open(file).unwrap();
+    let sent = original
+        .messages
+        .iter()
+        .filter(|m| !m.key.contains("/robot/") && !m.key.ends_with("/clock"))
+        .cycle()
+        .map(|m| (m.key.as_str(), m.data.as_slice()));
+    let kept = cut
+        .messages
+        .iter()
+        .map(|m| (m.key.as_str(), m.data.as_slice()));
+    assert!(
+        kept.zip(sent).all(|(k, s)| k == s),
+        "the file is not the start of the replay"
+    );
     let said = ok(hrc(&["analyze", out.to_str().unwrap()]));
     assert!(said.contains("the file ends early"), "{said}");
 }

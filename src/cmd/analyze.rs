@@ -27,7 +27,8 @@ pub struct Args {
     /// Where --study writes.
     #[arg(long, default_value = "out/analysis")]
     out: PathBuf,
-    /// The scene to score with when a recording has none attached.
+    /// Score with this scene instead of the one each recording attaches (the built-in
+    /// gift-wrapping scene when a recording has none and this is absent).
     #[arg(long)]
     scene: Option<PathBuf>,
     /// Score from the tracked hands even when a simulated recording has its ground truth.
@@ -64,8 +65,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         idle_speed: args.idle_speed,
     };
     let fallback = super::load_scene(args.scene.as_deref())?;
+    let forced = args.scene.is_some();
     if let Some(manifest) = &args.study {
-        return study(manifest, &args.out, &fallback, options);
+        return study(manifest, &args.out, &fallback, forced, options);
     }
     anyhow::ensure!(
         !args.files.is_empty(),
@@ -74,7 +76,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scored = args
         .files
         .iter()
-        .map(|f| scored(f, &fallback, args.scene.is_some(), options))
+        .map(|f| scored(f, &fallback, forced, options))
         .collect::<anyhow::Result<Vec<_>>>()?;
     // Written, not printed: `hrc analyze … | head` closing the pipe is an error main handles.
     let mut out = std::io::stdout().lock();
@@ -163,6 +165,9 @@ fn table(scored: &[Scored]) -> String {
                 "\n  the file ends early, {why}: its recorder stopped without finishing it; what it holds is scored"
             );
         }
+        for n in &s.score.notes {
+            out += &format!("\n  {n}");
+        }
         for m in &s.score.missing {
             out += &format!("\n  cannot compute {}: {}", m.metrics.join(", "), m.reason);
         }
@@ -175,7 +180,13 @@ fn table(scored: &[Scored]) -> String {
 }
 
 /// `hrc analyze --study`: the manifest's trials scored, then the study's files.
-fn study(manifest: &Path, out: &Path, fallback: &Scene, options: Options) -> anyhow::Result<()> {
+fn study(
+    manifest: &Path,
+    out: &Path,
+    fallback: &Scene,
+    forced: bool,
+    options: Options,
+) -> anyhow::Result<()> {
     let text = std::fs::read_to_string(manifest)
         .with_context(|| format!("cannot read {}", manifest.display()))?;
     let dir = manifest.parent().unwrap_or(Path::new("."));
@@ -205,7 +216,7 @@ fn study(manifest: &Path, out: &Path, fallback: &Scene, options: Options) -> any
             .map_err(|e| anyhow::anyhow!("{}: algorithm: {e}", at()))?;
         let order: usize = order.parse().with_context(|| format!("{}: order", at()))?;
         let path = dir.join(file);
-        let s = scored(&path, fallback, false, options).with_context(at)?;
+        let s = scored(&path, fallback, forced, options).with_context(at)?;
         let metrics = s.score.complete().map_err(|m| {
             anyhow::anyhow!(
                 "{}: {} cannot give {}: {}",

@@ -19,8 +19,8 @@ use std::time::{Duration, Instant, SystemTime};
 use zenoh::key_expr::OwnedKeyExpr;
 use zenoh::sample::SampleKind;
 
-/// Samples the recorder holds before it drops: 8 people × 256 goals at 100 Hz is 1,600 samples a
-/// second, so this is 40 s of the soak's load, or about 1.5 GB of beliefs at most.
+/// Samples the recorder holds before it drops: the soak (8 people × 256 goals at 100 Hz) puts
+/// about 2,500 samples a second, so this is 26 s of its load, about 250 MB if all were beliefs.
 pub const QUEUE: usize = 1 << 16;
 /// How often the file is flushed (the open chunk closed), at most.
 pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
@@ -121,7 +121,8 @@ async fn record(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn parse_filters(exprs: &[String]) -> anyhow::Result<Vec<OwnedKeyExpr>> {
+/// `--keys` of `hrc record` and `hrc replay`.
+pub fn parse_filters(exprs: &[String]) -> anyhow::Result<Vec<OwnedKeyExpr>> {
     exprs
         .iter()
         .map(|k| {

@@ -26,6 +26,11 @@ pub struct Args {
     /// Replay only keys matching these key expressions (e.g. 'hrc/cell1/human/**').
     #[arg(long, num_args = 1..)]
     keys: Vec<String>,
+    /// Also replay the arm's keys (commands, e-stops and their resets, robot state) and the
+    /// clock. Without it they are left out: a recorded command or e-stop reset must not reach a
+    /// live arm. Only into a cell with no arm of its own.
+    #[arg(long)]
+    arm: bool,
     /// Before the first sample, wait at most this long for a subscriber to match, ms.
     #[arg(long, default_value_t = 2000)]
     wait_ms: u64,
@@ -44,14 +49,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.file.display()
         );
     }
-    let filters = args
-        .keys
-        .iter()
-        .map(|k| {
-            OwnedKeyExpr::autocanonize(k.clone())
-                .map_err(|e| anyhow::anyhow!("--keys {k}: not a key expression: {e}"))
-        })
-        .collect::<anyhow::Result<Vec<_>>>()?;
+    let filters = super::record::parse_filters(&args.keys)?;
     let runtime = super::runtime()?;
     runtime.block_on(replay(args, rec, filters))
 }
@@ -60,12 +58,23 @@ async fn replay(args: Args, rec: Recording, filters: Vec<OwnedKeyExpr>) -> anyho
     hrc_node::log::init_with_default("warn");
     let session = super::bus_client(&args.bus, None).await?;
     let mut messages = vec![];
+    let mut held_back = 0usize;
     for m in &rec.messages {
         let key = OwnedKeyExpr::autocanonize(m.key.clone())
             .map_err(|e| anyhow::anyhow!("{} holds a key that is not one: {e}", m.key))?;
-        if filters.is_empty() || filters.iter().any(|f| f.intersects(&key)) {
-            messages.push(m);
+        if !(filters.is_empty() || filters.iter().any(|f| f.intersects(&key))) {
+            continue;
         }
+        if !args.arm && drives_the_arm(&m.key) {
+            held_back += 1;
+            continue;
+        }
+        messages.push(m);
+    }
+    if held_back > 0 {
+        eprintln!(
+            "hrc replay: leaving out {held_back} samples of the arm's keys and the clock (--arm replays them, into a cell with no arm of its own)"
+        );
     }
     anyhow::ensure!(!messages.is_empty(), "nothing to replay: no sample matches");
     // One publisher per key. One priority and reliability for all, so the router keeps the
@@ -125,6 +134,16 @@ async fn replay(args: Args, rec: Recording, filters: Vec<OwnedKeyExpr>) -> anyho
             return finish(session, rounds, messages.len()).await;
         }
     }
+}
+
+/// An arm's command, e-stop or state, or the clock: what would move, stop, release or re-time a
+/// live cell.
+fn drives_the_arm(key: &str) -> bool {
+    let parts: Vec<&str> = key.split('/').collect();
+    matches!(
+        parts.as_slice(),
+        ["hrc", _, "robot", ..] | ["hrc", _, "clock"]
+    )
 }
 
 async fn finish(session: zenoh::Session, rounds: u64, per_round: usize) -> anyhow::Result<()> {

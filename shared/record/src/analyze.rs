@@ -36,7 +36,7 @@ use crate::Recording;
 pub const IDLE_SPEED: f64 = 0.01;
 /// The window a hand's speed is taken over, s.
 pub const SPEED_WINDOW: f64 = 0.5;
-/// A hand not seen for this long is lost: not counted idle, s.
+/// A hand not seen for this long is lost: not counted idle, and no distance to it, s.
 pub const HAND_LOST_AFTER: f64 = 0.5;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
@@ -61,6 +61,8 @@ pub struct Score {
     /// Each metric (named as in `summary.json`), `None` where it cannot be computed.
     pub metrics: Metrics<Option<f64>>,
     pub missing: Vec<Missing>,
+    /// What a reader of the figures should know (ground truth with gaps, so scored tracked).
+    pub notes: Vec<String>,
     pub scored_from: ScoredFrom,
     /// Every box stamped and tied.
     pub completed: bool,
@@ -107,7 +109,8 @@ struct Decoded {
     hands: Vec<(f64, HumanId, Vec3)>,
     states: Vec<(f64, RobotState)>,
     events: Vec<(f64, TaskEvent)>,
-    truth: Vec<SimTruth>,
+    /// With each its envelope's sequence number.
+    truth: Vec<(u64, SimTruth)>,
     goals: Option<GoalSet>,
     invalid: BTreeMap<String, u64>,
 }
@@ -147,7 +150,7 @@ fn decoded(rec: &Recording, keys: &Keys) -> Decoded {
             }
             Some(Key::SimTruth) => {
                 if let Some(e) = env::<SimTruth>(&mut d, m) {
-                    d.truth.push(e.body);
+                    d.truth.push((e.seq, e.body));
                 }
             }
             Some(Key::Goals) => {
@@ -210,7 +213,10 @@ fn course(d: &Decoded, goals: usize) -> Course {
 /// Score one recorded trial of `cell` in `scene` (its collision distance, arm and goals).
 pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) -> Score {
     let keys = Keys::new(cell);
-    let d = decoded(rec, &keys);
+    let mut d = decoded(rec, &keys);
+    // Samples in the order they were stamped, whatever order they arrived in.
+    d.hands.sort_by(|a, b| a.0.total_cmp(&b.0));
+    d.states.sort_by(|a, b| a.0.total_cmp(&b.0));
     let goals = d
         .goals
         .as_ref()
@@ -224,11 +230,38 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
             // From +0: an empty sum of floats is -0.
             .fold(0.0, |a, b| a + b)
     });
-    let mut score = if options.ground_truth && !d.truth.is_empty() {
+    let trials = d
+        .events
+        .iter()
+        .filter(|(_, e)| matches!(e, TaskEvent::TrialStarted { .. }))
+        .count();
+    let restarts = d
+        .truth
+        .windows(2)
+        .filter(|w| w[1].1.trial_time < w[0].1.trial_time)
+        .count();
+    if trials > 1 || restarts > 0 {
+        return several_trials(trials.max(restarts + 1), d.invalid);
+    }
+    // Steps of the truth lost on the bus (its seq skips) would be time missing from every metric.
+    let lost: u64 = d
+        .truth
+        .windows(2)
+        .map(|w| w[1].0.saturating_sub(w[0].0 + 1))
+        .sum();
+    let mut notes = vec![];
+    let mut score = if options.ground_truth && !d.truth.is_empty() && lost == 0 {
         from_truth(&d.truth, scene)
     } else {
+        if options.ground_truth && lost > 0 {
+            notes.push(format!(
+                "the ground truth lost {lost} of {} steps on the bus: scored from the tracked hands",
+                d.truth.len() as u64 + lost
+            ));
+        }
         tracked(&d, scene, &course, options)
     };
+    score.notes = notes;
     score.completed = course
         .ended
         .unwrap_or(course.robot_done.is_some() && course.human_done.is_some());
@@ -237,14 +270,34 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
     score
 }
 
+/// A recording that holds several trials (an `hrc record` across `hrc run`'s three): refused, not
+/// scored as one.
+fn several_trials(n: usize, invalid: BTreeMap<String, u64>) -> Score {
+    Score {
+        metrics: Metrics::from_fn(|_| None),
+        missing: vec![Missing {
+            metrics: TrialMetrics::NAMES.to_vec(),
+            reason: format!(
+                "the recording holds {n} trials; score one trial per file (`hrc run --record` and `hrc study --record` write them so, and `hrc record --seconds` can cut one)"
+            ),
+        }],
+        notes: vec![],
+        scored_from: ScoredFrom::Tracked,
+        completed: false,
+        duration_s: 0.0,
+        protective_stop_s: None,
+        invalid,
+    }
+}
+
 fn some(m: TrialMetrics) -> Metrics<Option<f64>> {
     Metrics::from_array(m.into_array().map(Some))
 }
 
-fn from_truth(truth: &[SimTruth], scene: &Scene) -> Score {
+fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Score {
     let mut rec = TrialRecorder::new(scene.sim.collision_distance);
     let mut hands = vec![];
-    for t in truth {
+    for (_, t) in truth {
         hands.clear();
         hands.extend(t.hands.iter().map(|&h| Vec3::from(h)));
         rec.record(&Tick {
@@ -256,7 +309,7 @@ fn from_truth(truth: &[SimTruth], scene: &Scene) -> Score {
             robot_working: t.robot_working,
         });
     }
-    let last = truth
+    let (_, last) = truth
         .last()
         .expect("scored from truth only when there is some");
     let cut = last.trial_time;
@@ -267,6 +320,7 @@ fn from_truth(truth: &[SimTruth], scene: &Scene) -> Score {
             last.boxes_completed as usize,
         )),
         missing: vec![],
+        notes: vec![],
         scored_from: ScoredFrom::GroundTruth,
         completed: false,
         duration_s: cut,
@@ -398,8 +452,15 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
             }
             next_hand += 1;
         }
+        // The hands seen lately: a lost one is nowhere, not where it was last.
         hands.clear();
-        hands.extend(tracks.iter().filter_map(|k| k.latest().map(|l| l.1)));
+        hands.extend(
+            tracks
+                .iter()
+                .filter_map(|k| k.latest())
+                .filter(|l| t - l.0 < HAND_LOST_AFTER)
+                .map(|l| l.1),
+        );
         let human_working = course.human_done.is_none_or(|done| t < done);
         let idle = if human_working {
             tracks
@@ -441,6 +502,7 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
     Score {
         metrics,
         missing,
+        notes: vec![],
         scored_from: ScoredFrom::Tracked,
         completed: false,
         duration_s: cut,

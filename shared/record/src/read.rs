@@ -18,6 +18,10 @@ pub enum ReadError {
     },
     #[error("not an MCAP recording")]
     NotMcap(#[source] mcap::McapError),
+    #[error(
+        "its chunks are {0}-compressed: hrc reads uncompressed recordings (what it writes); `mcap decompress` brings one back"
+    )]
+    Compressed(String),
 }
 
 /// One raw sample of a recording.
@@ -85,8 +89,9 @@ impl Recording {
             let r = match r {
                 Ok(r) => r,
                 // Not even a header: not MCAP at all.
-                Err(e) if first => return Err(ReadError::NotMcap(e)),
-                Err(e) => {
+                Err(RecordError::Compressed(kind)) => return Err(ReadError::Compressed(kind)),
+                Err(RecordError::Mcap(e)) if first => return Err(ReadError::NotMcap(e)),
+                Err(RecordError::Mcap(e)) => {
                     rec.truncated = Some(format!("it is cut mid-record ({e})"));
                     break;
                 }
@@ -183,16 +188,30 @@ impl<'a> Records<'a> {
     }
 }
 
-fn corrupt(what: &str) -> mcap::McapError {
-    mcap::McapError::Io(std::io::Error::new(
+/// Why [`Records`] stopped.
+enum RecordError {
+    /// Not MCAP, or cut short, or corrupt.
+    Mcap(mcap::McapError),
+    /// A chunk compressed with this.
+    Compressed(String),
+}
+
+impl From<mcap::McapError> for RecordError {
+    fn from(e: mcap::McapError) -> Self {
+        Self::Mcap(e)
+    }
+}
+
+fn corrupt(what: &str) -> RecordError {
+    RecordError::Mcap(mcap::McapError::Io(std::io::Error::new(
         std::io::ErrorKind::InvalidData,
         what.to_owned(),
-    ))
+    )))
 }
 
 /// One record, parsed by the library once its layout is known to fit its body. (The library
 /// slices an attachment's body before checking its length: found by `fuzz/run.sh`.)
-fn parse(opcode: u8, body: &[u8]) -> Result<Record<'static>, mcap::McapError> {
+fn parse(opcode: u8, body: &[u8]) -> Result<Record<'static>, RecordError> {
     if opcode == mcap::records::op::ATTACHMENT {
         // log time, create time, name, media type, data length, data, CRC.
         let mut at = 16;
@@ -216,12 +235,9 @@ fn parse(opcode: u8, body: &[u8]) -> Result<Record<'static>, mcap::McapError> {
 fn unchunk(
     header: &mcap::records::ChunkHeader,
     mut data: &[u8],
-) -> Result<Vec<Record<'static>>, mcap::McapError> {
+) -> Result<Vec<Record<'static>>, RecordError> {
     if !header.compression.is_empty() {
-        return Err(corrupt(&format!(
-            "a {} chunk: hrc reads uncompressed recordings (recompress with `mcap compress --compression none`)",
-            header.compression
-        )));
+        return Err(RecordError::Compressed(header.compression.clone()));
     }
     if header.uncompressed_crc != 0 && crc32fast::hash(data) != header.uncompressed_crc {
         return Err(corrupt("a chunk whose CRC does not match"));
@@ -247,7 +263,7 @@ fn unchunk(
 }
 
 impl Iterator for Records<'_> {
-    type Item = Result<Record<'static>, mcap::McapError>;
+    type Item = Result<Record<'static>, RecordError>;
 
     fn next(&mut self) -> Option<Self::Item> {
         if let Some(r) = self.inner.pop_front() {
@@ -276,7 +292,7 @@ impl Iterator for Records<'_> {
                         other => other,
                     });
                 }
-                Err(e) => return Some(Err(e)),
+                Err(e) => return Some(Err(e.into())),
             }
         }
         None

@@ -75,7 +75,9 @@ struct Channels {
 pub struct RecordWriter<W: Write + Seek> {
     mcap: Option<mcap::Writer<W>>,
     keys: Keys,
-    channels: HashMap<String, Channels>,
+    /// By key and Encoding: a key whose samples change Encoding gets a raw channel for each, so
+    /// every sample replays with its own.
+    channels: HashMap<(String, String), Channels>,
     schemas: HashMap<&'static str, u16>,
     liveliness: Option<(u16, u32)>,
     counts: Counts,
@@ -136,7 +138,8 @@ impl<W: Write + Seek> RecordWriter<W> {
     }
 
     fn channels(&mut self, key: &str, encoding: &str) -> Result<&mut Channels, WriteError> {
-        if !self.channels.contains_key(key) {
+        let id = (key.to_owned(), encoding.to_owned());
+        if !self.channels.contains_key(&id) {
             let parsed = self.keys.parse(key);
             let raw = self.mcap().add_channel(
                 0,
@@ -160,7 +163,7 @@ impl<W: Write + Seek> RecordWriter<W> {
                 None => None,
             };
             self.channels.insert(
-                key.to_owned(),
+                id.clone(),
                 Channels {
                     raw,
                     json,
@@ -169,7 +172,7 @@ impl<W: Write + Seek> RecordWriter<W> {
                 },
             );
         }
-        Ok(self.channels.get_mut(key).expect("inserted above"))
+        Ok(self.channels.get_mut(&id).expect("inserted above"))
     }
 
     /// Record one sample: its raw bytes, and its JSON when they are a valid message of its key.
@@ -183,8 +186,9 @@ impl<W: Write + Seek> RecordWriter<W> {
         ch.raw_seq = ch.raw_seq.wrapping_add(1);
         let mirror = match (ch.json, &json) {
             (Some(id), Some(_)) => {
-                ch.json_seq = ch.json_seq.wrapping_add(1);
-                Some((id, ch.json_seq - 1))
+                let seq = ch.json_seq;
+                ch.json_seq = seq.wrapping_add(1);
+                Some((id, seq))
             }
             _ => None,
         };

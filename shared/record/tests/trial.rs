@@ -122,3 +122,19 @@ fn a_malformed_sample_is_kept_raw_counted_and_skipped_by_the_score() {
     assert!(why.iter().any(|r| r.contains("no robot state")), "{why:?}");
     assert!(s.complete().is_err());
 }
+
+#[test]
+fn a_file_of_two_trials_is_refused_not_scored_as_one() {
+    let scene = Scene::default();
+    let writer = RecordWriter::new(Cursor::new(vec![]), &Meta::new(cell(), "test", 0)).unwrap();
+    let mut tap = RecordTap::new(writer);
+    for i in 0..2 {
+        let setup = hrc_sim::study::trial_setup(&scene, 1, i, PolicyKind::Hindsight);
+        run_trial_tapped(&scene, &setup, &Keys::new(&cell()), &mut tap).unwrap();
+    }
+    let rec = Recording::from_bytes(&tap.finish().unwrap().into_inner()).unwrap();
+    let s = score(&rec, &cell(), &scene, Options::default());
+    let why = s.complete().unwrap_err();
+    assert!(why.reason.contains("holds 2 trials"), "{}", why.reason);
+    assert!(s.metrics.into_array().iter().all(Option::is_none));
+}

@@ -1,6 +1,8 @@
 //! What a simulated trial would have put on the bus, for `hrc study --record`: the same keys and
 //! messages the deployed services publish (hands, beliefs, commands, robot state, task events, the
 //! goal set) and the simulation's ground truth, handed to a [`Tap`] instead of a zenoh session.
+//! Two differences: the commands name no hand sample (`hand_seq` is `None`: the study's policy
+//! reads every person's latest sample), and robot state comes once a control tick.
 
 use hrc_core::Vec3;
 use hrc_core::predict::Belief;
@@ -34,8 +36,15 @@ pub(crate) struct Publish<'a, T: Tap> {
     goals: Vec<GoalId>,
     boxes: Vec<Vec3>,
     hand_seq: Vec<u64>,
-    seq: u64,
+    /// Per key, as each publisher of the stack numbers its own: goal sets, task events, robot
+    /// state, truth (a gap in one is a lost message).
+    seq: [u64; 4],
 }
+
+const GOALS: usize = 0;
+const EVENTS: usize = 1;
+const STATE: usize = 2;
+const TRUTH: usize = 3;
 
 impl<'a, T: Tap> Publish<'a, T> {
     pub(crate) fn new(
@@ -48,20 +57,24 @@ impl<'a, T: Tap> Publish<'a, T> {
             tap,
             keys,
             humans: (1..=people).map(HumanId::numbered).collect(),
-            goals: scene
-                .goals
-                .iter()
-                .map(|g| g.name.parse())
-                .collect::<Result<_, _>>()?,
+            // A scene may name goals that are not bus ids; only a trial that publishes needs them.
+            goals: match T::ON {
+                true => scene
+                    .goals
+                    .iter()
+                    .map(|g| g.name.parse())
+                    .collect::<Result<_, _>>()?,
+                false => vec![],
+            },
             boxes: scene.goal_positions(),
             hand_seq: vec![0; people],
-            seq: 0,
+            seq: [0; 4],
         })
     }
 
-    fn next(&mut self) -> u64 {
-        self.seq += 1;
-        self.seq
+    fn next(&mut self, key: usize) -> u64 {
+        self.seq[key] += 1;
+        self.seq[key]
     }
 
     pub(crate) fn goal_set(&mut self, t: f64, tied: &[bool], stamped: &[bool]) {
@@ -75,7 +88,7 @@ impl<'a, T: Tap> Publish<'a, T> {
                 })
                 .collect(),
         };
-        let seq = self.next();
+        let seq = self.next(GOALS);
         self.tap.put(
             &self.keys.goals(),
             Envelope {
@@ -87,7 +100,7 @@ impl<'a, T: Tap> Publish<'a, T> {
     }
 
     pub(crate) fn event(&mut self, t: f64, event: TaskEvent) {
-        let seq = self.next();
+        let seq = self.next(EVENTS);
         let body = TaskEventMsg { event };
         self.tap.put(
             &self.keys.task_events(),
@@ -166,7 +179,7 @@ impl<'a, T: Tap> Publish<'a, T> {
     }
 
     pub(crate) fn robot_state(&mut self, t: f64, state: RobotState) {
-        let seq = self.next();
+        let seq = self.next(STATE);
         self.tap.put(
             &self.keys.robot_state(&arm()),
             Envelope {
@@ -178,7 +191,7 @@ impl<'a, T: Tap> Publish<'a, T> {
     }
 
     pub(crate) fn truth(&mut self, t: f64, body: SimTruth) {
-        let seq = self.next();
+        let seq = self.next(TRUTH);
         self.tap.put(
             &self.keys.sim_truth(),
             Envelope {
