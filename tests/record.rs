@@ -544,3 +544,45 @@ fn a_killed_recorder_leaves_a_file_readable_to_its_last_flush() {
     let said = ok(hrc(&["analyze", out.to_str().unwrap()]));
     assert!(said.contains("the file ends early"), "{said}");
 }
+
+/// The case where the recorder cannot keep up: with a queue of one sample and a replay far faster
+/// than the recording, it drops, counts every drop in the file, and what it wrote plus what it
+/// dropped is what was sent.
+#[test]
+fn a_recorder_that_cannot_keep_up_counts_every_drop() {
+    let (file, _) = recorded_run();
+    let original = Recording::open(file).unwrap();
+    let dir = tmp("drops");
+    let bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let out = dir.join("drops.mcap");
+    let keys = "hrc/cell1/belief/**";
+    let mut rec = recorder(&bus, &out, &["--queue", "1", "--keys", keys]);
+    let said = ok(hrc(&[
+        "replay",
+        file.to_str().unwrap(),
+        "--connect",
+        &bus.endpoint,
+        "--speed",
+        "1000",
+        "--keys",
+        keys,
+    ]));
+    assert!(said.contains("replayed"), "{said}");
+    // The router may still be delivering what the replay flushed as it closed.
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(rec.interrupt(Duration::from_secs(20)).unwrap().success());
+    let got = Recording::open(&out).unwrap();
+    let counts = &got.metadata["hrc.recorder"];
+    let dropped: usize = counts["dropped"].parse().unwrap();
+    let sent = original
+        .messages
+        .iter()
+        .filter(|m| m.key.contains("/belief/"))
+        .count();
+    assert!(dropped > 0, "a one-sample queue at 1000× dropped nothing");
+    assert_eq!(
+        got.messages.len() + dropped,
+        sent,
+        "every sample written or counted"
+    );
+}

@@ -50,6 +50,9 @@ pub struct Args {
     participant: Option<usize>,
     #[arg(long)]
     seed: Option<u64>,
+    /// Samples held for the writer before the recorder drops (and counts) what does not fit.
+    #[arg(long, default_value_t = QUEUE)]
+    queue: usize,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -95,7 +98,8 @@ async fn record(args: Args) -> anyhow::Result<()> {
     }
     let filters = parse_filters(&args.keys)?;
     let session = super::bus_client(&args.bus, None).await?;
-    let recorder = LiveRecorder::start(&session, &cell, filters, &out, &meta).await?;
+    anyhow::ensure!(args.queue > 0, "--queue must be at least 1");
+    let recorder = LiveRecorder::start(&session, &cell, filters, &out, &meta, args.queue).await?;
     eprintln!(
         "hrc record: {} into {} ({}; Ctrl-C to stop)",
         Keys::new(&cell).all(),
@@ -202,19 +206,20 @@ pub struct LiveRecorder {
 
 impl LiveRecorder {
     /// Create `path` and record everything of `cell` on `session` (the keys matching `filters`,
-    /// when there are any) until [`LiveRecorder::stop`].
+    /// when there are any) until [`LiveRecorder::stop`], holding at most `queue` samples.
     pub async fn start(
         session: &zenoh::Session,
         cell: &CellId,
         filters: Vec<OwnedKeyExpr>,
         path: &Path,
         meta: &Meta,
+        queue: usize,
     ) -> anyhow::Result<Self> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
         let writer = RecordWriter::new(BufWriter::new(file), meta).map_err(|e| explain(e, path))?;
         let keys = Keys::new(cell);
-        let (tx, rx) = std::sync::mpsc::sync_channel(QUEUE);
+        let (tx, rx) = std::sync::mpsc::sync_channel(queue);
         let dropped = Arc::new(Mutex::new(BTreeMap::new()));
         let (failed_tx, failed) = tokio::sync::watch::channel(false);
         let writer = std::thread::Builder::new()

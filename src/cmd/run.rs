@@ -351,5 +351,6 @@ async fn start_recorder(
         text: scene.to_toml(),
     });
     meta.extra.insert("speed".into(), args.speed.to_string());
-    super::record::LiveRecorder::start(session, &args.cell, vec![], &path, &meta).await
+    let queue = super::record::QUEUE;
+    super::record::LiveRecorder::start(session, &args.cell, vec![], &path, &meta, queue).await
 }

@@ -168,6 +168,8 @@ fn decoded(rec: &Recording, keys: &Keys) -> Decoded {
 
 /// The task's course, from the events.
 struct Course {
+    /// Trials started: one, in a recording of a trial.
+    trials: usize,
     start: Option<f64>,
     robot_done: Option<f64>,
     /// When the last box was tied.
@@ -179,6 +181,7 @@ struct Course {
 fn course(d: &Decoded, goals: usize) -> Course {
     let (mut tied, mut stamped) = (BTreeSet::<&GoalId>::new(), BTreeSet::<&GoalId>::new());
     let mut c = Course {
+        trials: 0,
         start: None,
         robot_done: None,
         human_done: None,
@@ -188,6 +191,7 @@ fn course(d: &Decoded, goals: usize) -> Course {
     for (t, e) in &d.events {
         match e {
             TaskEvent::TrialStarted { .. } => {
+                c.trials += 1;
                 c.start.get_or_insert(*t);
             }
             TaskEvent::Stamped { goal } => {
@@ -230,19 +234,11 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
             // From +0: an empty sum of floats is -0.
             .fold(0.0, |a, b| a + b)
     });
-    let trials = d
-        .events
-        .iter()
-        .filter(|(_, e)| matches!(e, TaskEvent::TrialStarted { .. }))
-        .count();
     let restarts = d
         .truth
         .windows(2)
         .filter(|w| w[1].1.trial_time < w[0].1.trial_time)
         .count();
-    if trials > 1 || restarts > 0 {
-        return several_trials(trials.max(restarts + 1), d.invalid);
-    }
     // Steps of the truth lost on the bus (its seq skips) would be time missing from every metric.
     let lost: u64 = d
         .truth
@@ -250,7 +246,9 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
         .map(|w| w[1].0.saturating_sub(w[0].0 + 1))
         .sum();
     let mut notes = vec![];
-    let mut score = if options.ground_truth && !d.truth.is_empty() && lost == 0 {
+    let scoring = if course.trials > 1 || restarts > 0 {
+        several_trials(course.trials.max(restarts + 1))
+    } else if options.ground_truth && !d.truth.is_empty() && lost == 0 {
         from_truth(&d.truth, scene)
     } else {
         if options.ground_truth && lost > 0 {
@@ -261,19 +259,32 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
         }
         tracked(&d, scene, &course, options)
     };
-    score.notes = notes;
-    score.completed = course
-        .ended
-        .unwrap_or(course.robot_done.is_some() && course.human_done.is_some());
-    score.protective_stop_s = protective_stop_s;
-    score.invalid = d.invalid;
-    score
+    Score {
+        metrics: scoring.metrics,
+        missing: scoring.missing,
+        notes,
+        scored_from: scoring.scored_from,
+        completed: course
+            .ended
+            .unwrap_or(course.robot_done.is_some() && course.human_done.is_some()),
+        duration_s: scoring.duration_s,
+        protective_stop_s,
+        invalid: d.invalid,
+    }
+}
+
+/// What one way of scoring gives; [`score`] adds what every way shares.
+struct Scoring {
+    metrics: Metrics<Option<f64>>,
+    missing: Vec<Missing>,
+    scored_from: ScoredFrom,
+    duration_s: f64,
 }
 
 /// A recording that holds several trials (an `hrc record` across `hrc run`'s three): refused, not
 /// scored as one.
-fn several_trials(n: usize, invalid: BTreeMap<String, u64>) -> Score {
-    Score {
+fn several_trials(n: usize) -> Scoring {
+    Scoring {
         metrics: Metrics::from_fn(|_| None),
         missing: vec![Missing {
             metrics: TrialMetrics::NAMES.to_vec(),
@@ -281,12 +292,8 @@ fn several_trials(n: usize, invalid: BTreeMap<String, u64>) -> Score {
                 "the recording holds {n} trials; score one trial per file (`hrc run --record` and `hrc study --record` write them so, and `hrc record --seconds` can cut one)"
             ),
         }],
-        notes: vec![],
         scored_from: ScoredFrom::Tracked,
-        completed: false,
         duration_s: 0.0,
-        protective_stop_s: None,
-        invalid,
     }
 }
 
@@ -294,7 +301,7 @@ fn some(m: TrialMetrics) -> Metrics<Option<f64>> {
     Metrics::from_array(m.into_array().map(Some))
 }
 
-fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Score {
+fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Scoring {
     let mut rec = TrialRecorder::new(scene.sim.collision_distance);
     let mut hands = vec![];
     for (_, t) in truth {
@@ -313,19 +320,15 @@ fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Score {
         .last()
         .expect("scored from truth only when there is some");
     let cut = last.trial_time;
-    Score {
+    Scoring {
         metrics: some(rec.finish(
             last.robot_done.unwrap_or(cut),
             last.human_done.unwrap_or(cut),
             last.boxes_completed as usize,
         )),
         missing: vec![],
-        notes: vec![],
         scored_from: ScoredFrom::GroundTruth,
-        completed: false,
         duration_s: cut,
-        protective_stop_s: None,
-        invalid: BTreeMap::new(),
     }
 }
 
@@ -371,7 +374,7 @@ impl Track {
     }
 }
 
-fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Score {
+fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Scoring {
     let mut missing = vec![];
     if d.states.is_empty() {
         missing.push(Missing {
@@ -499,14 +502,10 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
     let gone = |name: &str| missing.iter().any(|m| m.metrics.contains(&name));
     let values = m.into_array();
     let metrics = Metrics::from_fn(|i| Some(values[i]).filter(|_| !gone(TrialMetrics::NAMES[i])));
-    Score {
+    Scoring {
         metrics,
         missing,
-        notes: vec![],
         scored_from: ScoredFrom::Tracked,
-        completed: false,
         duration_s: cut,
-        protective_stop_s: None,
-        invalid: BTreeMap::new(),
     }
 }
