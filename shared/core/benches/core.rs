@@ -150,8 +150,8 @@ fn hindsight_step(bencher: Bencher, n: usize) {
     bencher.bench_local(|| black_box(policy.reach(black_box(&input))));
 }
 
-/// Several people, 4 goals: the joint hypotheses are enumerated (4^humans of them).
-#[divan::bench(args = [2, 4, 6])]
+/// Several people, 4 goals: the sweep over blocked positions (what the policy runs).
+#[divan::bench(args = [2, 4, 6, 8])]
 fn hindsight_step_humans(bencher: Bencher, humans: usize) {
     let c = policy_case(humans, 4);
     let mut policy = Hindsight::new(HindsightConfig::default(), attractor());
@@ -159,8 +159,27 @@ fn hindsight_step_humans(bencher: Bencher, humans: usize) {
     bencher.bench_local(|| black_box(policy.reach(black_box(&input))));
 }
 
+/// Reference for `hindsight_step_humans`: the same weights by enumerating the 4^humans joint
+/// hypotheses (capped at `max_hypotheses`, 4096, so 8 people are enumerated in part only).
+#[divan::bench(args = [2, 4, 6, 8])]
+fn hindsight_enumerated_humans(bencher: Bencher, humans: usize) {
+    let c = policy_case(humans, 4);
+    let mut policy = Hindsight::new(HindsightConfig::default(), attractor());
+    let input = c.input();
+    bencher.bench_local(|| black_box(policy.goal_weights_enumerated(black_box(&input))[0]));
+}
+
+/// The soak's load: `humans` people over 256 goals, beliefs spread over all of them.
+#[divan::bench(args = [1, 8, 16])]
+fn hindsight_step_256_goals(bencher: Bencher, humans: usize) {
+    let c = policy_case(humans, 256);
+    let mut policy = Hindsight::new(HindsightConfig::default(), attractor());
+    let input = c.input();
+    bencher.bench_local(|| black_box(policy.reach(black_box(&input))));
+}
+
 /// Baseline: one attractor action per robot goal, the least a policy over `n` goals evaluates.
-#[divan::bench(args = [4, 64])]
+#[divan::bench(args = [4, 64, 256])]
 fn baseline_attractors(bencher: Bencher, n: usize) {
     let targets = goals(n);
     let a = attractor();

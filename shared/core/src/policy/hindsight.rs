@@ -17,14 +17,20 @@
 //! Beyond the paper, the per-goal value may prefer contended goals: `V_{g^r}` is lowered by
 //! `contention_preference` (metres of path) while a person still has to achieve a goal restricted
 //! with `g^r`. A goal the people are done with can be achieved at any time; leaving a contended one
-//! for last is what makes a robot wait at the end of a trial. Zero gives the paper's policy. With several humans the hypotheses are the joint
-//! goals, the humans independent; a robot goal is allowed only if no human's goal restricts it.
-//! Joint hypotheses are enumerated exactly after dropping, per human, the goals that together hold
-//! less than `prune_mass` of the belief, and at most `max_hypotheses` of them (the least likely goals
-//! go first). For one human nothing is ever dropped below the cap.
+//! for last is what makes a robot wait at the end of a trial. Zero gives the paper's policy.
 //!
-//! Cost: the open robot goals are sorted by value once per tick, so each hypothesis finds its
-//! `g*` by scanning from the closest goal: O(G_r log G_r + hypotheses · humans · k), k usually 1 or 2.
+//! With several humans the hypotheses are the joint goals, the humans independent; a robot goal is
+//! allowed only if no human's goal restricts it. The weights are computed without enumerating the
+//! joint hypotheses (up to 256^8 at the soak's load): the pursued goal is the first of the value
+//! order that nobody blocks, so a sweep folds in one person at a time a distribution over *which
+//! positions of that order are blocked*, which is exact whatever the restriction set, and stops at
+//! the positions the people can block at all (`people · widest + 1`, see `sweep`). Joint states
+//! below `prune_mass` are dropped, at most `max_hypotheses` kept, and the dropped mass is the bound
+//! on the error ([`Hindsight::error_bound`], tested). The enumeration stays as the reference
+//! ([`Hindsight::goal_weights_enumerated`]), compared with the sweep by a property test.
+//!
+//! Cost: O(G_r + m log m) to order the first `m` robot goals, then O(people · states · blocking
+//! goals); for one person and "the same box", a handful of states.
 
 use super::{Policy, PolicyInput, PolicyKind};
 use crate::Vec3;
@@ -37,9 +43,11 @@ pub struct HindsightConfig {
     /// On reaching a box, start stamping only if the probability that a human is using it (or a goal
     /// restricted with it) is below this.
     pub commit_threshold: f64,
-    /// Upper bound on the joint hypotheses enumerated per tick.
+    /// Upper bound on the joint states the sweep keeps per tick (and on the joint hypotheses of
+    /// the reference enumeration).
     pub max_hypotheses: usize,
-    /// Per human, goals whose combined probability is below this are dropped before enumeration.
+    /// Joint states of the sweep less likely than this are dropped (and, in the enumeration, each
+    /// person's least likely goals holding less than this in all).
     pub prune_mass: f64,
     /// How much nearer, in metres, a goal that people still contend for looks (0: the paper's policy).
     pub contention_preference: f64,
@@ -62,6 +70,30 @@ impl Default for HindsightConfig {
 /// Marks a human with no goal left: restricts nothing.
 const NO_GOAL: usize = usize::MAX;
 
+/// The most positions of the value order the sweep tracks (the bits of its masks): enough for 63
+/// people who each block one box.
+const MAX_POSITIONS: usize = 64;
+
+/// Up to this many positions the sweep merges states in a table of 2^m (2 MiB at 18).
+const DENSE_POSITIONS: usize = 18;
+
+/// The sweep's scratch.
+#[derive(Clone, Debug, Default)]
+struct Sweep {
+    /// Per human goal, the positions of the value order it blocks (bit j: the j-th closest goal).
+    masks: Vec<u64>,
+    /// The human goals with a nonzero mask this tick.
+    touched: Vec<usize>,
+    /// One person's distribution over masks.
+    buckets: Vec<(u64, f64)>,
+    /// The joint distribution over blocked positions of the people folded in so far.
+    states: Vec<(u64, f64)>,
+    next: Vec<(u64, f64)>,
+    /// Up to `DENSE_POSITIONS` positions, states are merged in a table indexed by mask.
+    dense: Vec<f64>,
+    active: Vec<u64>,
+}
+
 #[derive(Clone, Debug)]
 pub struct Hindsight {
     config: HindsightConfig,
@@ -73,6 +105,9 @@ pub struct Hindsight {
     weight: Vec<f64>,
     /// Weight of the hypotheses under which no robot goal is allowed.
     wait_weight: f64,
+    /// Probability mass the last sweep dropped.
+    dropped: f64,
+    scratch: Sweep,
 }
 
 impl Hindsight {
@@ -85,6 +120,8 @@ impl Hindsight {
             odometer: Vec::new(),
             weight: Vec::new(),
             wait_weight: 0.0,
+            dropped: 0.0,
+            scratch: Sweep::default(),
         }
     }
 
@@ -104,11 +141,35 @@ impl Hindsight {
         self.wait_weight
     }
 
+    /// The same weights by enumerating every joint hypothesis (after `prune_mass` and
+    /// `max_hypotheses` per person): the reference the sweep is tested and benchmarked against.
+    pub fn goal_weights_enumerated(&mut self, input: &PolicyInput) -> &[f64] {
+        if self.order_goals(input) {
+            self.enumerate(input);
+        }
+        &self.weight
+    }
+
+    /// An upper bound on the L1 error of the last [`Self::goal_weights`] (its weights and the
+    /// wait weight), from the joint states the sweep dropped: 0 when it was exact.
+    pub fn error_bound(&self) -> f64 {
+        self.dropped
+    }
+
     fn compute_weights(&mut self, input: &PolicyInput) {
+        if self.order_goals(input) {
+            self.sweep(input);
+        }
+    }
+
+    /// Clear the weights and gather the robot goals that may be pursued, with their values, into
+    /// `by_value`; false when there is none (all the weight is then on waiting).
+    fn order_goals(&mut self, input: &PolicyInput) -> bool {
         let n_r = input.targets.len();
         self.weight.clear();
         self.weight.resize(n_r, 0.0);
         self.wait_weight = 0.0;
+        self.dropped = 0.0;
 
         self.by_value.clear();
         let preference = self.config.contention_preference;
@@ -129,13 +190,157 @@ impl Hindsight {
                     )
                 }),
         );
-        if self.by_value.is_empty() {
-            return;
-        }
-        // Distance (less the preference) orders the Huber values; ties go to the lower index.
-        self.by_value
-            .sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        !self.by_value.is_empty()
+    }
 
+    /// Sort the first `m` of `by_value` (all of them with `m` = its length) into value order:
+    /// distance less the preference orders the Huber values; ties go to the lower index.
+    fn sort_goals(&mut self, m: usize) {
+        let order = |a: &(f64, usize), b: &(f64, usize)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+        if m < self.by_value.len() {
+            self.by_value.select_nth_unstable_by(m, order);
+        }
+        self.by_value[..m].sort_unstable_by(order);
+    }
+
+    /// The exact sweep. The pursued goal is the first of `by_value` that no person blocks, so its
+    /// weight is the probability that every goal before it is blocked and it is not. People are
+    /// independent, so that is a product over people of a distribution over which of the first `m`
+    /// goals each one blocks: fold them in one at a time, keeping the joint distribution over the
+    /// set of blocked positions (a bit mask). One person blocks at most `widest` goals, so `H` people
+    /// block at most `H · widest`, and `m = H · widest + 1` positions decide every case: past them
+    /// nothing changes. Work: O(people · states · blocking goals), with states ≤ 2^m but in practice
+    /// the few masks with any probability; states below `prune_mass` are dropped, and at most
+    /// `max_hypotheses` kept, the dropped mass bounding the error ([`Self::error_bound`]).
+    fn sweep(&mut self, input: &PolicyInput) {
+        let k = self.by_value.len();
+        let humans = input.people.beliefs.len();
+        let m = (humans * input.restrictions.widest())
+            .saturating_add(1)
+            .min(k)
+            .min(MAX_POSITIONS);
+        self.sort_goals(m);
+        let sweep = &mut self.scratch;
+        // Which of the first m positions each human goal blocks.
+        for &g in &sweep.touched {
+            sweep.masks[g] = 0;
+        }
+        sweep.touched.clear();
+        sweep.masks.resize(input.restrictions.human_goals(), 0);
+        for (j, &(_, r)) in self.by_value[..m].iter().enumerate() {
+            for &g in input.restrictions.restrictors(r) {
+                if sweep.masks[g] == 0 {
+                    sweep.touched.push(g);
+                }
+                sweep.masks[g] |= 1 << j;
+            }
+        }
+        sweep.states.clear();
+        sweep.states.push((0, 1.0));
+        let cap = self.config.max_hypotheses.max(1);
+        let widest = input.restrictions.widest();
+        for (person, belief) in input.people.beliefs.iter().enumerate() {
+            let probs = belief.probs();
+            let total: f64 = probs.iter().filter(|p| **p > 0.0).sum();
+            if total <= 0.0 {
+                continue; // no goal left: this person blocks nothing
+            }
+            sweep.buckets.clear();
+            let mut free = total;
+            for &g in &sweep.touched {
+                let p = probs.get(g).copied().unwrap_or(0.0);
+                if p > 0.0 {
+                    sweep.buckets.push((sweep.masks[g], p / total));
+                    free -= p;
+                }
+            }
+            if sweep.buckets.is_empty() {
+                continue;
+            }
+            let free = (free / total).max(0.0);
+            // The people still to come block at most `reach` more positions, so the first free
+            // one ends among the first `reach + 1` free ones now: bits past those never decide
+            // it, and clearing them merges states that can no longer differ.
+            let reach = (humans - person - 1) * widest;
+            let relevant = |s: u64| {
+                let mut free = !s;
+                for _ in 0..reach.min(64) {
+                    free &= free.wrapping_sub(1);
+                }
+                match free.trailing_zeros() {
+                    top @ 0..63 => s & ((2 << top) - 1),
+                    _ => s,
+                }
+            };
+            sweep.next.clear();
+            for &(s, ps) in &sweep.states {
+                if free > 0.0 {
+                    sweep.next.push((relevant(s), ps * free));
+                }
+                for &(b, pb) in &sweep.buckets {
+                    sweep.next.push((relevant(s | b), ps * pb));
+                }
+            }
+            sweep.states.clear();
+            if m <= DENSE_POSITIONS {
+                // Merge equal masks in a table indexed by mask: no sort.
+                sweep.dense.resize(1 << m, 0.0);
+                for &(s, p) in &sweep.next {
+                    let cell = &mut sweep.dense[s as usize];
+                    if *cell == 0.0 && p > 0.0 {
+                        sweep.active.push(s);
+                    }
+                    *cell += p;
+                }
+                for s in sweep.active.drain(..) {
+                    let cell = &mut sweep.dense[s as usize];
+                    sweep.states.push((s, *cell));
+                    *cell = 0.0;
+                }
+            } else {
+                sweep.next.sort_unstable_by_key(|&(s, _)| s);
+                for &(s, p) in &sweep.next {
+                    match sweep.states.last_mut() {
+                        Some(last) if last.0 == s => last.1 += p,
+                        _ => sweep.states.push((s, p)),
+                    }
+                }
+            }
+            let prune = self.config.prune_mass;
+            let dropped = &mut self.dropped;
+            sweep.states.retain(|&(_, p)| {
+                let keep = p >= prune;
+                if !keep {
+                    *dropped += p;
+                }
+                keep
+            });
+            if sweep.states.len() > cap {
+                sweep
+                    .states
+                    .select_nth_unstable_by(cap, |a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
+                self.dropped += sweep.states[cap..].iter().map(|s| s.1).sum::<f64>();
+                sweep.states.truncate(cap);
+            }
+        }
+        for &(s, p) in &sweep.states {
+            let first_free = (!s).trailing_zeros() as usize;
+            if first_free < m {
+                self.weight[self.by_value[first_free].1] += p;
+            } else {
+                // Every one of the m positions blocked: with m = k nothing may be pursued; with
+                // m cut at MAX_POSITIONS the rest is unknown, and waiting is the safe reading.
+                self.wait_weight += p;
+                if m < k {
+                    self.dropped += p;
+                }
+            }
+        }
+    }
+
+    /// The enumeration of joint hypotheses.
+    fn enumerate(&mut self, input: &PolicyInput) {
+        self.sort_goals(self.by_value.len());
         self.build_hypotheses(input);
         let humans = self.hypotheses.len();
         self.odometer.clear();
@@ -598,16 +803,150 @@ mod tests {
             restrictions: &r_set,
             home: Vec3::new(0.3, 0.0, 0.05),
         };
-        let mut pol = Hindsight::new(
-            HindsightConfig {
-                max_hypotheses: 1000,
-                ..Default::default()
-            },
-            *policy().attractor(),
-        );
-        let w = pol.goal_weights(&input);
+        let config = |max_hypotheses| HindsightConfig {
+            max_hypotheses,
+            prune_mass: 0.0,
+            ..Default::default()
+        };
+        let mut pol = Hindsight::new(config(1000), *policy().attractor());
+        let w = pol.goal_weights_enumerated(&input);
         assert!((w.iter().sum::<f64>() - 1.0).abs() < 1e-9);
         let n: usize = pol.hypotheses.iter().map(Vec::len).product();
         assert!(n <= 1000, "{n} hypotheses");
+        // The sweep keeps at most that many joint states, and says how much it dropped.
+        let exact = Hindsight::new(config(usize::MAX), *policy().attractor())
+            .goal_weights(&input)
+            .to_vec();
+        let mut capped = Hindsight::new(config(3), *policy().attractor());
+        let w = capped.goal_weights(&input).to_vec();
+        assert!(capped.scratch.states.len() <= 3);
+        let err = l1(&w, capped.wait_weight(), &exact, 0.0);
+        assert!(capped.error_bound() > 0.0);
+        assert!(
+            err <= capped.error_bound() + 1e-12,
+            "{err} > {}",
+            capped.error_bound()
+        );
+    }
+
+    fn l1(a: &[f64], wait_a: f64, b: &[f64], wait_b: f64) -> f64 {
+        a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() + (wait_a - wait_b).abs()
+    }
+
+    mod properties {
+        use super::*;
+        use proptest::prelude::*;
+
+        /// A random cell: robot goals on a line, people with random beliefs over the human goals,
+        /// a random restriction set (not only "the same box"), some goals achieved or under a hand.
+        /// Goals; per person a belief; restricted pairs; achieved; open; the tool's y.
+        type Cell = (
+            usize,
+            Vec<Vec<f64>>,
+            Vec<(usize, usize)>,
+            Vec<bool>,
+            Vec<bool>,
+            f64,
+        );
+
+        fn cell() -> impl Strategy<Value = Cell> {
+            (1usize..8, 1usize..6).prop_flat_map(|(goals, humans)| {
+                (
+                    Just(goals),
+                    prop::collection::vec(
+                        prop::collection::vec(
+                            prop_oneof![Just(0.0), 0.0..1.0f64, 1e-6..1e-3f64],
+                            goals,
+                        ),
+                        humans,
+                    ),
+                    prop::collection::vec((0..goals, 0..goals), 0..3 * goals),
+                    prop::collection::vec(prop::bool::weighted(0.2), goals),
+                    prop::collection::vec(prop::bool::weighted(0.6), goals),
+                    -0.3..0.3f64,
+                )
+            })
+        }
+
+        fn setup(
+            goals: usize,
+            pairs: &[(usize, usize)],
+            diagonal: bool,
+        ) -> (Vec<Vec3>, RestrictionSet) {
+            let targets = (0..goals)
+                .map(|i| Vec3::new(0.6, -0.3 + 0.1 * i as f64, -0.3))
+                .collect();
+            let mut r = RestrictionSet::none(goals, goals);
+            if diagonal {
+                (0..goals).for_each(|i| r.restrict(i, i));
+            }
+            for &(h, g) in pairs {
+                r.restrict(h, g);
+            }
+            (targets, r)
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig::with_cases(512))]
+
+            /// With nothing pruned the sweep is the enumeration, to floating-point error.
+            #[test]
+            fn the_sweep_equals_the_enumeration(
+                (goals, probs, pairs, achieved, open, y) in cell(),
+                diagonal in any::<bool>(),
+            ) {
+                let (targets, r_set) = setup(goals, &pairs, diagonal);
+                let beliefs: Vec<Belief> = probs.into_iter().map(Belief::from_probs).collect();
+                let input = PolicyInput {
+                    t: 0.0,
+                    ee: Vec3::new(0.4, y, -0.1),
+                    targets: &targets,
+                    achieved: &achieved,
+                    people: People { beliefs: &beliefs, hands: &[], open: &open },
+                    restrictions: &r_set,
+                    home: Vec3::new(0.3, 0.0, 0.05),
+                };
+                let config = HindsightConfig { max_hypotheses: usize::MAX, prune_mass: 0.0, ..Default::default() };
+                let mut fast = Hindsight::new(config.clone(), *policy().attractor());
+                let mut slow = Hindsight::new(config, *policy().attractor());
+                let w = fast.goal_weights(&input).to_vec();
+                let reference = slow.goal_weights_enumerated(&input).to_vec();
+                prop_assert_eq!(fast.error_bound(), 0.0);
+                let err = l1(&w, fast.wait_weight(), &reference, slow.wait_weight());
+                prop_assert!(err < 1e-12, "{:?} + {} vs {:?} + {}", w, fast.wait_weight(), reference, slow.wait_weight());
+                let (a, b) = (fast.reach(&input), slow.reach(&input));
+                prop_assert!((a - b).norm() < 1e-9, "{} vs {}", a, b);
+            }
+
+            /// With pruning, the error stays within the bound the sweep reports.
+            #[test]
+            fn pruning_stays_within_its_bound(
+                (goals, probs, pairs, achieved, open, y) in cell(),
+                prune in prop_oneof![Just(1e-3), Just(1e-2), Just(0.1)],
+                cap in 1usize..6,
+            ) {
+                let (targets, r_set) = setup(goals, &pairs, true);
+                let beliefs: Vec<Belief> = probs.into_iter().map(Belief::from_probs).collect();
+                let input = PolicyInput {
+                    t: 0.0,
+                    ee: Vec3::new(0.4, y, -0.1),
+                    targets: &targets,
+                    achieved: &achieved,
+                    people: People { beliefs: &beliefs, hands: &[], open: &open },
+                    restrictions: &r_set,
+                    home: Vec3::new(0.3, 0.0, 0.05),
+                };
+                let exact = HindsightConfig { max_hypotheses: usize::MAX, prune_mass: 0.0, ..Default::default() };
+                let mut reference = Hindsight::new(exact, *policy().attractor());
+                let want = reference.goal_weights_enumerated(&input).to_vec();
+                let mut pruned = Hindsight::new(
+                    HindsightConfig { max_hypotheses: cap, prune_mass: prune, ..Default::default() },
+                    *policy().attractor(),
+                );
+                let got = pruned.goal_weights(&input).to_vec();
+                let err = l1(&got, pruned.wait_weight(), &want, reference.wait_weight());
+                prop_assert!(err <= pruned.error_bound() + 1e-12, "{} > {}", err, pruned.error_bound());
+            }
+        }
     }
 }

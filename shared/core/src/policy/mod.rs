@@ -67,11 +67,10 @@ impl PolicyInput<'_> {
 
     /// Whether some person still has a goal that robot goal `r` conflicts with.
     pub fn contended(&self, r: usize) -> bool {
-        self.people
-            .open
+        self.restrictions
+            .restrictors(r)
             .iter()
-            .enumerate()
-            .any(|(h, &open)| open && self.restrictions.is_restricted(h, r))
+            .any(|&h| self.people.open.get(h).copied().unwrap_or(false))
     }
 
     /// Probability that at least one human is using a goal that restricts robot goal `r`
