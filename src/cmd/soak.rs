@@ -8,7 +8,10 @@
 //! - hand samples put, and how many never became a belief (lost on the way or never answered);
 //! - hand sample → belief latency, over every person's samples;
 //! - tick → arm command latency: perception puts every person's sample of one tick with the same
-//!   seq, and the planner's command names the newest seq it used;
+//!   seq, and the planner's command names the newest seq it used; a tick is answered by the first
+//!   command naming it or a later one (the planner coalesces what arrived while it planned);
+//! - the age of the oldest belief each command used, the beliefs coalesced into commands (plans
+//!   skipped), and the commands that held;
 //! - commands per second, the longest gap between two, and the arm driver's watchdog stops;
 //! - every process's resident memory at the start and the end of the window.
 
@@ -68,6 +71,8 @@ struct Record {
     commands: BTreeMap<u64, f64>,
     /// Arrival of every command.
     command_times: Vec<f64>,
+    /// Of every command: its belief age (none for a hold) and the beliefs coalesced into it.
+    command_info: Vec<(Option<f64>, u32)>,
     /// Every robot state's arrival, and whether the watchdog had stopped the arm in it for want
     /// of a command.
     states: Vec<(f64, bool)>,
@@ -93,6 +98,14 @@ struct Report {
     ticks_without_command: usize,
     command_p50_us: f64,
     command_p99_us: f64,
+    /// Age of the oldest belief a moving command used, ms.
+    belief_age_p50_ms: f64,
+    belief_age_p99_ms: f64,
+    belief_age_max_ms: f64,
+    /// Beliefs folded into a command with no plan of their own, over the window.
+    coalesced: u64,
+    /// Commands that held the arm (no belief used) in the window.
+    hold_commands: usize,
     commands_per_s: f64,
     max_command_gap_ms: f64,
     watchdog_states: usize,
@@ -347,6 +360,8 @@ async fn observe(
                     };
                     with(&r, &mut |rec| {
                         rec.command_times.push(now);
+                        rec.command_info
+                            .push((env.body.belief_age, env.body.coalesced));
                         if let Some(seq) = env.body.hand_seq {
                             rec.commands.entry(seq).or_insert(now);
                         }
@@ -417,17 +432,28 @@ fn summarise(
     }
     anyhow::ensure!(!belief_us.is_empty(), "no belief in the window");
     belief_us.sort_by(f64::total_cmp);
+    // A tick is answered by the first command that names it or a newer one.
+    let mut answered: BTreeMap<u64, f64> = BTreeMap::new();
+    let mut earliest = f64::INFINITY;
+    for (&seq, &a) in r.commands.iter().rev() {
+        earliest = earliest.min(a);
+        answered.insert(seq, earliest);
+    }
     let mut command_us: Vec<f64> = ticks
         .iter()
-        .filter_map(|(seq, t)| r.commands.get(seq).map(|a| (a - t) * 1e6))
+        .filter_map(|(seq, t)| answered.range(seq..).next().map(|(_, a)| (a - t) * 1e6))
         .collect();
     command_us.sort_by(f64::total_cmp);
-    let in_window: Vec<f64> = r
+    let window: Vec<(f64, Option<f64>, u32)> = r
         .command_times
         .iter()
-        .copied()
-        .filter(|&t| t >= from && t < to)
+        .zip(&r.command_info)
+        .filter(|(t, _)| **t >= from && **t < to)
+        .map(|(&t, &(age, coalesced))| (t, age, coalesced))
         .collect();
+    let in_window: Vec<f64> = window.iter().map(|c| c.0).collect();
+    let mut ages_ms: Vec<f64> = window.iter().filter_map(|c| c.1).map(|a| a * 1e3).collect();
+    ages_ms.sort_by(f64::total_cmp);
     let max_gap = in_window
         .windows(2)
         .map(|w| w[1] - w[0])
@@ -453,6 +479,11 @@ fn summarise(
         ticks_without_command: ticks.len() - command_us.len(),
         command_p50_us: percentile(&command_us, 0.5),
         command_p99_us: percentile(&command_us, 0.99),
+        belief_age_p50_ms: percentile(&ages_ms, 0.5),
+        belief_age_p99_ms: percentile(&ages_ms, 0.99),
+        belief_age_max_ms: percentile(&ages_ms, 1.0),
+        coalesced: window.iter().map(|c| u64::from(c.2)).sum(),
+        hold_commands: window.iter().filter(|c| c.1.is_none()).count(),
         commands_per_s: in_window.len() as f64 / (to - from),
         max_command_gap_ms: max_gap * 1e3,
         watchdog_states: states.iter().filter(|s| s.1).count(),
@@ -559,8 +590,12 @@ fn print(args: &Args, r: &Report) {
         r.belief_p50_us, r.belief_p99_us, r.belief_max_us
     );
     println!(
-        "  tick → command p50 {:>8.1} µs, p99 {:>8.1} µs; {} of {} ticks named by no command",
+        "  tick → command p50 {:>8.1} µs, p99 {:>8.1} µs; {} of {} ticks answered by no command",
         r.command_p50_us, r.command_p99_us, r.ticks_without_command, r.ticks
+    );
+    println!(
+        "  belief age     p50 {:>8.1} ms, p99 {:>8.1} ms, max {:>9.1} ms (the oldest belief a command used); {} beliefs coalesced (plans skipped), {} holds",
+        r.belief_age_p50_ms, r.belief_age_p99_ms, r.belief_age_max_ms, r.coalesced, r.hold_commands
     );
     println!(
         "  commands       {:.1} per s, longest gap {:.1} ms; {} of {} robot states a watchdog stop",

@@ -182,6 +182,8 @@ async fn commands_and_bad_input(bus: TestBus) {
             action: ArmAction::Velocity([f64::NAN, 0.0, 0.0]),
             expires: 1e9,
             hand_seq: None,
+            belief_age: None,
+            coalesced: 0,
         },
     })
     .unwrap();
@@ -193,6 +195,8 @@ async fn commands_and_bad_input(bus: TestBus) {
             action: ArmAction::Velocity([0.1, 0.0, 0.0]),
             expires: 1e9,
             hand_seq: None,
+            belief_age: None,
+            coalesced: 0,
         },
     })
     .unwrap();
@@ -204,6 +208,8 @@ async fn commands_and_bad_input(bus: TestBus) {
             action: ArmAction::Velocity([0.1, 0.0, 0.0]),
             expires: 0.001,
             hand_seq: None,
+            belief_age: None,
+            coalesced: 0,
         },
     })
     .unwrap();
@@ -245,6 +251,8 @@ async fn command_for(cmds: &mut Publisher<ArmCommand>, clock: &Clock, how_long: 
                 action: ArmAction::Velocity([0.1, 0.0, 0.0]),
                 expires: now + 0.1,
                 hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
             },
         )
         .await
@@ -318,6 +326,8 @@ async fn estop_scenario(bus: TestBus) {
                     action: ArmAction::Velocity([0.1, 0.0, 0.0]),
                     expires: now + 0.1,
                     hand_seq: None,
+                    belief_age: None,
+                    coalesced: 0,
                 };
                 cmds.put(now, body).await.unwrap();
             }

@@ -10,9 +10,12 @@
 //! `hrc/{cell}/alive/intent/*`; publishes `hrc/{cell}/robot/{arm}/cmd` every tick (real-time
 //! priority, express, dropped rather than late) and `hrc/{cell}/task/events`.
 //!
-//! It plans on every fresh belief at once, and at least once a control period: a command then answers
+//! It plans as soon as beliefs arrive, and at least once a control period: a command then answers
 //! the hand sample it names (`hand_seq`) within microseconds of the belief arriving, instead of
-//! waiting up to a period for the next tick.
+//! waiting up to a period for the next tick. Beliefs are kept newest-per-person
+//! ([`hrc_node::LatestPerKey`]): whatever arrived while it planned is taken at once and planned on
+//! once, so a plan that costs more than the time between beliefs never builds a queue. What it
+//! folded in is counted in each command (`coalesced`), with the age of the oldest belief used.
 
 pub mod state;
 
@@ -20,17 +23,24 @@ use hrc_msgs::msg::{ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEventMsg};
 use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::Qos;
-use hrc_node::{Clock, Depth, Node, NodeError, Publisher, Received, Rejects, Subscriber};
+use hrc_node::{
+    Clock, Depth, LatestPerKey, Node, NodeError, Publisher, Received, Rejects, Subscriber,
+};
 use state::Planner;
 use std::collections::BTreeSet;
 use std::future::Future;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use zenoh::sample::SampleKind;
 
 #[derive(Debug)]
 pub struct Counters {
     pub malformed: Rejects,
     pub refused_beliefs: Rejects,
+    /// Beliefs older than `max_belief_age` when they came (the arm held on them).
+    pub late_beliefs: Rejects,
+    /// Beliefs a newer one of the same person replaced before the planner took them (coalesced).
+    pub replaced_beliefs: AtomicU64,
 }
 
 impl Default for Counters {
@@ -38,9 +48,14 @@ impl Default for Counters {
         Self {
             malformed: Rejects::new("malformed sample"),
             refused_beliefs: Rejects::new("belief"),
+            late_beliefs: Rejects::new("late belief, holding the arm"),
+            replaced_beliefs: AtomicU64::new(0),
         }
     }
 }
+
+/// The most people whose beliefs the planner holds at once (the soak runs 64).
+pub const MAX_PEOPLE: usize = 1024;
 
 /// How long the planner's last command, a hold, stays valid as it stops (s, cell time): long
 /// enough that a driver still running holds on it rather than on its watchdog's stop, short enough
@@ -55,7 +70,8 @@ enum Input {
     /// Intent's liveliness token came or went.
     Intent(zenoh::sample::Sample),
     State(Received<Envelope<RobotState>>),
-    Belief(Received<Envelope<BeliefMsg>>),
+    /// The newest belief of every person whose belief changed.
+    Beliefs,
     Goals(Received<Envelope<GoalSet>>),
     Event(Received<Envelope<TaskEventMsg>>),
     /// The control period is up.
@@ -73,8 +89,10 @@ pub async fn run(
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
     let session = &node.session;
-    let beliefs: Subscriber<Envelope<BeliefMsg>> =
-        Subscriber::declare(session, keys.beliefs(), Depth::All).await?;
+    let beliefs: LatestPerKey<Envelope<BeliefMsg>> =
+        LatestPerKey::declare(session, keys.beliefs(), MAX_PEOPLE).await?;
+    let mut batch = Vec::new();
+    let mut replaced = 0;
     let states: Subscriber<Envelope<RobotState>> =
         Subscriber::declare(session, keys.robot_state(arm), Depth::Latest).await?;
     let events_in: Subscriber<Envelope<TaskEventMsg>> =
@@ -108,7 +126,7 @@ pub async fn run(
             _ = &mut stop => Input::Stop,
             t = intent.recv_async() => t.map_or(Input::Closed, Input::Intent),
             r = states.recv() => r.map_or(Input::Closed, Input::State),
-            r = beliefs.recv() => r.map_or(Input::Closed, Input::Belief),
+            open = beliefs.recv(&mut batch) => if open { Input::Beliefs } else { Input::Closed },
             r = goals.recv() => r.map_or(Input::Closed, Input::Goals),
             r = events_in.recv() => r.map_or(Input::Closed, Input::Event),
             _ = clock.sleep_until(ticker.due()) => Input::Tick,
@@ -132,18 +150,37 @@ pub async fn run(
                     planner.on_robot_state(&env);
                 }
             }
-            Input::Belief(r) => {
-                let key = r.key().to_owned();
-                let Some(env) = r.accept(&counters.malformed) else {
-                    continue;
-                };
-                match planner.on_belief(&env) {
-                    Ok(()) => {
-                        let now = clock.now();
-                        step(&mut planner, now, &mut commands, &mut events, &mut held).await?;
-                        ticker = Ticker::new(now + period, period);
+            Input::Beliefs => {
+                let now = clock.now();
+                let total = beliefs.replaced();
+                planner.on_replaced(total - replaced);
+                replaced = total;
+                counters.replaced_beliefs.store(total, Ordering::Relaxed);
+                let mut fresh = false;
+                for r in batch.drain(..) {
+                    let key = r.key().to_owned();
+                    let Some(env) = r.accept(&counters.malformed) else {
+                        continue;
+                    };
+                    match planner.on_belief(&env, now) {
+                        Ok(arrival) => {
+                            fresh = true;
+                            if let state::Arrival::Late { age } = arrival {
+                                counters.late_beliefs.reject(
+                                    &key,
+                                    format_args!(
+                                        "{age:.3} s old, over the {} s bound",
+                                        planner.config().max_belief_age
+                                    ),
+                                );
+                            }
+                        }
+                        Err(e) => counters.refused_beliefs.reject(&key, e),
                     }
-                    Err(e) => counters.refused_beliefs.reject(&key, e),
+                }
+                if fresh {
+                    step(&mut planner, now, &mut commands, &mut events, &mut held).await?;
+                    ticker = Ticker::new(now + period, period);
                 }
             }
             Input::Goals(r) => {
@@ -178,9 +215,15 @@ pub async fn run(
                 action: hrc_msgs::msg::ArmAction::Hold,
                 expires: now + FINAL_HOLD,
                 hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
             },
         )
         .await?;
+    let refused = beliefs.refused();
+    if refused > 0 {
+        tracing::warn!(refused, "beliefs of people past {MAX_PEOPLE} were refused");
+    }
     Ok(())
 }
 

@@ -36,6 +36,11 @@ struct Args {
     /// Hold the arm when no belief is newer than this, s.
     #[arg(long, default_value_t = 0.5)]
     belief_timeout: f64,
+    /// Hold the arm while a person's newest belief came in older than this, s of cell time since
+    /// its hand sample (the pipeline is behind). The default is the time a hand reaching at
+    /// 0.5 m/s takes to cross the 0.1 m occupied radius.
+    #[arg(long, default_value_t = hrc_planner::state::MAX_BELIEF_AGE)]
+    max_belief_age: f64,
     /// Follow the cell's simulation clock instead of wall time.
     #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
@@ -49,6 +54,10 @@ async fn main() -> anyhow::Result<()> {
         args.rate > 0.0 && args.rate.is_finite(),
         "--rate must be positive"
     );
+    anyhow::ensure!(
+        args.max_belief_age > 0.0 && args.belief_timeout > 0.0,
+        "--max-belief-age and --belief-timeout must be positive"
+    );
     let scene = match &args.scene {
         Some(p) => Scene::load(p)?,
         None => Scene::default(),
@@ -58,6 +67,7 @@ async fn main() -> anyhow::Result<()> {
         seed: args.seed,
         rate_hz: args.rate,
         belief_timeout: args.belief_timeout,
+        max_belief_age: args.max_belief_age,
         ..PlannerConfig::default()
     };
     let planner = Planner::new(&scene, config)?;

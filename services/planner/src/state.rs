@@ -1,9 +1,13 @@
 //! The planner's state and logic, with no I/O: beliefs, robot state, task events and intent's
 //! presence in; one arm command (and any task events) out per control tick.
 //!
-//! Safe hold: with no robot state yet, with intent's liveliness token gone, or with no belief newer
-//! than `belief_timeout` for a person who was seen, the planner commands `Hold` instead of asking the
-//! policy, and resumes when that is over.
+//! Safe hold: with no robot state yet, with intent's liveliness token gone, with no belief newer
+//! than `belief_timeout` for a person who was seen, or while a person's newest belief came in
+//! older than `max_belief_age` (the pipeline is behind), the planner commands `Hold` instead of
+//! asking the policy, and resumes when that is over.
+//!
+//! Every command says how old the oldest belief it used was, and how many beliefs were folded into
+//! it without a plan of their own.
 
 use hrc_core::Vec3;
 use hrc_core::policy::{People, Policy, PolicyKind};
@@ -23,8 +27,11 @@ pub struct PlannerConfig {
     pub seed: u64,
     /// Control rate, Hz.
     pub rate_hz: f64,
-    /// A belief older than this (cell time) is stale, s.
+    /// With no belief newer than this (cell time) for a person, hold, s: the person's track is lost.
     pub belief_timeout: f64,
+    /// A belief that is older than this when it arrives (cell time since its hand sample was
+    /// measured) is late: counted, logged, and the arm holds until a timely one comes, s.
+    pub max_belief_age: f64,
     /// How long a command stays valid after it is sent, s.
     pub command_ttl: f64,
 }
@@ -36,9 +43,24 @@ impl Default for PlannerConfig {
             seed: 1,
             rate_hz: 100.0,
             belief_timeout: 0.5,
+            max_belief_age: MAX_BELIEF_AGE,
             command_ttl: 0.1,
         }
     }
+}
+
+/// The default bound on a belief's age: the time a hand reaching at 0.5 m/s takes to cross the
+/// occupied radius (0.1 m). An older belief may not yet know that a hand has reached a box.
+pub const MAX_BELIEF_AGE: f64 = 0.2;
+
+/// Whether a belief the planner took was on time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Arrival {
+    Timely,
+    /// Older than `max_belief_age` by the time it came: the arm holds until a timely one.
+    Late {
+        age: f64,
+    },
 }
 
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -55,6 +77,7 @@ pub enum Hold {
     NoRobotState,
     IntentDown,
     StaleBelief(HumanId),
+    LateBelief(HumanId),
 }
 
 struct PersonView {
@@ -62,6 +85,7 @@ struct PersonView {
     hand: Vec3,
     hand_seq: u64,
     stamp: f64,
+    late: bool,
 }
 
 pub struct Planner {
@@ -77,6 +101,8 @@ pub struct Planner {
     hold: Option<Hold>,
     started: bool,
     ended: bool,
+    /// Beliefs taken (or replaced unseen) since the last command.
+    beliefs_since_command: u32,
     // Scratch for the policy input, in person order, and for a belief being read.
     beliefs: Vec<Belief>,
     hands: Vec<Vec3>,
@@ -108,6 +134,7 @@ impl Planner {
             hold: Some(Hold::NoRobotState),
             started: false,
             ended: false,
+            beliefs_since_command: 0,
             beliefs: vec![],
             hands: vec![],
             probs: vec![],
@@ -135,7 +162,20 @@ impl Planner {
         self.tool = Some(Vec3::from(env.body.tool));
     }
 
-    pub fn on_belief(&mut self, env: &Envelope<BeliefMsg>) -> Result<(), InputReject> {
+    /// Beliefs that a newer one of the same person replaced before the planner took them: they
+    /// count as coalesced into the next command.
+    pub fn on_replaced(&mut self, n: u64) {
+        let n = u32::try_from(n).unwrap_or(u32::MAX);
+        self.beliefs_since_command = self.beliefs_since_command.saturating_add(n);
+    }
+
+    /// Take a person's belief at cell time `now`. A late one is kept (it is the newest there is)
+    /// but the arm holds until a timely one comes.
+    pub fn on_belief(
+        &mut self,
+        env: &Envelope<BeliefMsg>,
+        now: f64,
+    ) -> Result<Arrival, InputReject> {
         let b = &env.body;
         // Every belief is planned on at once: read it into reused buffers, no allocation.
         let probs = &mut self.probs;
@@ -160,12 +200,15 @@ impl Planner {
                 stamp: env.stamp,
             });
         }
+        let age = now - env.stamp;
+        let late = age > self.config.max_belief_age;
         match self.people.get_mut(&b.human) {
             Some(view) => {
                 view.belief.set_probs(&self.probs);
                 view.hand = Vec3::from(b.hand);
                 view.hand_seq = b.hand_seq;
                 view.stamp = env.stamp;
+                view.late = late;
             }
             None => {
                 self.people.insert(
@@ -175,11 +218,17 @@ impl Planner {
                         hand: Vec3::from(b.hand),
                         hand_seq: b.hand_seq,
                         stamp: env.stamp,
+                        late,
                     },
                 );
             }
         }
-        Ok(())
+        self.beliefs_since_command = self.beliefs_since_command.saturating_add(1);
+        Ok(if late {
+            Arrival::Late { age }
+        } else {
+            Arrival::Timely
+        })
     }
 
     /// The cell's goal set, with who is done with what: a box a person finished while this planner
@@ -205,10 +254,13 @@ impl Planner {
     /// at the first tick the planner can act, and ends when the robot is done and every box is tied.
     pub fn tick(&mut self, now: f64) -> (ArmCommand, Option<TaskEvent>) {
         let expires = now + self.config.command_ttl;
+        let coalesced = std::mem::take(&mut self.beliefs_since_command).saturating_sub(1);
         let hold = ArmCommand {
             action: ArmAction::Hold,
             expires,
             hand_seq: None,
+            belief_age: None,
+            coalesced,
         };
         self.hold = self.hold_reason(now);
         let (Some(tool), None) = (self.tool, &self.hold) else {
@@ -235,6 +287,11 @@ impl Planner {
             self.hands.push(p.hand);
         }
         let hand_seq = self.people.values().map(|p| p.hand_seq).max();
+        let belief_age = self
+            .people
+            .values()
+            .map(|p| now - p.stamp)
+            .max_by(f64::total_cmp);
         let people = People {
             beliefs: &self.beliefs,
             hands: &self.hands,
@@ -260,6 +317,8 @@ impl Planner {
                 action: ArmAction::Velocity(v.into()),
                 expires,
                 hand_seq,
+                belief_age,
+                coalesced,
             },
             event,
         )
@@ -274,10 +333,15 @@ impl Planner {
         if !self.intent_alive {
             return Some(Hold::IntentDown);
         }
-        self.people
-            .iter()
-            .find(|(_, p)| now - p.stamp > self.config.belief_timeout)
-            .map(|(h, _)| Hold::StaleBelief(h.clone()))
+        self.people.iter().find_map(|(h, p)| {
+            if now - p.stamp > self.config.belief_timeout {
+                Some(Hold::StaleBelief(h.clone()))
+            } else if p.late {
+                Some(Hold::LateBelief(h.clone()))
+            } else {
+                None
+            }
+        })
     }
 }
 
@@ -341,14 +405,16 @@ mod tests {
             };
             planner.on_robot_state(&state);
             if k % 3 == 0 {
-                planner
-                    .on_belief(&belief(
+                take(
+                    &mut planner,
+                    belief(
                         u64::from(k) + 1,
                         t,
                         [0.0, 1.0, 0.0, 0.0],
                         (box2 + Vec3::new(0.03, 0.0, 0.0)).into(),
-                    ))
-                    .unwrap();
+                    ),
+                )
+                .unwrap();
             }
             let (cmd, event) = planner.tick(t);
             match event {
@@ -392,9 +458,7 @@ mod tests {
         assert!(hold(&mut planner, 0.01));
         assert_eq!(planner.hold(), Some(&Hold::IntentDown));
         planner.set_intent_alive(true);
-        planner
-            .on_belief(&belief(1, 0.0, [0.25; 4], [1.0, 0.0, -0.25]))
-            .unwrap();
+        take(&mut planner, belief(1, 0.0, [0.25; 4], [1.0, 0.0, -0.25])).unwrap();
         // The first tick it can act announces the trial; from the next one it moves.
         assert!(matches!(
             planner.tick(0.015).1,
@@ -404,24 +468,72 @@ mod tests {
         // No belief for longer than the timeout: hold; a fresh one: resume.
         assert!(hold(&mut planner, 0.6));
         assert!(matches!(planner.hold(), Some(Hold::StaleBelief(_))));
-        planner
-            .on_belief(&belief(2, 0.6, [0.25; 4], [1.0, 0.0, -0.25]))
-            .unwrap();
+        take(&mut planner, belief(2, 0.6, [0.25; 4], [1.0, 0.0, -0.25])).unwrap();
         assert!(!hold(&mut planner, 0.61));
         // Intent's token goes: hold at once.
         planner.set_intent_alive(false);
         assert!(hold(&mut planner, 0.62));
         // Bad beliefs are refused.
         assert!(matches!(
-            planner.on_belief(&belief(3, 0.5, [0.25; 4], [1.0, 0.0, -0.25])),
+            take(&mut planner, belief(3, 0.5, [0.25; 4], [1.0, 0.0, -0.25])),
             Err(InputReject::NotNewer { .. })
         ));
         let mut odd = belief(4, 0.7, [0.25; 4], [1.0, 0.0, -0.25]);
         odd.body.goals[0].goal = "box9".parse().unwrap();
         assert!(matches!(
-            planner.on_belief(&odd),
+            take(&mut planner, odd.clone()),
             Err(InputReject::UnknownGoal { .. })
         ));
+    }
+
+    #[test]
+    fn a_late_belief_holds_the_arm_and_every_command_says_how_old_its_beliefs_are() {
+        let scene = Scene::default();
+        let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
+        planner.set_intent_alive(true);
+        planner.on_robot_state(&Envelope {
+            seq: 1,
+            stamp: 0.0,
+            body: robot_state(scene.robot.task.home()),
+        });
+        let hand = [1.0, 0.0, -0.25];
+        take(&mut planner, belief(1, 0.0, [0.25; 4], hand)).unwrap();
+        assert!(matches!(
+            planner.tick(0.0).1,
+            Some(TaskEvent::TrialStarted { .. })
+        ));
+        // Three beliefs before the next tick: one plan, two coalesced; the age is the oldest's.
+        for seq in 2..=4 {
+            take(
+                &mut planner,
+                belief(seq, 0.01 * seq as f64, [0.25; 4], hand),
+            )
+            .unwrap();
+        }
+        let (cmd, _) = planner.tick(0.045);
+        assert!(matches!(cmd.action, ArmAction::Velocity(_)));
+        assert_eq!((cmd.hand_seq, cmd.coalesced), (Some(4), 2));
+        assert!((cmd.belief_age.unwrap() - 0.005).abs() < 1e-12);
+        // Replaced before the planner took them: coalesced too.
+        planner.on_replaced(5);
+        take(&mut planner, belief(10, 0.05, [0.25; 4], hand)).unwrap();
+        assert_eq!(planner.tick(0.05).0.coalesced, 5);
+        // A belief 0.3 s old when it comes: late, and the arm holds, with no belief age.
+        let late = planner.on_belief(&belief(11, 0.06, [0.25; 4], hand), 0.36);
+        assert!(matches!(late, Ok(Arrival::Late { age }) if (age - 0.3).abs() < 1e-12));
+        let (cmd, _) = planner.tick(0.36);
+        assert_eq!((cmd.action, cmd.belief_age), (ArmAction::Hold, None));
+        assert!(matches!(planner.hold(), Some(Hold::LateBelief(_))));
+        // A timely one: it moves again.
+        assert_eq!(
+            planner.on_belief(&belief(12, 0.37, [0.25; 4], hand), 0.38),
+            Ok(Arrival::Timely)
+        );
+        assert!(matches!(
+            planner.tick(0.38).0.action,
+            ArmAction::Velocity(_)
+        ));
+        assert_eq!(planner.hold(), None);
     }
 
     /// Every `tied` event lost (the planner was cut off): the goal set's done flags end the trial.
@@ -442,9 +554,11 @@ mod tests {
                 body: robot_state(arm.tool()),
             });
             // Far from every box, not going anywhere.
-            planner
-                .on_belief(&belief(u64::from(k) + 1, t, [0.25; 4], [1.5, 0.0, 0.5]))
-                .unwrap();
+            take(
+                &mut planner,
+                belief(u64::from(k) + 1, t, [0.25; 4], [1.5, 0.0, 0.5]),
+            )
+            .unwrap();
             if planner.is_done() && ended.is_none() {
                 // The robot is done and no tie was heard: the trial must not end on its own.
                 for _ in 0..10 {
@@ -467,6 +581,12 @@ mod tests {
             Some(Some(TaskEvent::TrialEnded { completed: true })),
             "the robot finished and the goal set closed every box"
         );
+    }
+
+    /// A belief taken as it is stamped: on time.
+    fn take(p: &mut Planner, env: Envelope<BeliefMsg>) -> Result<Arrival, InputReject> {
+        let now = env.stamp;
+        p.on_belief(&env, now)
     }
 
     fn fresh_goals(scene: &Scene) -> GoalSet {

@@ -15,6 +15,7 @@ use hrc_node::{Clock, Node};
 use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_scene::Scene;
 use std::sync::Arc;
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant};
 
 type Ring = zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>;
@@ -203,17 +204,20 @@ async fn scenario(bus: TestBus) {
         .await
         .unwrap();
     let deadline = Instant::now() + Duration::from_secs(5);
-    // Robot state is a latest-value stream (a ring of one): garbage there may be overwritten by the next
-    // good state before the planner reads it, so only beliefs and events are counted exactly.
-    while (plan_counters.malformed.count() < 11 || plan_counters.refused_beliefs.count() < 1)
+    // Robot state is a latest-value stream (a ring of one), and beliefs are kept newest per person:
+    // garbage there may be replaced by the next sample before the planner reads it, so only events
+    // are counted exactly; a belief is either read (and counted malformed) or counted replaced.
+    while (plan_counters.malformed.count() < 5 || plan_counters.refused_beliefs.count() < 1)
         && Instant::now() < deadline
     {
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
     let malformed = plan_counters.malformed.count();
+    let replaced = plan_counters.replaced_beliefs.load(Ordering::Relaxed);
     assert!(
-        (11..=16).contains(&malformed),
-        "5 beliefs + 1 NaN + 5 events, and up to 5 states: {malformed}"
+        (5..=16).contains(&malformed) && malformed - 5 + replaced >= 6,
+        "5 events, 5 garbage beliefs + 1 NaN read or replaced ({replaced}), and up to 5 states: \
+         {malformed}"
     );
     assert_eq!(plan_counters.refused_beliefs.count(), 1, "the unknown goal");
     let still = state(&states).await;

@@ -61,6 +61,8 @@ fn driver_tick(bencher: Bencher, ssm: bool) {
                 action: ArmAction::Velocity(v),
                 expires: t + 0.1,
                 hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
             },
         };
         let _ = driver.command(t, command);

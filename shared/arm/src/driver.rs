@@ -575,6 +575,8 @@ mod tests {
                 action: ArmAction::Velocity(v),
                 expires: stamp + 0.05,
                 hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
             },
         }
     }

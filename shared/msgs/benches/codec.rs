@@ -49,6 +49,8 @@ fn cmd() -> Envelope<ArmCommand> {
             action: ArmAction::Velocity([0.1, 0.0, -0.05]),
             expires: 3.05,
             hand_seq: Some(300),
+            belief_age: Some(0.0125),
+            coalesced: 0,
         },
     }
 }

@@ -40,7 +40,7 @@ pub trait Message: Serialize + for<'de> Deserialize<'de> {
     const KIND: u8;
     /// Short name, as in the Encoding string.
     const NAME: &'static str;
-    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v2`.
+    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v3`.
     const ENCODING: &'static str;
     /// `Err(what is wrong)` if a field is out of its domain.
     fn validate(&self) -> Result<(), Invalid>;
@@ -51,7 +51,7 @@ macro_rules! message {
         impl Message for $ty {
             const KIND: u8 = $kind;
             const NAME: &'static str = $name;
-            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v2");
+            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v3");
             fn validate(&self) -> Result<(), Invalid> {
                 self.check()
             }
@@ -292,13 +292,23 @@ pub struct ArmCommand {
     pub action: ArmAction,
     /// Cell time after which the command must not be applied.
     pub expires: f64,
-    /// The hand sample the decision was made from, when there was one (for end-to-end latency).
+    /// The newest hand sample the decision was made from, when there was one (for end-to-end
+    /// latency).
     pub hand_seq: Option<u64>,
+    /// How old the oldest belief the decision used was, s of cell time since its hand sample was
+    /// measured; `None` when it used none (a hold).
+    pub belief_age: Option<f64>,
+    /// Beliefs that arrived since the previous command and were folded into this decision with no
+    /// plan of their own (the planner plans once on the newest of each person).
+    pub coalesced: u32,
 }
 
 impl ArmCommand {
     fn check(&self) -> Result<(), Invalid> {
         finite("expires", &[self.expires])?;
+        if let Some(age) = self.belief_age {
+            finite("belief_age", &[age])?;
+        }
         if let ArmAction::Velocity(v) = &self.action {
             finite("velocity", v)?;
         }

@@ -31,4 +31,4 @@ pub fn free_port() -> std::io::Result<u16> {
         .local_addr()?
         .port())
 }
-pub use wire::{Depth, PerKey, Publisher, Received, Rejects, Subscriber};
+pub use wire::{Depth, LatestPerKey, PerKey, Publisher, Received, Rejects, Subscriber};

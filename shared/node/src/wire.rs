@@ -268,6 +268,98 @@ impl<I: Send + 'static> Inbox<I> {
     }
 }
 
+/// The newest sample of every key under one key expression (a belief per person): a newer sample
+/// of a key replaces the one not yet taken, and [`Self::recv`] takes them all at once. Bounded by
+/// the number of keys it holds; a sample of a key past `max_keys` is refused and counted. A
+/// service that handles a batch in one go (the planner plans once on every person's newest
+/// belief) can never fall behind a stream: what it had no time for was replaced, and counted.
+pub struct LatestPerKey<T> {
+    slots: std::sync::Arc<Mutex<Slots>>,
+    ready: flume::Receiver<()>,
+    _subscriber: zenoh::pubsub::Subscriber<()>,
+    _t: PhantomData<fn() -> T>,
+}
+
+#[derive(Default)]
+struct Slots {
+    newest: std::collections::BTreeMap<String, Option<Sample>>,
+    replaced: u64,
+    refused: u64,
+}
+
+impl<T: Incoming> LatestPerKey<T> {
+    pub async fn declare(
+        session: &zenoh::Session,
+        key: String,
+        max_keys: usize,
+    ) -> Result<Self, NodeError> {
+        let slots = std::sync::Arc::new(Mutex::new(Slots::default()));
+        // A doorbell: one pending ring is enough, whatever arrived since.
+        let (ring, ready) = flume::bounded(1);
+        let shared = slots.clone();
+        let subscriber = session
+            .declare_subscriber(key.clone())
+            .callback(move |sample: Sample| {
+                let mut guard = shared.lock().unwrap_or_else(|e| e.into_inner());
+                let slots = &mut *guard;
+                let key = sample.key_expr().as_str();
+                if let Some(slot) = slots.newest.get_mut(key) {
+                    if slot.replace(sample).is_some() {
+                        slots.replaced += 1;
+                    }
+                } else if slots.newest.len() < max_keys {
+                    slots.newest.insert(key.to_owned(), Some(sample));
+                } else {
+                    slots.refused += 1;
+                    return;
+                }
+                drop(guard);
+                let _ = ring.try_send(());
+            })
+            .await
+            .map_err(NodeError::zenoh("subscribe", &key))?;
+        Ok(Self {
+            slots,
+            ready,
+            _subscriber: subscriber,
+            _t: PhantomData,
+        })
+    }
+
+    /// Wait for at least one new sample, then move every key's newest into `out` (in key order),
+    /// decoded; false once the session has closed.
+    pub async fn recv(&self, out: &mut Vec<Received<T>>) -> bool {
+        out.clear();
+        while out.is_empty() {
+            if self.ready.recv_async().await.is_err() {
+                return false;
+            }
+            let taken: Vec<Sample> = {
+                let mut slots = self.slots.lock().unwrap_or_else(|e| e.into_inner());
+                slots.newest.values_mut().filter_map(Option::take).collect()
+            };
+            out.extend(taken.into_iter().map(|sample| Received {
+                msg: T::from_sample(&sample),
+                sample,
+            }));
+        }
+        true
+    }
+
+    /// Samples replaced by a newer one of their key before they were taken.
+    pub fn replaced(&self) -> u64 {
+        self.slots
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .replaced
+    }
+
+    /// Samples of keys past `max_keys`, refused.
+    pub fn refused(&self) -> u64 {
+        self.slots.lock().unwrap_or_else(|e| e.into_inner()).refused
+    }
+}
+
 /// One publisher per key, declared the first time it is needed: a belief or a hand per person, for
 /// people who appear while the service runs.
 pub struct PerKey<K, M> {
@@ -339,6 +431,49 @@ impl Rejects {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A consumer that does not keep up gets the newest sample of each key and a count of the rest.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn latest_per_key_keeps_the_newest_of_each_key_and_counts_the_rest() {
+        let cell: hrc_msgs::CellId = "latest".parse().unwrap();
+        let config = crate::session::zenoh_config(&crate::CommonArgs::local(cell)).unwrap();
+        let session = zenoh::open(config).await.unwrap();
+        let latest: LatestPerKey<Envelope<hrc_msgs::msg::ClockTick>> =
+            LatestPerKey::declare(&session, "t/*".into(), 2)
+                .await
+                .unwrap();
+        let tick = |seq: u64| {
+            hrc_msgs::encode(&Envelope {
+                seq,
+                stamp: seq as f64,
+                body: hrc_msgs::msg::ClockTick {
+                    time: seq as f64,
+                    rate: 1.0,
+                },
+            })
+            .unwrap()
+        };
+        for seq in 1..=100 {
+            session.put("t/a", tick(seq)).await.unwrap();
+            if seq <= 50 {
+                session.put("t/b", tick(seq)).await.unwrap();
+            }
+        }
+        session.put("t/c", tick(1)).await.unwrap();
+        let mut out = vec![];
+        assert!(latest.recv(&mut out).await);
+        let got: Vec<(String, u64)> = out
+            .iter()
+            .map(|r| (r.key().to_owned(), r.msg.as_ref().unwrap().seq))
+            .collect();
+        assert_eq!(got, [("t/a".to_owned(), 100), ("t/b".to_owned(), 50)]);
+        assert_eq!((latest.replaced(), latest.refused()), (148, 1));
+        // Taken: the next recv waits for something new.
+        session.put("t/b", tick(51)).await.unwrap();
+        assert!(latest.recv(&mut out).await);
+        assert_eq!(out.len(), 1);
+        session.close().await.unwrap();
+    }
 
     #[test]
     fn rejects_count_everything_and_log_sparingly() {

@@ -185,6 +185,8 @@ fn arm_command() -> Value {
         ("action", tagged(&["hold"], [("velocity", vec3())])),
         ("expires", number()),
         ("hand_seq", nullable(integer())),
+        ("belief_age", nullable(number())),
+        ("coalesced", integer()),
     ])
 }
 

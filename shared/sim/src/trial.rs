@@ -258,6 +258,8 @@ fn run_trial_with<T: Tap>(
                 action: ArmAction::Velocity(v.into()),
                 expires: t + COMMAND_TTL,
                 hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
             },
         };
         if T::ON {
