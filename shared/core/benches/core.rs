@@ -11,6 +11,7 @@ use hrc_core::policy::{Hindsight, HindsightConfig, People, Policy, PolicyInput};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictorConfig};
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::rng::Rng;
+use hrc_core::vexp;
 
 fn main() {
     divan::main();
@@ -56,7 +57,8 @@ fn predictor_update(bencher: Bencher, n: usize) {
     });
 }
 
-/// Baseline: the `n` hand-to-goal distances and exponentials any predictor of this form must compute.
+/// Baseline, scalar: the `n` hand-to-goal distances and exponentials any predictor of this form must
+/// compute, one goal at a time with libm's `exp` (how the predictor computed them before).
 #[divan::bench(args = [4, 64, 1024])]
 fn baseline_distances_and_exp(bencher: Bencher, n: usize) {
     let g = goals(n);
@@ -68,6 +70,30 @@ fn baseline_distances_and_exp(bencher: Bencher, n: usize) {
         let p = path[k % path.len()];
         for (o, g) in out.iter_mut().zip(&g) {
             *o = (-(p - g).norm()).exp();
+        }
+        black_box(out[0]);
+    });
+}
+
+/// Baseline, vectorised: the same distances over goals laid out as arrays, and the branch-free
+/// exponential the predictor uses. The floor of the predictor's per-goal work.
+#[divan::bench(args = [4, 64, 1024])]
+fn baseline_vectorised_distances_and_exp(bencher: Bencher, n: usize) {
+    let g = goals(n);
+    let (gx, gy, gz): (Vec<f64>, Vec<f64>, Vec<f64>) = (
+        g.iter().map(|g| g.x).collect(),
+        g.iter().map(|g| g.y).collect(),
+        g.iter().map(|g| g.z).collect(),
+    );
+    let path = path();
+    let mut out = vec![0.0; n];
+    let mut k = 0usize;
+    bencher.bench_local(|| {
+        k += 1;
+        let p = path[k % path.len()];
+        for (((o, x), y), z) in out.iter_mut().zip(&gx).zip(&gy).zip(&gz) {
+            let (dx, dy, dz) = (p.x - x, p.y - y, p.z - z);
+            *o = vexp::exp(-(dx * dx + dy * dy + dz * dz).sqrt());
         }
         black_box(out[0]);
     });

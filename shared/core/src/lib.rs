@@ -23,6 +23,7 @@ pub mod predict;
 pub mod restrict;
 pub mod rng;
 pub mod task;
+pub mod vexp;
 
 /// A position or velocity in the robot's base frame (metres, metres per second).
 pub type Vec3 = nalgebra::Vector3<f64>;

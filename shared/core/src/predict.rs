@@ -36,6 +36,7 @@
 //! leave the state untouched.
 
 use crate::Vec3;
+use crate::vexp;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -184,8 +185,14 @@ impl Rest {
 pub struct GoalPredictor {
     config: PredictorConfig,
     goals: Vec<Vec3>,
+    /// The goals' coordinates as a structure of arrays, so the per-goal loops vectorise.
+    gx: Vec<f64>,
+    gy: Vec<f64>,
+    gz: Vec<f64>,
     active: Vec<bool>,
     log_prior: Vec<f64>,
+    /// The log-prior of active goals, −∞ for the others: the per-goal loop needs no branch.
+    log_prior_active: Vec<f64>,
     /// `|p0 − g|` for the current segment.
     start_dist: Vec<f64>,
     /// Seconds of the current segment spent away from each goal.
@@ -265,10 +272,14 @@ impl GoalPredictor {
                     .unwrap_or(f64::NAN),
             });
         }
-        let log_prior = prior.iter().map(|p| (p / total).ln()).collect();
+        let log_prior: Vec<f64> = prior.iter().map(|p| (p / total).ln()).collect();
         let mut me = Self {
             config,
+            gx: goals.iter().map(|g| g.x).collect(),
+            gy: goals.iter().map(|g| g.y).collect(),
+            gz: goals.iter().map(|g| g.z).collect(),
             active: vec![true; n],
+            log_prior_active: log_prior.clone(),
             log_prior,
             start_dist: vec![0.0; n],
             away: vec![0.0; n],
@@ -328,10 +339,9 @@ impl GoalPredictor {
                 seg.path += (p - last.position).norm();
                 let dt = (sample.t - last.t).min(self.config.max_gap);
                 self.measure(p);
-                for (away, d) in self.away.iter_mut().zip(&self.dist) {
-                    if *d > self.config.at_goal_radius {
-                        *away += dt;
-                    }
+                let radius = self.config.at_goal_radius;
+                for (away, &d) in self.away.iter_mut().zip(&self.dist) {
+                    *away += if d > radius { dt } else { 0.0 };
                 }
                 if (p - rest.center).norm() <= self.config.rest_radius {
                     rest.sum += p;
@@ -376,6 +386,11 @@ impl GoalPredictor {
             .ok_or(PredictError::UnknownGoal { index: goal, len })?;
         if *slot != active {
             *slot = active;
+            self.log_prior_active[goal] = if active {
+                self.log_prior[goal]
+            } else {
+                f64::NEG_INFINITY
+            };
             self.recompute();
         }
         Ok(&self.belief)
@@ -386,62 +401,59 @@ impl GoalPredictor {
         &self.log_post
     }
 
-    fn measure(&mut self, p: Vec3) {
-        for (d, g) in self.dist.iter_mut().zip(&self.goals) {
-            *d = (p - g).norm();
+    /// `|p − g|` of every goal into `out`.
+    fn distances(&self, p: Vec3, out: &mut [f64]) {
+        let (gx, gy, gz) = (&self.gx[..], &self.gy[..], &self.gz[..]);
+        for (((d, x), y), z) in out.iter_mut().zip(gx).zip(gy).zip(gz) {
+            let (dx, dy, dz) = (p.x - x, p.y - y, p.z - z);
+            *d = (dx * dx + dy * dy + dz * dz).sqrt();
         }
     }
 
+    fn measure(&mut self, p: Vec3) {
+        let mut dist = std::mem::take(&mut self.dist);
+        self.distances(p, &mut dist);
+        self.dist = dist;
+    }
+
     fn start_segment(&mut self, p0: Vec3, path: f64) {
-        for (d, g) in self.start_dist.iter_mut().zip(&self.goals) {
-            *d = (p0 - g).norm();
-        }
+        let mut start = std::mem::take(&mut self.start_dist);
+        self.distances(p0, &mut start);
+        self.start_dist = start;
         self.away.iter_mut().for_each(|a| *a = 0.0);
         self.segment = Some(Segment { p0, path });
         self.segments_started += 1;
     }
 
+    /// The belief from the segment so far. Every per-goal loop is branch-free over arrays (the
+    /// distances of the last sample are the ones [`Self::measure`] took), and the exponential is
+    /// [`vexp::exp`], so the compiler vectorises all of it.
     fn recompute(&mut self) {
         let beta = self.config.beta;
-        match (self.segment, self.last) {
-            (Some(seg), Some(last)) => {
-                let p = last.position;
+        match self.segment {
+            Some(seg) if self.last.is_some() => {
                 let kappa = self.config.dwell_cost;
-                for i in 0..self.goals.len() {
-                    self.log_post[i] = if self.active[i] {
-                        let excess = seg.path + (p - self.goals[i]).norm() - self.start_dist[i]
-                            + kappa * self.away[i];
-                        self.log_prior[i] - beta * excess
-                    } else {
-                        f64::NEG_INFINITY
-                    };
+                let lanes = self
+                    .log_post
+                    .iter_mut()
+                    .zip(&self.log_prior_active)
+                    .zip(&self.dist)
+                    .zip(&self.start_dist)
+                    .zip(&self.away);
+                for ((((lp, prior), d), start), away) in lanes {
+                    let excess = seg.path + d - start + kappa * away;
+                    *lp = prior - beta * excess;
                 }
             }
-            _ => {
-                for i in 0..self.goals.len() {
-                    self.log_post[i] = if self.active[i] {
-                        self.log_prior[i]
-                    } else {
-                        f64::NEG_INFINITY
-                    };
-                }
-            }
+            _ => self.log_post.copy_from_slice(&self.log_prior_active),
         }
-        // Normalise in one pass: exp(lp − max), then divide by the sum (log-sum-exp, unrolled).
-        let max = self
-            .log_post
-            .iter()
-            .copied()
-            .fold(f64::NEG_INFINITY, f64::max);
+        // Normalise: exp(lp − max), then divide by the sum.
+        let max = vexp::max(&self.log_post);
         if max == f64::NEG_INFINITY {
             self.belief.probs.iter_mut().for_each(|p| *p = 0.0);
             return;
         }
-        let mut sum = 0.0;
-        for (p, lp) in self.belief.probs.iter_mut().zip(&self.log_post) {
-            *p = (lp - max).exp();
-            sum += *p;
-        }
+        let sum = vexp::exp_shifted_sum(&self.log_post, max, &mut self.belief.probs);
         let inv = 1.0 / sum;
         self.belief.probs.iter_mut().for_each(|p| *p *= inv);
     }
