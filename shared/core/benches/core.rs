@@ -75,8 +75,9 @@ fn baseline_distances_and_exp(bencher: Bencher, n: usize) {
     });
 }
 
-/// Baseline, vectorised: the same distances over goals laid out as arrays, and the branch-free
-/// exponential the predictor uses. The floor of the predictor's per-goal work.
+/// Baseline, vectorised: the same distances over goals laid out as arrays, their exponentials and
+/// the sum that normalises them, with the predictor's own wide kernels (`vexp`). The floor of the
+/// predictor's per-goal work.
 #[divan::bench(args = [4, 64, 1024])]
 fn baseline_vectorised_distances_and_exp(bencher: Bencher, n: usize) {
     let g = goals(n);
@@ -86,16 +87,13 @@ fn baseline_vectorised_distances_and_exp(bencher: Bencher, n: usize) {
         g.iter().map(|g| g.z).collect(),
     );
     let path = path();
-    let mut out = vec![0.0; n];
+    let (mut d, mut e) = (vec![0.0; n], vec![0.0; n]);
     let mut k = 0usize;
     bencher.bench_local(|| {
         k += 1;
         let p = path[k % path.len()];
-        for (((o, x), y), z) in out.iter_mut().zip(&gx).zip(&gy).zip(&gz) {
-            let (dx, dy, dz) = (p.x - x, p.y - y, p.z - z);
-            *o = vexp::exp(-(dx * dx + dy * dy + dz * dz).sqrt());
-        }
-        black_box(out[0]);
+        vexp::distances([p.x, p.y, p.z], &gx, &gy, &gz, &mut d);
+        black_box(vexp::exp_shifted_sum(&d, 0.0, &mut e));
     });
 }
 

@@ -201,6 +201,8 @@ pub struct GoalPredictor {
     dist: Vec<f64>,
     /// Unnormalised log-posterior scratch.
     log_post: Vec<f64>,
+    /// Seconds since the previous sample (capped), still to add to `away` where the hand is away.
+    dt: f64,
     belief: Belief,
     segment: Option<Segment>,
     rest: Option<Rest>,
@@ -285,6 +287,7 @@ impl GoalPredictor {
             away: vec![0.0; n],
             dist: vec![0.0; n],
             log_post: vec![0.0; n],
+            dt: 0.0,
             belief: Belief {
                 probs: vec![0.0; n],
             },
@@ -337,12 +340,8 @@ impl GoalPredictor {
                     });
                 }
                 seg.path += (p - last.position).norm();
-                let dt = (sample.t - last.t).min(self.config.max_gap);
                 self.measure(p);
-                let radius = self.config.at_goal_radius;
-                for (away, &d) in self.away.iter_mut().zip(&self.dist) {
-                    *away += if d > radius { dt } else { 0.0 };
-                }
+                self.dt = (sample.t - last.t).min(self.config.max_gap);
                 if (p - rest.center).norm() <= self.config.rest_radius {
                     rest.sum += p;
                     rest.n += 1;
@@ -403,11 +402,7 @@ impl GoalPredictor {
 
     /// `|p − g|` of every goal into `out`.
     fn distances(&self, p: Vec3, out: &mut [f64]) {
-        let (gx, gy, gz) = (&self.gx[..], &self.gy[..], &self.gz[..]);
-        for (((d, x), y), z) in out.iter_mut().zip(gx).zip(gy).zip(gz) {
-            let (dx, dy, dz) = (p.x - x, p.y - y, p.z - z);
-            *d = (dx * dx + dy * dy + dz * dz).sqrt();
-        }
+        vexp::distances([p.x, p.y, p.z], &self.gx, &self.gy, &self.gz, out);
     }
 
     fn measure(&mut self, p: Vec3) {
@@ -421,41 +416,43 @@ impl GoalPredictor {
         self.distances(p0, &mut start);
         self.start_dist = start;
         self.away.iter_mut().for_each(|a| *a = 0.0);
+        self.dt = 0.0;
         self.segment = Some(Segment { p0, path });
         self.segments_started += 1;
     }
 
     /// The belief from the segment so far. Every per-goal loop is branch-free over arrays (the
-    /// distances of the last sample are the ones [`Self::measure`] took), and the exponential is
-    /// [`vexp::exp`], so the compiler vectorises all of it.
+    /// distances of the last sample are the ones [`Self::measure`] took) and the exponential is
+    /// [`vexp::exp`], so the compiler vectorises all of it. The time away from each goal grows by
+    /// the last step's `dt` here, once, and only on a new sample.
     fn recompute(&mut self) {
-        let beta = self.config.beta;
-        match self.segment {
-            Some(seg) if self.last.is_some() => {
-                let kappa = self.config.dwell_cost;
-                let lanes = self
-                    .log_post
-                    .iter_mut()
-                    .zip(&self.log_prior_active)
-                    .zip(&self.dist)
-                    .zip(&self.start_dist)
-                    .zip(&self.away);
-                for ((((lp, prior), d), start), away) in lanes {
-                    let excess = seg.path + d - start + kappa * away;
-                    *lp = prior - beta * excess;
-                }
+        let max = match self.segment {
+            Some(seg) if self.last.is_some() => vexp::log_posterior(
+                &mut self.log_post,
+                &self.log_prior_active,
+                &self.dist,
+                &self.start_dist,
+                &mut self.away,
+                vexp::Terms {
+                    dt: std::mem::take(&mut self.dt),
+                    radius: self.config.at_goal_radius,
+                    path: seg.path,
+                    beta: self.config.beta,
+                    kappa: self.config.dwell_cost,
+                },
+            ),
+            _ => {
+                self.log_post.copy_from_slice(&self.log_prior_active);
+                vexp::max(&self.log_post)
             }
-            _ => self.log_post.copy_from_slice(&self.log_prior_active),
-        }
+        };
         // Normalise: exp(lp − max), then divide by the sum.
-        let max = vexp::max(&self.log_post);
         if max == f64::NEG_INFINITY {
             self.belief.probs.iter_mut().for_each(|p| *p = 0.0);
             return;
         }
         let sum = vexp::exp_shifted_sum(&self.log_post, max, &mut self.belief.probs);
-        let inv = 1.0 / sum;
-        self.belief.probs.iter_mut().for_each(|p| *p *= inv);
+        vexp::scale(&mut self.belief.probs, 1.0 / sum);
     }
 }
 

@@ -1,6 +1,8 @@
-//! The exponential and the reductions of the predictor's per-goal loops, written so the compiler
-//! vectorises them: no calls, no branches, only arithmetic, comparisons and bit operations that SSE2
-//! (the x86-64 baseline) has in every lane. `f64::exp` is a call into libm, one goal at a time.
+//! The exponential, the distances and the reductions of the predictor's per-goal loops, written so
+//! the compiler vectorises them: no calls, no branches, only arithmetic, comparisons and bit
+//! operations that SSE2 (the x86-64 baseline) has in every lane. `f64::exp` is a call into libm, one
+//! goal at a time. On a CPU with AVX2 (asked at run time) the same loops run four lanes wide; the
+//! operations are the same, so are the bits.
 //!
 //! [`exp`]: Cody–Waite range reduction `x = n ln 2 + r`, `|r| ≤ ln 2 / 2`, then the Taylor series of
 //! `e^r` to degree 13 (truncation below 0.02 ulp), scaled by `2^n` built in the exponent bits. Within
@@ -76,14 +78,111 @@ pub fn max(xs: &[f64]) -> f64 {
     m
 }
 
-/// `out[i] = e^(xs[i] − shift)`, and their sum (summed in four lanes, then together). Two loops: a
-/// plain one the compiler vectorises whole, then the sum.
-#[inline]
-pub fn exp_shifted_sum(xs: &[f64], shift: f64, out: &mut [f64]) -> f64 {
-    for (o, &x) in out.iter_mut().zip(xs) {
-        *o = exp(x - shift);
+/// A public function that runs its body four lanes wide (AVX2) where the CPU has it, and as the
+/// x86-64 baseline (SSE2) otherwise, plus the baseline one under a second name for the tests.
+macro_rules! wide {
+    ($(#[$m:meta])* pub fn $name:ident / $narrow:ident ($($arg:ident: $ty:ty),* $(,)?) $(-> $ret:ty)? $body:block) => {
+        $(#[$m])*
+        #[inline]
+        pub fn $name($($arg: $ty),*) $(-> $ret)? {
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            fn four($($arg: $ty),*) $(-> $ret)? {
+                $narrow($($arg),*)
+            }
+            #[cfg(target_arch = "x86_64")]
+            if avx2() {
+                // SAFETY: the CPU has AVX2 (asked at run time just above).
+                return unsafe { four($($arg),*) };
+            }
+            $narrow($($arg),*)
+        }
+
+        #[inline(always)]
+        fn $narrow($($arg: $ty),*) $(-> $ret)? $body
+    };
+}
+
+wide! {
+    /// `out[i] = e^(xs[i] − shift)`, and their sum (in four lanes, then together): a plain loop the
+    /// compiler vectorises whole, then the sum.
+    pub fn exp_shifted_sum / exp_shifted_sum_narrow(xs: &[f64], shift: f64, out: &mut [f64]) -> f64 {
+        for (o, &x) in out.iter_mut().zip(xs) {
+            *o = exp(x - shift);
+        }
+        sum(&out[..xs.len().min(out.len())])
     }
-    sum(&out[..xs.len().min(out.len())])
+}
+
+wide! {
+    /// `out[i] = |p − (x[i], y[i], z[i])|`.
+    pub fn distances / distances_narrow(p: [f64; 3], x: &[f64], y: &[f64], z: &[f64], out: &mut [f64]) {
+        for (((d, x), y), z) in out.iter_mut().zip(x).zip(y).zip(z) {
+            let (dx, dy, dz) = (p[0] - x, p[1] - y, p[2] - z);
+            *d = (dx * dx + dy * dy + dz * dz).sqrt();
+        }
+    }
+}
+
+wide! {
+    /// The predictor's log-posterior `prior − β (path + d − start + κ away)` of every goal, and its
+    /// largest value. `away` first gains `dt` wherever `d > radius` (the hand is away from the goal).
+    pub fn log_posterior / log_posterior_narrow(
+        out: &mut [f64],
+        prior: &[f64],
+        d: &[f64],
+        start: &[f64],
+        away: &mut [f64],
+        k: Terms,
+    ) -> f64 {
+        for (a, &d) in away.iter_mut().zip(d) {
+            *a += if d > k.radius { k.dt } else { 0.0 };
+        }
+        let lanes = out.iter_mut().zip(prior).zip(d).zip(start).zip(away.iter());
+        for ((((lp, prior), d), start), away) in lanes {
+            let excess = k.path + d - start + k.kappa * away;
+            *lp = prior - k.beta * excess;
+        }
+        max(out)
+    }
+}
+
+wide! {
+    /// `xs[i] *= by`.
+    pub fn scale / scale_narrow(xs: &mut [f64], by: f64) {
+        xs.iter_mut().for_each(|x| *x *= by);
+    }
+}
+
+/// The scalars of [`log_posterior`].
+#[derive(Clone, Copy, Debug)]
+pub struct Terms {
+    /// Seconds to add to `away` where the hand is away (0 to add none).
+    pub dt: f64,
+    /// Within this distance the hand is at a goal, m.
+    pub radius: f64,
+    /// The path travelled in the segment, m.
+    pub path: f64,
+    pub beta: f64,
+    pub kappa: f64,
+}
+
+/// Whether this CPU has AVX2, asked once. The wide and the narrow loops do the same IEEE operations
+/// in the same order (no fused multiply-add), so their results are the same bits.
+#[cfg(target_arch = "x86_64")]
+#[inline]
+fn avx2() -> bool {
+    use std::sync::atomic::{AtomicU8, Ordering};
+    static HAS: AtomicU8 = AtomicU8::new(0);
+    match HAS.load(Ordering::Relaxed) {
+        1 => false,
+        2 => true,
+        _ => {
+            let has = std::is_x86_feature_detected!("avx2");
+            HAS.store(if has { 2 } else { 1 }, Ordering::Relaxed);
+            has
+        }
+    }
 }
 
 /// The sum of `xs`, in four lanes added together at the end.
@@ -132,6 +231,35 @@ mod tests {
             assert!(ulps(exp(x), x.exp()) <= 2, "{x}");
         }
         assert_eq!(exp(0.0), 1.0);
+    }
+
+    #[test]
+    fn the_wide_and_narrow_loops_give_the_same_bits() {
+        let mut rng = Rng::new(9);
+        let n = 1031;
+        let xs: Vec<f64> = (0..n).map(|_| rng.range(-800.0, 3.0)).collect();
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        let sa = exp_shifted_sum(&xs, 1.5, &mut a);
+        let sb = exp_shifted_sum_narrow(&xs, 1.5, &mut b);
+        assert_eq!((sa.to_bits(), &a), (sb.to_bits(), &b));
+        let g: Vec<Vec<f64>> = (0..3)
+            .map(|_| (0..n).map(|_| rng.range(-1.0, 1.0)).collect())
+            .collect();
+        distances([0.1, 0.2, 0.3], &g[0], &g[1], &g[2], &mut a);
+        distances_narrow([0.1, 0.2, 0.3], &g[0], &g[1], &g[2], &mut b);
+        assert_eq!(a, b);
+        let k = Terms {
+            dt: 0.01,
+            radius: 0.5,
+            path: 0.3,
+            beta: 25.0,
+            kappa: 1.0,
+        };
+        let (mut away_a, mut away_b) = (g[1].clone(), g[1].clone());
+        let (mut la, mut lb) = (vec![0.0; n], vec![0.0; n]);
+        let ma = log_posterior(&mut la, &g[0], &a, &g[2], &mut away_a, k);
+        let mb = log_posterior_narrow(&mut lb, &g[0], &b, &g[2], &mut away_b, k);
+        assert_eq!((ma.to_bits(), &la, &away_a), (mb.to_bits(), &lb, &away_b));
     }
 
     #[test]
