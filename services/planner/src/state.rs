@@ -91,6 +91,7 @@ struct PersonView {
 pub struct Planner {
     config: PlannerConfig,
     goal_ids: Vec<GoalId>,
+    goal_index: BTreeMap<GoalId, usize>,
     restrictions: RestrictionSet,
     task: StampTask,
     policy: Box<dyn Policy>,
@@ -126,6 +127,7 @@ impl Planner {
             policy: scene.policy(config.algorithm, config.seed),
             restrictions: scene.restriction_set(),
             config,
+            goal_index: goal_ids.iter().cloned().zip(0..).collect(),
             goal_ids,
             people: BTreeMap::new(),
             human_open: vec![true; n],
@@ -181,15 +183,16 @@ impl Planner {
         let probs = &mut self.probs;
         probs.clear();
         probs.resize(self.goal_ids.len(), 0.0);
-        for g in &b.goals {
-            let i = self
-                .goal_ids
-                .iter()
-                .position(|id| *id == g.goal)
-                .ok_or_else(|| InputReject::UnknownGoal {
-                    human: b.human.clone(),
-                    goal: g.goal.clone(),
-                })?;
+        for (k, g) in b.goals.iter().enumerate() {
+            // Intent lists the goals in the scene's order: look there first, then up the index.
+            let i = match self.goal_ids.get(k) {
+                Some(id) if *id == g.goal => Some(k),
+                _ => self.goal_index.get(&g.goal).copied(),
+            }
+            .ok_or_else(|| InputReject::UnknownGoal {
+                human: b.human.clone(),
+                goal: g.goal.clone(),
+            })?;
             probs[i] = g.p;
         }
         if let Some(prev) = self.people.get(&b.human)
@@ -235,7 +238,7 @@ impl Planner {
     /// was cut off (its `tied` event lost) is closed here. Goals it does not know are ignored.
     pub fn on_goals(&mut self, goals: &GoalSet) {
         for g in goals.goals.iter().filter(|g| g.human_done) {
-            if let Some(i) = self.goal_ids.iter().position(|id| *id == g.id) {
+            if let Some(&i) = self.goal_index.get(&g.id) {
                 self.human_open[i] = false;
             }
         }
@@ -244,7 +247,7 @@ impl Planner {
     /// Task events from elsewhere (a person tied a box).
     pub fn on_event(&mut self, event: &TaskEvent) {
         if let TaskEvent::Tied { goal, .. } = event
-            && let Some(i) = self.goal_ids.iter().position(|id| id == goal)
+            && let Some(&i) = self.goal_index.get(goal)
         {
             self.human_open[i] = false;
         }
