@@ -135,12 +135,10 @@ wide! {
         away: &mut [f64],
         k: Terms,
     ) -> f64 {
-        for (a, &d) in away.iter_mut().zip(d) {
-            *a += if d > k.radius { k.dt } else { 0.0 };
-        }
-        let lanes = out.iter_mut().zip(prior).zip(d).zip(start).zip(away.iter());
-        for ((((lp, prior), d), start), away) in lanes {
-            let excess = k.path + d - start + k.kappa * away;
+        let lanes = out.iter_mut().zip(prior).zip(d).zip(start).zip(away.iter_mut());
+        for ((((lp, prior), &d), start), away) in lanes {
+            *away += if d > k.radius { k.dt } else { 0.0 };
+            let excess = k.path + d - start + k.kappa * *away;
             *lp = prior - k.beta * excess;
         }
         max(out)
