@@ -179,7 +179,14 @@ pub async fn run(
                     }
                 }
                 if fresh {
-                    step(&mut planner, now, &mut commands, &mut events, &mut held).await?;
+                    step(
+                        &mut planner,
+                        (now, &clock),
+                        &mut commands,
+                        &mut events,
+                        &mut held,
+                    )
+                    .await?;
                     ticker = Ticker::new(now + period, period);
                 }
             }
@@ -196,7 +203,7 @@ pub async fn run(
             Input::Tick => {
                 step(
                     &mut planner,
-                    ticker.due(),
+                    (ticker.due(), &clock),
                     &mut commands,
                     &mut events,
                     &mut held,
@@ -228,15 +235,18 @@ pub async fn run(
 }
 
 /// One control step at cell time `now`: the command, any task event, and a log line when the hold
-/// state changes.
+/// state changes. The command's belief age is taken as it is sent, so it counts the plan's own time.
 async fn step(
     planner: &mut Planner,
-    now: f64,
+    (now, clock): (f64, &Clock),
     commands: &mut Publisher<ArmCommand>,
     events: &mut Publisher<TaskEventMsg>,
     held: &mut Option<state::Hold>,
 ) -> Result<(), NodeError> {
-    let (cmd, event) = planner.tick(now);
+    let (mut cmd, event) = planner.tick(now);
+    if let Some(age) = &mut cmd.belief_age {
+        *age += (clock.now() - now).max(0.0);
+    }
     commands.put(now, cmd).await?;
     if let Some(event) = event {
         tracing::info!(?event, "task");
