@@ -886,6 +886,30 @@ mod tests {
             (targets, r)
         }
 
+        /// The tool at `(0.4, y, -0.1)`, no tracked hands.
+        fn input_at<'a>(
+            y: f64,
+            targets: &'a [Vec3],
+            achieved: &'a [bool],
+            beliefs: &'a [Belief],
+            open: &'a [bool],
+            restrictions: &'a RestrictionSet,
+        ) -> PolicyInput<'a> {
+            PolicyInput {
+                t: 0.0,
+                ee: Vec3::new(0.4, y, -0.1),
+                targets,
+                achieved,
+                people: People {
+                    beliefs,
+                    hands: &[],
+                    open,
+                },
+                restrictions,
+                home: Vec3::new(0.3, 0.0, 0.05),
+            }
+        }
+
         proptest! {
             #![proptest_config(ProptestConfig::with_cases(512))]
 
@@ -897,15 +921,7 @@ mod tests {
             ) {
                 let (targets, r_set) = setup(goals, &pairs, diagonal);
                 let beliefs: Vec<Belief> = probs.into_iter().map(Belief::from_probs).collect();
-                let input = PolicyInput {
-                    t: 0.0,
-                    ee: Vec3::new(0.4, y, -0.1),
-                    targets: &targets,
-                    achieved: &achieved,
-                    people: People { beliefs: &beliefs, hands: &[], open: &open },
-                    restrictions: &r_set,
-                    home: Vec3::new(0.3, 0.0, 0.05),
-                };
+                let input = input_at(y, &targets, &achieved, &beliefs, &open, &r_set);
                 let config = HindsightConfig { max_hypotheses: usize::MAX, prune_mass: 0.0, ..Default::default() };
                 let mut fast = Hindsight::new(config.clone(), *policy().attractor());
                 let mut slow = Hindsight::new(config, *policy().attractor());
@@ -927,15 +943,7 @@ mod tests {
             ) {
                 let (targets, r_set) = setup(goals, &pairs, true);
                 let beliefs: Vec<Belief> = probs.into_iter().map(Belief::from_probs).collect();
-                let input = PolicyInput {
-                    t: 0.0,
-                    ee: Vec3::new(0.4, y, -0.1),
-                    targets: &targets,
-                    achieved: &achieved,
-                    people: People { beliefs: &beliefs, hands: &[], open: &open },
-                    restrictions: &r_set,
-                    home: Vec3::new(0.3, 0.0, 0.05),
-                };
+                let input = input_at(y, &targets, &achieved, &beliefs, &open, &r_set);
                 let exact = HindsightConfig { max_hypotheses: usize::MAX, prune_mass: 0.0, ..Default::default() };
                 let mut reference = Hindsight::new(exact, *policy().attractor());
                 let want = reference.goal_weights_enumerated(&input).to_vec();
