@@ -17,7 +17,7 @@
 
 use hrc_harness::{Proc, READY_WITHIN, RunBus, SERVICES, beside, percentile, wait_until};
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{ArmCommand, ArmMode, BeliefMsg, Fault, HandSample, RobotState};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, BeliefMsg, Fault, HandSample, RobotState};
 use hrc_msgs::{ArmId, HumanId, Keys};
 use hrc_node::clock::unix_now;
 use hrc_node::session::alive_services;
@@ -71,8 +71,9 @@ struct Record {
     commands: BTreeMap<u64, f64>,
     /// Arrival of every command.
     command_times: Vec<f64>,
-    /// Of every command: its belief age (none for a hold) and the beliefs coalesced into it.
-    command_info: Vec<(Option<f64>, u32)>,
+    /// Of every command: its belief age (none for a hold), the beliefs coalesced into it, and
+    /// whether it held the arm.
+    command_info: Vec<(Option<f64>, u32, bool)>,
     /// Every robot state's arrival, and whether the watchdog had stopped the arm in it for want
     /// of a command.
     states: Vec<(f64, bool)>,
@@ -360,8 +361,11 @@ async fn observe(
                     };
                     with(&r, &mut |rec| {
                         rec.command_times.push(now);
-                        rec.command_info
-                            .push((env.body.belief_age, env.body.coalesced));
+                        rec.command_info.push((
+                            env.body.belief_age,
+                            env.body.coalesced,
+                            env.body.action == ArmAction::Hold,
+                        ));
                         if let Some(seq) = env.body.hand_seq {
                             rec.commands.entry(seq).or_insert(now);
                         }
@@ -444,12 +448,12 @@ fn summarise(
         .filter_map(|(seq, t)| answered.range(seq..).next().map(|(_, a)| (a - t) * 1e6))
         .collect();
     command_us.sort_by(f64::total_cmp);
-    let window: Vec<(f64, Option<f64>, u32)> = r
+    let window: Vec<(f64, Option<f64>, u32, bool)> = r
         .command_times
         .iter()
         .zip(&r.command_info)
         .filter(|(t, _)| **t >= from && **t < to)
-        .map(|(&t, &(age, coalesced))| (t, age, coalesced))
+        .map(|(&t, &(age, coalesced, hold))| (t, age, coalesced, hold))
         .collect();
     let in_window: Vec<f64> = window.iter().map(|c| c.0).collect();
     let mut ages_ms: Vec<f64> = window.iter().filter_map(|c| c.1).map(|a| a * 1e3).collect();
@@ -483,7 +487,7 @@ fn summarise(
         belief_age_p99_ms: percentile(&ages_ms, 0.99),
         belief_age_max_ms: percentile(&ages_ms, 1.0),
         coalesced: window.iter().map(|c| u64::from(c.2)).sum(),
-        hold_commands: window.iter().filter(|c| c.1.is_none()).count(),
+        hold_commands: window.iter().filter(|c| c.3).count(),
         commands_per_s: in_window.len() as f64 / (to - from),
         max_command_gap_ms: max_gap * 1e3,
         watchdog_states: states.iter().filter(|s| s.1).count(),

@@ -16,11 +16,12 @@ import sys
 
 
 def meets(r):
-    return (
-        r["command_p99_us"] <= 2 * r["belief_p99_us"]
-        and r["belief_age_p99_ms"] < 20.0
-        and r["ticks_without_command"] == 0
-    )
+    # A figure the soak could not compute (no moving command, no belief) is JSON null: not met.
+    figures = [r.get(k) for k in ("command_p99_us", "belief_p99_us", "belief_age_p99_ms")]
+    if any(f is None for f in figures):
+        return False
+    cmd, belief, age = figures
+    return cmd <= 2 * belief and age < 20.0 and r["ticks_without_command"] == 0
 
 
 def main():
@@ -49,9 +50,10 @@ def main():
                 ok = meets(r)
                 if ok and (largest is None or h * g > largest[0] * largest[1]):
                     largest = (h, g)
+                ms = lambda v, scale=1e3, digits=2: "—" if v is None else f"{v / scale:.{digits}f} ms"
                 print(
-                    f"| {h} | {g} | {r['command_p99_us'] / 1e3:.2f} ms | {r['belief_p99_us'] / 1e3:.2f} ms"
-                    f" | {r['belief_age_p99_ms']:.1f} ms | {r['ticks_without_command']} of {r['ticks']}"
+                    f"| {h} | {g} | {ms(r['command_p99_us'])} | {ms(r['belief_p99_us'])}"
+                    f" | {ms(r['belief_age_p99_ms'], 1, 1)} | {r['ticks_without_command']} of {r['ticks']}"
                     f" | {r['coalesced'] / r['seconds']:.0f} | {'yes' if ok else 'no'} |",
                     flush=True,
                 )

@@ -54,7 +54,8 @@ impl Default for Counters {
     }
 }
 
-/// The most people whose beliefs the planner holds at once (the soak runs 64).
+/// The most people whose beliefs the planner holds (the soak runs up to 64). A belief of one more
+/// is refused and logged, and the arm holds: someone in the cell would not be seen.
 pub const MAX_PEOPLE: usize = 1024;
 
 /// How long the planner's last command, a hold, stays valid as it stops (s, cell time): long
@@ -155,6 +156,9 @@ pub async fn run(
                 let total = beliefs.replaced();
                 planner.on_replaced(total - replaced);
                 replaced = total;
+                if beliefs.refused() > 0 {
+                    planner.on_refused_person();
+                }
                 counters.replaced_beliefs.store(total, Ordering::Relaxed);
                 let mut fresh = false;
                 for r in batch.drain(..) {
@@ -227,10 +231,6 @@ pub async fn run(
             },
         )
         .await?;
-    let refused = beliefs.refused();
-    if refused > 0 {
-        tracing::warn!(refused, "beliefs of people past {MAX_PEOPLE} were refused");
-    }
     Ok(())
 }
 

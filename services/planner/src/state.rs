@@ -78,6 +78,8 @@ pub enum Hold {
     IntentDown,
     StaleBelief(HumanId),
     LateBelief(HumanId),
+    /// Beliefs of more people than the planner holds came: someone in the cell is not seen.
+    TooManyPeople,
 }
 
 struct PersonView {
@@ -104,6 +106,8 @@ pub struct Planner {
     ended: bool,
     /// Beliefs taken (or replaced unseen) since the last command.
     beliefs_since_command: u32,
+    /// A person's beliefs were refused for want of room: hold until restarted.
+    overflow: bool,
     // Scratch for the policy input, in person order, and for a belief being read.
     beliefs: Vec<Belief>,
     hands: Vec<Vec3>,
@@ -137,6 +141,7 @@ impl Planner {
             started: false,
             ended: false,
             beliefs_since_command: 0,
+            overflow: false,
             beliefs: vec![],
             hands: vec![],
             probs: vec![],
@@ -162,6 +167,12 @@ impl Planner {
 
     pub fn on_robot_state(&mut self, env: &Envelope<RobotState>) {
         self.tool = Some(Vec3::from(env.body.tool));
+    }
+
+    /// Beliefs of a person the planner has no room for were refused: it holds the arm from now on,
+    /// since someone in the cell is not seen.
+    pub fn on_refused_person(&mut self) {
+        self.overflow = true;
     }
 
     /// Beliefs that a newer one of the same person replaced before the planner took them: they
@@ -335,6 +346,9 @@ impl Planner {
         // whose inference is down is not one to move an arm in.
         if !self.intent_alive {
             return Some(Hold::IntentDown);
+        }
+        if self.overflow {
+            return Some(Hold::TooManyPeople);
         }
         self.people.iter().find_map(|(h, p)| {
             if now - p.stamp > self.config.belief_timeout {

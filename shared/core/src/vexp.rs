@@ -6,8 +6,8 @@
 //!
 //! [`exp`]: Cody–Waite range reduction `x = n ln 2 + r`, `|r| ≤ ln 2 / 2`, then the Taylor series of
 //! `e^r` to degree 13 (truncation below 0.02 ulp), scaled by `2^n` built in the exponent bits. Within
-//! 2 ulp of the correctly rounded value (tested against `f64::exp`); 0 below `MIN_ARG` (where the
-//! result would be subnormal), ∞ above `MAX_ARG`, NaN for NaN.
+//! 2 ulp of the correctly rounded value (tested against `f64::exp`); 0 below `MIN_ARG` (just above
+//! e^-708.4, where results become subnormal), ∞ above `MAX_ARG`, NaN for NaN.
 
 /// Below this `exp` is 0: e^-708 ≈ 3e-308 is the smallest normal double's neighbourhood.
 pub const MIN_ARG: f64 = -708.0;

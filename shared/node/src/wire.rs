@@ -270,9 +270,11 @@ impl<I: Send + 'static> Inbox<I> {
 
 /// The newest sample of every key under one key expression (a belief per person): a newer sample
 /// of a key replaces the one not yet taken, and [`Self::recv`] takes them all at once. Bounded by
-/// the number of keys it holds; a sample of a key past `max_keys` is refused and counted. A
-/// service that handles a batch in one go (the planner plans once on every person's newest
-/// belief) can never fall behind a stream: what it had no time for was replaced, and counted.
+/// the number of keys it holds; a sample of a key past `max_keys` is refused, counted and logged
+/// (once a second), and a key once seen keeps its slot. A service that handles a batch in one go
+/// (the planner plans once on every person's newest belief) can never fall behind a stream: what
+/// it had no time for was replaced, and counted. Newest means last to arrive: with one publisher
+/// per key, as zenoh delivers a publisher's samples in order, that is the newest one sent.
 pub struct LatestPerKey<T> {
     slots: std::sync::Arc<Mutex<Slots>>,
     ready: flume::Receiver<()>,
@@ -297,6 +299,7 @@ impl<T: Incoming> LatestPerKey<T> {
         // A doorbell: one pending ring is enough, whatever arrived since.
         let (ring, ready) = flume::bounded(1);
         let shared = slots.clone();
+        let refusals = Rejects::new("sample of a new key");
         let subscriber = session
             .declare_subscriber(key.clone())
             .callback(move |sample: Sample| {
@@ -311,6 +314,8 @@ impl<T: Incoming> LatestPerKey<T> {
                     slots.newest.insert(key.to_owned(), Some(sample));
                 } else {
                     slots.refused += 1;
+                    drop(guard);
+                    refusals.reject(key, format_args!("more than {max_keys} keys"));
                     return;
                 }
                 drop(guard);

@@ -23,10 +23,11 @@
 //! allowed only if no human's goal restricts it. The weights are computed without enumerating the
 //! joint hypotheses (up to 256^8 at the soak's load): the pursued goal is the first of the value
 //! order that nobody blocks, so a sweep folds in one person at a time a distribution over *which
-//! positions of that order are blocked*, which is exact whatever the restriction set, and stops at
-//! the positions the people can block at all (`people · widest + 1`, see `sweep`). Joint states
-//! below `prune_mass` are dropped, at most `max_hypotheses` kept, and the dropped mass is the bound
-//! on the error ([`Hindsight::error_bound`], tested). The enumeration stays as the reference
+//! positions of that order are blocked*. It stops at the positions the people can block at all
+//! (`people · widest + 1`, see `sweep`), so it is exact for any restriction set as long as that is
+//! at most 64 (the bits of a mask). Joint states below `prune_mass` are dropped and at most
+//! `max_hypotheses` kept, their mass spread over the rest as the enumeration does; twice the
+//! dropped mass bounds the error ([`Hindsight::error_bound`], tested). The enumeration stays as the reference
 //! ([`Hindsight::goal_weights_enumerated`]), compared with the sweep by a property test.
 //!
 //! Cost: O(G_r + m log m) to order the first `m` robot goals, then O(people · states · blocking
@@ -89,7 +90,9 @@ struct Sweep {
     /// The joint distribution over blocked positions of the people folded in so far.
     states: Vec<(u64, f64)>,
     next: Vec<(u64, f64)>,
-    /// Up to `DENSE_POSITIONS` positions, states are merged in a table indexed by mask.
+    /// Up to this many positions (`DENSE_POSITIONS`; tests lower it to reach the sorted merge),
+    /// states are merged in a table indexed by mask.
+    dense_limit: usize,
     dense: Vec<f64>,
     active: Vec<u64>,
 }
@@ -105,7 +108,7 @@ pub struct Hindsight {
     weight: Vec<f64>,
     /// Weight of the hypotheses under which no robot goal is allowed.
     wait_weight: f64,
-    /// Probability mass the last sweep dropped.
+    /// Probability mass the last sweep dropped or could not resolve.
     dropped: f64,
     scratch: Sweep,
 }
@@ -121,7 +124,10 @@ impl Hindsight {
             weight: Vec::new(),
             wait_weight: 0.0,
             dropped: 0.0,
-            scratch: Sweep::default(),
+            scratch: Sweep {
+                dense_limit: DENSE_POSITIONS,
+                ..Sweep::default()
+            },
         }
     }
 
@@ -130,7 +136,8 @@ impl Hindsight {
     }
 
     /// The belief-weighted probability of each robot goal being the one pursued, `Σ b · [g* = r]`;
-    /// the remainder (to 1) is [`Self::wait_weight`].
+    /// the remainder (to 1) is [`Self::wait_weight`], when any goal may be pursued at all (with
+    /// none, every weight and the wait weight are 0: the robot stays where it is).
     pub fn goal_weights(&mut self, input: &PolicyInput) -> &[f64] {
         self.compute_weights(input);
         &self.weight
@@ -151,9 +158,10 @@ impl Hindsight {
     }
 
     /// An upper bound on the L1 error of the last [`Self::goal_weights`] (its weights and the
-    /// wait weight), from the joint states the sweep dropped: 0 when it was exact.
+    /// wait weight): twice the probability of the joint states the sweep dropped (then spread
+    /// over the rest) or could not resolve (past `MAX_POSITIONS`, read as waiting); 0 when exact.
     pub fn error_bound(&self) -> f64 {
-        self.dropped
+        2.0 * self.dropped
     }
 
     fn compute_weights(&mut self, input: &PolicyInput) {
@@ -163,7 +171,7 @@ impl Hindsight {
     }
 
     /// Clear the weights and gather the robot goals that may be pursued, with their values, into
-    /// `by_value`; false when there is none (all the weight is then on waiting).
+    /// `by_value`; false when there is none.
     fn order_goals(&mut self, input: &PolicyInput) -> bool {
         let n_r = input.targets.len();
         self.weight.clear();
@@ -209,9 +217,10 @@ impl Hindsight {
     /// goals each one blocks: fold them in one at a time, keeping the joint distribution over the
     /// set of blocked positions (a bit mask). One person blocks at most `widest` goals, so `H` people
     /// block at most `H · widest`, and `m = H · widest + 1` positions decide every case: past them
-    /// nothing changes. Work: O(people · states · blocking goals), with states ≤ 2^m but in practice
-    /// the few masks with any probability; states below `prune_mass` are dropped, and at most
-    /// `max_hypotheses` kept, the dropped mass bounding the error ([`Self::error_bound`]).
+    /// nothing changes (`m` is cut at 64, the bits of a mask; the mass of "all 64 blocked" is then
+    /// read as waiting and counted in the bound). Work: O(people · states · blocking goals), with
+    /// states ≤ 2^m but in practice the few masks with any probability; states below `prune_mass`
+    /// are dropped, and at most `max_hypotheses` kept ([`Self::error_bound`]).
     fn sweep(&mut self, input: &PolicyInput) {
         let k = self.by_value.len();
         let humans = input.people.beliefs.len();
@@ -282,7 +291,7 @@ impl Hindsight {
                 }
             }
             sweep.states.clear();
-            if m <= DENSE_POSITIONS {
+            if m <= sweep.dense_limit {
                 // Merge equal masks in a table indexed by mask: no sort.
                 sweep.dense.resize(1 << m, 0.0);
                 for &(s, p) in &sweep.next {
@@ -323,6 +332,7 @@ impl Hindsight {
                 sweep.states.truncate(cap);
             }
         }
+        let mut unresolved = 0.0;
         for &(s, p) in &sweep.states {
             let first_free = (!s).trailing_zeros() as usize;
             if first_free < m {
@@ -332,10 +342,20 @@ impl Hindsight {
                 // m cut at MAX_POSITIONS the rest is unknown, and waiting is the safe reading.
                 self.wait_weight += p;
                 if m < k {
-                    self.dropped += p;
+                    unresolved += p;
                 }
             }
         }
+        // What was dropped is spread over what was kept, as the enumeration does, so the action
+        // keeps its size: the weights are the kept states' distribution, conditioned.
+        if self.dropped > 0.0 {
+            let kept = self.weight.iter().sum::<f64>() + self.wait_weight;
+            if kept > 0.0 {
+                self.weight.iter_mut().for_each(|w| *w /= kept);
+                self.wait_weight /= kept;
+            }
+        }
+        self.dropped += unresolved;
     }
 
     /// The enumeration of joint hypotheses.
@@ -829,6 +849,53 @@ mod tests {
         );
     }
 
+    /// 70 people, each certainly at a box of their own among 80: past the 64 positions a mask holds.
+    /// The one joint hypothesis is known, so the enumeration is the answer; the sweep cannot see
+    /// past 64 positions, reads "all blocked" as waiting, and its bound covers that.
+    #[test]
+    fn past_sixty_four_positions_the_bound_covers_what_the_sweep_cannot_see() {
+        let n = 80;
+        let targets: Vec<Vec3> = (0..n)
+            .map(|i| Vec3::new(0.6, -0.4 + 0.01 * i as f64, -0.3))
+            .collect();
+        let r_set = RestrictionSet::same_goal(n);
+        let achieved = vec![false; n];
+        let open = vec![true; n];
+        let beliefs: Vec<Belief> = (0..70)
+            .map(|h| {
+                let mut p = vec![0.0; n];
+                p[h] = 1.0;
+                Belief::from_probs(p)
+            })
+            .collect();
+        let input = PolicyInput {
+            t: 0.0,
+            ee: Vec3::new(0.6, -0.45, -0.3),
+            targets: &targets,
+            achieved: &achieved,
+            people: People {
+                beliefs: &beliefs,
+                hands: &[],
+                open: &open,
+            },
+            restrictions: &r_set,
+            home: Vec3::new(0.3, 0.0, 0.05),
+        };
+        let mut reference = policy();
+        let want = reference.goal_weights_enumerated(&input).to_vec();
+        assert_eq!(want[70], 1.0, "the first free box");
+        let mut sweep = policy();
+        let got = sweep.goal_weights(&input).to_vec();
+        assert_eq!(sweep.wait_weight(), 1.0);
+        let err = l1(&got, sweep.wait_weight(), &want, reference.wait_weight());
+        assert!(
+            err <= sweep.error_bound() + 1e-12,
+            "{err} > {}",
+            sweep.error_bound()
+        );
+        assert_eq!(sweep.error_bound(), 2.0);
+    }
+
     fn l1(a: &[f64], wait_a: f64, b: &[f64], wait_b: f64) -> f64 {
         a.iter().zip(b).map(|(x, y)| (x - y).abs()).sum::<f64>() + (wait_a - wait_b).abs()
     }
@@ -918,12 +985,16 @@ mod tests {
             fn the_sweep_equals_the_enumeration(
                 (goals, probs, pairs, achieved, open, y) in cell(),
                 diagonal in any::<bool>(),
+                sorted_merge in any::<bool>(),
             ) {
                 let (targets, r_set) = setup(goals, &pairs, diagonal);
                 let beliefs: Vec<Belief> = probs.into_iter().map(Belief::from_probs).collect();
                 let input = input_at(y, &targets, &achieved, &beliefs, &open, &r_set);
                 let config = HindsightConfig { max_hypotheses: usize::MAX, prune_mass: 0.0, ..Default::default() };
                 let mut fast = Hindsight::new(config.clone(), *policy().attractor());
+                if sorted_merge {
+                    fast.scratch.dense_limit = 0;
+                }
                 let mut slow = Hindsight::new(config, *policy().attractor());
                 let w = fast.goal_weights(&input).to_vec();
                 let reference = slow.goal_weights_enumerated(&input).to_vec();
@@ -932,6 +1003,29 @@ mod tests {
                 prop_assert!(err < 1e-12, "{:?} + {} vs {:?} + {}", w, fast.wait_weight(), reference, slow.wait_weight());
                 let (a, b) = (fast.reach(&input), slow.reach(&input));
                 prop_assert!((a - b).norm() < 1e-9, "{} vs {}", a, b);
+            }
+
+            /// Many people, too many joint hypotheses to enumerate: the table and the sorted merge
+            /// of the joint states agree.
+            #[test]
+            fn the_two_merges_agree_with_many_people(
+                goals in 2usize..20,
+                people in prop::collection::vec(prop::collection::vec(0.0..1.0f64, 20), 1..14),
+                y in -0.3..0.3f64,
+            ) {
+                let (targets, r_set) = setup(goals, &[], true);
+                let beliefs: Vec<Belief> = people.into_iter().map(|mut p| { p.truncate(goals); Belief::from_probs(p) }).collect();
+                let achieved = vec![false; goals];
+                let open = vec![true; goals];
+                let input = input_at(y, &targets, &achieved, &beliefs, &open, &r_set);
+                let config = HindsightConfig { max_hypotheses: usize::MAX, prune_mass: 0.0, ..Default::default() };
+                let mut table = Hindsight::new(config.clone(), *policy().attractor());
+                let mut sorted = Hindsight::new(config, *policy().attractor());
+                sorted.scratch.dense_limit = 0;
+                let a = table.goal_weights(&input).to_vec();
+                let b = sorted.goal_weights(&input).to_vec();
+                prop_assert!(l1(&a, table.wait_weight(), &b, sorted.wait_weight()) < 1e-12);
+                prop_assert!((a.iter().sum::<f64>() + table.wait_weight() - 1.0).abs() < 1e-12);
             }
 
             /// With pruning, the error stays within the bound the sweep reports.
@@ -951,6 +1045,7 @@ mod tests {
                     HindsightConfig { max_hypotheses: cap, prune_mass: prune, ..Default::default() },
                     *policy().attractor(),
                 );
+                pruned.scratch.dense_limit = if cap % 2 == 0 { 0 } else { DENSE_POSITIONS };
                 let got = pruned.goal_weights(&input).to_vec();
                 let err = l1(&got, pruned.wait_weight(), &want, reference.wait_weight());
                 prop_assert!(err <= pruned.error_bound() + 1e-12, "{} > {}", err, pruned.error_bound());
