@@ -400,21 +400,19 @@ impl GoalPredictor {
         &self.log_post
     }
 
-    /// `|p − g|` of every goal into `out`.
-    fn distances(&self, p: Vec3, out: &mut [f64]) {
-        vexp::distances([p.x, p.y, p.z], &self.gx, &self.gy, &self.gz, out);
-    }
-
     fn measure(&mut self, p: Vec3) {
-        let mut dist = std::mem::take(&mut self.dist);
-        self.distances(p, &mut dist);
-        self.dist = dist;
+        vexp::distances(
+            [p.x, p.y, p.z],
+            &self.gx,
+            &self.gy,
+            &self.gz,
+            &mut self.dist,
+        );
     }
 
     fn start_segment(&mut self, p0: Vec3, path: f64) {
-        let mut start = std::mem::take(&mut self.start_dist);
-        self.distances(p0, &mut start);
-        self.start_dist = start;
+        let (x, y, z) = (&self.gx, &self.gy, &self.gz);
+        vexp::distances([p0.x, p0.y, p0.z], x, y, z, &mut self.start_dist);
         self.away.iter_mut().for_each(|a| *a = 0.0);
         self.dt = 0.0;
         self.segment = Some(Segment { p0, path });

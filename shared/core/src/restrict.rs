@@ -12,6 +12,8 @@ pub struct RestrictionSet {
     restrictors: Vec<Vec<usize>>,
     /// Per human goal, how many robot goals it restricts.
     widths: Vec<usize>,
+    /// The largest of `widths`.
+    widest: usize,
 }
 
 impl RestrictionSet {
@@ -23,6 +25,7 @@ impl RestrictionSet {
             restricted: vec![false; human_goals * robot_goals],
             restrictors: vec![Vec::new(); robot_goals],
             widths: vec![0; human_goals],
+            widest: 0,
         }
     }
 
@@ -48,6 +51,7 @@ impl RestrictionSet {
             let at = list.partition_point(|&x| x < h);
             list.insert(at, h);
             self.widths[h] += 1;
+            self.widest = self.widest.max(self.widths[h]);
         }
     }
 
@@ -63,7 +67,7 @@ impl RestrictionSet {
     /// The most robot goals any one human goal restricts (1 for "the same box"): what one person
     /// can block at once.
     pub fn widest(&self) -> usize {
-        self.widths.iter().copied().max().unwrap_or(0)
+        self.widest
     }
 
     pub fn human_goals(&self) -> usize {

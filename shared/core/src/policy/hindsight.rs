@@ -224,7 +224,8 @@ impl Hindsight {
     fn sweep(&mut self, input: &PolicyInput) {
         let k = self.by_value.len();
         let humans = input.people.beliefs.len();
-        let m = (humans * input.restrictions.widest())
+        let widest = input.restrictions.widest();
+        let m = (humans * widest)
             .saturating_add(1)
             .min(k)
             .min(MAX_POSITIONS);
@@ -247,7 +248,6 @@ impl Hindsight {
         sweep.states.clear();
         sweep.states.push((0, 1.0));
         let cap = self.config.max_hypotheses.max(1);
-        let widest = input.restrictions.widest();
         for (person, belief) in input.people.beliefs.iter().enumerate() {
             let probs = belief.probs();
             let total: f64 = probs.iter().filter(|p| **p > 0.0).sum();
@@ -271,9 +271,14 @@ impl Hindsight {
             // one ends among the first `reach + 1` free ones now: bits past those never decide
             // it, and clearing them merges states that can no longer differ.
             let reach = (humans - person - 1) * widest;
+            let positions = if m >= 64 { u64::MAX } else { (1 << m) - 1 };
             let relevant = |s: u64| {
                 let mut free = !s;
-                for _ in 0..reach.min(64) {
+                // Fewer free positions than that among the m: nothing to clear.
+                if ((free & positions).count_ones() as usize) <= reach {
+                    return s;
+                }
+                for _ in 0..reach {
                     free &= free.wrapping_sub(1);
                 }
                 match free.trailing_zeros() {
