@@ -134,17 +134,22 @@ impl JointLimiter {
     }
 }
 
-/// Signed distance from `point` to the surface of an arm in the pose `frames`, its links capsules
-/// of `radii` (upper arm, elbow, forearm, wrist and tool): negative inside a link, by how deep.
-pub fn signed_distance_to_arm(frames: &Frames, radii: [f64; 4], point: &Vec3) -> f64 {
+/// The arm's links as capsules (from, to, radius): upper arm (shoulder to elbow), elbow, forearm,
+/// wrist and tool; what the separation is measured to, and what a view draws.
+pub fn link_capsules(frames: &Frames, radii: [f64; 4]) -> [(Vec3, Vec3, f64); 4] {
     let o = &frames.origins;
-    let links = [
+    [
         (o[0], o[3], radii[0]),
         (o[3], o[4], radii[1]),
         (o[4], o[5], radii[2]),
         (o[5], frames.tool, radii[3]),
-    ];
-    links
+    ]
+}
+
+/// Signed distance from `point` to the surface of an arm in the pose `frames`, its links capsules
+/// of `radii` (upper arm, elbow, forearm, wrist and tool): negative inside a link, by how deep.
+pub fn signed_distance_to_arm(frames: &Frames, radii: [f64; 4], point: &Vec3) -> f64 {
+    link_capsules(frames, radii)
         .iter()
         .map(|&(a, b, radius)| segment_distance(&a, &b, point) - radius)
         .fold(f64::INFINITY, f64::min)
