@@ -17,6 +17,7 @@ mod run;
 mod soak;
 mod study;
 mod trial;
+mod view;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
@@ -69,6 +70,8 @@ enum Command {
     Replay(replay::Args),
     /// The paper's metrics from recordings; with --study, the study's files from a manifest of them.
     Analyze(analyze::Args),
+    /// The cell in a browser: live from the bus, or a recording played back.
+    View(view::Args),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -92,6 +95,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Record(args)) => record::run(args),
         Some(Command::Analyze(args)) => analyze::run(args),
         Some(Command::Replay(args)) => replay::run(args),
+        Some(Command::View(args)) => view::run(args),
         Some(Command::Bench(b)) => bench::run(b),
         None => run::run(run::Args::default()),
     }

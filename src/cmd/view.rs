@@ -1,0 +1,384 @@
+//! `hrc view`: the cell in a browser, live from the bus (`--connect`) or from a recording
+//! (`--recording FILE.mcap`), served at `--listen` (127.0.0.1:8080).
+//!
+//! Live, it joins as whoever its credentials say (the read-only observer in the shipped access
+//! control). Zenoh's callbacks only queue a sample (bounded: what does not fit is dropped and
+//! counted); one task folds the queue into the model, and frames leave at the display rate. The
+//! e-stop button exists only with `--allow-estop` and credentials (the operator's): the page asks
+//! to confirm, the request goes out as `hrc estop` would send it, and the answer waits for the
+//! arm's state to confirm it.
+
+use anyhow::Context as _;
+use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg};
+use hrc_msgs::{ArmId, Keys};
+use hrc_node::wire::{Publisher, Qos};
+use hrc_view::playback::{Item, Playback, Timed};
+use hrc_view::server::{EStopRequest, FrameMsg, PageInfo, Server, Stats};
+use hrc_view::source::{Live, RATES, Recorded, live_frames, recorded_frames};
+use hrc_view::{Model, ViewConfig};
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::{Duration, Instant};
+use tokio::sync::{mpsc, watch};
+use zenoh::sample::SampleKind;
+
+/// Samples queued between the bus and the model; past it, dropped and counted. The soak's load
+/// (8 people × 256 goals at 100 Hz, about 2,500 samples a second) fills it in 6 s if the model
+/// stopped.
+pub const QUEUE: usize = 1 << 14;
+/// How long the e-stop's answer waits for the arm's state to show it.
+const CONFIRM_WITHIN: Duration = Duration::from_secs(2);
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(flatten)]
+    bus: super::ClientArgs,
+    /// Where to serve the page (port 0: any free port, printed).
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    listen: String,
+    /// Play this recording instead of watching the bus.
+    #[arg(long, value_name = "FILE.mcap", conflicts_with = "connect")]
+    recording: Option<PathBuf>,
+    /// The scene the cell runs (the arm's geometry and its separation monitoring); a recording's
+    /// own scene, or the built-in cell, if absent.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Frames a second to the page (1–60).
+    #[arg(long, default_value_t = 10.0)]
+    rate: f64,
+    /// Show an e-stop button; needs credentials that may put on the e-stop key (the operator's).
+    #[arg(long)]
+    allow_estop: bool,
+    /// Samples queued between the bus and the model before the view drops (and counts) them.
+    #[arg(long, default_value_t = QUEUE)]
+    queue: usize,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    super::runtime()?.block_on(view(args))
+}
+
+async fn view(args: Args) -> anyhow::Result<()> {
+    hrc_node::log::init_with_default("warn");
+    anyhow::ensure!(
+        RATES.contains(&args.rate),
+        "--rate must be within {}–{} frames a second",
+        RATES.start(),
+        RATES.end()
+    );
+    anyhow::ensure!(args.queue > 0, "--queue must be at least 1");
+    if args.allow_estop {
+        anyhow::ensure!(
+            args.recording.is_none(),
+            "--allow-estop: a recording has no arm to stop"
+        );
+        anyhow::ensure!(
+            args.bus.credentials.user.is_some(),
+            "--allow-estop needs credentials that may put on the e-stop key: --user operator --password-file FILE"
+        );
+    }
+    let listener = tokio::net::TcpListener::bind(&args.listen)
+        .await
+        .with_context(|| format!("cannot listen on {}", args.listen))?;
+    let addr = listener.local_addr()?;
+    let (tx, rx) = watch::channel(FrameMsg::default());
+    let stats = Arc::new(Stats::default());
+    let cell = args.bus.cell.to_string();
+    let (server, bus) = match &args.recording {
+        Some(path) => {
+            let (recorded, scene_name) = load_recording(&args, path)?;
+            let recorded = Arc::new(recorded);
+            tokio::spawn(recorded_frames(recorded.clone(), tx, args.rate));
+            eprintln!(
+                "hrc view: http://{addr}/ (recording {}, scene {scene_name})",
+                path.display()
+            );
+            let info = PageInfo {
+                cell,
+                source: path.display().to_string(),
+                recording: true,
+                estop: false,
+                rate: args.rate,
+                version: env!("CARGO_PKG_VERSION"),
+            };
+            let server = Server {
+                info,
+                source: recorded,
+                frames: rx,
+                estop: None,
+                stats,
+            };
+            (server, None)
+        }
+        None => {
+            let scene = super::load_scene(args.scene.as_deref())?;
+            let live = Arc::new(Live::new(Model::new(ViewConfig::new(
+                args.bus.cell.clone(),
+                &scene,
+            ))));
+            live.with(|m, now| m.set_bus(0, now));
+            tokio::spawn(live_frames(live.clone(), tx, args.rate));
+            let (estop_tx, estop_rx) = mpsc::channel(4);
+            let info = PageInfo {
+                cell,
+                source: args.bus.connect.join(", "),
+                recording: false,
+                estop: args.allow_estop,
+                rate: args.rate,
+                version: env!("CARGO_PKG_VERSION"),
+            };
+            eprintln!(
+                "hrc view: http://{addr}/ (live, the bus at {}{})",
+                info.source,
+                if args.allow_estop {
+                    ", with an e-stop"
+                } else {
+                    ""
+                }
+            );
+            let server = Server {
+                info,
+                source: live.clone(),
+                frames: rx,
+                estop: args.allow_estop.then_some(estop_tx),
+                stats,
+            };
+            (server, Some((live, estop_rx)))
+        }
+    };
+    let app = hrc_view::server::router(server);
+    let serve = async move { axum::serve(listener, app).await };
+    let bus_side = async {
+        match bus {
+            Some((live, estop_rx)) => watch_bus(&args, live, estop_rx).await,
+            None => std::future::pending().await,
+        }
+    };
+    tokio::select! {
+        r = serve => r.context("the web server stopped")?,
+        r = bus_side => r?,
+        _ = hrc_node::shutdown::signal() => {}
+    }
+    Ok(())
+}
+
+/// A recording's samples and liveliness, on the recording's clock, and the scene to draw with.
+fn load_recording(args: &Args, path: &std::path::Path) -> anyhow::Result<(Recorded, String)> {
+    let rec = hrc_record::Recording::open(path)?;
+    if let Some(why) = &rec.truncated {
+        eprintln!(
+            "hrc view: {} ends early ({why}); showing what it holds",
+            path.display()
+        );
+    }
+    let (scene, name) = match (&args.scene, rec.scene()) {
+        (Some(p), _) => (hrc_scene::Scene::load(p)?, p.display().to_string()),
+        (None, Some((name, text))) => (
+            hrc_scene::Scene::from_toml(text, name)
+                .with_context(|| format!("the scene attached to {}", path.display()))?,
+            format!("{name} (attached)"),
+        ),
+        (None, None) => (hrc_scene::Scene::default(), "built-in".to_owned()),
+    };
+    let cell = match rec.meta("cell") {
+        Some(c) => c
+            .parse()
+            .with_context(|| format!("the cell named in {}", path.display()))?,
+        None => args.bus.cell.clone(),
+    };
+    let t0 = rec
+        .messages
+        .iter()
+        .map(|m| m.log_time)
+        .chain(rec.liveliness.iter().map(|l| l.log_time))
+        .min()
+        .unwrap_or(0);
+    let secs = |ns: u64| ns.saturating_sub(t0) as f64 / 1e9;
+    let mut items: Vec<Timed> = rec
+        .messages
+        .into_iter()
+        .map(|m| Timed {
+            t: secs(m.log_time),
+            item: Item::Sample {
+                key: m.key,
+                data: m.data,
+            },
+        })
+        .collect();
+    items.extend(rec.liveliness.into_iter().map(|l| Timed {
+        t: secs(l.log_time),
+        item: Item::Liveliness {
+            key: l.key,
+            alive: l.alive,
+        },
+    }));
+    anyhow::ensure!(!items.is_empty(), "{} holds no samples", path.display());
+    let playback = Playback::new(ViewConfig::new(cell, &scene), items);
+    Ok((Recorded::new(playback), name))
+}
+
+/// The live bus into the model until the session fails: samples, liveliness, whether the bus is
+/// reachable; and the page's e-stop requests out, answered at once while there is no bus yet.
+async fn watch_bus(
+    args: &Args,
+    live: Arc<Live>,
+    mut estops: mpsc::Receiver<EStopRequest>,
+) -> anyhow::Result<()> {
+    let keys = Keys::new(&args.bus.cell);
+    let opened = tokio::sync::OnceCell::<zenoh::Session>::new();
+    let estop = async {
+        let mut publishers: BTreeMap<ArmId, Publisher<EStopMsg>> = BTreeMap::new();
+        let who = args.bus.credentials.user.clone().unwrap_or_default();
+        while let Some(req) = estops.recv().await {
+            let answer = match opened.get() {
+                Some(session) => {
+                    send_estop(session, &keys, &mut publishers, &who, &req, &live).await
+                }
+                None => Err(anyhow::anyhow!(
+                    "not on the bus yet: the router at {} has not admitted this view",
+                    args.bus.connect.join(", ")
+                )),
+            };
+            let _ = req.reply.send(answer.map_err(|e| format!("{e:#}")));
+        }
+        // No e-stop on this page (its sender was never kept): nothing more to do here.
+        std::future::pending::<()>().await;
+    };
+    let bus = async {
+        // The page is up already; it says "lost" until the bus answers. Opening a session that
+        // waits for its router holds the thread it runs on, so it runs on one of its own.
+        let (client, handle) = (args.bus.clone(), tokio::runtime::Handle::current());
+        let session =
+            tokio::task::spawn_blocking(move || handle.block_on(super::bus_client(&client, None)))
+                .await
+                .context("the bus session's thread")??;
+        let session = opened.get_or_init(|| async { session }).await;
+        follow(session, &keys, args.queue, &live).await
+    };
+    tokio::select! {
+        r = bus => r,
+        () = estop => Ok(()),
+    }
+}
+
+enum Seen {
+    Sample(String, Vec<u8>),
+    Liveliness(String, bool),
+}
+
+/// Everything of the cell into the model, for as long as the session lives.
+async fn follow(
+    session: &zenoh::Session,
+    keys: &Keys,
+    queue: usize,
+    live: &Live,
+) -> anyhow::Result<()> {
+    let (tx, rx) = flume::bounded::<Seen>(queue);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let offer = {
+        let dropped = dropped.clone();
+        move |tx: &flume::Sender<Seen>, item: Seen| {
+            if tx.try_send(item).is_err() {
+                dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    };
+    let (q, give) = (tx.clone(), offer.clone());
+    let _samples = session
+        .declare_subscriber(keys.all())
+        .callback(move |s: zenoh::sample::Sample| {
+            let key = s.key_expr().as_str().to_owned();
+            give(&q, Seen::Sample(key, s.payload().to_bytes().into_owned()));
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot subscribe to {}: {e}", keys.all()))?;
+    let _alive = session
+        .liveliness()
+        .declare_subscriber(keys.alive_all())
+        .history(true)
+        .callback(move |s: zenoh::sample::Sample| {
+            let key = s.key_expr().as_str().to_owned();
+            offer(&tx, Seen::Liveliness(key, s.kind() == SampleKind::Put));
+        })
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot watch {}: {e}", keys.alive_all()))?;
+    let fold = async {
+        let mut batch = Vec::new();
+        while let Ok(first) = rx.recv_async().await {
+            batch.push(first);
+            batch.extend(rx.drain());
+            live.with(|m, now| {
+                for item in batch.drain(..) {
+                    match item {
+                        // Refused samples are counted in the model and shown on the page.
+                        Seen::Sample(key, data) => {
+                            let _ = m.ingest(&key, &data, now);
+                        }
+                        Seen::Liveliness(key, alive) => m.liveliness(&key, alive, now),
+                    }
+                }
+                m.set_dropped(dropped.load(Ordering::Relaxed));
+            });
+        }
+    };
+    let reachable = async {
+        let mut tick = tokio::time::interval(Duration::from_millis(250));
+        loop {
+            tick.tick().await;
+            let info = session.info();
+            let peers = info.routers_zid().await.count() + info.peers_zid().await.count();
+            live.with(|m, now| m.set_bus(peers, now));
+        }
+    };
+    tokio::select! {
+        () = fold => {}
+        () = reachable => {}
+    }
+    Ok(())
+}
+
+/// One e-stop request onto the bus, then the arm's state confirming it.
+async fn send_estop(
+    session: &zenoh::Session,
+    keys: &Keys,
+    publishers: &mut BTreeMap<ArmId, Publisher<EStopMsg>>,
+    who: &str,
+    req: &EStopRequest,
+    live: &Live,
+) -> anyhow::Result<()> {
+    let publisher = match publishers.entry(req.arm.clone()) {
+        std::collections::btree_map::Entry::Occupied(p) => p.into_mut(),
+        std::collections::btree_map::Entry::Vacant(v) => {
+            let p = Publisher::declare(session, keys.estop(&req.arm), Qos::Safety).await?;
+            v.insert(p)
+        }
+    };
+    let reason = format!("hrc view ({who})");
+    tracing::warn!(arm = %req.arm, action = ?req.action, "e-stop from the page");
+    publisher
+        .put(
+            hrc_node::clock::unix_now(),
+            EStopMsg {
+                action: req.action,
+                reason,
+            },
+        )
+        .await?;
+    let want_latched = req.action == EStopAction::Engage;
+    let sent = Instant::now();
+    while sent.elapsed() < CONFIRM_WITHIN {
+        let latched = live.with(|m, _| m.arm_mode(&req.arm).map(|mode| mode == ArmMode::EStop));
+        if latched == Some(want_latched) {
+            return Ok(());
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    anyhow::bail!(
+        "sent, but {}'s state did not confirm it within {} ms: is its driver running, and may {who} put on {}?",
+        req.arm,
+        CONFIRM_WITHIN.as_millis(),
+        keys.estop(&req.arm)
+    )
+}
