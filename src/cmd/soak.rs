@@ -15,6 +15,7 @@
 //! - commands per second, the longest gap between two, and the arm driver's watchdog stops;
 //! - every process's resident memory at the start and the end of the window.
 
+use anyhow::Context as _;
 use hrc_harness::{Proc, READY_WITHIN, RunBus, SERVICES, beside, percentile, wait_until};
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, BeliefMsg, Fault, HandSample, RobotState};
@@ -53,6 +54,10 @@ pub struct Args {
     /// beliefs missing from its file.
     #[arg(long)]
     record: bool,
+    /// Also run `hrc view` (as the observer) serving at this address, e.g. 127.0.0.1:8090, and
+    /// report what it cost: CPU, memory, samples it dropped, frames its pages skipped.
+    #[arg(long, value_name = "ADDR")]
+    view: Option<String>,
 }
 
 /// Warm-up after the first command, on top of the history filling.
@@ -116,6 +121,23 @@ struct Report {
     rss: Vec<(String, f64, f64)>,
     #[serde(skip_serializing_if = "Option::is_none")]
     recorder: Option<RecorderReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    view: Option<ViewReport>,
+}
+
+/// What `hrc view` took during the window.
+#[derive(Debug, Serialize)]
+struct ViewReport {
+    /// Its CPU time over the window, percent of one core.
+    cpu_pct: f64,
+    rss_mib: f64,
+    /// Samples its queue dropped before its model, and samples its model refused, since it began.
+    dropped: u64,
+    refused: u64,
+    /// Pages that connected, frames sent to them, and frames they skipped (slower than the rate).
+    pages: u64,
+    frames_sent: u64,
+    frames_skipped: u64,
 }
 
 /// What `hrc record` took during the window.
@@ -221,6 +243,10 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         true => Some(bus.recorder(&std::env::current_exe()?, &recording, &[])?),
         false => None,
     };
+    let mut viewer = match &args.view {
+        Some(addr) => Some(bus.viewer(&std::env::current_exe()?, addr, &[])?),
+        None => None,
+    };
     let (rate, humans) = (args.rate.to_string(), args.humans.to_string());
     let perception = svc(
         "hrc-perception",
@@ -262,6 +288,7 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
     };
     let from = unix_now();
     let cpu_start = recorder.as_ref().and_then(Proc::cpu_seconds);
+    let view_cpu_start = viewer.as_ref().and_then(Proc::cpu_seconds);
     let rss_start = rss_now(&mut bus, &services);
     tokio::time::sleep(Duration::from_secs_f64(args.seconds)).await;
     let to = unix_now();
@@ -271,6 +298,15 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         let pct = cpu.map_or(f64::NAN, |c| 100.0 * c / (to - from));
         (pct, p.rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0))
     });
+    let view_use = viewer.as_ref().map(|p| {
+        let cpu = p.cpu_seconds().zip(view_cpu_start).map(|(b, a)| b - a);
+        let pct = cpu.map_or(f64::NAN, |c| 100.0 * c / (to - from));
+        (pct, p.rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0))
+    });
+    let view_counts = match &args.view {
+        Some(addr) => Some(view_counts(addr)?),
+        None => None,
+    };
     tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
     anyhow::ensure!(bus.router().running(), "the router exited during the soak");
     for (name, p) in &mut services {
@@ -294,6 +330,14 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         let mut rec = recorded(&recording, &keys, &r, from, to)?;
         (rec.cpu_pct, rec.rss_mib) = recorder_use.unwrap_or((f64::NAN, f64::NAN));
         report.recorder = Some(rec);
+    }
+    if let (Some(mut p), Some(mut v), Some((cpu_pct, rss_mib))) =
+        (viewer.take(), view_counts, view_use)
+    {
+        anyhow::ensure!(p.running(), "the view exited during the soak");
+        (v.cpu_pct, v.rss_mib) = (cpu_pct, rss_mib);
+        report.view = Some(v);
+        let _ = p.interrupt(Duration::from_secs(10));
     }
     print(args, &report);
     let _ = session.close().await;
@@ -494,7 +538,41 @@ fn summarise(
         states: states.len(),
         rss,
         recorder: None,
+        view: None,
     })
+}
+
+/// The view's counts, from its own API.
+fn view_counts(addr: &str) -> anyhow::Result<ViewReport> {
+    let frame = http_get_json(addr, "/api/frame")?;
+    let stats = http_get_json(addr, "/api/stats")?;
+    let n = |v: &serde_json::Value, k: &str| v[k].as_u64().unwrap_or(0);
+    Ok(ViewReport {
+        cpu_pct: f64::NAN,
+        rss_mib: f64::NAN,
+        dropped: n(&frame, "dropped"),
+        refused: n(&frame, "refused"),
+        pages: n(&stats, "pages"),
+        frames_sent: n(&stats, "frames_sent"),
+        frames_skipped: n(&stats, "frames_skipped"),
+    })
+}
+
+/// `GET path` of the HTTP server at `addr`: its JSON body (HTTP/1.0, so the body ends the
+/// connection; enough for our own server, and no HTTP client in the build for it).
+fn http_get_json(addr: &str, path: &str) -> anyhow::Result<serde_json::Value> {
+    use std::io::{Read as _, Write as _};
+    let what = || format!("the view at {addr}{path}");
+    let mut s = std::net::TcpStream::connect(addr).with_context(what)?;
+    s.set_read_timeout(Some(Duration::from_secs(10)))?;
+    write!(s, "GET {path} HTTP/1.0\r\nHost: {addr}\r\n\r\n").with_context(what)?;
+    let mut reply = Vec::new();
+    s.read_to_end(&mut reply).with_context(what)?;
+    let reply = String::from_utf8_lossy(&reply);
+    let (_, body) = reply
+        .split_once("\r\n\r\n")
+        .ok_or_else(|| anyhow::anyhow!("{}: no HTTP reply", what()))?;
+    serde_json::from_str(body).with_context(what)
 }
 
 /// What the recording holds of the window, against what the observer saw.
@@ -617,6 +695,12 @@ fn print(args: &Args, r: &Report) {
             rec.dropped,
             rec.missing_hand_samples,
             rec.missing_beliefs
+        );
+    }
+    if let Some(v) = &r.view {
+        println!(
+            "  view           {:.0} % of a core, {:.0} MiB; {} samples dropped, {} refused; {} pages, {} frames sent, {} skipped",
+            v.cpu_pct, v.rss_mib, v.dropped, v.refused, v.pages, v.frames_sent, v.frames_skipped
         );
     }
     println!("  resident memory, start → end of the window:");

@@ -9,7 +9,7 @@ fails. tests/view.rs starts the cell and the views and calls it; BENCHMARKS.md's
   button URL [--denied URL]                   the e-stop button: confirm, latched, confirm the reset
   scrub URL                                   a recording: scrubbing moves the hand; play advances
   reconnect URL --hrc HRC --router EP         the router killed and started again
-  cost URL --seconds S                        frame times from the Performance API
+  cost URL --seconds S [--soak HRC]           frame times from the Performance API (under `hrc soak`)
 """
 
 import argparse
@@ -315,19 +315,54 @@ def reconnect(args):
 
 
 def cost(args):
+    """The page's frame times, and with --soak the whole soak's report with the view's cost in it."""
+    soak = None
+    if args.soak:
+        addr = args.url.split("//", 1)[1].rstrip("/")
+        soak = subprocess.Popen([args.soak, "soak", "--seconds", str(args.seconds), "--view", addr, "--json"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_for("the soak's view serving", lambda: soak.poll() is not None or serves(args.url), 120, every=0.5)
+        if soak.poll() is not None:
+            raise Failed(f"the soak ended before its view served: {soak.stderr.read()}")
     d = browser()
+    sample = "{ms: performance.getEntriesByName('hrc-render').map(e => e.duration), parts: window.hrc.partMs, frames: window.hrc.frames, errors: window.hrc.errors, people: window.hrc.last.beliefs.length, goals: window.hrc.last.goals.length}"
     try:
         open_page(d, args.url)
-        d.execute_script("performance.clearMeasures('hrc-render'); window.hrc.frames = 0;")
-        time.sleep(args.seconds)
-        r = js(d, "{ms: performance.getEntriesByName('hrc-render').map(e => e.duration), frames: window.hrc.frames, errors: window.hrc.errors, people: window.hrc.last.beliefs.length, goals: window.hrc.last.goals.length}")
+        d.execute_script("performance.clearMeasures('hrc-render'); window.hrc.frames = 0; window.hrc.partMs = {};")
+        started = time.monotonic()
+        r, took = js(d, sample), 0.0
+        while True:
+            time.sleep(1.0)
+            if soak is None and time.monotonic() - started >= args.seconds:
+                break
+            try:
+                r, took = js(d, sample), time.monotonic() - started
+            except Exception:  # the soak stopped its view: the last sample stands
+                break
+            if soak is not None and soak.poll() is not None:
+                break
     finally:
         d.quit()
     ms = sorted(r["ms"])
     pct = lambda q: ms[min(len(ms) - 1, int(q * len(ms)))] if ms else None  # noqa: E731
-    return {"seconds": args.seconds, "frames_received": r["frames"], "renders": len(ms), "render_ms_p50": pct(0.5),
-            "render_ms_p99": pct(0.99), "render_ms_max": ms[-1] if ms else None, "people": r["people"], "goals": r["goals"],
-            "page_errors": r["errors"]}
+    out = {"seconds": round(took, 1), "frames_received": r["frames"], "frames_per_s": round(r["frames"] / max(took, 1e-9), 1),
+           "renders": len(ms), "render_ms_p50": pct(0.5), "render_ms_p99": pct(0.99), "render_ms_max": ms[-1] if ms else None,
+           "people": r["people"], "goals": r["goals"], "page_errors": r["errors"],
+           "part_ms_mean": {k: round(v / max(len(ms), 1), 2) for k, v in r["parts"].items()}}
+    if soak is not None:
+        stdout, stderr = soak.communicate(timeout=300)
+        if soak.returncode != 0:
+            raise Failed(f"the soak failed: {stderr}")
+        out["soak"] = json.loads(stdout)
+    return out
+
+
+def serves(url):
+    try:
+        with urllib.request.urlopen(url + "info", timeout=1) as r:
+            return r.status == 200
+    except Exception:
+        return False
 
 
 def main():
@@ -351,6 +386,7 @@ def main():
             p.add_argument("--router-pid", type=int, required=True)
         if name == "cost":
             p.add_argument("--seconds", type=float, default=10.0)
+            p.add_argument("--soak", metavar="HRC", help="run `HRC soak --view` and watch its view")
     args = ap.parse_args()
     if not args.url.endswith("/"):
         args.url += "/"

@@ -327,6 +327,33 @@ impl RunBus {
     }
 }
 
+impl RunBus {
+    /// `hrc view` of this bus's cell serving at `listen`, as the observer when the bus is secure,
+    /// once it serves (`hrc` is the binary).
+    pub fn viewer(&self, hrc: &Path, listen: &str, extra: &[&str]) -> anyhow::Result<Proc> {
+        let mut cmd = Command::new(hrc);
+        cmd.args([
+            "view",
+            "--connect",
+            &self.endpoint,
+            "--cell",
+            self.cell.as_str(),
+        ])
+        .args(["--listen", listen])
+        .args(extra)
+        .env("RUST_LOG", "warn")
+        .stdin(Stdio::null())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+        if let Some((user, file)) = self.credentials("observer") {
+            cmd.args(["--user", &user]).arg("--password-file").arg(file);
+        }
+        let mut p = Proc::start(&mut cmd)?;
+        p.wait_for_stderr("hrc view:")?;
+        Ok(p)
+    }
+}
+
 impl Drop for RunBus {
     fn drop(&mut self) {
         if let Some(dir) = &self.secrets {

@@ -9,12 +9,24 @@ const EVENT_COLOR = { trial_started: "#1d2430", committed: "#f0a030", stamp_star
 const CHART_SECONDS = 30, CHART_LINES = 8;
 
 // What tests and benchmarks read: counts, render times (also as Performance API measures).
-window.hrc = { frames: 0, snapshots: 0, errors: 0, renderMs: [], last: null, info: null };
+window.hrc = { frames: 0, snapshots: 0, errors: 0, renderMs: [], partMs: {}, last: null, info: null };
 
 let info = null;
 let history = {};        // human -> [{t, p}]
 let bounds = null;       // the drawing's extent, fixed per goal set
 let goalKey = "";
+
+let boxSize = 0.08;      // m, the boxes' side: 0.8 of the closest two goals' spacing, at most 8 cm
+let peaks = {};          // human -> per-goal peak probability over the chart's history
+
+function computeBoxSize(goals) {
+  let size = 0.08;
+  for (let i = 0; i < goals.length; i++) for (let j = i + 1; j < goals.length; j++) {
+    const a = goals[i].position, c = goals[j].position;
+    size = Math.min(size, 0.8 * Math.hypot(a[0] - c[0], a[1] - c[1]));
+  }
+  return size;
+}
 
 function goalColor(i, n) { return `hsl(${(i * 137.508) % 360} 65% 45%)`; }
 
@@ -52,30 +64,30 @@ function drawView(svg, proj, w, h, f, view) {
     }
   }
   out.push(`<circle cx="${bx}" cy="${by}" r="${0.07 * s}" fill="#cbd2dc" stroke="#8e99a8"/><text x="${bx + 0.08 * s}" y="${by - 4}" fill="#8e99a8" font-size="11">robot base</text>`);
-  // Boxes, sized to their spacing.
-  const n = f.goals.length;
-  let size = 0.08;
-  for (let i = 0; i < n; i++) for (let j = i + 1; j < n; j++) {
-    const a = f.goals[i].position, c = f.goals[j].position;
-    size = Math.min(size, 0.8 * Math.hypot(a[0] - c[0], a[1] - c[1]));
-  }
+  // The protective separation distance around the arm's links first, so the boxes' colours show
+  // through it.
+  const capsules = (a, pass) => {
+    const sp = a.protective_distance || 0;
+    if (pass === "halo" && !sp) return;
+    a.links.forEach((l) => {
+      const [x0, y0] = proj(l.slice(0, 3), w, h), [x1, y1] = proj(l.slice(3, 6), w, h);
+      const r = pass === "halo" ? l[6] + sp : l[6];
+      const stroke = pass === "halo" ? "var(--halo)" : "var(--arm)";
+      out.push(`<line class="${pass}" x1="${x0}" y1="${y0}" x2="${x1}" y2="${y1}" stroke="${stroke}" stroke-width="${2 * r * s}" stroke-linecap="round" opacity="${pass === "link" ? 0.85 : 1}"/>`);
+    });
+  };
+  f.arms.forEach((a) => capsules(a, "halo"));
+  // Boxes, sized to their spacing (computed once per goal set).
+  const n = f.goals.length, size = boxSize;
   f.goals.forEach((g) => {
     const [x, y] = proj(g.position, w, h), d = size * s;
-    out.push(`<rect class="box" data-goal="${esc(g.id)}" data-state="${g.state}" x="${x - d / 2}" y="${y - d / 2}" width="${d}" height="${d}" rx="2" fill="${STATE_COLOR[g.state]}" stroke="#5c6675" stroke-width="0.8"><title>${esc(g.id)}: ${g.state}</title></rect>`);
+    const title = n <= 64 ? `<title>${esc(g.id)}: ${g.state}</title>` : "";
+    out.push(`<rect class="box" data-goal="${esc(g.id)}" data-state="${g.state}" x="${x - d / 2}" y="${y - d / 2}" width="${d}" height="${d}" rx="2" fill="${STATE_COLOR[g.state]}" stroke="#5c6675" stroke-width="0.8">${title}</rect>`);
     if (n <= 16 && view === "top") out.push(`<text x="${x}" y="${y + d / 2 + 12}" font-size="11" text-anchor="middle" fill="#5c6675">${esc(g.id)}</text>`);
   });
-  // The arm: its protective separation distance, then its links, then the tool.
+  // The arm's links over the boxes, then the tool.
   f.arms.forEach((a) => {
-    const sp = a.protective_distance || 0;
-    for (const pass of ["halo", "link"]) {
-      a.links.forEach((l) => {
-        const [x0, y0] = proj(l.slice(0, 3), w, h), [x1, y1] = proj(l.slice(3, 6), w, h);
-        const r = pass === "halo" ? l[6] + sp : l[6];
-        const stroke = pass === "halo" ? "var(--halo)" : "var(--arm)";
-        if (pass === "halo" && !sp) return;
-        out.push(`<line class="${pass}" x1="${x0}" y1="${y0}" x2="${x1}" y2="${y1}" stroke="${stroke}" stroke-width="${2 * r * s}" stroke-linecap="round" opacity="${pass === "link" ? 0.85 : 1}"/>`);
-      });
-    }
+    capsules(a, "link");
     const [tx, ty] = proj(a.tool, w, h);
     out.push(`<circle class="tool" cx="${tx}" cy="${ty}" r="4" fill="#fff" stroke="#1d2430" stroke-width="2"/>`);
   });
@@ -137,23 +149,31 @@ function drawBeliefs(f) {
   f.beliefs.forEach((b) => {
     const hist = history[b.human] || [];
     const t1 = f.cell_time != null ? f.cell_time : b.stamp, t0 = t1 - CHART_SECONDS;
-    // Lines for the goals that mattered in the window (at most 8), so many goals stay readable.
-    const peak = new Float64Array(n);
-    hist.forEach((pt) => pt.p.forEach((p, i) => { if (p > peak[i]) peak[i] = p; }));
+    // Lines for the goals that mattered since the page loaded its history (at most 8), so many
+    // goals stay readable; the peaks are kept as points arrive, not recomputed each frame.
+    let peak = peaks[b.human];
+    if (!peak || peak.length !== n) {
+      peak = peaks[b.human] = new Float64Array(n);
+      hist.forEach((pt) => pt.p.forEach((p, i) => { if (p > peak[i]) peak[i] = p; }));
+    }
     b.p.forEach((p, i) => { if (p > peak[i]) peak[i] = p; });
     const shown = [...peak.keys()].sort((i, j) => peak[j] - peak[i]).slice(0, CHART_LINES).filter((i) => peak[i] > 0.02);
+    const recent = hist.filter((pt) => pt.t >= t0 && pt.p.length === n);
     const lines = shown.map((i) => {
-      const pts = hist.filter((pt) => pt.t >= t0 && pt.p.length === n)
+      const pts = recent
         .map((pt) => `${((pt.t - t0) / CHART_SECONDS * W).toFixed(1)},${(H - pt.p[i] * H).toFixed(1)}`).join(" ");
       return `<polyline class="line" data-goal="${esc(f.goals[i].id)}" points="${pts}" fill="none" stroke="${goalColor(i, n)}" stroke-width="1.6"/>`;
     }).join("");
     const grid = [0.25, 0.5, 0.75].map((y) => `<line x1="0" x2="${W}" y1="${H - y * H}" y2="${H - y * H}" stroke="#eef0f3"/>`).join("");
     const bw = W / Math.max(n, 1);
-    const bars = b.p.map((p, i) => {
+    // Up to 32 goals a bar each, coloured as its line; past that one path of them all (one element
+    // instead of hundreds, and colours that could not be told apart anyway).
+    const bars = n <= 32 ? b.p.map((p, i) => {
       const h = p * (BH - 14);
       const label = n <= 16 ? `<text x="${(i + 0.5) * bw}" y="${BH - 2}" font-size="10" text-anchor="middle" fill="#5c6675">${esc(f.goals[i].id)}</text>` : "";
-      return `<rect class="bar" data-human="${esc(b.human)}" data-goal="${esc(f.goals[i].id)}" data-p="${p}" x="${i * bw + bw * 0.1}" y="${BH - 14 - h}" width="${Math.max(bw * 0.8, 0.5)}" height="${h}" fill="${goalColor(i, n)}"><title>${esc(f.goals[i].id)} ${fix(p, 3)}</title></rect>${label}`;
-    }).join("");
+      const title = n <= 16 ? `<title>${esc(f.goals[i].id)} ${fix(p, 3)}</title>` : "";
+      return `<rect class="bar" data-human="${esc(b.human)}" data-goal="${esc(f.goals[i].id)}" data-p="${p}" x="${i * bw + bw * 0.1}" y="${BH - 14 - h}" width="${Math.max(bw * 0.8, 0.5)}" height="${h}" fill="${goalColor(i, n)}">${title}</rect>${label}`;
+    }).join("") : `<path class="bars" data-human="${esc(b.human)}" fill="#3a6fb0" d="${b.p.map((p, i) => p > 0 ? `M${(i * bw).toFixed(1)} ${(BH - 14).toFixed(1)}v${(-p * (BH - 14)).toFixed(1)}h${Math.max(bw * 0.9, 0.5).toFixed(1)}v${(p * (BH - 14)).toFixed(1)}z` : "").join("")}"/>`;
     const top = b.top.map(([g, p]) => `${esc(g)} ${fix(p, 2)}`).join(", ");
     parts.push(`<div class="person" data-human="${esc(b.human)}"><h3>${esc(b.human)} <span class="muted">· ${b.open} goals open · most likely ${top} · ${fix(1000 * b.age, 0)} ms old</span></h3>
       <svg class="chart" viewBox="0 0 ${W} ${H}" preserveAspectRatio="none" style="height:${H}px;border:1px solid #eef0f3">${grid}${lines}</svg>
@@ -220,20 +240,27 @@ function drawHeader(f) {
 function render(f) {
   performance.mark("hrc-render-start");
   const goals = f.goals.map((g) => g.id).join(",");
-  if (goals !== goalKey || !bounds) { bounds = computeBounds(f.goals); goalKey = goals; }
+  if (goals !== goalKey || !bounds) {
+    bounds = computeBounds(f.goals);
+    boxSize = computeBoxSize(f.goals);
+    goalKey = goals;
+    peaks = {};
+  }
   // Append the newest history points.
   f.beliefs.forEach((b) => {
     const h = history[b.human] || (history[b.human] = []);
     b.chart.forEach((pt) => { if (!h.length || pt.t > h[h.length - 1].t) h.push(pt); });
     while (h.length && h[0].t < b.stamp - CHART_SECONDS - 1) h.shift();
   });
-  drawView($("top"), topXY, 600, 420, f, "top");
-  drawView($("side"), sideXY, 600, 260, f, "side");
-  drawArms(f);
-  drawBeliefs(f);
-  drawEvents(f);
-  drawHealth(f);
-  drawHeader(f);
+  // Each part timed too (Performance API measures `hrc-<part>`), so a slow page says where.
+  const part = (name, draw) => { const t0 = performance.now(); draw(); window.hrc.partMs[name] = (window.hrc.partMs[name] || 0) + performance.now() - t0; };
+  part("top", () => drawView($("top"), topXY, 600, 420, f, "top"));
+  part("side", () => drawView($("side"), sideXY, 600, 260, f, "side"));
+  part("arms", () => drawArms(f));
+  part("beliefs", () => drawBeliefs(f));
+  part("events", () => drawEvents(f));
+  part("health", () => drawHealth(f));
+  part("header", () => drawHeader(f));
   const m = performance.measure("hrc-render", "hrc-render-start");
   window.hrc.renderMs.push(m.duration);
   if (window.hrc.renderMs.length > 2000) window.hrc.renderMs.shift();
@@ -256,6 +283,7 @@ function connect() {
   es.addEventListener("snapshot", (e) => {
     const s = JSON.parse(e.data);
     history = s.history || {};
+    peaks = {};
     window.hrc.snapshots++;
     schedule(s);
   });

@@ -74,6 +74,10 @@ pub async fn live_frames(live: Arc<Live>, tx: watch::Sender<FrameMsg>, rate: f64
     let mut seq = 0;
     loop {
         tick.tick().await;
+        // No page connected (the server's own receiver is the one left): no frame to build.
+        if tx.receiver_count() <= 1 {
+            continue;
+        }
         seq += 1;
         let json = to_json(&live.frame());
         let msg = FrameMsg {
