@@ -293,16 +293,14 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
     tokio::time::sleep(Duration::from_secs_f64(args.seconds)).await;
     let to = unix_now();
     let rss_end = rss_now(&mut bus, &services);
-    let recorder_use = recorder.as_ref().map(|p| {
+    // A watcher's CPU over the window (percent of one core) and its memory at its end (MiB).
+    let used = |p: &Proc, cpu_start: Option<f64>| {
         let cpu = p.cpu_seconds().zip(cpu_start).map(|(b, a)| b - a);
         let pct = cpu.map_or(f64::NAN, |c| 100.0 * c / (to - from));
         (pct, p.rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0))
-    });
-    let view_use = viewer.as_ref().map(|p| {
-        let cpu = p.cpu_seconds().zip(view_cpu_start).map(|(b, a)| b - a);
-        let pct = cpu.map_or(f64::NAN, |c| 100.0 * c / (to - from));
-        (pct, p.rss_kib().map_or(f64::NAN, |k| k as f64 / 1024.0))
-    });
+    };
+    let recorder_use = recorder.as_ref().map(|p| used(p, cpu_start));
+    let view_use = viewer.as_ref().map(|p| used(p, view_cpu_start));
     let view_counts = match &args.view {
         Some(addr) => Some(view_counts(addr)?),
         None => None,

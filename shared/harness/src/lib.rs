@@ -303,44 +303,38 @@ impl RunBus {
     /// `hrc record` of this bus's cell into `out`, as the observer when the bus is secure, once it
     /// has subscribed (`hrc` is the binary). Stop it with [`Proc::interrupt`] to finish the file.
     pub fn recorder(&self, hrc: &Path, out: &Path, extra: &[&str]) -> anyhow::Result<Proc> {
-        let mut cmd = Command::new(hrc);
-        cmd.args([
-            "record",
-            "--connect",
-            &self.endpoint,
-            "--cell",
-            self.cell.as_str(),
-        ])
-        .arg("--out")
-        .arg(out)
-        .args(extra)
-        .env("RUST_LOG", "warn")
-        .stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped());
-        if let Some((user, file)) = self.credentials("observer") {
-            cmd.args(["--user", &user]).arg("--password-file").arg(file);
-        }
-        let mut p = Proc::start(&mut cmd)?;
-        p.wait_for_stderr("hrc record:")?;
-        Ok(p)
+        let out = out.display().to_string();
+        let mut args = vec!["--out", out.as_str()];
+        args.extend(extra);
+        self.observing(hrc, "record", &args, "hrc record:")
     }
-}
 
-impl RunBus {
     /// `hrc view` of this bus's cell serving at `listen`, as the observer when the bus is secure,
     /// once it serves (`hrc` is the binary).
     pub fn viewer(&self, hrc: &Path, listen: &str, extra: &[&str]) -> anyhow::Result<Proc> {
+        let mut args = vec!["--listen", listen];
+        args.extend(extra);
+        self.observing(hrc, "view", &args, "hrc view:")
+    }
+
+    /// `hrc COMMAND` on this bus's cell with `args`, as the observer when the bus is secure, once
+    /// it says `ready` on stderr.
+    fn observing(
+        &self,
+        hrc: &Path,
+        command: &str,
+        args: &[&str],
+        ready: &str,
+    ) -> anyhow::Result<Proc> {
         let mut cmd = Command::new(hrc);
         cmd.args([
-            "view",
+            command,
             "--connect",
             &self.endpoint,
             "--cell",
             self.cell.as_str(),
         ])
-        .args(["--listen", listen])
-        .args(extra)
+        .args(args)
         .env("RUST_LOG", "warn")
         .stdin(Stdio::null())
         .stdout(Stdio::null())
@@ -349,7 +343,7 @@ impl RunBus {
             cmd.args(["--user", &user]).arg("--password-file").arg(file);
         }
         let mut p = Proc::start(&mut cmd)?;
-        p.wait_for_stderr("hrc view:")?;
+        p.wait_for_stderr(ready)?;
         Ok(p)
     }
 }
