@@ -92,9 +92,11 @@ fn browser(py: &Path, args: &[&str]) -> serde_json::Value {
 }
 
 /// `hrc run --listen`, the stack on the simulated cell, for outside clients, once it listens.
-fn live_trial(endpoint: &str, speed: &str) -> Proc {
+fn live_trial(endpoint: &str, speed: &str, scene: &Path) -> Proc {
     let mut cmd = Command::new(HRC);
     cmd.args(["run", "--algorithm", "hindsight", "--speed", speed])
+        .arg("--scene")
+        .arg(scene)
         .args(["--listen", endpoint])
         .env("RUST_LOG", "warn")
         .stdout(Stdio::null())
@@ -104,11 +106,13 @@ fn live_trial(endpoint: &str, speed: &str) -> Proc {
 }
 
 #[test]
-fn the_page_draws_a_live_trial_refuses_bad_samples_and_shows_the_estop_within_a_second() {
+fn the_page_draws_a_live_trial_of_two_people_refuses_bad_samples_and_shows_the_estop_within_a_second()
+ {
     let Some(py) = python() else { return };
     let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let _run = live_trial(&ep, "4");
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/two-people.toml");
+    let _run = live_trial(&ep, "4", &scene);
     let (_view, url) = view(&["--connect", &ep]);
     let v = browser(
         &py,
@@ -116,7 +120,9 @@ fn the_page_draws_a_live_trial_refuses_bad_samples_and_shows_the_estop_within_a_
             "live",
             &url,
             "--goals",
-            "4",
+            "6",
+            "--people",
+            "2",
             "--hrc",
             HRC,
             "--connect",
@@ -125,7 +131,7 @@ fn the_page_draws_a_live_trial_refuses_bad_samples_and_shows_the_estop_within_a_
             "5",
         ],
     );
-    assert_eq!(v["boxes_top"], 4);
+    assert_eq!(v["boxes_top"], 6);
     assert!(v["estop_engage_shown_s"].as_f64().unwrap() <= 1.0, "{v}");
     assert_eq!(v["refused"], 5, "{v}");
 }
@@ -168,6 +174,7 @@ fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
     let (_observer, denied) = as_user("observer");
     let v = browser(&py, &["button", &url, "--denied", &denied]);
     assert_eq!(v["denied"]["status"], 502, "{v}");
+    assert_eq!(v["rebound"], 403, "{v}");
     assert_eq!(v["mode_after_reset"], "holding", "{v}");
 }
 

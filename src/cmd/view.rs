@@ -83,6 +83,12 @@ async fn view(args: Args) -> anyhow::Result<()> {
         .await
         .with_context(|| format!("cannot listen on {}", args.listen))?;
     let addr = listener.local_addr()?;
+    // Anyone who reaches the page may press its buttons: with an e-stop, only this machine.
+    anyhow::ensure!(
+        !args.allow_estop || addr.ip().is_loopback(),
+        "--allow-estop serves only on a loopback address (127.0.0.1, not {}): anyone who reaches the page could reset the e-stop; from another machine, forward the port (ssh -L 8080:127.0.0.1:8080 HOST)",
+        addr.ip()
+    );
     let (tx, rx) = watch::channel(FrameMsg::default());
     let stats = Arc::new(Stats::default());
     let cell = args.bus.cell.to_string();
@@ -348,6 +354,12 @@ async fn send_estop(
     req: &EStopRequest,
     live: &Live,
 ) -> anyhow::Result<()> {
+    // Only an arm whose state the view has seen: an e-stop key of no arm is a typo, not a stop.
+    anyhow::ensure!(
+        live.with(|m, _| m.arm_mode(&req.arm).is_some()),
+        "no arm {} on this bus has sent its state",
+        req.arm
+    );
     let publisher = match publishers.entry(req.arm.clone()) {
         std::collections::btree_map::Entry::Occupied(p) => p.into_mut(),
         std::collections::btree_map::Entry::Vacant(v) => {

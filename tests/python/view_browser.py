@@ -79,9 +79,9 @@ def open_page(d, url):
     wait_for("the page's first frames", lambda: js(d, "window.hrc && window.hrc.frames >= 2"), 20)
 
 
-def post(url, body, content_type="application/json"):
+def post(url, body, content_type="application/json", headers=None):
     req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST",
-                                 headers={"Content-Type": content_type})
+                                 headers={"Content-Type": content_type, **(headers or {})})
     try:
         with urllib.request.urlopen(req, timeout=15) as r:
             return r.status, r.read().decode()
@@ -134,16 +134,23 @@ def live(args):
         out["boxes_side"] = len(d.find_elements(By.CSS_SELECTOR, "#side .box"))
         if out["boxes_side"] != args.goals:
             raise Failed(f"the side view draws {out['boxes_side']} boxes, the scene has {args.goals}")
-        # The belief bars over a few seconds of the trial: each set sums to 1, and they change.
-        wait_for("a belief", lambda: bars(d, "h1"), 20)
+        # The belief bars of every person over a few seconds of the trial: each set sums to 1, and
+        # they change.
+        people = [f"h{i + 1}" for i in range(args.people)]
+        wait_for("a belief of every person", lambda: all(bars(d, h) for h in people), 20)
         seen, worst = set(), 0.0
         end = time.monotonic() + args.watch
         while time.monotonic() < end:
-            b = bars(d, "h1")
-            if b:
-                worst = max(worst, abs(sum(b) - 1.0))
-                seen.add(tuple(round(x, 3) for x in b))
+            for h in people:
+                b = bars(d, h)
+                if b:
+                    worst = max(worst, abs(sum(b) - 1.0))
+                    seen.add((h, tuple(round(x, 3) for x in b)))
             time.sleep(0.1)
+        out["people"] = len(d.find_elements(By.CSS_SELECTOR, "#beliefs .person"))
+        out["hands"] = len(d.find_elements(By.CSS_SELECTOR, "#top .hand"))
+        if out["people"] != args.people or out["hands"] != args.people:
+            raise Failed(f"{out['people']} belief charts and {out['hands']} hands for {args.people} people")
         out["bar_sum_worst_error"] = worst
         out["distinct_bar_sets"] = len(seen)
         if worst > 2e-3:
@@ -156,6 +163,7 @@ def live(args):
         put = malformed(args.connect, args.cell)
         wait_for("the malformed samples counted", lambda: get_json(args.url + "api/frame")["refused"] >= before + put, 5)
         out["refused"] = get_json(args.url + "api/frame")["refused"] - before
+        time.sleep(0.5)  # frames after the samples were refused have been drawn
         if d.find_elements(By.CSS_SELECTOR, ".hand[data-human='h9']") or d.find_elements(By.CSS_SELECTOR, ".person[data-human='h9']"):
             raise Failed("a malformed sample reached the page")
         # An observer's page has no e-stop, and its server refuses one.
@@ -214,9 +222,15 @@ def button(args):
         if "E-STOP LATCHED" not in out["banner"]:
             raise Failed(f"no latched banner: {out['banner']!r}")
         shot(d, args, "view-estop-button.png")
-        # A reset needs its own confirmation.
+        # A reset needs its own confirmation; cancelled, the e-stop stays latched.
         r, _ = wait_for("the reset button", lambda: d.find_elements(By.CSS_SELECTOR, "#arms button.estop-reset"), 3)
         r[0].click()
+        wait_for("the reset's confirmation", lambda: d.find_element(By.ID, "confirm").is_displayed(), 3)
+        d.find_element(By.ID, "confirm-no").click()
+        time.sleep(0.5)
+        if mode(d) != "estop":
+            raise Failed("cancelling the reset's confirmation released the e-stop")
+        d.find_elements(By.CSS_SELECTOR, "#arms button.estop-reset")[0].click()
         wait_for("the reset's confirmation", lambda: d.find_element(By.ID, "confirm").is_displayed(), 3)
         out["reset_text"] = d.find_element(By.ID, "confirm-text").text
         d.find_element(By.ID, "confirm-yes").click()
@@ -229,6 +243,11 @@ def button(args):
                 raise Failed(f"a view whose user may not stop the arm answered {status}: {text}")
         status, text = post(args.url + "api/estop", {"arm": "wam", "action": "engage", "confirm": True}, "text/plain")
         out["wrong_content_type"] = status
+        # A site that points its own name at this address (DNS rebinding) is refused.
+        port = args.url.rstrip("/").rsplit(":", 1)[1]
+        status, text = post(args.url + "api/estop", {"arm": "wam", "action": "engage", "confirm": True},
+                            headers={"Host": f"rebind.example:{port}", "Origin": f"http://rebind.example:{port}"})
+        out["rebound"] = status
         if status < 400:
             raise Failed("an e-stop posted as text/plain (what another site's form can send) was taken")
         if mode(d) == "estop":
@@ -378,6 +397,7 @@ def main():
             p.add_argument("--hrc", required=True)
             p.add_argument("--connect", required=True)
             p.add_argument("--watch", type=float, default=4.0)
+            p.add_argument("--people", type=int, default=1)
         if name == "button":
             p.add_argument("--denied")
         if name == "reconnect":

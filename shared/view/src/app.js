@@ -243,6 +243,8 @@ function render(f) {
   if (goals !== goalKey || !bounds) {
     bounds = computeBounds(f.goals);
     boxSize = computeBoxSize(f.goals);
+    // A new table: the history is of goals that are not there (the server cleared its own).
+    if (goalKey) history = {};
     goalKey = goals;
     peaks = {};
   }
@@ -320,7 +322,16 @@ let scrubbing = false;
 async function control(body) {
   await fetch("/api/playback", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) });
 }
-$("scrub").addEventListener("input", (e) => { scrubbing = true; control({ seek: Number(e.target.value) }); });
+// One seek in flight, then the newest asked for: a drag never queues stale seeks behind it.
+let seekTo = null, seeking = false;
+async function seek(t) {
+  seekTo = t;
+  if (seeking) return;
+  seeking = true;
+  while (seekTo != null) { const next = seekTo; seekTo = null; await control({ seek: next }); }
+  seeking = false;
+}
+$("scrub").addEventListener("input", (e) => { scrubbing = true; seek(Number(e.target.value)); });
 $("scrub").addEventListener("change", () => { scrubbing = false; });
 $("play").addEventListener("click", () => {
   const playing = window.hrc.last && window.hrc.last.playback && window.hrc.last.playback.playing;

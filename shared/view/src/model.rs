@@ -33,6 +33,15 @@ const RATE_WINDOW: f64 = 2.0;
 const CHART_TAIL: usize = 5;
 /// Points of each person's history a snapshot sends at most (it thins a longer history).
 const SNAPSHOT_POINTS: usize = 150;
+/// Samples a hand's trail holds at most, whatever its stamps say (a 1 kHz tracker's 1.5 s).
+const TRAIL_POINTS: usize = 1500;
+/// A stamp this far behind the cell's now is a clock that started again (a new run on the same
+/// bus): the cell's now follows it back, and a person's trail or history before it is cleared. s.
+const CLOCK_RESTART: f64 = 10.0;
+/// A hand not seen for this long is not drawn and not counted as the closest to the arm, s.
+const HAND_GONE: f64 = 10.0;
+/// Services (instances) kept: past it, the longest gone is forgotten.
+const MAX_SERVICES: usize = 256;
 
 /// What the view draws with: the arm's geometry and its speed and separation monitoring, from the
 /// scene the cell runs.
@@ -270,6 +279,17 @@ impl Model {
             entry.since = t;
         }
         entry.alive = alive;
+        if self.services.len() > MAX_SERVICES {
+            let gone = self
+                .services
+                .iter()
+                .filter(|(_, s)| !s.alive)
+                .min_by(|a, b| a.1.since.total_cmp(&b.1.since))
+                .map(|(k, _)| k.clone());
+            if let Some(k) = gone {
+                self.services.remove(&k);
+            }
+        }
     }
 
     fn count(&mut self, key: &str, t: f64, error: Option<&Refused>) {
@@ -350,14 +370,24 @@ impl Model {
 
     /// A stamp on the cell's clock: the newest is the cell's now.
     fn saw(&mut self, stamp: f64) {
-        if stamp.is_finite() && self.cell_now.is_none_or(|now| stamp > now) {
+        // A clock that started again (or one sample that jumped ahead) is followed back.
+        if stamp.is_finite()
+            && self
+                .cell_now
+                .is_none_or(|now| stamp > now || stamp < now - CLOCK_RESTART)
+        {
             self.cell_now = Some(stamp);
         }
     }
 
     fn person_allowed(&self, human: &HumanId) -> Result<(), Refused> {
         let known = self.hands.contains_key(human) || self.beliefs.contains_key(human);
-        let people = self.hands.len().max(self.beliefs.len());
+        let only_believed = self
+            .beliefs
+            .keys()
+            .filter(|h| !self.hands.contains_key(*h))
+            .count();
+        let people = self.hands.len() + only_believed;
         if known || people < MAX_PEOPLE {
             Ok(())
         } else {
@@ -385,7 +415,17 @@ impl Model {
         hand.confidence = confidence;
         hand.seq = seq;
         hand.at = t;
+        if hand
+            .trail
+            .back()
+            .is_some_and(|&(last, _)| stamp < last - CLOCK_RESTART)
+        {
+            hand.trail.clear();
+        }
         hand.trail.push_back((stamp, position));
+        while hand.trail.len() > TRAIL_POINTS {
+            hand.trail.pop_front();
+        }
         while hand
             .trail
             .front()
@@ -440,6 +480,12 @@ impl Model {
         );
         let (every, window) = (self.config.chart_every, self.config.chart_window);
         let history = self.history.entry(human.clone()).or_default();
+        if history
+            .back()
+            .is_some_and(|&(last, _)| stamp < last - CLOCK_RESTART)
+        {
+            history.clear();
+        }
         if history
             .back()
             .is_none_or(|&(last, _)| stamp >= last + every)
@@ -519,6 +565,7 @@ impl Model {
         let hands = self
             .hands
             .iter()
+            .filter(|(_, hand)| t - hand.at < HAND_GONE)
             .filter_map(|(h, hand)| {
                 let &(_, position) = hand.trail.back()?;
                 Some(HandView {
@@ -552,9 +599,11 @@ impl Model {
                 }
             })
             .collect();
+        // An arm is drawn once its state came (a command or an e-stop alone says nothing of it).
         let arms = self
             .arms
             .iter()
+            .filter(|(_, arm)| arm.at.is_finite())
             .map(|(id, arm)| self.arm_view(id, arm, t))
             .collect();
         let skip = self.events.len().saturating_sub(64);
@@ -564,7 +613,8 @@ impl Model {
             .skip(skip)
             .map(|(at, e)| EventView::new(*at, e))
             .collect();
-        let streams = self
+        // The cell's own streams first, then each person's (which many people make many of).
+        let mut streams: Vec<StreamView> = self
             .streams
             .iter()
             .map(|(key, s)| {
@@ -582,6 +632,11 @@ impl Model {
                 }
             })
             .collect();
+        streams.sort_by_key(|s| {
+            ["human/", "belief/", "tracker/"]
+                .iter()
+                .any(|p| s.key.starts_with(p))
+        });
         Frame {
             t,
             cell: self.config.cell.to_string(),
@@ -612,6 +667,7 @@ impl Model {
         let separation = self
             .hands
             .values()
+            .filter(|h| t - h.at < HAND_GONE)
             .filter_map(|h| h.trail.back())
             .map(|(_, p)| distance_to_arm(&frames, self.config.arm.link_radii, &Vec3::from(*p)))
             .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.min(d))));
@@ -1052,6 +1108,56 @@ mod tests {
         assert_eq!(f.services.len(), 1);
         assert!(!f.services[0].alive && f.services[0].since == 2.0);
         assert!(!f.bus.connected && f.bus.since == 3.0);
+    }
+
+    #[test]
+    fn a_restarted_clock_clears_the_trail_and_the_history_and_is_followed() {
+        let mut m = model();
+        m.ingest("hrc/cell1/scene/goals", &goals(), 0.0).unwrap();
+        let hand = |stamp: f64| {
+            let h = HandSample {
+                position: [0.3, 0.0, -0.2],
+                confidence: 1.0,
+            };
+            encode(1, stamp, &h)
+        };
+        for i in 0..20 {
+            let stamp = 100.0 + 0.05 * f64::from(i);
+            m.ingest("hrc/cell1/human/h1/hand", &hand(stamp), 0.0)
+                .unwrap();
+            m.ingest("hrc/cell1/belief/h1", &belief("h1", 0.5, stamp), 0.0)
+                .unwrap();
+        }
+        // A new run on the same bus: its clock starts at 0.
+        m.ingest("hrc/cell1/human/h1/hand", &hand(0.5), 1.0)
+            .unwrap();
+        m.ingest("hrc/cell1/belief/h1", &belief("h1", 0.5, 0.5), 1.0)
+            .unwrap();
+        let f = m.snapshot(1.0);
+        assert_eq!(f.frame.cell_time, Some(0.5));
+        assert_eq!(f.frame.hands[0].trail.len(), 1);
+        assert_eq!(f.history["h1"].len(), 1);
+    }
+
+    #[test]
+    fn an_arm_is_drawn_once_its_state_came_and_a_hand_long_gone_is_not() {
+        let mut m = model();
+        let estop = EStopMsg {
+            action: hrc_msgs::msg::EStopAction::Engage,
+            reason: String::new(),
+        };
+        m.ingest("hrc/cell1/robot/ghost/estop", &encode(1, 0.0, &estop), 0.0)
+            .unwrap();
+        assert!(m.frame(0.0).arms.is_empty());
+        assert_eq!(m.arm_mode(&"ghost".parse().unwrap()), None);
+        let hand = HandSample {
+            position: [0.3, 0.0, -0.2],
+            confidence: 1.0,
+        };
+        m.ingest("hrc/cell1/human/h1/hand", &encode(1, 0.0, &hand), 0.0)
+            .unwrap();
+        assert_eq!(m.frame(1.0).hands.len(), 1);
+        assert!(m.frame(HAND_GONE + 1.0).hands.is_empty());
     }
 
     #[test]

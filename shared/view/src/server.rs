@@ -13,11 +13,13 @@
 //! Frames go through a `watch` channel: a page that is slow gets the newest frame when it is ready
 //! and skips the ones in between (counted), so no page ever makes the bus or the model wait.
 //! The POST routes take only `application/json`, which a page of another origin cannot send without
-//! a CORS preflight that this server never grants.
+//! a CORS preflight that this server never grants, and only with a `Host` that is an IP address or
+//! `localhost` and an `Origin`, if any, of that host: a site that re-points its own name at this
+//! address (DNS rebinding) is refused. `hrc view` serves an e-stop only on a loopback address.
 
 use axum::Router;
 use axum::extract::{Json, State};
-use axum::http::{StatusCode, header};
+use axum::http::{HeaderMap, StatusCode, header};
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
@@ -222,7 +224,40 @@ fn refuse(status: StatusCode, why: impl Into<String>) -> Response {
     (status, why.into()).into_response()
 }
 
-async fn estop(State(s): Shared, body: Option<Json<EStopBody>>) -> Response {
+/// A request that changes something must name this server by address (not by a name someone else
+/// may point here), and come from a page of this server if it says where it comes from.
+fn same_site(headers: &HeaderMap) -> Result<(), Response> {
+    let text = |name| headers.get(name).and_then(|v| v.to_str().ok());
+    let host = text(header::HOST).unwrap_or_default();
+    let hostname = match host.rsplit_once(':') {
+        Some((name, port)) if port.bytes().all(|b| b.is_ascii_digit()) => name,
+        _ => host,
+    };
+    let by_address = hostname == "localhost"
+        || hostname.parse::<std::net::IpAddr>().is_ok()
+        || hostname
+            .strip_prefix('[')
+            .and_then(|h| h.strip_suffix(']'))
+            .is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_ok());
+    if !by_address {
+        return Err(refuse(
+            StatusCode::FORBIDDEN,
+            format!("open the view by its address (127.0.0.1 or localhost), not {host:?}"),
+        ));
+    }
+    match text(header::ORIGIN) {
+        Some(origin) if origin.split_once("://").map(|(_, h)| h) != Some(host) => Err(refuse(
+            StatusCode::FORBIDDEN,
+            format!("a request from {origin} for this view ({host}) is refused"),
+        )),
+        _ => Ok(()),
+    }
+}
+
+async fn estop(State(s): Shared, headers: HeaderMap, body: Option<Json<EStopBody>>) -> Response {
+    if let Err(refused) = same_site(&headers) {
+        return refused;
+    }
     let Some(tx) = &s.estop else {
         return refuse(
             StatusCode::FORBIDDEN,
@@ -262,7 +297,10 @@ async fn estop(State(s): Shared, body: Option<Json<EStopBody>>) -> Response {
     }
 }
 
-async fn playback(State(s): Shared, body: Option<Json<Control>>) -> Response {
+async fn playback(State(s): Shared, headers: HeaderMap, body: Option<Json<Control>>) -> Response {
+    if let Err(refused) = same_site(&headers) {
+        return refused;
+    }
     if !s.info.recording {
         return refuse(
             StatusCode::CONFLICT,
