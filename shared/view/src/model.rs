@@ -212,20 +212,6 @@ impl Model {
         }
     }
 
-    pub fn config(&self) -> &ViewConfig {
-        &self.config
-    }
-
-    /// Samples refused so far (malformed, another cell's, past a bound).
-    pub fn refused(&self) -> u64 {
-        self.refused_total
-    }
-
-    /// The arms seen.
-    pub fn arm_ids(&self) -> impl Iterator<Item = &ArmId> {
-        self.arms.keys()
-    }
-
     /// An arm's mode, as its last state said.
     pub fn arm_mode(&self, arm: &ArmId) -> Option<ArmMode> {
         self.arms
@@ -300,7 +286,13 @@ impl Model {
             self.refused_streams += 1;
             return;
         }
-        let s = self.streams.entry(key.to_owned()).or_default();
+        // Looked up by the borrowed key: a new key is copied once, not every sample.
+        if !self.streams.contains_key(key) {
+            self.streams.insert(key.to_owned(), Stream::default());
+        }
+        let Some(s) = self.streams.get_mut(key) else {
+            return;
+        };
         match error {
             Some(e) => {
                 s.refused += 1;
@@ -381,14 +373,16 @@ impl Model {
     }
 
     fn person_allowed(&self, human: &HumanId) -> Result<(), Refused> {
-        let known = self.hands.contains_key(human) || self.beliefs.contains_key(human);
+        if self.hands.contains_key(human) || self.beliefs.contains_key(human) {
+            return Ok(());
+        }
         let only_believed = self
             .beliefs
             .keys()
             .filter(|h| !self.hands.contains_key(*h))
             .count();
         let people = self.hands.len() + only_believed;
-        if known || people < MAX_PEOPLE {
+        if people < MAX_PEOPLE {
             Ok(())
         } else {
             Err(Refused::TooManyPeople)
@@ -614,13 +608,12 @@ impl Model {
             .map(|(at, e)| EventView::new(*at, e))
             .collect();
         // The cell's own streams first, then each person's (which many people make many of).
+        let prefix = format!("hrc/{}/", self.config.cell);
         let mut streams: Vec<StreamView> = self
             .streams
             .iter()
             .map(|(key, s)| {
-                let name = key
-                    .strip_prefix(&format!("hrc/{}/", self.config.cell))
-                    .unwrap_or(key);
+                let name = key.strip_prefix(&prefix).unwrap_or(key);
                 StreamView {
                     key: name.to_owned(),
                     count: s.count,

@@ -67,22 +67,40 @@ fn to_json(value: &impl Serialize) -> String {
     serde_json::to_string(value).unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
 }
 
-/// Frames of the live cell at `rate` a second, until the server goes away.
+/// Frames of the live cell at `rate` a second, until the server goes away; none is built while no
+/// page is connected.
 pub async fn live_frames(live: Arc<Live>, tx: watch::Sender<FrameMsg>, rate: f64) {
+    frames(tx, rate, |watched| {
+        watched.then(|| (0, to_json(&live.frame())))
+    })
+    .await;
+}
+
+/// Frames of a recording at `rate` a second, until the server goes away. It plays on whether or
+/// not a page watches; a frame is built only for one.
+pub async fn recorded_frames(rec: Arc<Recorded>, tx: watch::Sender<FrameMsg>, rate: f64) {
+    frames(tx, rate, |watched| rec.step(watched)).await;
+}
+
+/// Each period, `make(watched)` (watched: a page is connected, beside the server's own receiver)
+/// gives a frame's epoch and JSON, or nothing to send.
+async fn frames(
+    tx: watch::Sender<FrameMsg>,
+    rate: f64,
+    mut make: impl FnMut(bool) -> Option<(u64, String)>,
+) {
     let mut tick = tokio::time::interval(period(rate));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut seq = 0;
     loop {
         tick.tick().await;
-        // No page connected (the server's own receiver is the one left): no frame to build.
-        if tx.receiver_count() <= 1 {
+        let Some((epoch, json)) = make(tx.receiver_count() > 1) else {
             continue;
-        }
+        };
         seq += 1;
-        let json = to_json(&live.frame());
         let msg = FrameMsg {
             seq,
-            epoch: 0,
+            epoch,
             json: json.into(),
         };
         if tx.send(msg).is_err() {
@@ -114,21 +132,28 @@ impl Recorded {
         }
     }
 
-    /// Move on by the wall time since the last call; the frame there and the epoch.
-    fn step(&self) -> (u64, String) {
+    /// Move on by the wall time since the last call; with `watched`, the frame there and its
+    /// epoch.
+    fn step(&self, watched: bool) -> Option<(u64, String)> {
         let mut guard = lock(&self.playback);
-        let (p, last) = &mut *guard;
-        let now = Instant::now();
-        p.advance(now.duration_since(*last).as_secs_f64());
-        *last = now;
-        let frame = WithStatus {
+        let p = catch_up(&mut guard);
+        let frame = watched.then(|| WithStatus {
             inner: p.model().frame(p.t()),
             playback: p.status(),
-        };
+        })?;
         let epoch = p.epoch();
         drop(guard);
-        (epoch, to_json(&frame))
+        Some((epoch, to_json(&frame)))
     }
+}
+
+/// Playback moved on by the wall time since it last did.
+fn catch_up(state: &mut (Playback, Instant)) -> &mut Playback {
+    let (p, last) = state;
+    let now = Instant::now();
+    p.advance(now.duration_since(*last).as_secs_f64());
+    *last = now;
+    p
 }
 
 impl Source for Recorded {
@@ -146,11 +171,8 @@ impl Source for Recorded {
 
     fn control(&self, control: Control) -> Result<(), String> {
         let mut guard = lock(&self.playback);
-        let (p, last) = &mut *guard;
         // Playing until now counts before the change.
-        let now = Instant::now();
-        p.advance(now.duration_since(*last).as_secs_f64());
-        *last = now;
+        let p = catch_up(&mut guard);
         match control {
             Control::Play(speed) if speed.is_finite() && speed > 0.0 => p.play(speed),
             Control::Play(speed) => return Err(format!("speed {speed}: must be positive")),
@@ -159,27 +181,5 @@ impl Source for Recorded {
             Control::Seek(t) => return Err(format!("seek to {t}: not a time")),
         }
         Ok(())
-    }
-}
-
-/// Frames of a recording at `rate` a second, until the server goes away.
-pub async fn recorded_frames(rec: Arc<Recorded>, tx: watch::Sender<FrameMsg>, rate: f64) {
-    let mut tick = tokio::time::interval(period(rate));
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
-    let mut seq = 0;
-    loop {
-        tick.tick().await;
-        seq += 1;
-        let (epoch, json) = rec.step();
-        if tx
-            .send(FrameMsg {
-                seq,
-                epoch,
-                json: json.into(),
-            })
-            .is_err()
-        {
-            return;
-        }
     }
 }
