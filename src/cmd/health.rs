@@ -35,7 +35,10 @@ async fn check(args: Args) -> anyhow::Result<()> {
     .await?;
     let _ = session.close().await;
     println!("router at {}: up", args.bus.connect.join(", "));
-    for s in Service::ALL {
+    for s in Service::ALL
+        .into_iter()
+        .chain(up.contains(&Service::Ros2).then_some(Service::Ros2))
+    {
         println!(
             "{:<12} {}",
             s.name(),

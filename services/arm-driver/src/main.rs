@@ -3,7 +3,7 @@
 use anyhow::Context as _;
 use clap::Parser;
 use hrc_arm::Driver;
-use hrc_arm::backend::SimWam;
+use hrc_arm::backend::{ArmBackend as _, SimWam};
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::{ArmId, Service};
@@ -16,7 +16,7 @@ use std::sync::Arc;
 #[command(
     name = "hrc-arm-driver",
     version,
-    about = "hrc arm driver (simulated WAM backend)"
+    about = "hrc arm driver: a simulated WAM, or a ros2_control arm through ROS 2"
 )]
 struct Args {
     #[command(flatten)]
@@ -52,6 +52,20 @@ struct Args {
     /// Follow the cell's simulation clock (hrc/{cell}/clock) instead of wall time.
     #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
+    /// The arm: the simulated WAM, or a ros2_control arm on ROS 2 (through rmw_zenoh, on this
+    /// service's own session).
+    #[arg(long, value_enum, default_value = "sim")]
+    backend: Backend,
+    /// ros2: names on the ROS 2 side (`[arm]`: joint states, command topic, joint names, staleness);
+    /// the defaults if absent.
+    #[arg(long)]
+    ros2_config: Option<PathBuf>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+enum Backend {
+    Sim,
+    Ros2,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -87,9 +101,16 @@ async fn main() -> anyhow::Result<()> {
         Some(&[x, y, z]) => Vec3::new(x, y, z),
         Some(_) => anyhow::bail!("--home takes three numbers, x,y,z"),
     };
-    let backend =
-        SimWam::at_home(&scene.robot.arm, home).context("cannot place the simulated arm")?;
-    let driver = Driver::new(backend, scene.robot.arm.clone(), config);
+    let ros2 = match &args.ros2_config {
+        Some(p) => hrc_ros2::Ros2Config::load(p)?,
+        None => hrc_ros2::Ros2Config::default(),
+    };
+    let sim = match args.backend {
+        Backend::Sim => Some(
+            SimWam::at_home(&scene.robot.arm, home).context("cannot place the simulated arm")?,
+        ),
+        Backend::Ros2 => None,
+    };
 
     if args.common.health {
         return Ok(hrc_node::session::check_health(&args.common, Service::ArmDriver).await?);
@@ -97,15 +118,22 @@ async fn main() -> anyhow::Result<()> {
     let node = Node::open(&args.common, Service::ArmDriver).await?;
     let counters = Arc::new(Counters::default());
     let clock = Clock::for_node(&node, args.sim_clock).await?;
-    run(
-        &node,
-        &args.arm,
-        driver,
-        clock,
-        counters,
-        hrc_node::shutdown::signal(),
-    )
-    .await?;
+    let stop = hrc_node::shutdown::signal();
+    match sim {
+        Some(backend) => {
+            let driver = Driver::new(backend, scene.robot.arm.clone(), config);
+            run(&node, &args.arm, driver, clock, counters, stop).await?;
+        }
+        None => {
+            let arm_counters = Arc::new(hrc_ros2::arm::ArmCounters::default());
+            let (backend, _link) = hrc_ros2::arm::connect(&node.session, &ros2, arm_counters)
+                .await
+                .context("the ROS 2 arm")?;
+            tracing::info!(backend = backend.name(), "arm connected");
+            let driver = Driver::new(backend, scene.robot.arm.clone(), config);
+            run(&node, &args.arm, driver, clock, counters, stop).await?;
+        }
+    }
     tracing::info!("arm driver stopped; arm held");
     Ok(())
 }

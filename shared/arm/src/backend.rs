@@ -13,6 +13,11 @@ pub trait ArmBackend: Send {
     fn apply(&mut self, qd: &Joints, q_next: &Joints, dt: f64);
     /// A short name for logs.
     fn name(&self) -> &'static str;
+    /// Why the arm cannot be commanded now (its measurements stale, its link down), if it cannot:
+    /// the driver then applies nothing and reports the fault until this clears.
+    fn fault(&self) -> Option<String> {
+        None
+    }
 }
 
 /// A simulated WAM: it goes exactly where it is told.

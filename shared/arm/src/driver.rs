@@ -17,7 +17,9 @@ use crate::ssm::{Hands, Limit, SsmConfig};
 use crate::wam::{Frames, Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, Fault, RobotState};
+use hrc_msgs::msg::{
+    ArmAction, ArmCommand, ArmMode, ESTOP_REASON_MAX, EStopAction, Fault, RobotState,
+};
 use hrc_msgs::{Envelope, HumanId};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -225,6 +227,21 @@ impl<B: ArmBackend> Driver<B> {
                 reason: reason.clone(),
             });
             return;
+        }
+        if let Some(why) = self.backend.fault() {
+            // Nothing goes to an arm the driver cannot see; and nothing from before the fault moves
+            // it after: it holds until a command newer than its recovery.
+            self.velocity = Vec3::zeros();
+            self.mode = ArmMode::Fault;
+            if let Some((_, arrived)) = &mut self.command {
+                *arrived = f64::NEG_INFINITY;
+            }
+            let reason = why.chars().take(ESTOP_REASON_MAX).collect();
+            self.reason = Some(Fault::Arm { reason });
+            return;
+        }
+        if matches!(self.reason, Some(Fault::Arm { .. })) {
+            self.reason = Some(Fault::NoCommandYet);
         }
         let fresh = match &self.command {
             Some((env, arrived))
@@ -729,5 +746,79 @@ mod tests {
                 s.tool_velocity
             );
         }
+    }
+
+    /// A backend that can go stale, as a ROS 2 arm whose joint states stop.
+    struct Flaky {
+        arm: SimWam,
+        stale: bool,
+        applied: usize,
+    }
+
+    impl ArmBackend for Flaky {
+        fn joints(&self) -> (Joints, Joints) {
+            self.arm.joints()
+        }
+        fn apply(&mut self, qd: &Joints, q_next: &Joints, dt: f64) {
+            self.applied += 1;
+            self.arm.apply(qd, q_next, dt);
+        }
+        fn name(&self) -> &'static str {
+            "flaky"
+        }
+        fn fault(&self) -> Option<String> {
+            self.stale.then(|| "joint states stale".to_owned())
+        }
+    }
+
+    #[test]
+    fn a_faulty_arm_gets_nothing_and_then_waits_for_a_newer_command() {
+        let config = DriverConfig {
+            ssm: SsmConfig {
+                enabled: false,
+                ..SsmConfig::default()
+            },
+            ..DriverConfig::default()
+        };
+        let backend = Flaky {
+            arm: sim_wam(),
+            stale: false,
+            applied: 0,
+        };
+        let mut d = Driver::new(backend, ArmConfig::default(), config);
+        let dt = 0.002;
+        let cmd = |seq, now: f64| Envelope {
+            seq,
+            stamp: now,
+            body: ArmCommand {
+                action: ArmAction::Velocity([0.1, 0.0, 0.0]),
+                expires: now + 1.0,
+                hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
+            },
+        };
+        d.command(0.0, cmd(1, 0.0)).unwrap();
+        d.tick(0.002, dt);
+        assert_eq!(d.mode(), ArmMode::Moving);
+        d.backend.stale = true;
+        let applied = d.backend.applied;
+        for k in 2..10 {
+            d.tick(k as f64 * dt, dt);
+        }
+        assert_eq!(d.backend.applied, applied, "nothing applied while faulty");
+        assert_eq!(d.mode(), ArmMode::Fault);
+        assert!(matches!(d.state().fault, Some(Fault::Arm { .. })));
+        d.backend.stale = false;
+        d.tick(0.03, dt);
+        assert_ne!(
+            d.mode(),
+            ArmMode::Moving,
+            "the old command does not move it"
+        );
+        assert_eq!(d.state().fault, Some(Fault::NoCommandYet));
+        d.command(0.03, cmd(2, 0.03)).unwrap();
+        d.tick(0.032, dt);
+        assert_eq!(d.mode(), ArmMode::Moving);
     }
 }

@@ -126,9 +126,12 @@ pub enum Service {
     Intent,
     Planner,
     ArmDriver,
+    /// The ROS 2 bridge (`hrc-ros2`): optional, not one of the four a cell needs.
+    Ros2,
 }
 
 impl Service {
+    /// The four services every cell runs.
     pub const ALL: [Service; 4] = [
         Service::Perception,
         Service::Intent,
@@ -142,6 +145,7 @@ impl Service {
             Service::Intent => "intent",
             Service::Planner => "planner",
             Service::ArmDriver => "arm-driver",
+            Service::Ros2 => "ros2",
         }
     }
 }
@@ -157,11 +161,12 @@ impl FromStr for Service {
     fn from_str(s: &str) -> Result<Self, IdError> {
         Self::ALL
             .into_iter()
+            .chain([Service::Ros2])
             .find(|k| k.name() == s)
             .ok_or_else(|| IdError {
                 kind: "service",
                 value: s.to_owned(),
-                reason: "expected perception, intent, planner or arm-driver",
+                reason: "expected perception, intent, planner, arm-driver or ros2",
             })
     }
 }
