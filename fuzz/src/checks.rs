@@ -78,6 +78,7 @@ pub fn key(data: &[u8]) {
         Key::RobotCmd(a) => keys.robot_cmd(a),
         Key::EStop(a) => keys.estop(a),
         Key::TaskEvents => keys.task_events(),
+        Key::TaskInput => keys.task_input(),
         Key::Clock => keys.clock(),
         Key::SimTruth => keys.sim_truth(),
         Key::Alive(s, i) => keys.alive(*s, i),

@@ -255,12 +255,21 @@ impl Planner {
         }
     }
 
-    /// Task events from elsewhere (a person tied a box).
+    /// Task events from elsewhere: a person tied a box, or a box was stamped by other means (the
+    /// task input). The planner's own `stamped` events come back here too, and change nothing.
     pub fn on_event(&mut self, event: &TaskEvent) {
-        if let TaskEvent::Tied { goal, .. } = event
-            && let Some(&i) = self.goal_index.get(goal)
-        {
-            self.human_open[i] = false;
+        match event {
+            TaskEvent::Tied { goal, .. } => {
+                if let Some(&i) = self.goal_index.get(goal) {
+                    self.human_open[i] = false;
+                }
+            }
+            TaskEvent::Stamped { goal } => {
+                if let Some(&i) = self.goal_index.get(goal) {
+                    self.task.mark_achieved(i);
+                }
+            }
+            _ => {}
         }
     }
 

@@ -114,6 +114,18 @@ impl StampTask {
         self.phase == Phase::Done
     }
 
+    /// Goal `i` was done elsewhere (stamped by hand, reported on the task input): never reach for
+    /// it again; if the arm was on its way there or stamping it, it goes back to choosing.
+    pub fn mark_achieved(&mut self, i: usize) {
+        if i >= self.achieved.len() || self.achieved[i] {
+            return;
+        }
+        self.achieved[i] = true;
+        if matches!(self.phase, Phase::Approach { goal } | Phase::Stamp { goal, .. } if goal == i) {
+            self.phase = Phase::Reach;
+        }
+    }
+
     /// One control tick: the commanded end-effector velocity and what happened.
     pub fn step(
         &mut self,

@@ -9,7 +9,8 @@
 //! | `hrc/{cell}/robot/{arm}/state` | arm driver → planner, perception, observers | [`RobotState`](crate::msg::RobotState) |
 //! | `hrc/{cell}/robot/{arm}/cmd` | planner → arm driver | [`ArmCommand`](crate::msg::ArmCommand) |
 //! | `hrc/{cell}/robot/{arm}/estop` | any authorised client → arm driver | [`EStopMsg`](crate::msg::EStopMsg) |
-//! | `hrc/{cell}/task/events` | planner, perception → observers | [`TaskEventMsg`](crate::msg::TaskEventMsg) |
+//! | `hrc/{cell}/task/events` | planner, perception, intent → observers | [`TaskEventMsg`](crate::msg::TaskEventMsg) |
+//! | `hrc/{cell}/task/input` | a console, pedal or button → intent | JSON, [`TaskInputJson`](crate::msg::TaskInputJson) |
 //! | `hrc/{cell}/sim/truth` | a simulated source → recorders (ground truth for the metrics) | [`SimTruth`](crate::msg::SimTruth) |
 //! | `hrc/{cell}/clock` | the clock source → all (accelerated simulation time) | [`ClockTick`](crate::msg::ClockTick) |
 //! | `hrc/{cell}/alive/{service}/{instance}` | liveliness tokens | — |
@@ -34,6 +35,7 @@ pub enum Key {
     RobotCmd(ArmId),
     EStop(ArmId),
     TaskEvents,
+    TaskInput,
     Clock,
     SimTruth,
     Alive(Service, InstanceId),
@@ -88,6 +90,9 @@ impl Keys {
     pub fn task_events(&self) -> String {
         format!("{}/task/events", self.prefix)
     }
+    pub fn task_input(&self) -> String {
+        format!("{}/task/input", self.prefix)
+    }
     pub fn sim_truth(&self) -> String {
         format!("{}/sim/truth", self.prefix)
     }
@@ -123,6 +128,7 @@ impl Keys {
             ["robot", a, "cmd"] => Key::RobotCmd(a.parse().ok()?),
             ["robot", a, "estop"] => Key::EStop(a.parse().ok()?),
             ["task", "events"] => Key::TaskEvents,
+            ["task", "input"] => Key::TaskInput,
             ["clock"] => Key::Clock,
             ["sim", "truth"] => Key::SimTruth,
             ["alive", s, i] => Key::Alive(s.parse().ok()?, i.parse().ok()?),
@@ -149,6 +155,7 @@ mod tests {
             (keys.robot_state(&a), Key::RobotState(a.clone())),
             (keys.robot_cmd(&a), Key::RobotCmd(a.clone())),
             (keys.task_events(), Key::TaskEvents),
+            (keys.task_input(), Key::TaskInput),
             (keys.clock(), Key::Clock),
             (keys.sim_truth(), Key::SimTruth),
             (keys.estop(&a), Key::EStop(a.clone())),

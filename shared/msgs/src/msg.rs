@@ -214,7 +214,7 @@ pub struct RobotState {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Fault {
-    /// No command has arrived since the driver started.
+    /// No command has arrived since the driver started, or since the arm came back from a fault.
     NoCommandYet,
     /// The last command's expiry passed (the planner's stream stopped or lags).
     CommandExpired { seq: u64 },
@@ -227,6 +227,9 @@ pub enum Fault {
     EStop { reason: String },
     /// The e-stop was reset; the arm holds until a command newer than the reset.
     EStopReset,
+    /// The arm itself cannot be commanded (its joint states stale, its link down): the driver
+    /// sends it nothing until this clears. Appended last, so older messages decode as before.
+    Arm { reason: String },
 }
 
 impl Fault {
@@ -253,6 +256,7 @@ impl fmt::Display for Fault {
             Fault::EStop { reason } if reason.is_empty() => f.write_str("e-stop"),
             Fault::EStop { reason } => write!(f, "e-stop: {reason}"),
             Fault::EStopReset => f.write_str("e-stop reset; waiting for a command"),
+            Fault::Arm { reason } => write!(f, "arm fault: {reason}"),
         }
     }
 }
@@ -268,7 +272,9 @@ impl RobotState {
             Some(Fault::ProtectiveStop {
                 separation: Some(d),
             }) => finite("fault.separation", &[*d]),
-            Some(Fault::EStop { reason }) if reason.len() > ESTOP_REASON_MAX => {
+            Some(Fault::EStop { reason } | Fault::Arm { reason })
+                if reason.len() > ESTOP_REASON_MAX =>
+            {
                 Err(Invalid::ReasonTooLong(reason.len()))
             }
             _ => Ok(()),
@@ -446,6 +452,38 @@ impl SimTruth {
     }
 }
 message!(SimTruth, 9, "sim-truth");
+
+/// Who finished their part of a goal.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Side {
+    /// The person's task (tied).
+    Human,
+    /// The robot's task (stamped).
+    Robot,
+}
+
+/// What a foot pedal, a button, a tablet or `hrc task done` puts on `hrc/{cell}/task/input`, as
+/// JSON: `{"goal": "box3", "done": "human"}`, with an optional `"human": "h2"` (by default the
+/// person whose hand was last closest to the goal). Intent turns it into the task event. Unknown
+/// fields are refused: a typo must not mark the wrong thing done.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TaskInputJson {
+    pub goal: GoalId,
+    pub done: Side,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub human: Option<HumanId>,
+}
+
+/// Why bytes on the task input are not a task input.
+pub type TaskInputError = serde_json::Error;
+
+impl TaskInputJson {
+    pub fn parse(bytes: &[u8]) -> Result<Self, TaskInputError> {
+        serde_json::from_slice(bytes)
+    }
+}
 
 /// What an external tracker publishes on `hrc/{cell}/tracker/{human}/hand`, as JSON:
 /// `{"t": 1.23, "x": 0.4, "y": 0.1, "z": -0.25}`, with an optional `"confidence"` in [0, 1]

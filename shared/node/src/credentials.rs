@@ -6,13 +6,15 @@ use std::io::Read as _;
 use std::path::Path;
 
 /// The users of the shipped router configuration, each with its rights there.
-pub const USERS: [&str; 8] = [
+pub const USERS: [&str; 10] = [
     "perception",
     "tracker",
     "intent",
     "planner",
     "arm-driver",
     "clock",
+    "ros2",
+    "console",
     "operator",
     "observer",
 ];

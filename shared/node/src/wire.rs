@@ -131,6 +131,13 @@ impl Incoming for hrc_msgs::msg::TrackerJson {
     }
 }
 
+impl Incoming for hrc_msgs::msg::TaskInputJson {
+    type Error = hrc_msgs::msg::TaskInputError;
+    fn from_sample(sample: &Sample) -> Result<Self, Self::Error> {
+        Self::parse(&sample.payload().to_bytes())
+    }
+}
+
 /// How much a [`Subscriber`] keeps while its service is busy.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Depth {

@@ -4,7 +4,7 @@
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{
     ArmCommand, BeliefMsg, ClockTick, EStopMsg, GoalSet, HandSample, Message, RobotState, SimTruth,
-    TaskEventMsg, TrackerJson, TrackerJsonError,
+    TaskEventMsg, TaskInputJson, TrackerJson, TrackerJsonError,
 };
 use hrc_msgs::{DecodeError, decode};
 use thiserror::Error;
@@ -15,6 +15,8 @@ pub enum MirrorError {
     Decode(#[from] DecodeError),
     #[error(transparent)]
     Tracker(#[from] TrackerJsonError),
+    #[error("not a task input: {0}")]
+    Json(String),
     #[error("liveliness tokens carry no message")]
     NoMessage,
 }
@@ -37,6 +39,10 @@ pub fn to_json(key: &Key, payload: &[u8]) -> Result<String, MirrorError> {
         Key::Tracker(_) => {
             let m = TrackerJson::parse(payload)?;
             // A parsed sample holds only finite numbers: serde_json cannot fail on it.
+            Ok(serde_json::to_string(&m).unwrap_or_default())
+        }
+        Key::TaskInput => {
+            let m = TaskInputJson::parse(payload).map_err(|e| MirrorError::Json(e.to_string()))?;
             Ok(serde_json::to_string(&m).unwrap_or_default())
         }
         Key::Alive(..) => Err(MirrorError::NoMessage),

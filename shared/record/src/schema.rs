@@ -12,6 +12,7 @@ pub fn for_key(key: &Key) -> Option<(&'static str, Value)> {
     let (name, body) = match key {
         Key::Hand(_) => ("hrc.HandSample", hand()),
         Key::Tracker(_) => return Some(("hrc.TrackerJson", tracker())),
+        Key::TaskInput => return Some(("hrc.TaskInput", task_input())),
         Key::Goals => ("hrc.GoalSet", goals()),
         Key::Belief(_) => ("hrc.Belief", belief()),
         Key::RobotState(_) => ("hrc.RobotState", robot_state()),
@@ -117,6 +118,18 @@ fn tracker() -> Value {
     s["$schema"] = json!("https://json-schema.org/draft/2020-12/schema");
     s["title"] = json!("hrc.TrackerJson");
     s["description"] = json!("an external tracker's sample, as perception parsed it");
+    s
+}
+
+fn task_input() -> Value {
+    let mut s = object([
+        ("goal", string()),
+        ("done", json!({"enum": ["human", "robot"]})),
+    ]);
+    s["properties"]["human"] = string();
+    s["$schema"] = json!("https://json-schema.org/draft/2020-12/schema");
+    s["title"] = json!("hrc.TaskInput");
+    s["description"] = json!("a goal done, from a console, pedal or button");
     s
 }
 

@@ -323,6 +323,11 @@ impl Model {
             Key::Tracker(_) => {
                 TrackerJson::parse(payload).map_err(|e| Refused::Tracker(e.to_string()))?;
             }
+            // Intent answers it with a task event, which is what the page shows.
+            Key::TaskInput => {
+                hrc_msgs::msg::TaskInputJson::parse(payload)
+                    .map_err(|e| Refused::Tracker(e.to_string()))?;
+            }
             Key::Goals => self.goals_changed(body::<GoalSet>(payload)?.body),
             Key::Belief(h) => {
                 let env = body::<BeliefMsg>(payload)?;
