@@ -341,3 +341,97 @@ fn soak_runs_several_people_through_the_secure_stack_and_reports() {
         );
     }
 }
+
+/// A cell with no simulated ties on the bus (`--silent-ties`: the people tie their boxes and say
+/// nothing, as in a real cell) and intent's completion detector on (`scenes/live-ties.toml`): the
+/// trial still completes, every tie known from the hand track alone.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[allow(clippy::await_holding_lock)]
+async fn the_completion_detector_ends_a_trial_in_place_of_the_simulated_ties() {
+    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let bus = hrc_harness::RunBus::open(
+        Path::new(env!("CARGO_BIN_EXE_hrc")),
+        "ties".parse().unwrap(),
+    )
+    .unwrap();
+    let scene = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/live-ties.toml");
+    let svc = |name: &str, extra: &[&str]| {
+        let mut a = bus.service_args(name.trim_start_matches("hrc-"));
+        a.extend(extra.iter().map(|s| s.to_string()));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        spawn(service_bin(name), &a, &format!("ties-{name}"))
+    };
+    let _driver = svc("hrc-arm-driver", &["--sim-clock", "--scene", scene]);
+    let _intent = svc("hrc-intent", &["--scene", scene]);
+    let _planner = svc(
+        "hrc-planner",
+        &["--scene", scene, "--algorithm", "hindsight", "--sim-clock"],
+    );
+    let _perception = svc(
+        "hrc-perception",
+        &["--scene", scene, "--sim-clock", "--silent-ties"],
+    );
+    let mut me = CommonArgs::local(bus.cell.clone());
+    me.mode = Some("client".into());
+    me.connect = vec![bus.endpoint.clone()];
+    me.cfg = vec!["connect/timeout_ms:-1".into()];
+    let session = zenoh::open(zenoh_config(&me).unwrap()).await.unwrap();
+    let keys = Keys::new(&bus.cell);
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while hrc_node::session::alive_services(&session, &keys, Duration::from_millis(500))
+        .await
+        .unwrap()
+        .len()
+        < 4
+    {
+        assert!(Instant::now() < deadline, "services did not come up");
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let events = session
+        .declare_subscriber(keys.task_events())
+        .await
+        .unwrap();
+    let _clock = spawn(
+        PathBuf::from(env!("CARGO_BIN_EXE_hrc")),
+        &[
+            "clock",
+            "--speed",
+            "5",
+            "--cell",
+            bus.cell.as_str(),
+            "--connect",
+            &bus.endpoint,
+        ],
+        "ties-clock",
+    );
+    let started = Instant::now();
+    let (mut tied, mut stamped) = (vec![], 0);
+    loop {
+        assert!(
+            started.elapsed() < Duration::from_secs(150),
+            "trial not done after 150 s: {stamped} stamped, tied {tied:?}"
+        );
+        let Ok(Ok(s)) = tokio::time::timeout(Duration::from_secs(1), events.recv_async()).await
+        else {
+            continue;
+        };
+        let env = decode::<TaskEventMsg>(&s).unwrap();
+        match env.body.event {
+            TaskEvent::Tied { goal, .. } => tied.push((goal.to_string(), env.stamp)),
+            TaskEvent::Stamped { .. } => stamped += 1,
+            TaskEvent::TrialEnded { completed } => {
+                assert!(completed);
+                break;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(stamped, 4);
+    let mut goals: Vec<&str> = tied.iter().map(|(g, _)| g.as_str()).collect();
+    goals.sort_unstable();
+    assert_eq!(goals, ["box1", "box2", "box3", "box4"], "{tied:?}");
+    eprintln!(
+        "trial ended on detected ties in {:.1} s wall: {tied:?}",
+        started.elapsed().as_secs_f64()
+    );
+}

@@ -5,6 +5,7 @@ mod belief;
 mod bench;
 mod clock;
 mod compare;
+mod completion;
 mod credentials;
 mod estop;
 mod health;
@@ -16,6 +17,7 @@ mod router;
 mod run;
 mod soak;
 mod study;
+mod task;
 mod trial;
 mod view;
 
@@ -45,6 +47,8 @@ enum Command {
     Ablation(compare::AblationArgs),
     /// The study on several scenes (other people, another tracker), one row each.
     Compare(compare::CompareArgs),
+    /// The completion detector against the simulated people's true ties: precision, recall, delay.
+    Completion(completion::Args),
     /// Goal probabilities for a recorded hand track, as CSV on stdout.
     Predict(predict::Args),
     /// One simulated trial: its task events and metrics, optionally a per-tick trace.
@@ -55,6 +59,9 @@ enum Command {
     Router(router::Args),
     /// Engage an arm's e-stop (latched until `--reset`) and wait for the arm to confirm.
     Estop(estop::Args),
+    /// Tell the cell a goal is done (a person tied it, or it was stamped by other means).
+    #[command(subcommand)]
+    Task(task::Task),
     /// Is the bus up, and which services are on it (exit 1 if a required one is not).
     Health(health::Args),
     /// Publish the cell's accelerated simulation clock.
@@ -84,6 +91,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Ablation(args)) => compare::run_ablation(args),
         Some(Command::Compare(args)) => compare::run_compare(args),
         Some(Command::Predict(args)) => predict::run(args),
+        Some(Command::Completion(args)) => completion::run(args),
         Some(Command::Trial(args)) => trial::run(args),
         Some(Command::Belief(args)) => belief::run(args),
         Some(Command::Router(args)) => router::run(args),
@@ -91,6 +99,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Credentials(args)) => credentials::run(args),
         Some(Command::Health(args)) => health::run(args),
         Some(Command::Estop(args)) => estop::run(args),
+        Some(Command::Task(t)) => task::run(t),
         Some(Command::Soak(args)) => soak::run(args),
         Some(Command::Record(args)) => record::run(args),
         Some(Command::Analyze(args)) => analyze::run(args),

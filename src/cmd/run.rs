@@ -184,7 +184,8 @@ async fn trial(
     });
 
     // Intent.
-    let mut intent = Intent::new(scene.predictor.clone(), 60.0);
+    let mut intent =
+        Intent::new(scene.predictor.clone(), 60.0).with_completion(scene.completion.clone());
     intent.set_goals(&hrc_intent::goal_set(scene)?)?;
     let node = Node::on(session.clone(), common, Service::Intent).await?;
     let stop = stopped(stop_rx.clone());
@@ -237,6 +238,7 @@ async fn trial(
             &a,
             people,
             rate,
+            true,
             clock,
             Arc::new(hrc_perception::Counters::default()),
             stop,
@@ -249,7 +251,7 @@ async fn trial(
     loop {
         let up =
             hrc_node::session::alive_services(session, &keys, Duration::from_millis(500)).await?;
-        if up.len() == Service::ALL.len() {
+        if Service::ALL.iter().all(|s| up.contains(s)) {
             break;
         }
         anyhow::ensure!(

@@ -5,7 +5,9 @@
 //! | [`state`] | [`state::Intent`]: a goal predictor per person, the goal set, bounded histories. No I/O |
 //! | this file | [`run`]: the service loop, and the belief queryable |
 //!
-//! Keys: subscribes `hrc/{cell}/human/*/hand`, `hrc/{cell}/scene/goals`, `hrc/{cell}/task/events`;
+//! Keys: subscribes `hrc/{cell}/human/*/hand`, `hrc/{cell}/scene/goals`, `hrc/{cell}/task/events`
+//! and `hrc/{cell}/task/input` (JSON from a console, pedal or button, turned into the task event it
+//! stands for and published on `hrc/{cell}/task/events`);
 //! publishes `hrc/{cell}/belief/{human}` on every hand sample (its seq is the hand sample's);
 //! answers queries on `hrc/{cell}/belief/*`:
 //!
@@ -18,10 +20,10 @@
 pub mod state;
 
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg};
+use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg, TaskInputJson};
 use hrc_msgs::{Envelope, HumanId};
 use hrc_node::wire::{Inbox, Qos};
-use hrc_node::{Node, NodeError, PerKey, Received, Rejects};
+use hrc_node::{Node, NodeError, PerKey, Publisher, Received, Rejects};
 use state::Intent;
 use std::future::Future;
 use std::sync::Arc;
@@ -34,6 +36,7 @@ pub struct Counters {
     pub refused_hands: Rejects,
     pub refused_goals: Rejects,
     pub refused_events: Rejects,
+    pub refused_inputs: Rejects,
     pub bad_queries: Rejects,
 }
 
@@ -44,6 +47,7 @@ impl Default for Counters {
             refused_hands: Rejects::new("hand sample"),
             refused_goals: Rejects::new("goal set"),
             refused_events: Rejects::new("task event"),
+            refused_inputs: Rejects::new("task input"),
             bad_queries: Rejects::new("belief query"),
         }
     }
@@ -57,6 +61,7 @@ enum Input {
     Goals(Received<Envelope<GoalSet>>),
     Event(Received<Envelope<TaskEventMsg>>),
     Hand(Received<Envelope<HandSample>>),
+    Done(Received<TaskInputJson>),
     Query(zenoh::query::Query),
 }
 
@@ -90,6 +95,11 @@ pub async fn run(
     inbox
         .subscribe::<Envelope<HandSample>>(session, keys.hands(), Input::Hand)
         .await?;
+    inbox
+        .subscribe::<TaskInputJson>(session, keys.task_input(), Input::Done)
+        .await?;
+    let mut events: Publisher<TaskEventMsg> =
+        Publisher::declare(session, keys.task_events(), Qos::Event).await?;
     let belief_keys = keys.beliefs();
     let queries = session
         .declare_queryable(&belief_keys)
@@ -146,8 +156,28 @@ pub async fn run(
                             .await?
                             .put_envelope(&belief)
                             .await?;
+                        if let Some(event) = intent.detect(&human, &env) {
+                            tracing::info!(?event, "completion detector");
+                            events.put(env.stamp, TaskEventMsg { event }).await?;
+                        }
                     }
                     Err(e) => counters.refused_hands.reject(&key, e),
+                }
+            }
+            Input::Done(r) => {
+                let key = r.key().to_owned();
+                let Some(input) = r.accept(&counters.refused_inputs) else {
+                    continue;
+                };
+                match intent.on_input(&input) {
+                    Ok(event) => {
+                        tracing::info!(?event, "task input");
+                        let now = intent
+                            .newest_stamp()
+                            .unwrap_or_else(hrc_node::clock::unix_now);
+                        events.put(now, TaskEventMsg { event }).await?;
+                    }
+                    Err(e) => counters.refused_inputs.reject(&key, e),
                 }
             }
             Input::Query(query) => answer(node, &intent, &counters, &query).await,

@@ -42,7 +42,11 @@ async fn main() -> anyhow::Result<()> {
     let config = scene
         .as_ref()
         .map_or_else(PredictorConfig::default, |s| s.predictor.clone());
-    let mut intent = Intent::new(config, args.history_seconds);
+    let mut intent = Intent::new(config, args.history_seconds).with_completion(
+        scene
+            .as_ref()
+            .map_or_else(Default::default, |s| s.completion.clone()),
+    );
     if let Some(scene) = &scene {
         intent.set_goals(&hrc_intent::goal_set(scene)?)?;
     }

@@ -2,9 +2,12 @@
 //! beliefs out, a bounded history per person.
 
 use hrc_core::Vec3;
+use hrc_core::completion::{CompletionConfig, CompletionDetector};
 use hrc_core::predict::{GoalPredictor, HandSample, PredictError, PredictorConfig};
 use hrc_msgs::Envelope;
-use hrc_msgs::msg::{BeliefMsg, GoalProb, GoalSet, HandSample as HandMsg, TaskEvent};
+use hrc_msgs::msg::{
+    BeliefMsg, GoalProb, GoalSet, HandSample as HandMsg, Side, TaskEvent, TaskInputJson,
+};
 use hrc_msgs::{GoalId, HumanId};
 use std::collections::{BTreeMap, VecDeque};
 use std::sync::Arc;
@@ -22,10 +25,14 @@ pub enum HandReject {
 pub enum EventReject {
     #[error("unknown goal {0}")]
     UnknownGoal(GoalId),
+    #[error("{0} is already done by the person")]
+    AlreadyDone(GoalId),
 }
 
 struct Person {
     predictor: GoalPredictor,
+    /// Ties from the hand track, when the scene asks for them.
+    detector: Option<CompletionDetector>,
     history: VecDeque<Recorded>,
     last: Option<Envelope<BeliefMsg>>,
 }
@@ -77,6 +84,7 @@ pub struct Intent {
     open: Arc<[GoalId]>,
     history_seconds: f64,
     history_max: usize,
+    completion: CompletionConfig,
 }
 
 impl Intent {
@@ -90,7 +98,27 @@ impl Intent {
             open: Arc::from(Vec::new()),
             history_seconds,
             history_max: 8192,
+            completion: CompletionConfig::default(),
         }
+    }
+
+    /// Infer ties from each person's hand track as `completion` says (when it is enabled).
+    pub fn with_completion(mut self, completion: CompletionConfig) -> Self {
+        self.completion = completion;
+        self
+    }
+
+    /// After [`Self::on_hand`] took `env`: the tie it ends, if the completion detector is on and
+    /// this sample is the departure after a long enough dwell. The goal is then done here, as if a
+    /// `tied` event had come.
+    pub fn detect(&mut self, human: &HumanId, env: &Envelope<HandMsg>) -> Option<TaskEvent> {
+        let detector = self.people.get_mut(human)?.detector.as_mut()?;
+        let i = detector.observe(env.stamp, Vec3::from(env.body.position))?;
+        self.mark_done(i);
+        Some(TaskEvent::Tied {
+            human: human.clone(),
+            goal: self.goal_ids[i].clone(),
+        })
     }
 
     pub fn has_goals(&self) -> bool {
@@ -132,6 +160,47 @@ impl Intent {
         Ok(())
     }
 
+    /// A task input (a pedal, a button, `hrc task done`): the event it stands for, applied here
+    /// already. A person's done without a name is the person whose hand was last closest to the
+    /// goal (`h1` while nobody is tracked).
+    pub fn on_input(&mut self, input: &TaskInputJson) -> Result<TaskEvent, EventReject> {
+        let i = self
+            .goal_ids
+            .iter()
+            .position(|g| *g == input.goal)
+            .ok_or_else(|| EventReject::UnknownGoal(input.goal.clone()))?;
+        let goal = input.goal.clone();
+        match input.done {
+            Side::Robot => Ok(TaskEvent::Stamped { goal }),
+            Side::Human => {
+                if self.done[i] {
+                    return Err(EventReject::AlreadyDone(goal));
+                }
+                let at = self.positions[i];
+                let human = input.human.clone().unwrap_or_else(|| {
+                    self.people
+                        .iter()
+                        .filter_map(|(h, p)| {
+                            let b = p.last.as_ref()?;
+                            Some((h, (Vec3::from(b.body.hand) - at).norm()))
+                        })
+                        .min_by(|a, b| a.1.total_cmp(&b.1))
+                        .map_or_else(|| HumanId::numbered(1), |(h, _)| h.clone())
+                });
+                self.mark_done(i);
+                Ok(TaskEvent::Tied { human, goal })
+            }
+        }
+    }
+
+    /// The newest stamp of any belief: cell time as far as intent knows it.
+    pub fn newest_stamp(&self) -> Option<f64> {
+        self.people
+            .values()
+            .filter_map(|p| p.last.as_ref().map(|b| b.stamp))
+            .max_by(f64::total_cmp)
+    }
+
     fn mark_done(&mut self, i: usize) {
         if self.done[i] {
             return;
@@ -147,6 +216,9 @@ impl Intent {
         for p in self.people.values_mut() {
             // In range by construction.
             let _ = p.predictor.remove_goal(i);
+            if let Some(d) = &mut p.detector {
+                d.close(i);
+            }
         }
     }
 
@@ -166,9 +238,20 @@ impl Intent {
                     let _ = predictor.remove_goal(i);
                 }
             }
+            let detector = self.completion.enabled.then(|| {
+                let mut d =
+                    CompletionDetector::new(self.completion.clone(), self.positions.clone());
+                for (i, done) in self.done.iter().enumerate() {
+                    if *done {
+                        d.close(i);
+                    }
+                }
+                d
+            });
             self.people.insert(
                 human.clone(),
                 Person {
+                    detector,
                     predictor,
                     history: VecDeque::new(),
                     last: None,
@@ -412,5 +495,58 @@ mod tests {
             last_second.len()
         );
         assert!(last_second.windows(2).all(|w| w[0].stamp < w[1].stamp));
+    }
+
+    #[test]
+    fn a_task_input_becomes_its_event_for_the_closest_person() {
+        let mut intent = Intent::new(PredictorConfig::default(), 10.0);
+        intent.set_goals(&goals()).unwrap();
+        let (h1, h2): (HumanId, HumanId) = ("h1".parse().unwrap(), "h2".parse().unwrap());
+        let box1 = goals().goals[0].position;
+        intent
+            .on_hand(&h1, &hand(1, 0.0, [1.0, 0.0, -0.25]))
+            .unwrap();
+        intent.on_hand(&h2, &hand(1, 0.0, box1)).unwrap();
+        let input = |goal: &str, done, human: Option<&str>| TaskInputJson {
+            goal: goal.parse().unwrap(),
+            done,
+            human: human.map(|h| h.parse().unwrap()),
+        };
+        assert_eq!(
+            intent.on_input(&input("box1", Side::Human, None)),
+            Ok(TaskEvent::Tied {
+                human: h2.clone(),
+                goal: "box1".parse().unwrap()
+            })
+        );
+        assert_eq!(
+            intent.on_input(&input("box1", Side::Human, Some("h1"))),
+            Err(EventReject::AlreadyDone("box1".parse().unwrap()))
+        );
+        assert_eq!(
+            intent.on_input(&input("box2", Side::Human, Some("h1"))),
+            Ok(TaskEvent::Tied {
+                human: h1.clone(),
+                goal: "box2".parse().unwrap()
+            })
+        );
+        let b = intent
+            .on_hand(&h1, &hand(2, 0.1, [1.0, 0.0, -0.25]))
+            .unwrap();
+        assert_eq!(b.body.goals.len(), 2, "box1 and box2 left every belief");
+        assert_eq!(
+            intent.on_input(&input("box3", Side::Robot, None)),
+            Ok(TaskEvent::Stamped {
+                goal: "box3".parse().unwrap()
+            })
+        );
+        assert!(matches!(
+            intent.on_input(&input("box9", Side::Human, None)),
+            Err(EventReject::UnknownGoal(_))
+        ));
+        assert!(
+            TaskInputJson::parse(br#"{"goal": "box1", "done": "human", "hmuan": "h1"}"#).is_err()
+        );
+        assert!(TaskInputJson::parse(br#"{"goal": "box1", "done": "both"}"#).is_err());
     }
 }

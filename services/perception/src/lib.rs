@@ -75,11 +75,16 @@ fn robot_event(people: &mut sim::SimPeople, env: Option<Envelope<TaskEventMsg>>,
     }
 }
 
+/// With `publish_ties` false the people still tie their boxes, but say nothing of it: no `tied`
+/// events and no goal sets, as in a real cell, where the completion detector, a pedal or a button
+/// must tell (the truth still goes to `sim/truth`, for the metrics).
+#[allow(clippy::too_many_arguments)]
 pub async fn run_sim(
     node: &Node,
     arm: &ArmId,
     mut people: sim::SimPeople,
     rate_hz: f64,
+    publish_ties: bool,
     mut clock: Clock,
     counters: Arc<Counters>,
     stop: impl Future<Output = ()>,
@@ -155,9 +160,11 @@ pub async fn run_sim(
                 let tied = !out.events.is_empty();
                 for event in out.events {
                     tracing::info!(?event, "person");
-                    events.put(now, TaskEventMsg { event }).await?;
+                    if publish_ties {
+                        events.put(now, TaskEventMsg { event }).await?;
+                    }
                 }
-                if tied || now >= next_goals {
+                if publish_ties && (tied || now >= next_goals) {
                     goals.put(now, people.goal_set()).await?;
                     next_goals = now + GOAL_SET_EVERY;
                 }

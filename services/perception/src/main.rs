@@ -37,6 +37,10 @@ struct Args {
     participant: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// sim: the people tie their boxes but publish no `tied` events and no goal sets, as in a real
+    /// cell (intent's completion detector, a pedal or `hrc task done` must say it).
+    #[arg(long)]
+    silent_ties: bool,
     /// sim: the arm the people watch.
     #[arg(long, default_value = "wam")]
     arm: ArmId,
@@ -83,7 +87,8 @@ async fn main() -> anyhow::Result<()> {
             };
             let people = SimPeople::new(&scene, args.seed, args.participant - 1)?;
             let rate = 1.0 / scene.sim.dt;
-            run_sim(&node, &args.arm, people, rate, clock, counters, stop).await?;
+            let ties = !args.silent_ties;
+            run_sim(&node, &args.arm, people, rate, ties, clock, counters, stop).await?;
         }
         Source::Replay => {
             let Some(track) = &args.track else {

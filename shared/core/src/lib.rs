@@ -16,6 +16,7 @@
 //! Positions are metres in the robot's base frame (x towards the human, y to the robot's left,
 //! z up); times are seconds.
 
+pub mod completion;
 pub mod cost;
 pub mod metrics;
 pub mod policy;

@@ -30,6 +30,9 @@
 //!
 //! [sim.tracker]                       # TrackerConfig
 //! noise = [0.01, 0.03]
+//!
+//! [completion]                        # hrc_core::completion::CompletionConfig
+//! enabled = true                      # intent infers ties from the hand track
 //! ```
 
 pub mod people;
@@ -147,6 +150,9 @@ pub struct Scene {
     pub human: HumanConfig,
     #[serde(default)]
     pub sim: SimConfig,
+    /// Ties inferred from the hand track, for a cell with no simulator and no pedal to say them.
+    #[serde(default)]
+    pub completion: hrc_core::completion::CompletionConfig,
 }
 
 #[derive(Debug, Error)]
@@ -214,6 +220,7 @@ impl Scene {
     }
 
     fn validate(&self) -> Result<(), String> {
+        self.completion.check()?;
         if self.goals.is_empty() {
             return Err("a scene needs at least one [[goals]] entry".into());
         }

@@ -17,6 +17,7 @@
 //! simulator adds people to the cell the services run, nothing else.
 
 pub mod compare;
+pub mod completion;
 pub mod human;
 pub mod people;
 pub mod plot;
