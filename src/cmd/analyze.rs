@@ -236,6 +236,8 @@ fn study(
             sim_time: s.score.duration_s,
             population: s.population.unwrap_or_else(|| "recorded".into()),
             protective_stop_s: s.score.protective_stop_s.unwrap_or(0.0),
+            // Recordings are not checked for task precedence.
+            precedence_violations: 0,
         });
     }
     let participants: std::collections::BTreeSet<usize> =
@@ -256,6 +258,7 @@ fn study(
     rows.sort_by_key(|r| (r.participant, r.order));
     let result = StudyResult {
         participants: participants.len(),
+        precedence: false,
         // The study's seed when every recording names the same one.
         seed: match seeds.len() {
             1 => seeds.first().copied().flatten().unwrap_or(0),

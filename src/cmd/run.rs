@@ -184,9 +184,12 @@ async fn trial(
     });
 
     // Intent.
-    let mut intent =
-        Intent::new(scene.predictor.clone(), 60.0).with_completion(scene.completion.clone());
-    intent.set_goals(&hrc_intent::goal_set(scene)?)?;
+    let goals = hrc_intent::goal_set(scene)?;
+    let ids = goals.goals.iter().map(|g| g.id.clone()).collect();
+    let mut intent = Intent::new(scene.predictor.clone(), 60.0)
+        .with_completion(scene.completion.clone())
+        .with_precedence(ids, scene.precedence());
+    intent.set_goals(&goals)?;
     let node = Node::on(session.clone(), common, Service::Intent).await?;
     let stop = stopped(stop_rx.clone());
     let intent_task = tokio::spawn(async move {

@@ -48,7 +48,10 @@ async fn main() -> anyhow::Result<()> {
             .map_or_else(Default::default, |s| s.completion.clone()),
     );
     if let Some(scene) = &scene {
-        intent.set_goals(&hrc_intent::goal_set(scene)?)?;
+        let goals = hrc_intent::goal_set(scene)?;
+        let ids = goals.goals.iter().map(|g| g.id.clone()).collect();
+        intent = intent.with_precedence(ids, scene.precedence());
+        intent.set_goals(&goals)?;
     }
     if args.common.health {
         return Ok(hrc_node::session::check_health(&args.common, Service::Intent).await?);

@@ -3,6 +3,7 @@
 
 use hrc_core::Vec3;
 use hrc_core::completion::{CompletionConfig, CompletionDetector};
+use hrc_core::precedence::{Agent, Precedence};
 use hrc_core::predict::{GoalPredictor, HandSample, PredictError, PredictorConfig};
 use hrc_msgs::Envelope;
 use hrc_msgs::msg::{
@@ -85,6 +86,11 @@ pub struct Intent {
     history_seconds: f64,
     history_max: usize,
     completion: CompletionConfig,
+    /// The scene's task precedence over its goals (by id): a goal not yet available to the people
+    /// gets no mass. Applied while the goal set is the scene's goals.
+    precedence: Option<(Vec<GoalId>, Precedence)>,
+    /// Goals the robot has stamped, for precedence.
+    stamped: Vec<bool>,
 }
 
 impl Intent {
@@ -99,6 +105,35 @@ impl Intent {
             history_seconds,
             history_max: 8192,
             completion: CompletionConfig::default(),
+            precedence: None,
+            stamped: vec![],
+        }
+    }
+
+    /// Follow the scene's task precedence ([`hrc_core::precedence`]), over its goals by id.
+    pub fn with_precedence(mut self, goals: Vec<GoalId>, order: Precedence) -> Self {
+        self.precedence = (!order.is_empty()).then_some((goals, order));
+        self
+    }
+
+    /// Close, in every person's belief, the goals precedence does not allow the people yet, and
+    /// open those it now does (unless they are done).
+    fn apply_precedence(&mut self) {
+        let Some((ids, order)) = &self.precedence else {
+            return;
+        };
+        if *ids != self.goal_ids {
+            return;
+        }
+        let mut available = vec![];
+        order.available_to(Agent::Human, &self.done, &self.stamped, &mut available);
+        for p in self.people.values_mut() {
+            for (i, (&done, &ok)) in self.done.iter().zip(&available).enumerate() {
+                if p.predictor.is_active(i) != (!done && ok) {
+                    // In range by construction.
+                    let _ = p.predictor.set_active(i, !done && ok);
+                }
+            }
         }
     }
 
@@ -136,6 +171,7 @@ impl Intent {
             self.goal_ids = ids;
             self.positions = positions;
             self.done = vec![false; self.goal_ids.len()];
+            self.stamped = vec![false; self.goal_ids.len()];
             self.people.clear();
             self.open = Arc::from(self.goal_ids.clone());
         }
@@ -143,19 +179,31 @@ impl Intent {
             if g.human_done {
                 self.mark_done(i);
             }
+            self.stamped[i] |= g.robot_done;
         }
+        self.apply_precedence();
         Ok(())
     }
 
-    /// Task events that change what people may still do.
+    /// Task events that change what people may still do (or, through precedence, may do now).
     pub fn on_event(&mut self, event: &TaskEvent) -> Result<(), EventReject> {
-        if let TaskEvent::Tied { goal, .. } = event {
-            let i = self
-                .goal_ids
+        let index = |goal: &GoalId| {
+            self.goal_ids
                 .iter()
                 .position(|g| g == goal)
-                .ok_or_else(|| EventReject::UnknownGoal(goal.clone()))?;
-            self.mark_done(i);
+                .ok_or_else(|| EventReject::UnknownGoal(goal.clone()))
+        };
+        match event {
+            TaskEvent::Tied { goal, .. } => {
+                let i = index(goal)?;
+                self.mark_done(i);
+            }
+            TaskEvent::Stamped { goal } if self.precedence.is_some() => {
+                let i = index(goal)?;
+                self.stamped[i] = true;
+                self.apply_precedence();
+            }
+            _ => {}
         }
         Ok(())
     }
@@ -220,6 +268,7 @@ impl Intent {
                 d.close(i);
             }
         }
+        self.apply_precedence();
     }
 
     /// A hand sample of `human`: the belief it gives.
@@ -257,6 +306,7 @@ impl Intent {
                     last: None,
                 },
             );
+            self.apply_precedence();
         }
         let person = self.people.get_mut(human).ok_or(HandReject::NoGoals)?;
         let belief = person.predictor.observe(HandSample {
@@ -548,5 +598,48 @@ mod tests {
             TaskInputJson::parse(br#"{"goal": "box1", "done": "human", "hmuan": "h1"}"#).is_err()
         );
         assert!(TaskInputJson::parse(br#"{"goal": "box1", "done": "both"}"#).is_err());
+    }
+
+    #[test]
+    fn a_goal_precedence_does_not_allow_yet_has_no_mass_until_it_does() {
+        use hrc_core::precedence::{Agent, Task};
+        let task = |agent, goal| Task { agent, goal };
+        // box2 after box1 is tied; box4 after box3 is stamped.
+        let mut order = Precedence::none(4);
+        order.add(task(Agent::Human, 0), task(Agent::Human, 1));
+        order.add(task(Agent::Robot, 2), task(Agent::Human, 3));
+        let ids = goals().goals.iter().map(|g| g.id.clone()).collect();
+        let mut intent = Intent::new(PredictorConfig::default(), 60.0).with_precedence(ids, order);
+        intent.set_goals(&goals()).unwrap();
+        let h: HumanId = "h1".parse().unwrap();
+        // The belief over the goals not done, by name.
+        let p = |intent: &mut Intent, seq: u64| -> BTreeMap<String, f64> {
+            let b = intent
+                .on_hand(&h, &hand(seq, seq as f64 * 0.1, [1.0, 0.0, -0.25]))
+                .unwrap();
+            b.body
+                .goals
+                .iter()
+                .map(|g| (g.goal.to_string(), g.p))
+                .collect()
+        };
+        let b = p(&mut intent, 1);
+        assert!(b["box1"] > 0.0 && b["box3"] > 0.0, "{b:?}");
+        assert_eq!((b["box2"], b["box4"]), (0.0, 0.0), "{b:?}");
+        let box_ = |name: &str| -> GoalId { name.parse().unwrap() };
+        intent
+            .on_event(&TaskEvent::Tied {
+                human: h.clone(),
+                goal: box_("box1"),
+            })
+            .unwrap();
+        let b = p(&mut intent, 2);
+        assert!(b["box2"] > 0.0 && b["box4"] == 0.0, "{b:?}");
+        intent
+            .on_event(&TaskEvent::Stamped { goal: box_("box3") })
+            .unwrap();
+        let b = p(&mut intent, 3);
+        assert!(b["box4"] > 0.0, "{b:?}");
+        assert!((b.values().sum::<f64>() - 1.0).abs() < 1e-12);
     }
 }

@@ -11,6 +11,7 @@
 
 use hrc_core::Vec3;
 use hrc_core::policy::{People, Policy, PolicyKind};
+use hrc_core::precedence::Precedence;
 use hrc_core::predict::Belief;
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::task::{StampTask, TaskEvent as CoreEvent};
@@ -99,6 +100,9 @@ pub struct Planner {
     policy: Box<dyn Policy>,
     people: BTreeMap<HumanId, PersonView>,
     human_open: Vec<bool>,
+    /// The scene's task precedence, and scratch for the boxes tied, which it needs.
+    precedence: Precedence,
+    tied: Vec<bool>,
     tool: Option<Vec3>,
     intent_alive: bool,
     hold: Option<Hold>,
@@ -135,6 +139,8 @@ impl Planner {
             goal_ids,
             people: BTreeMap::new(),
             human_open: vec![true; n],
+            precedence: scene.precedence(),
+            tied: vec![false; n],
             tool: None,
             intent_alive: false,
             hold: Some(Hold::NoRobotState),
@@ -320,6 +326,12 @@ impl Planner {
             hands: &self.hands,
             open: &self.human_open,
         };
+        if !self.precedence.is_empty() {
+            for (tied, open) in self.tied.iter_mut().zip(&self.human_open) {
+                *tied = !open;
+            }
+            self.task.follow_precedence(&self.precedence, &self.tied);
+        }
         let (v, event) =
             self.task
                 .step(now, tool, people, &self.restrictions, self.policy.as_mut());

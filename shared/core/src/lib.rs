@@ -8,6 +8,7 @@
 //! | [`predict`] | [`predict::GoalPredictor`]: MaxEnt IOC goal prediction, Laplace approximation, one per human | §III-A |
 //! | [`cost`] | the Huber-like per-goal value `V_g(x)` and its gradient (Javdani et al.) | §III-B |
 //! | [`policy`] | the [`policy::Policy`] trait and `hindsight` (QMDP), `predict_then_act`, `control` | §III-B, §IV-C |
+//! | [`precedence`] | task precedence: which agent's work on which goal must wait for which | future work |
 //! | [`restrict`] | the goal restriction set R | §III |
 //! | [`task`] | the stamping action (reach, stamp, retract) that every policy drives | §IV-A |
 //! | [`metrics`] | the per-trial fluency and efficiency metrics | §IV-B |
@@ -20,6 +21,7 @@ pub mod completion;
 pub mod cost;
 pub mod metrics;
 pub mod policy;
+pub mod precedence;
 pub mod predict;
 pub mod restrict;
 pub mod rng;

@@ -5,6 +5,7 @@
 use crate::Vec3;
 use crate::cost::{Attractor, clamp_speed};
 use crate::policy::{People, Policy, PolicyInput};
+use crate::precedence::{Agent, Precedence};
 use crate::restrict::RestrictionSet;
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +25,9 @@ pub struct TaskConfig {
     /// hedging between goals could otherwise hover just short of a box for as long as the belief
     /// stays split.
     pub commit_radius: f64,
+    /// Whether the robot waits for task precedence ([`crate::precedence`]): `false` lets it ignore
+    /// the scene's order, which shows that the study sees the violations that follow.
+    pub follow_precedence: bool,
     /// The far-field action of one goal, in units of `max_speed`. Above 1 the arm runs at its limit
     /// until the belief-weighted actions disagree by more than this factor (the `λ` of the action cost).
     pub decisiveness: f64,
@@ -38,6 +42,7 @@ impl Default for TaskConfig {
             arrive_tolerance: 0.01,
             commit_radius: 0.07,
             decisiveness: 2.0,
+            follow_precedence: true,
         }
     }
 }
@@ -85,6 +90,10 @@ pub struct StampTask {
     config: TaskConfig,
     targets: Vec<Vec3>,
     achieved: Vec<bool>,
+    /// Achieved, or not yet available (task precedence): what the policies may not pursue.
+    closed: Vec<bool>,
+    /// Whether precedence allows each goal yet (all true without precedence).
+    available: Vec<bool>,
     phase: Phase,
     attractor: Attractor,
 }
@@ -96,6 +105,8 @@ impl StampTask {
             config,
             targets,
             achieved: vec![false; n],
+            closed: vec![false; n],
+            available: vec![true; n],
             phase: Phase::Reach,
             attractor,
         }
@@ -114,6 +125,42 @@ impl StampTask {
         self.phase == Phase::Done
     }
 
+    /// Which goals task precedence allows the robot yet ([`crate::precedence`]); goals not
+    /// available are closed to every policy until they are. Availability only grows as work is
+    /// done, so a goal the arm is already committed to stays available.
+    pub fn set_available(&mut self, available: &[bool]) {
+        let n = self.achieved.len();
+        self.available.clear();
+        let missing = std::iter::repeat(true);
+        self.available
+            .extend(available.iter().copied().chain(missing).take(n));
+        self.close();
+    }
+
+    fn close(&mut self) {
+        let lanes = self
+            .closed
+            .iter_mut()
+            .zip(&self.achieved)
+            .zip(&self.available);
+        for ((closed, &achieved), &available) in lanes {
+            *closed = achieved || !available;
+        }
+    }
+
+    /// Follow task precedence: the robot's goals whose prerequisites are not done yet (`tied` by
+    /// the people, or stamped by the robot) are closed. Nothing to do without precedence, or when
+    /// the task is told not to follow it.
+    pub fn follow_precedence(&mut self, order: &Precedence, tied: &[bool]) {
+        if order.is_empty() || !self.config.follow_precedence {
+            return;
+        }
+        let mut available = std::mem::take(&mut self.available);
+        order.available_to(Agent::Robot, tied, &self.achieved, &mut available);
+        self.available = available;
+        self.close();
+    }
+
     /// Goal `i` was done elsewhere (stamped by hand, reported on the task input): never reach for
     /// it again; if the arm was on its way there or stamping it, it goes back to choosing.
     pub fn mark_achieved(&mut self, i: usize) {
@@ -121,6 +168,7 @@ impl StampTask {
             return;
         }
         self.achieved[i] = true;
+        self.closed[i] = true;
         if matches!(self.phase, Phase::Approach { goal } | Phase::Stamp { goal, .. } if goal == i) {
             self.phase = Phase::Reach;
         }
@@ -144,7 +192,7 @@ impl StampTask {
                     ee,
                     people,
                     targets: &self.targets,
-                    achieved: &self.achieved,
+                    achieved: &self.closed,
                     restrictions,
                     home,
                 };
@@ -185,6 +233,7 @@ impl StampTask {
             Phase::Stamp { goal, until } => {
                 if t + 1e-9 >= until {
                     self.achieved[goal] = true;
+                    self.closed[goal] = true;
                     policy.on_achieved(goal);
                     self.phase = Phase::Retract { goal };
                     return (self.toward(ee, home), Some(TaskEvent::Stamped { goal }));

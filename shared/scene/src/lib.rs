@@ -14,6 +14,7 @@
 //! position = [0.60, -0.30, -0.30]
 //!
 //! restrictions = [["box1", "box1"]]    # (human goal, robot goal) pairs; default: each box with itself
+//! precedence = [["human:*", "robot:*"], ["human:box1", "human:box2"]]   # tie before stamp; box1 first
 //!
 //! [predictor]                         # hrc_core::predict::PredictorConfig
 //! beta = 25.0
@@ -43,6 +44,7 @@ pub use people::{HumanConfig, Population};
 use hrc_core::Vec3;
 use hrc_core::cost::{Attractor, Huber};
 use hrc_core::policy::{Control, Hindsight, HindsightConfig, Policy, PolicyKind, PredictThenAct};
+use hrc_core::precedence::{Agent, Cycle, Precedence, Task};
 use hrc_core::predict::PredictorConfig;
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::task::TaskConfig;
@@ -142,6 +144,10 @@ pub struct Scene {
     /// (human goal, robot goal) pairs by name; absent: each goal restricted with itself.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub restrictions: Option<Vec<[String; 2]>>,
+    /// Task precedence: `[first, then]` pairs of `"agent:goal"` (`human:box1`, `robot:box1`; the
+    /// goal `*` on both sides means every goal with itself). `then` starts only once `first` is done.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub precedence: Vec<[String; 2]>,
     #[serde(default)]
     pub predictor: PredictorConfig,
     #[serde(default)]
@@ -221,6 +227,7 @@ impl Scene {
 
     fn validate(&self) -> Result<(), String> {
         self.completion.check()?;
+        self.precedence_order()?;
         if self.goals.is_empty() {
             return Err("a scene needs at least one [[goals]] entry".into());
         }
@@ -352,6 +359,63 @@ impl Scene {
                 r
             }
         }
+    }
+
+    /// The task precedence the scene declares (none if it declares none).
+    pub fn precedence(&self) -> Precedence {
+        self.precedence_order()
+            .unwrap_or_else(|_| Precedence::none(self.goals.len()))
+    }
+
+    fn precedence_order(&self) -> Result<Precedence, String> {
+        let n = self.goals.len();
+        let mut order = Precedence::none(n);
+        let task = |s: &str| -> Result<(Agent, Option<usize>), String> {
+            let (agent, goal) = s.split_once(':').ok_or_else(|| {
+                format!("precedence task {s:?} must be \"agent:goal\" (human:box1, robot:*)")
+            })?;
+            let agent = match agent {
+                "human" => Agent::Human,
+                "robot" => Agent::Robot,
+                _ => {
+                    return Err(format!(
+                        "precedence task {s:?}: the agent must be human or robot"
+                    ));
+                }
+            };
+            if goal == "*" {
+                return Ok((agent, None));
+            }
+            let goal = self
+                .goal_index(goal)
+                .ok_or_else(|| format!("precedence task {s:?} names unknown goal {goal:?}"))?;
+            Ok((agent, Some(goal)))
+        };
+        for [first, then] in &self.precedence {
+            match (task(first)?, task(then)?) {
+                ((a, Some(g)), (b, Some(h))) => {
+                    order.add(Task { agent: a, goal: g }, Task { agent: b, goal: h })
+                }
+                ((a, None), (b, None)) => {
+                    for g in 0..n {
+                        order.add(Task { agent: a, goal: g }, Task { agent: b, goal: g });
+                    }
+                }
+                _ => {
+                    return Err(format!(
+                        "precedence [{first:?}, {then:?}]: a goal `*` must be on both sides (every goal with itself)"
+                    ));
+                }
+            }
+        }
+        order.check().map_err(|Cycle(t)| {
+            format!(
+                "precedence has a cycle through {}:{}: no order of work satisfies it",
+                t.agent.name(),
+                self.goals[t.goal].name
+            )
+        })?;
+        Ok(order)
     }
 
     /// The first-order action of one goal, with the far-field speed from the task's decisiveness.

@@ -114,9 +114,14 @@ pub struct View<'a> {
     pub tied: &'a [bool],
     /// Boxes another person is working at or heading for.
     pub claimed: &'a [bool],
+    /// Boxes task precedence does not allow this person yet (empty: none).
+    pub blocked: &'a [bool],
 }
 
 impl View<'_> {
+    fn blocked(&self, b: usize) -> bool {
+        self.blocked.get(b).copied().unwrap_or(false)
+    }
     fn robot_at(&self, b: usize, radius: f64) -> bool {
         (self.tool - self.boxes[b]).norm() < radius
     }
@@ -220,6 +225,8 @@ pub struct SimHuman {
     jitter_phase: f64,
     hand: Vec3,
     last_step: f64,
+    /// Waiting with no box to go to because task precedence allows none of those left yet.
+    waiting_on_order: bool,
 }
 
 impl SimHuman {
@@ -248,6 +255,7 @@ impl SimHuman {
             jitter_phase,
             hand: rest,
             last_step: 0.0,
+            waiting_on_order: false,
         }
         .started()
     }
@@ -270,9 +278,19 @@ impl SimHuman {
     pub fn participant(&self) -> &Participant {
         &self.who
     }
-    /// Hands still, waiting for a box (the paper's idle time).
+    /// Hands still, waiting for a box (the paper's idle time), or for task precedence to allow one.
     pub fn is_idle(&self) -> bool {
-        matches!(self.state, State::Wait { target, .. } if target != usize::MAX)
+        match self.state {
+            State::Wait { target, .. } => target != usize::MAX || self.waiting_on_order,
+            _ => false,
+        }
+    }
+    /// The box the person is tying, while they tie.
+    pub fn tying_box(&self) -> Option<usize> {
+        match self.state {
+            State::Tie { target, .. } => Some(target),
+            _ => None,
+        }
     }
     pub fn is_done(&self) -> bool {
         self.state == State::Done
@@ -444,7 +462,7 @@ impl SimHuman {
     /// Untied, unclaimed boxes in the participant's order of preference.
     fn preferences(&mut self, view: &View, except: Option<usize>) -> Vec<usize> {
         let mut open: Vec<usize> = (0..view.boxes.len())
-            .filter(|&b| !view.tied[b] && !view.claimed[b] && Some(b) != except)
+            .filter(|&b| !view.tied[b] && !view.claimed[b] && !view.blocked(b) && Some(b) != except)
             .collect();
         match self.who.habit {
             Habit::Ascending => {}
@@ -484,6 +502,8 @@ impl SimHuman {
 
     fn choose_next(&mut self, view: &View) -> State {
         let prefs = self.preferences(view, None);
+        self.waiting_on_order = prefs.is_empty()
+            && (0..view.boxes.len()).any(|b| !view.tied[b] && !view.claimed[b] && view.blocked(b));
         let Some(&first) = prefs.first() else {
             if view.tied.iter().all(|&x| x) {
                 let rest = self.rest;
@@ -768,6 +788,7 @@ mod tests {
                 boxes: &boxes,
                 tied: &tied,
                 claimed: &claimed,
+                blocked: &[],
             };
             match h.step(&view) {
                 Some(HumanEvent::Tied { goal }) => {
@@ -821,6 +842,7 @@ mod tests {
                     boxes: &boxes,
                     tied: &tied,
                     claimed: &claimed,
+                    blocked: &[],
                 };
                 if let Some(HumanEvent::Tied { goal }) = h.step(&view) {
                     assert_ne!(goal, 0);

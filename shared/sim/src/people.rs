@@ -17,6 +17,7 @@ use hrc_arm::control::distance_to_arm;
 use hrc_arm::wam::{Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::metrics::{Tick, TrialMetrics, TrialRecorder};
+use hrc_core::precedence::{Agent, Precedence};
 use hrc_core::rng::Rng;
 use hrc_msgs::msg::SimTruth;
 use hrc_scene::{Scene, TrackerConfig};
@@ -39,6 +40,8 @@ pub struct Output {
     pub ties: Vec<(usize, usize)>,
     /// People who finished their last box this step.
     pub done: Vec<usize>,
+    /// `(person, box)` for every bow started this step that task precedence did not allow yet.
+    pub violations: Vec<(usize, usize)>,
     /// Samples delivered this step, in frame order.
     pub samples: Vec<Sample>,
 }
@@ -47,6 +50,7 @@ impl Output {
     fn clear(&mut self) {
         self.ties.clear();
         self.done.clear();
+        self.violations.clear();
         self.samples.clear();
     }
 }
@@ -155,6 +159,11 @@ pub struct People {
     stamped: Vec<bool>,
     /// Scratch: boxes another person claims.
     claimed: Vec<bool>,
+    /// The scene's task precedence, and which boxes it does not allow the people yet.
+    precedence: Precedence,
+    blocked: Vec<bool>,
+    /// The box each person was tying at the last step, to see bows start.
+    tying: Vec<Option<usize>>,
     hands: Vec<Vec3>,
     finished: Vec<bool>,
     tracker: Tracker,
@@ -201,6 +210,9 @@ impl People {
             tied: vec![false; n_boxes],
             stamped: vec![false; n_boxes],
             claimed: vec![false; n_boxes],
+            precedence: scene.precedence(),
+            blocked: vec![false; n_boxes],
+            tying: vec![None; participants.len()],
             hands,
             recorder: TrialRecorder::new(scene.sim.collision_distance),
             wam: Wam::new(scene.robot.arm.tool_length),
@@ -232,6 +244,22 @@ impl People {
     pub fn stamped(&self) -> &[bool] {
         &self.stamped
     }
+    /// Which boxes task precedence does not allow the people yet (as of the last step).
+    pub fn blocked(&self) -> &[bool] {
+        &self.blocked
+    }
+
+    fn update_blocked(&mut self) {
+        if self.precedence.is_empty() {
+            return;
+        }
+        let mut available = std::mem::take(&mut self.blocked);
+        self.precedence
+            .available_to(Agent::Human, &self.tied, &self.stamped, &mut available);
+        available.iter_mut().for_each(|a| *a = !*a);
+        self.blocked = available;
+    }
+
     pub fn all_tied(&self) -> bool {
         self.tied.iter().all(|&t| t)
     }
@@ -304,6 +332,7 @@ impl People {
     pub fn step(&mut self, t: f64, tool: Vec3, joints: Option<&Joints>, out: &mut Output) {
         out.clear();
         let t = t - *self.origin.get_or_insert(t);
+        self.update_blocked();
         for i in 0..self.humans.len() {
             self.claimed.iter_mut().for_each(|c| *c = false);
             for (j, other) in self.humans.iter().enumerate() {
@@ -319,8 +348,18 @@ impl People {
                 boxes: &self.boxes,
                 tied: &self.tied,
                 claimed: &self.claimed,
+                blocked: &self.blocked,
             };
-            if let Some(ev) = self.humans[i].step(&view) {
+            let event = self.humans[i].step(&view);
+            let tying = self.humans[i].tying_box();
+            if let Some(b) = tying
+                && self.tying[i] != tying
+                && self.blocked[b]
+            {
+                out.violations.push((i, b));
+            }
+            self.tying[i] = tying;
+            if let Some(ev) = event {
                 let goal = match ev {
                     HumanEvent::Tied { goal } => goal,
                     HumanEvent::AllTied => {

@@ -56,12 +56,22 @@ pub struct TrialRow {
     pub population: String,
     /// Simulated seconds the arm spent in a protective stop (speed and separation monitoring).
     pub protective_stop_s: f64,
+    /// Tasks started before the scene's task precedence allowed them (none, unless something
+    /// ignores the order).
+    #[serde(skip_serializing_if = "is_zero")]
+    pub precedence_violations: usize,
+}
+
+fn is_zero(n: &usize) -> bool {
+    *n == 0
 }
 
 #[derive(Clone, Debug)]
 pub struct StudyResult {
     pub participants: usize,
     pub seed: u64,
+    /// The scene declares task precedence: the report counts its violations.
+    pub precedence: bool,
     /// Sorted by participant, then order.
     pub rows: Vec<TrialRow>,
 }
@@ -121,6 +131,7 @@ pub fn run_study_with<E: From<TrialError> + Send>(
     Ok(StudyResult {
         participants: n,
         seed: config.seed,
+        precedence: !scene.precedence().is_empty(),
         rows,
     })
 }
@@ -182,6 +193,7 @@ fn run_participant<E>(
                 sim_time: out.sim_time,
                 population: info.population,
                 protective_stop_s: out.protective_stop_s,
+                precedence_violations: out.precedence_violations,
             })
         })
         .collect()
@@ -462,6 +474,27 @@ impl StudyResult {
             analysis.paper_robot_time_ratio_hindsight_to_control,
             analysis.incomplete_trials
         );
+        if self.precedence {
+            let per: Vec<String> = PolicyKind::ALL
+                .iter()
+                .map(|&k| {
+                    let n: usize = self
+                        .rows
+                        .iter()
+                        .filter(|r| r.algorithm == k)
+                        .map(|r| r.precedence_violations)
+                        .sum();
+                    format!("{} {n}", k.name())
+                })
+                .collect();
+            let all: usize = self.rows.iter().map(|r| r.precedence_violations).sum();
+            let _ = writeln!(
+                out,
+                "Precedence violations: {all} in {} trials ({}).",
+                self.rows.len(),
+                per.join(", ")
+            );
+        }
         out
     }
 

@@ -16,6 +16,7 @@ use hrc_arm::driver::{CommandReject, Driver};
 use hrc_core::Vec3;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::{self, PolicyKind};
+use hrc_core::precedence::{Agent, Task};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictError};
 use hrc_core::task::{Phase, StampTask, TaskEvent};
 use hrc_msgs::msg::{ArmAction, ArmCommand};
@@ -68,6 +69,9 @@ pub struct TrialOutcome {
     pub sim_time: f64,
     /// Simulated seconds the arm spent in a protective stop (speed and separation monitoring).
     pub protective_stop_s: f64,
+    /// Tasks started before task precedence allowed them: a person's bow, or the robot's stamp
+    /// (0 in every trial unless something ignores the scene's order).
+    pub precedence_violations: usize,
     pub events: Vec<Event>,
 }
 
@@ -155,6 +159,8 @@ fn run_trial_with<T: Tap>(
     let mut out = Output::default();
     let mut events = Vec::new();
     let mut protective_stop_s = 0.0;
+    let order = scene.precedence();
+    let mut precedence_violations = 0;
     let mut bus = Publish::new(tap, keys.clone(), scene, people.len())?;
     if T::ON {
         let algorithm = setup.algorithm.name().to_owned();
@@ -186,6 +192,18 @@ fn run_trial_with<T: Tap>(
         if T::ON && !out.ties.is_empty() {
             bus.goal_set(t, people.tied(), people.stamped());
         }
+        precedence_violations += out.violations.len();
+        if !order.is_empty() {
+            // A box the people may not work on yet has no mass in anyone's belief.
+            for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
+                for g in 0..n_boxes {
+                    let open = !people.tied()[g] && !people.blocked()[g];
+                    if pred.is_active(g) != open {
+                        belief.clone_from(pred.set_active(g, open)?);
+                    }
+                }
+            }
+        }
         for &human in &out.done {
             events.push(Event {
                 t,
@@ -215,7 +233,17 @@ fn run_trial_with<T: Tap>(
             hands: &tracked,
             open: &open,
         };
+        task.follow_precedence(&order, people.tied());
         let (v, ev) = task.step(t, tool, who, &restrictions, policy.as_mut());
+        if let Some(TaskEvent::StampStarted { goal }) = ev {
+            let stamp = Task {
+                agent: Agent::Robot,
+                goal,
+            };
+            if !order.available(stamp, people.tied(), people.stamped()) {
+                precedence_violations += 1;
+            }
+        }
         if let Some(ev) = ev {
             if T::ON {
                 use hrc_msgs::msg::TaskEvent as Msg;
@@ -302,6 +330,7 @@ fn run_trial_with<T: Tap>(
                 completed,
                 sim_time: t,
                 protective_stop_s,
+                precedence_violations,
                 events,
             });
         }

@@ -43,7 +43,7 @@ pub struct PolicyInput<'a> {
     pub people: People<'a>,
     /// Where the robot must be to achieve each robot goal (the stamp point on each box).
     pub targets: &'a [Vec3],
-    /// Robot goals already achieved.
+    /// Robot goals closed to the policy: achieved, or not yet allowed by task precedence.
     pub achieved: &'a [bool],
     pub restrictions: &'a RestrictionSet,
     /// Where the robot is out of the way.
