@@ -1,6 +1,7 @@
 //! `hrc ablation` and `hrc compare`: whole studies side by side, as markdown tables.
 
 use super::load_scene;
+use hrc_core::predict::PredictorModel;
 use hrc_sim::compare::{Variant, ablation, compare, markdown};
 use std::path::PathBuf;
 
@@ -31,6 +32,10 @@ pub struct CompareArgs {
     /// The scenes, one row each.
     #[arg(required = true)]
     scenes: Vec<PathBuf>,
+    /// One row per scene and predictor model (`paper`, `heading`), the scene's other settings
+    /// as they are; absent, each scene's own model.
+    #[arg(long, value_delimiter = ',')]
+    predictors: Vec<String>,
     #[command(flatten)]
     study: StudyArgs,
 }
@@ -41,16 +46,35 @@ pub fn run_ablation(args: AblationArgs) -> anyhow::Result<()> {
 }
 
 pub fn run_compare(args: CompareArgs) -> anyhow::Result<()> {
-    let variants = args
-        .scenes
+    let models = args
+        .predictors
         .iter()
-        .map(|path| {
-            Ok(Variant {
-                name: format!("`{}`", path.display()),
-                scene: load_scene(Some(path))?,
-            })
+        .map(|name| {
+            PredictorModel::ALL
+                .into_iter()
+                .find(|m| m.name() == name)
+                .ok_or_else(|| anyhow::anyhow!("--predictors: {name:?} is not paper or heading"))
         })
         .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut variants = vec![];
+    for path in &args.scenes {
+        let scene = load_scene(Some(path))?;
+        if models.is_empty() {
+            variants.push(Variant {
+                name: format!("`{}`", path.display()),
+                scene,
+            });
+            continue;
+        }
+        for &model in &models {
+            let mut scene = scene.clone();
+            scene.predictor.model = model;
+            variants.push(Variant {
+                name: format!("`{}`, {} predictor", path.display(), model.name()),
+                scene,
+            });
+        }
+    }
     print(&variants, &args.study, "scene")
 }
 

@@ -3,6 +3,7 @@
 mod analyze;
 mod belief;
 mod bench;
+mod calibrate;
 mod clock;
 mod compare;
 mod completion;
@@ -51,6 +52,10 @@ enum Command {
     Completion(completion::Args),
     /// Goal probabilities for a recorded hand track, as CSV on stdout.
     Predict(predict::Args),
+    /// Fit the predictor to labelled reaches; compare its models on reaches held out.
+    Calibrate(calibrate::Args),
+    /// Labelled tracks of a noisy-rational reacher with a known beta, to calibrate on.
+    Tracks(calibrate::TracksArgs),
     /// One simulated trial: its task events and metrics, optionally a per-tick trace.
     Trial(trial::Args),
     /// The current belief over a person's goals, from the bus.
@@ -91,6 +96,8 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Ablation(args)) => compare::run_ablation(args),
         Some(Command::Compare(args)) => compare::run_compare(args),
         Some(Command::Predict(args)) => predict::run(args),
+        Some(Command::Calibrate(args)) => calibrate::run(args),
+        Some(Command::Tracks(args)) => calibrate::run_tracks(args),
         Some(Command::Completion(args)) => completion::run(args),
         Some(Command::Trial(args)) => trial::run(args),
         Some(Command::Belief(args)) => belief::run(args),

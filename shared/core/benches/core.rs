@@ -8,7 +8,7 @@ use divan::{Bencher, black_box};
 use hrc_core::Vec3;
 use hrc_core::cost::{Attractor, Huber};
 use hrc_core::policy::{Hindsight, HindsightConfig, People, Policy, PolicyInput};
-use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictorConfig};
+use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictorConfig, PredictorModel};
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::rng::Rng;
 use hrc_core::vexp;
@@ -41,10 +41,24 @@ fn path() -> Vec<Vec3> {
         .collect()
 }
 
-/// One hand sample into one human's predictor.
+/// One hand sample into one human's predictor (the paper's model).
 #[divan::bench(args = [4, 64, 1024])]
 fn predictor_update(bencher: Bencher, n: usize) {
-    let mut pred = GoalPredictor::new(PredictorConfig::default(), goals(n)).unwrap();
+    predictor_update_with(bencher, n, PredictorModel::Paper);
+}
+
+/// The same with the heading model: one more O(goals) pass per sample, against the paper's above.
+#[divan::bench(args = [4, 64, 1024])]
+fn predictor_update_heading(bencher: Bencher, n: usize) {
+    predictor_update_with(bencher, n, PredictorModel::Heading);
+}
+
+fn predictor_update_with(bencher: Bencher, n: usize, model: PredictorModel) {
+    let config = PredictorConfig {
+        model,
+        ..PredictorConfig::default()
+    };
+    let mut pred = GoalPredictor::new(config, goals(n)).unwrap();
     let path = path();
     let mut k = 0usize;
     bencher.bench_local(|| {

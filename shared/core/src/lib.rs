@@ -6,6 +6,7 @@
 //! | module | what it holds | paper |
 //! |---|---|---|
 //! | [`predict`] | [`predict::GoalPredictor`]: MaxEnt IOC goal prediction, Laplace approximation, one per human | §III-A |
+//! | [`calibrate`] | fitting β (and the heading model's γ) to labelled reaches; held-out scores | beyond |
 //! | [`cost`] | the Huber-like per-goal value `V_g(x)` and its gradient (Javdani et al.) | §III-B |
 //! | [`policy`] | the [`policy::Policy`] trait and `hindsight` (QMDP), `predict_then_act`, `control` | §III-B, §IV-C |
 //! | [`precedence`] | task precedence: which agent's work on which goal must wait for which | future work |
@@ -17,6 +18,7 @@
 //! Positions are metres in the robot's base frame (x towards the human, y to the robot's left,
 //! z up); times are seconds.
 
+pub mod calibrate;
 pub mod completion;
 pub mod cost;
 pub mod metrics;

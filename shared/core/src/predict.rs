@@ -15,6 +15,20 @@
 //! for every goal and cancels; while it rests at a box the evidence for that box grows by `β·κ` nats
 //! per second. `dwell_cost = 0` gives the paper's predictor exactly.
 //!
+//! ## Beyond the paper: where the hand is heading (`model = "heading"`)
+//!
+//! The path-length cost weighs the whole segment: early in a reach, when little path is behind the
+//! hand, it barely separates neighbouring goals. The heading model adds the evidence of where the
+//! hand is going *now*: with `v` the hand's velocity (a first-order filter of the samples, time
+//! constant `heading_tau`) and `u_g` the unit vector from the hand to goal `g`,
+//!
+//! `log P(g | ξ) += γ · min(1, |v| / heading_speed) · (v̂ · u_g)`
+//!
+//! the log-density, up to a constant, of a von Mises–Fisher heading about the direction to the goal,
+//! trusted in proportion to speed (a hand at rest has no heading). It is one term per goal per
+//! sample, O(goals) like the rest; `heading_gain = 0` gives the paper's belief. `hrc calibrate`
+//! fits γ with β ([`crate::calibrate`]).
+//!
 //! ## Reach segments: what `p0` is
 //!
 //! A person ties box after box, so one trajectory from the start of the trial would soon say
@@ -40,10 +54,33 @@ use crate::vexp;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+/// Which evidence the predictor weighs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PredictorModel {
+    /// The paper's: path length (and the dwell cost, when `dwell_cost > 0`).
+    #[default]
+    Paper,
+    /// The paper's, plus the evidence of the hand's current heading.
+    Heading,
+}
+
+impl PredictorModel {
+    pub const ALL: [PredictorModel; 2] = [PredictorModel::Paper, PredictorModel::Heading];
+    pub fn name(self) -> &'static str {
+        match self {
+            PredictorModel::Paper => "paper",
+            PredictorModel::Heading => "heading",
+        }
+    }
+}
+
 /// Tunables of the predictor.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PredictorConfig {
+    /// Which evidence: the paper's path length, or that and the hand's heading.
+    pub model: PredictorModel,
     /// Rationality β, in 1/m: how sharply the belief follows efficiency. With goals 0.2 m apart,
     /// β = 25/m gives odds of e⁵ ≈ 150:1 once the hand is at a box.
     pub beta: f64,
@@ -60,6 +97,12 @@ pub struct PredictorConfig {
     pub at_goal_radius: f64,
     /// Sample gaps longer than this count only this long toward the dwell cost, seconds.
     pub max_gap: f64,
+    /// γ, heading model: nats of evidence for a goal dead ahead of a hand moving at `heading_speed`.
+    pub heading_gain: f64,
+    /// Heading model: from this speed up the heading counts in full; below it, in proportion, m/s.
+    pub heading_speed: f64,
+    /// Heading model: the time constant of the velocity filter, seconds (0: the last step alone).
+    pub heading_tau: f64,
 }
 
 impl Default for PredictorConfig {
@@ -72,6 +115,10 @@ impl Default for PredictorConfig {
             dwell_cost: 0.2,
             at_goal_radius: 0.06,
             max_gap: 0.2,
+            model: PredictorModel::Paper,
+            heading_gain: 2.0,
+            heading_speed: 0.25,
+            heading_tau: 0.05,
         }
     }
 }
@@ -150,6 +197,17 @@ impl Belief {
     }
 }
 
+/// The terms of one sample's log-posterior, per goal ([`GoalPredictor::evidence`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Evidence<'a> {
+    /// The log-prior of open goals, `-∞` for achieved ones.
+    pub log_prior: &'a [f64],
+    /// What β multiplies, m.
+    pub cost: &'a [f64],
+    /// What γ multiplies (heading model), in [-1, 1].
+    pub heading: &'a [f64],
+}
+
 /// Where the current reach segment started and how far the hand has gone since.
 #[derive(Clone, Copy, Debug)]
 struct Segment {
@@ -201,6 +259,10 @@ pub struct GoalPredictor {
     dist: Vec<f64>,
     /// Unnormalised log-posterior scratch.
     log_post: Vec<f64>,
+    /// Heading model: `min(1, |v| / heading_speed) · (v̂ · u_g)` for the last sample.
+    heading: Vec<f64>,
+    /// Heading model: the filtered hand velocity, m/s.
+    velocity: Vec3,
     /// Seconds since the previous sample (capped), still to add to `away` where the hand is away.
     dt: f64,
     belief: Belief,
@@ -244,10 +306,13 @@ impl GoalPredictor {
             config.dwell_cost,
             config.at_goal_radius,
             config.max_gap,
+            config.heading_gain,
+            config.heading_speed,
+            config.heading_tau,
         ];
         if !non_negative.iter().all(|v| v.is_finite() && *v >= 0.0) {
             return Err(PredictError::BadConfig(
-                "rest_dwell, dwell_cost, at_goal_radius and max_gap must be non-negative",
+                "rest_dwell, dwell_cost, at_goal_radius, max_gap and the heading's gain, speed and tau must be finite and non-negative",
             ));
         }
         if !(config.rest_dwell.is_finite() && config.rest_dwell >= 0.0) {
@@ -287,6 +352,8 @@ impl GoalPredictor {
             away: vec![0.0; n],
             dist: vec![0.0; n],
             log_post: vec![0.0; n],
+            heading: vec![0.0; n],
+            velocity: Vec3::zeros(),
             dt: 0.0,
             belief: Belief {
                 probs: vec![0.0; n],
@@ -341,7 +408,11 @@ impl GoalPredictor {
                 }
                 seg.path += (p - last.position).norm();
                 self.measure(p);
-                self.dt = (sample.t - last.t).min(self.config.max_gap);
+                let step = sample.t - last.t;
+                self.dt = step.min(self.config.max_gap);
+                if self.config.model == PredictorModel::Heading {
+                    self.track_heading(p, (p - last.position) / step, step);
+                }
                 if (p - rest.center).norm() <= self.config.rest_radius {
                     rest.sum += p;
                     rest.n += 1;
@@ -410,6 +481,60 @@ impl GoalPredictor {
         );
     }
 
+    /// Heading model: filter the velocity (a gap longer than `max_gap` restarts the filter) and
+    /// take each goal's heading term. Branch-free over the goals' arrays, like the rest.
+    fn track_heading(&mut self, p: Vec3, step_velocity: Vec3, step: f64) {
+        let tau = self.config.heading_tau;
+        let alpha = if step > self.config.max_gap || tau == 0.0 {
+            1.0
+        } else {
+            1.0 - (-step / tau).exp()
+        };
+        self.velocity += (step_velocity - self.velocity) * alpha;
+        let speed = self.velocity.norm();
+        let weight = match self.config.heading_speed {
+            s if s > 0.0 => (speed / s).min(1.0),
+            _ => 1.0,
+        };
+        // The unit heading, scaled by how much it counts; a hand at rest has none.
+        let u = if speed > 1e-9 {
+            self.velocity * (weight / speed)
+        } else {
+            Vec3::zeros()
+        };
+        let lanes = self
+            .heading
+            .iter_mut()
+            .zip(&self.dist)
+            .zip(self.gx.iter().zip(&self.gy).zip(&self.gz));
+        for ((h, &d), ((gx, gy), gz)) in lanes {
+            let along = (gx - p.x) * u.x + (gy - p.y) * u.y + (gz - p.z) * u.z;
+            *h = if d > 1e-9 { along / d } else { 0.0 };
+        }
+    }
+
+    /// The evidence behind the belief, per goal: `log_post = log_prior − β·cost + γ·heading`, with
+    /// `cost = path + |p − g| − |p0 − g| + κ·away` (what `hrc calibrate` fits β and γ on). `heading`
+    /// is all zeros unless the model is the heading model. Before the first sample the cost is 0.
+    pub fn evidence<'a>(&'a self, cost: &'a mut Vec<f64>) -> Evidence<'a> {
+        cost.clear();
+        match self.segment {
+            Some(seg) if self.last.is_some() => cost.extend(
+                self.dist
+                    .iter()
+                    .zip(&self.start_dist)
+                    .zip(&self.away)
+                    .map(|((d, s), a)| seg.path + d - s + self.config.dwell_cost * a),
+            ),
+            _ => cost.resize(self.goals.len(), 0.0),
+        }
+        Evidence {
+            log_prior: &self.log_prior_active,
+            cost,
+            heading: &self.heading,
+        }
+    }
+
     fn start_segment(&mut self, p0: Vec3, path: f64) {
         let (x, y, z) = (&self.gx, &self.gy, &self.gz);
         vexp::distances([p0.x, p0.y, p0.z], x, y, z, &mut self.start_dist);
@@ -443,6 +568,15 @@ impl GoalPredictor {
                 self.log_post.copy_from_slice(&self.log_prior_active);
                 vexp::max(&self.log_post)
             }
+        };
+        let max = if self.config.model == PredictorModel::Heading && self.last.is_some() {
+            let gain = self.config.heading_gain;
+            for (lp, h) in self.log_post.iter_mut().zip(&self.heading) {
+                *lp += gain * h;
+            }
+            vexp::max(&self.log_post)
+        } else {
+            max
         };
         // Normalise: exp(lp − max), then divide by the sum.
         if max == f64::NEG_INFINITY {
@@ -713,6 +847,52 @@ mod tests {
             t += 1.0 / 30.0;
         }
         assert_eq!(pr.segments_started(), 1);
+    }
+
+    #[test]
+    fn the_heading_model_with_no_gain_is_the_papers_to_the_bit() {
+        let goals = vec![v(0.6, -0.1, -0.3), v(0.6, 0.1, -0.3), v(0.6, 0.3, -0.3)];
+        let heading = PredictorConfig {
+            model: PredictorModel::Heading,
+            heading_gain: 0.0,
+            ..Default::default()
+        };
+        let mut a = GoalPredictor::new(PredictorConfig::default(), goals.clone()).unwrap();
+        let mut b = GoalPredictor::new(heading, goals).unwrap();
+        for k in 0..40 {
+            let s = f64::from(k) / 39.0;
+            let p = sample(f64::from(k) / 30.0, v(1.0 - 0.4 * s, 0.15 * s * s, -0.25));
+            assert_eq!(a.observe(p).unwrap().probs(), b.observe(p).unwrap().probs());
+        }
+    }
+
+    #[test]
+    fn the_heading_model_sees_a_turn_the_path_length_does_not_yet() {
+        let a = v(0.6, -0.1, -0.3);
+        let b = v(0.6, 0.1, -0.3);
+        let heading = PredictorConfig {
+            model: PredictorModel::Heading,
+            ..Default::default()
+        };
+        let mut paper = GoalPredictor::new(PredictorConfig::default(), vec![a, b]).unwrap();
+        let mut ours = GoalPredictor::new(heading, vec![a, b]).unwrap();
+        // Toward a for 10 samples, then turning toward b for 4.
+        let start = v(1.0, 0.0, -0.28);
+        let bend = start + (a - start) * 0.4;
+        let mut t = 0.0;
+        let mut last = (Belief::default(), Belief::default());
+        for k in 0..=14 {
+            let p = if k <= 10 {
+                start + (bend - start) * (f64::from(k) / 10.0)
+            } else {
+                bend + (b - bend) * (f64::from(k - 10) * 0.05)
+            };
+            t += 1.0 / 30.0;
+            last.0 = paper.observe(sample(t, p)).unwrap().clone();
+            last.1 = ours.observe(sample(t, p)).unwrap().clone();
+        }
+        assert_eq!(last.0.argmax().map(|g| g.0), Some(0), "{last:?}");
+        assert_eq!(last.1.argmax().map(|g| g.0), Some(1), "{last:?}");
     }
 
     #[test]

@@ -105,17 +105,17 @@ impl Default for Options {
 
 /// What the recording holds, decoded.
 #[derive(Default)]
-struct Decoded {
-    hands: Vec<(f64, HumanId, Vec3)>,
+pub(crate) struct Decoded {
+    pub(crate) hands: Vec<(f64, HumanId, Vec3)>,
     states: Vec<(f64, RobotState)>,
-    events: Vec<(f64, TaskEvent)>,
+    pub(crate) events: Vec<(f64, TaskEvent)>,
     /// With each its envelope's sequence number.
     truth: Vec<(u64, SimTruth)>,
     goals: Option<GoalSet>,
     invalid: BTreeMap<String, u64>,
 }
 
-fn decoded(rec: &Recording, keys: &Keys) -> Decoded {
+pub(crate) fn decoded(rec: &Recording, keys: &Keys) -> Decoded {
     let mut d = Decoded::default();
     let mut arm = None;
     for m in &rec.messages {

@@ -19,8 +19,10 @@
 //! | [`read`] | [`Recording`]: a file (complete or cut short) back to samples, metadata and scene |
 //! | [`tap`] | a simulated trial (the study) straight into a recording |
 //! | [`analyze`] | the paper's metrics of a recorded trial, with the study's metrics code |
+//! | [`labels`] | each person's hand track labelled with the goal they tie next, for `hrc calibrate` |
 
 pub mod analyze;
+pub mod labels;
 pub mod mirror;
 pub mod read;
 pub mod schema;

@@ -17,6 +17,7 @@
 //! precedence = [["human:*", "robot:*"], ["human:box1", "human:box2"]]   # tie before stamp; box1 first
 //!
 //! [predictor]                         # hrc_core::predict::PredictorConfig
+//! model = "paper"                     # or "heading": the hand's heading is evidence too
 //! beta = 25.0
 //!
 //! [robot.task]                        # hrc_core::task::TaskConfig
@@ -278,6 +279,9 @@ impl Scene {
                 self.robot.hindsight.contention_preference,
             ),
             ("predictor.dwell_cost", self.predictor.dwell_cost),
+            ("predictor.heading_gain", self.predictor.heading_gain),
+            ("predictor.heading_speed", self.predictor.heading_speed),
+            ("predictor.heading_tau", self.predictor.heading_tau),
             (
                 "sim.tracker.dropouts_per_min",
                 self.sim.tracker.dropouts_per_min,

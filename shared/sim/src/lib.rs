@@ -11,7 +11,8 @@
 //! | [`compare`] | studies side by side: the ablation of every rule beyond the paper, other people, other trackers |
 //! | [`stats`] | repeated-measures ANOVA, paired t-tests, the distributions they need |
 //! | [`plot`] | SVG figures in the spirit of the paper's Figs. 5-7 |
-//! | [`track`] | hand-track files (CSV `t,x,y,z`, JSON Lines) |
+//! | [`track`] | hand-track files (CSV `t,x,y,z`, JSON Lines), optionally labelled with a `goal` |
+//! | [`rational`] | a noisy-rational reacher with a known β: labelled tracks to check calibration on |
 //!
 //! The arm (kinematics, controller, driver) is [`hrc_arm`]'s and the scene [`hrc_scene`]'s: the
 //! simulator adds people to the cell the services run, nothing else.
@@ -21,6 +22,7 @@ pub mod completion;
 pub mod human;
 pub mod people;
 pub mod plot;
+pub mod rational;
 pub mod stats;
 pub mod study;
 pub mod tap;

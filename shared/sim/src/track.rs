@@ -6,6 +6,10 @@
 //!   ignored. Chosen by the extension `.jsonl` or `.ndjson`.
 //!
 //! Every bad row is an error that names its line; non-finite numbers are bad rows.
+//!
+//! A track may be **labelled**: a `goal` column (CSV) or field (JSON Lines) names, per row, the
+//! goal the hand is reaching for (empty or absent: none). [`load`] ignores it; [`load_labelled`],
+//! what `hrc calibrate` reads, returns it with each sample.
 
 use hrc_core::Vec3;
 use hrc_core::predict::HandSample;
@@ -44,20 +48,7 @@ pub struct TrackSample {
 
 /// Read a track file, choosing the format by extension.
 pub fn load(path: &Path) -> Result<Vec<TrackSample>, TrackError> {
-    let origin = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|source| TrackError::Read {
-        path: origin.clone(),
-        source,
-    })?;
-    let json = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("jsonl") || e.eq_ignore_ascii_case("ndjson"));
-    if json {
-        parse_jsonl(&text, &origin)
-    } else {
-        parse_csv(&text, &origin)
-    }
+    load_labelled(path).map(unlabelled)
 }
 
 fn skip(line: &str) -> bool {
@@ -91,7 +82,42 @@ fn sample(
     })
 }
 
+/// A sample and the goal its row names, if any.
+pub type Labelled = (TrackSample, Option<String>);
+
+/// Read a track file with its labels, choosing the format by extension.
+pub fn load_labelled(path: &Path) -> Result<Vec<Labelled>, TrackError> {
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| TrackError::Read {
+        path: origin.clone(),
+        source,
+    })?;
+    if is_jsonl(path) {
+        parse_jsonl_labelled(&text, &origin)
+    } else {
+        parse_csv_labelled(&text, &origin)
+    }
+}
+
+fn is_jsonl(path: &Path) -> bool {
+    path.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("jsonl") || e.eq_ignore_ascii_case("ndjson"))
+}
+
+fn unlabelled(rows: Vec<Labelled>) -> Vec<TrackSample> {
+    rows.into_iter().map(|(s, _)| s).collect()
+}
+
 pub fn parse_csv(text: &str, origin: &str) -> Result<Vec<TrackSample>, TrackError> {
+    parse_csv_labelled(text, origin).map(unlabelled)
+}
+
+pub fn parse_jsonl(text: &str, origin: &str) -> Result<Vec<TrackSample>, TrackError> {
+    parse_jsonl_labelled(text, origin).map(unlabelled)
+}
+
+pub fn parse_csv_labelled(text: &str, origin: &str) -> Result<Vec<Labelled>, TrackError> {
     let mut lines = text.lines().enumerate().filter(|(_, l)| !skip(l));
     let Some((_, header)) = lines.next() else {
         return Err(TrackError::Empty {
@@ -114,6 +140,7 @@ pub fn parse_csv(text: &str, origin: &str) -> Result<Vec<TrackSample>, TrackErro
         });
     }
     let cols = cols.map(|c| c.unwrap_or(0));
+    let goal = col("goal");
     let mut out = Vec::new();
     for (i, line) in lines {
         let fields: Vec<&str> = line.split(',').map(str::trim).collect();
@@ -135,7 +162,11 @@ pub fn parse_csv(text: &str, origin: &str) -> Result<Vec<TrackSample>, TrackErro
                 message: format!("{:?} is not a number (column {:?})", field, names[c]),
             })?;
         }
-        out.push(sample(origin, i + 1, v[0], v[1], v[2], v[3])?);
+        let label = goal
+            .and_then(|c| fields.get(c))
+            .filter(|g| !g.is_empty())
+            .map(|g| (*g).to_owned());
+        out.push((sample(origin, i + 1, v[0], v[1], v[2], v[3])?, label));
     }
     if out.is_empty() {
         return Err(TrackError::Empty {
@@ -151,9 +182,11 @@ struct JsonSample {
     x: f64,
     y: f64,
     z: f64,
+    #[serde(default)]
+    goal: Option<String>,
 }
 
-pub fn parse_jsonl(text: &str, origin: &str) -> Result<Vec<TrackSample>, TrackError> {
+pub fn parse_jsonl_labelled(text: &str, origin: &str) -> Result<Vec<Labelled>, TrackError> {
     let mut out = Vec::new();
     for (i, line) in text.lines().enumerate().filter(|(_, l)| !skip(l)) {
         let s: JsonSample = serde_json::from_str(line).map_err(|e| TrackError::Row {
@@ -161,7 +194,8 @@ pub fn parse_jsonl(text: &str, origin: &str) -> Result<Vec<TrackSample>, TrackEr
             line: i + 1,
             message: e.to_string(),
         })?;
-        out.push(sample(origin, i + 1, s.t, s.x, s.y, s.z)?);
+        let label = s.goal.filter(|g| !g.is_empty());
+        out.push((sample(origin, i + 1, s.t, s.x, s.y, s.z)?, label));
     }
     if out.is_empty() {
         return Err(TrackError::Empty {
@@ -204,6 +238,21 @@ mod tests {
             parse_csv("t,x,y,z\n", "a.csv"),
             Err(TrackError::Empty { .. })
         ));
+    }
+
+    #[test]
+    fn labels_come_with_their_rows_and_plain_loading_ignores_them() {
+        let text = "t,x,y,z,goal\n0,1,0,0,box2\n0.1,0.9,0,0,\n0.2,0.8,0,0,box3\n";
+        let rows = parse_csv_labelled(text, "a.csv").unwrap();
+        let labels: Vec<_> = rows.iter().map(|(s, l)| (s.line, l.as_deref())).collect();
+        assert_eq!(labels, [(2, Some("box2")), (3, None), (4, Some("box3"))]);
+        assert_eq!(parse_csv(text, "a.csv").unwrap().len(), 3);
+        let rows = parse_jsonl_labelled(
+            "{\"t\": 0, \"x\": 1, \"y\": 0, \"z\": 0, \"goal\": \"box1\"}\n",
+            "a.jsonl",
+        )
+        .unwrap();
+        assert_eq!(rows[0].1.as_deref(), Some("box1"));
     }
 
     #[test]

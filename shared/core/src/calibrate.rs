@@ -1,0 +1,682 @@
+//! Fitting the predictor to labelled reaches, and scoring it on reaches it was not fitted on
+//! (`hrc calibrate`).
+//!
+//! A **labelled sample** is a hand sample with the goal the hand is reaching for. The predictor runs
+//! over a whole track as it would live (segments, achieved goals and all), and at every labelled
+//! sample its [`Evidence`] is kept: the log-prior, the cost that β multiplies and the heading that γ
+//! multiplies. Neither depends on β or γ, so one pass over the tracks serves every value tried.
+//!
+//! A **reach** is a run of consecutive samples with the same label, from its first sample to its
+//! arrival: the first sample within `max(at_goal_radius, closest + ARRIVAL_SLACK)` of the goal,
+//! where `closest` is the nearest the run came. What follows (tying, resting) is not part of the
+//! reach: a belief on a goal the hand is resting at says nothing about prediction. A sample's
+//! *fraction* is its time into the reach over the reach's duration.
+//!
+//! **Fitting** maximises the log-likelihood of the labels, `Σ log P(label | ξ)`, over the reaches'
+//! samples: the model is a conditional logit, linear in (β, γ), so the log-likelihood is concave and
+//! Newton's method with a backtracking line search finds its maximum (β, γ ≥ 0). **Scoring** gives,
+//! per sample, the mean log-likelihood and the Brier score, and per reach the argmax accuracy at
+//! 25 %, 50 % and 75 % of it. [`cross_validate`] fits on K − 1 folds of reaches and scores the
+//! held-out fold, K times.
+
+use crate::Vec3;
+use crate::predict::{
+    Evidence, GoalPredictor, HandSample, PredictError, PredictorConfig, PredictorModel,
+};
+use crate::rng::Rng;
+use thiserror::Error;
+
+/// Arrival is within this of the closest the hand came to its goal, m (trackers are noisy, and the
+/// closest sample may come late in a rest).
+pub const ARRIVAL_SLACK: f64 = 0.01;
+
+/// A reach needs this many samples from its start to its arrival to be scored at 25, 50 and 75 %.
+pub const MIN_REACH_SAMPLES: usize = 4;
+
+/// The fractions of a reach the accuracy is taken at.
+pub const FRACTIONS: [f64; 3] = [0.25, 0.5, 0.75];
+
+/// One hand sample of a labelled track.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LabelledSample {
+    /// Where it came from (a file's line, a recording's sample number): what errors name.
+    pub at: usize,
+    pub sample: HandSample,
+    /// The goal the hand is reaching for, if the track says.
+    pub label: Option<usize>,
+}
+
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ReachError {
+    #[error("{at}: the sample is rejected: {source}")]
+    Sample { at: usize, source: PredictError },
+    #[error(
+        "{at}: the reach for goal {goal} has {samples} samples up to its arrival; at least {MIN_REACH_SAMPLES} are needed to score it"
+    )]
+    TooShort {
+        at: usize,
+        goal: usize,
+        samples: usize,
+    },
+    #[error("{at}: the label names goal {goal}, which was already achieved")]
+    Achieved { at: usize, goal: usize },
+    #[error("the track has no labelled sample")]
+    NoLabels,
+}
+
+/// One scored sample of a reach: its fraction and the predictor's evidence, flattened
+/// (`log_prior`, `cost`, `heading`, one entry per goal each).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReachSample {
+    pub fraction: f64,
+    terms: Vec<f64>,
+}
+
+impl ReachSample {
+    fn new(fraction: f64, e: Evidence) -> Self {
+        let mut terms = Vec::with_capacity(3 * e.cost.len());
+        terms.extend_from_slice(e.log_prior);
+        terms.extend_from_slice(e.cost);
+        terms.extend_from_slice(e.heading);
+        Self { fraction, terms }
+    }
+    fn goals(&self) -> usize {
+        self.terms.len() / 3
+    }
+    fn log_prior(&self) -> &[f64] {
+        &self.terms[..self.goals()]
+    }
+    fn cost(&self) -> &[f64] {
+        let n = self.goals();
+        &self.terms[n..2 * n]
+    }
+    fn heading(&self) -> &[f64] {
+        let n = self.goals();
+        &self.terms[2 * n..]
+    }
+}
+
+/// One reach: its goal, where it started in its track, and its samples up to arrival.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Reach {
+    pub goal: usize,
+    pub at: usize,
+    pub samples: Vec<ReachSample>,
+}
+
+/// Run the predictor (`config`, with its model switched to the heading model so the heading terms
+/// are taken, and γ = 0 so they do not move the belief) over one track, closing goals at the
+/// `closes` times (cell time, ascending; a goal closes for the samples after its time), and cut
+/// it into reaches.
+pub fn reaches(
+    config: &PredictorConfig,
+    goals: &[Vec3],
+    track: &[LabelledSample],
+    closes: &[(f64, usize)],
+) -> Result<Vec<Reach>, ReachError> {
+    if track.iter().all(|s| s.label.is_none()) {
+        return Err(ReachError::NoLabels);
+    }
+    let config = PredictorConfig {
+        model: PredictorModel::Heading,
+        heading_gain: 0.0,
+        ..config.clone()
+    };
+    let mut predictor = GoalPredictor::new(config, goals.to_vec())
+        .map_err(|source| ReachError::Sample { at: 0, source })?;
+    let mut closes = closes.iter().peekable();
+    let mut out = Vec::new();
+    let mut run: Option<Run> = None;
+    let mut cost = Vec::with_capacity(goals.len());
+    for s in track {
+        while let Some(&&(t, goal)) = closes.peek()
+            && t < s.sample.t
+        {
+            let _ = predictor.remove_goal(goal);
+            closes.next();
+        }
+        predictor
+            .observe(s.sample)
+            .map_err(|source| ReachError::Sample { at: s.at, source })?;
+        if run.as_ref().map(|r| Some(r.goal)) != Some(s.label) {
+            if let Some(r) = run.take() {
+                out.push(r.finish(predictor.config().at_goal_radius)?);
+            }
+            run = s.label.map(|goal| Run {
+                goal,
+                at: s.at,
+                samples: vec![],
+            });
+        }
+        if let Some(r) = &mut run {
+            if !predictor.is_active(r.goal) {
+                return Err(ReachError::Achieved {
+                    at: s.at,
+                    goal: r.goal,
+                });
+            }
+            let e = predictor.evidence(&mut cost);
+            let d = (s.sample.position - goals[r.goal]).norm();
+            r.samples.push((s.sample.t, d, ReachSample::new(0.0, e)));
+        }
+    }
+    if let Some(r) = run {
+        out.push(r.finish(predictor.config().at_goal_radius)?);
+    }
+    Ok(out)
+}
+
+/// A run of samples with one label, before its arrival is known.
+struct Run {
+    goal: usize,
+    at: usize,
+    /// Time, distance to the goal, evidence.
+    samples: Vec<(f64, f64, ReachSample)>,
+}
+
+impl Run {
+    fn finish(self, radius: f64) -> Result<Reach, ReachError> {
+        let closest = self
+            .samples
+            .iter()
+            .map(|s| s.1)
+            .fold(f64::INFINITY, f64::min);
+        let near = radius.max(closest + ARRIVAL_SLACK);
+        let arrival = self
+            .samples
+            .iter()
+            .position(|s| s.1 <= near)
+            .unwrap_or(self.samples.len().saturating_sub(1));
+        let n = arrival + 1;
+        if n < MIN_REACH_SAMPLES {
+            return Err(ReachError::TooShort {
+                at: self.at,
+                goal: self.goal,
+                samples: n,
+            });
+        }
+        let t0 = self.samples[0].0;
+        let span = (self.samples[arrival].0 - t0).max(f64::MIN_POSITIVE);
+        let samples = self
+            .samples
+            .into_iter()
+            .take(n)
+            .map(|(t, _, mut s)| {
+                s.fraction = (t - t0) / span;
+                s
+            })
+            .collect();
+        Ok(Reach {
+            goal: self.goal,
+            at: self.at,
+            samples,
+        })
+    }
+}
+
+/// The parameters fitted: β, and γ for the heading model.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Params {
+    pub beta: f64,
+    pub gain: f64,
+}
+
+impl Params {
+    pub fn of(config: &PredictorConfig) -> Self {
+        Self {
+            beta: config.beta,
+            gain: config.heading_gain,
+        }
+    }
+}
+
+/// The largest values fitting may return: data a goal is never wrong about would otherwise drive
+/// β to infinity.
+pub const MAX_BETA: f64 = 1.0e4;
+pub const MAX_GAIN: f64 = 1.0e3;
+
+/// The belief of one sample under `model` and `params`, into `probs`; its log-probability of `goal`.
+fn belief(
+    model: PredictorModel,
+    p: Params,
+    s: &ReachSample,
+    goal: usize,
+    probs: &mut [f64],
+) -> f64 {
+    let gain = if model == PredictorModel::Heading {
+        p.gain
+    } else {
+        0.0
+    };
+    let lanes = probs
+        .iter_mut()
+        .zip(s.log_prior())
+        .zip(s.cost().iter().zip(s.heading()));
+    let mut max = f64::NEG_INFINITY;
+    for ((z, lp), (c, h)) in lanes {
+        *z = lp - p.beta * c + gain * h;
+        max = max.max(*z);
+    }
+    let sum: f64 = probs.iter().map(|z| (z - max).exp()).sum();
+    let log_sum = max + sum.ln();
+    let log_goal = probs[goal] - log_sum;
+    probs.iter_mut().for_each(|z| *z = (*z - log_sum).exp());
+    log_goal
+}
+
+/// Held-out (or in-sample) figures of a model with given parameters.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Scores {
+    pub reaches: usize,
+    pub samples: usize,
+    /// Mean log-likelihood of the label per sample, nats.
+    pub log_lik: f64,
+    /// Argmax accuracy at [`FRACTIONS`] of each reach.
+    pub accuracy: [f64; 3],
+    /// Mean Brier score per sample (0 is perfect, 2 the worst).
+    pub brier: f64,
+}
+
+/// Sums for [`Scores`], so folds add up.
+#[derive(Clone, Copy, Debug, Default)]
+struct Totals {
+    reaches: usize,
+    samples: usize,
+    log_lik: f64,
+    correct: [usize; 3],
+    brier: f64,
+}
+
+impl Totals {
+    fn add(&mut self, o: Totals) {
+        self.reaches += o.reaches;
+        self.samples += o.samples;
+        self.log_lik += o.log_lik;
+        for (c, oc) in self.correct.iter_mut().zip(o.correct) {
+            *c += oc;
+        }
+        self.brier += o.brier;
+    }
+    fn scores(&self) -> Scores {
+        let n = self.samples.max(1) as f64;
+        let r = self.reaches.max(1) as f64;
+        Scores {
+            reaches: self.reaches,
+            samples: self.samples,
+            log_lik: self.log_lik / n,
+            accuracy: self.correct.map(|c| c as f64 / r),
+            brier: self.brier / n,
+        }
+    }
+}
+
+fn totals(model: PredictorModel, p: Params, reaches: &[&Reach]) -> Totals {
+    let mut t = Totals::default();
+    let mut probs = vec![];
+    for r in reaches {
+        t.reaches += 1;
+        let mut next = 0;
+        for s in &r.samples {
+            probs.resize(s.goals(), 0.0);
+            t.log_lik += belief(model, p, s, r.goal, &mut probs);
+            t.samples += 1;
+            t.brier += probs
+                .iter()
+                .enumerate()
+                .map(|(g, q)| (q - f64::from(u8::from(g == r.goal))).powi(2))
+                .sum::<f64>();
+            while next < FRACTIONS.len() && s.fraction >= FRACTIONS[next] {
+                if argmax(&probs) == Some(r.goal) {
+                    t.correct[next] += 1;
+                }
+                next += 1;
+            }
+        }
+    }
+    t
+}
+
+/// The first goal of highest probability, as [`crate::predict::Belief::argmax`] picks it.
+fn argmax(probs: &[f64]) -> Option<usize> {
+    probs
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| **p > 0.0)
+        .fold(None, |best: Option<(usize, f64)>, (i, &p)| match best {
+            Some((_, bp)) if bp >= p => best,
+            _ => Some((i, p)),
+        })
+        .map(|(i, _)| i)
+}
+
+/// Score `model` with `params` on `reaches`.
+pub fn score(model: PredictorModel, params: Params, reaches: &[Reach]) -> Scores {
+    totals(model, params, &reaches.iter().collect::<Vec<_>>()).scores()
+}
+
+/// What a fit found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    pub params: Params,
+    /// Mean log-likelihood per sample at the fitted parameters (in-sample).
+    pub log_lik: f64,
+    pub iterations: usize,
+    /// A parameter stopped at its bound ([`MAX_BETA`], [`MAX_GAIN`]): the data never contradicts it.
+    pub at_bound: bool,
+}
+
+/// Log-likelihood, gradient and Hessian in θ = (β, γ) (γ only for the heading model).
+fn newton_terms(
+    model: PredictorModel,
+    p: Params,
+    reaches: &[&Reach],
+) -> (f64, [f64; 2], [[f64; 2]; 2]) {
+    let heading = model == PredictorModel::Heading;
+    let (mut ll, mut g, mut h) = (0.0, [0.0; 2], [[0.0; 2]; 2]);
+    let mut probs = vec![];
+    for r in reaches {
+        for s in &r.samples {
+            probs.resize(s.goals(), 0.0);
+            ll += belief(model, p, s, r.goal, &mut probs);
+            // Features x = (−cost, heading); their mean and second moments under the belief.
+            let (mut m, mut xx) = ([0.0; 2], [[0.0; 2]; 2]);
+            for ((q, c), hd) in probs.iter().zip(s.cost()).zip(s.heading()) {
+                if *q == 0.0 {
+                    continue;
+                }
+                let x = [-c, if heading { *hd } else { 0.0 }];
+                for i in 0..2 {
+                    m[i] += q * x[i];
+                    for j in 0..2 {
+                        xx[i][j] += q * x[i] * x[j];
+                    }
+                }
+            }
+            let y = [
+                -s.cost()[r.goal],
+                if heading { s.heading()[r.goal] } else { 0.0 },
+            ];
+            for i in 0..2 {
+                g[i] += y[i] - m[i];
+                for j in 0..2 {
+                    h[i][j] -= xx[i][j] - m[i] * m[j];
+                }
+            }
+        }
+    }
+    (ll, g, h)
+}
+
+fn log_lik(model: PredictorModel, p: Params, reaches: &[&Reach]) -> f64 {
+    let mut probs = vec![];
+    let mut ll = 0.0;
+    for r in reaches {
+        for s in &r.samples {
+            probs.resize(s.goals(), 0.0);
+            ll += belief(model, p, s, r.goal, &mut probs);
+        }
+    }
+    ll
+}
+
+fn clamp(p: Params) -> Params {
+    Params {
+        beta: p.beta.clamp(0.0, MAX_BETA),
+        gain: p.gain.clamp(0.0, MAX_GAIN),
+    }
+}
+
+/// Maximum-likelihood β (and γ for the heading model) on `reaches`, from `start`.
+pub fn fit(model: PredictorModel, start: Params, reaches: &[Reach]) -> Fit {
+    fit_refs(model, start, &reaches.iter().collect::<Vec<_>>())
+}
+
+fn fit_refs(model: PredictorModel, start: Params, reaches: &[&Reach]) -> Fit {
+    let heading = model == PredictorModel::Heading;
+    let samples: usize = reaches.iter().map(|r| r.samples.len()).sum();
+    let mut p = clamp(Params {
+        gain: if heading { start.gain } else { 0.0 },
+        ..start
+    });
+    let mut iterations = 0;
+    for _ in 0..100 {
+        iterations += 1;
+        let (ll, g, h) = newton_terms(model, p, reaches);
+        // The Newton step solves H·Δ = −g; where the Hessian says nothing (a feature that never
+        // varies), a small step along the gradient instead.
+        let step = if heading {
+            let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
+            if det > 1e-12 * (h[0][0] * h[1][1]).abs().max(1e-300) && h[0][0] < 0.0 {
+                [
+                    -(h[1][1] * g[0] - h[0][1] * g[1]) / det,
+                    -(-h[1][0] * g[0] + h[0][0] * g[1]) / det,
+                ]
+            } else {
+                [g[0] * 1e-3, g[1] * 1e-3]
+            }
+        } else if h[0][0] < 0.0 {
+            [-g[0] / h[0][0], 0.0]
+        } else {
+            [g[0] * 1e-3, 0.0]
+        };
+        let mut scale = 1.0;
+        let (next, gained) = loop {
+            let q = clamp(Params {
+                beta: p.beta + scale * step[0],
+                gain: p.gain + scale * step[1],
+            });
+            let lq = log_lik(model, q, reaches);
+            if lq >= ll - 1e-12 * ll.abs() || scale < 1e-6 {
+                break (q, lq - ll);
+            }
+            scale *= 0.5;
+        };
+        let moved = (next.beta - p.beta).abs() + (next.gain - p.gain).abs();
+        p = next;
+        // Converged: the parameters stopped moving, or the likelihood stopped rising.
+        if moved <= 1e-7 * (1.0 + p.beta + p.gain) || gained.abs() <= 1e-10 * ll.abs().max(1.0) {
+            break;
+        }
+    }
+    Fit {
+        params: p,
+        log_lik: log_lik(model, p, reaches) / samples.max(1) as f64,
+        iterations,
+        at_bound: p.beta >= MAX_BETA || p.gain >= MAX_GAIN,
+    }
+}
+
+/// What K-fold cross-validation found: the held-out scores over all folds, and each fold's fit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CrossValidation {
+    pub held_out: Scores,
+    pub fits: Vec<Fit>,
+}
+
+/// Fit on K − 1 folds of `reaches` and score the one left out, K times. Reaches go to folds in an
+/// order shuffled by `seed`. `fit_params = false` scores `start` as it is on every fold (the
+/// scene's own values, for comparison).
+pub fn cross_validate(
+    model: PredictorModel,
+    start: Params,
+    reaches: &[Reach],
+    folds: usize,
+    seed: u64,
+    fit_params: bool,
+) -> CrossValidation {
+    let folds = folds.clamp(1, reaches.len().max(1));
+    let mut order: Vec<usize> = (0..reaches.len()).collect();
+    let mut rng = Rng::new(seed);
+    for i in (1..order.len()).rev() {
+        order.swap(i, rng.below(i + 1));
+    }
+    let mut fold_of = vec![0; reaches.len()];
+    for (k, &i) in order.iter().enumerate() {
+        fold_of[i] = k % folds;
+    }
+    let mut held_out = Totals::default();
+    let mut fits = vec![];
+    for f in 0..folds {
+        let split = |held: bool| -> Vec<&Reach> {
+            reaches
+                .iter()
+                .zip(&fold_of)
+                .filter(|&(_, &k)| (k == f) == held)
+                .map(|(r, _)| r)
+                .collect()
+        };
+        let (train, test) = (split(false), split(true));
+        // One fold: score in sample (there is nothing else to fit on).
+        let train = if train.is_empty() {
+            test.clone()
+        } else {
+            train
+        };
+        let fit = if fit_params {
+            fit_refs(model, start, &train)
+        } else {
+            Fit {
+                params: start,
+                log_lik: log_lik(model, start, &train)
+                    / train.iter().map(|r| r.samples.len()).sum::<usize>().max(1) as f64,
+                iterations: 0,
+                at_bound: false,
+            }
+        };
+        held_out.add(totals(model, fit.params, &test));
+        fits.push(fit);
+    }
+    CrossValidation {
+        held_out: held_out.scores(),
+        fits,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn v(x: f64, y: f64, z: f64) -> Vec3 {
+        Vec3::new(x, y, z)
+    }
+
+    fn goals() -> Vec<Vec3> {
+        vec![v(0.6, -0.2, 0.0), v(0.6, 0.0, 0.0), v(0.6, 0.2, 0.0)]
+    }
+
+    /// A straight reach from (1, 0, 0) to goal `g`, bowed sideways by `bow`, then a rest there.
+    fn reach(g: usize, bow: f64, t0: f64, at0: usize) -> Vec<LabelledSample> {
+        let start = v(1.0, 0.0, 0.0);
+        let end = goals()[g];
+        (0..=40)
+            .map(|k| {
+                let s = f64::from(k) / 30.0;
+                let tau = s.min(1.0);
+                let p = start
+                    + (end - start) * tau
+                    + v(0.0, bow * (std::f64::consts::PI * tau).sin(), 0.0);
+                LabelledSample {
+                    at: at0 + k as usize,
+                    sample: HandSample {
+                        t: t0 + f64::from(k) * 0.03,
+                        position: p,
+                    },
+                    label: Some(g),
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_reach_ends_at_its_arrival_and_fractions_run_to_one() {
+        let cfg = PredictorConfig::default();
+        let track = reach(2, 0.0, 0.0, 1);
+        let rs = reaches(&cfg, &goals(), &track, &[]).unwrap();
+        assert_eq!(rs.len(), 1);
+        let r = &rs[0];
+        assert_eq!((r.goal, r.at), (2, 1));
+        // Arrival: the first sample within 6 cm of the goal, before the rest.
+        assert!(
+            r.samples.len() < 31 && r.samples.len() > 20,
+            "{}",
+            r.samples.len()
+        );
+        assert_eq!(r.samples[0].fraction, 0.0);
+        assert_eq!(r.samples.last().unwrap().fraction, 1.0);
+        let s = score(PredictorModel::Paper, Params::of(&cfg), &rs);
+        assert_eq!(s.accuracy[2], 1.0);
+    }
+
+    #[test]
+    fn bad_tracks_are_errors_that_say_where() {
+        let cfg = PredictorConfig::default();
+        let mut track = reach(1, 0.0, 0.0, 10);
+        track.iter_mut().for_each(|s| s.label = None);
+        assert_eq!(
+            reaches(&cfg, &goals(), &track, &[]),
+            Err(ReachError::NoLabels)
+        );
+        let mut track = reach(1, 0.0, 0.0, 10);
+        for s in &mut track[2..] {
+            s.label = Some(0);
+        }
+        // Goal 1's run has two samples: too short.
+        let err = reaches(&cfg, &goals(), &track, &[]).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                ReachError::TooShort {
+                    at: 10,
+                    goal: 1,
+                    samples: 2
+                }
+            ),
+            "{err}"
+        );
+        let err = reaches(&cfg, &goals(), &reach(1, 0.0, 0.0, 10), &[(-1.0, 1)]).unwrap_err();
+        assert!(
+            matches!(err, ReachError::Achieved { at: 10, goal: 1 }),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn fitting_finds_the_maximum_and_the_heading_model_nests_the_papers() {
+        let cfg = PredictorConfig::default();
+        let mut reaches_all = vec![];
+        for (k, g) in [0, 1, 2, 1, 0, 2, 2, 0, 1].into_iter().enumerate() {
+            // Reaches bowed to alternate sides: the path early on points away from the goal.
+            let bow = if k % 2 == 0 { 0.12 } else { -0.12 };
+            let track = reach(g, bow, 0.0, 1);
+            reaches_all.extend(reaches(&cfg, &goals(), &track, &[]).unwrap());
+        }
+        let paper = fit(PredictorModel::Paper, Params::of(&cfg), &reaches_all);
+        // The maximum: nudging β either way loses likelihood.
+        for d in [-0.5, 0.5] {
+            let q = Params {
+                beta: paper.params.beta + d,
+                ..paper.params
+            };
+            let s = score(PredictorModel::Paper, q, &reaches_all);
+            assert!(
+                s.log_lik <= paper.log_lik + 1e-12,
+                "{d}: {} > {}",
+                s.log_lik,
+                paper.log_lik
+            );
+        }
+        let heading = fit(PredictorModel::Heading, Params::of(&cfg), &reaches_all);
+        assert!(heading.log_lik > paper.log_lik, "{heading:?} vs {paper:?}");
+        assert!(heading.params.gain > 0.0);
+        let cv = cross_validate(
+            PredictorModel::Heading,
+            Params::of(&cfg),
+            &reaches_all,
+            3,
+            7,
+            true,
+        );
+        assert_eq!(cv.fits.len(), 3);
+        assert_eq!(cv.held_out.reaches, reaches_all.len());
+    }
+}
