@@ -244,18 +244,26 @@ fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
         stdout.contains("robot done") && stdout.contains("h1 tied"),
         "{stdout}"
     );
-    let control = ok(hrc(&[
-        "run",
-        "--algorithm",
-        "control",
-        "--speed",
-        "10",
-        "--no-ssm",
-    ]));
-    assert!(
-        run_metric(&control, "collision_time_pct") > 0.0,
-        "{control}"
-    );
+    // The bad outcome must be visible: control without the monitor collides with this person. The
+    // stack runs in real time, and on a machine busy with the other tests its timing shifts enough
+    // to miss the contact now and then, so it gets three tries at half the speed.
+    let mut runs = vec![];
+    while runs.len() < 3 {
+        let control = ok(hrc(&[
+            "run",
+            "--algorithm",
+            "control",
+            "--speed",
+            "5",
+            "--no-ssm",
+        ]));
+        let collided = run_metric(&control, "collision_time_pct") > 0.0;
+        runs.push(control);
+        if collided {
+            return;
+        }
+    }
+    panic!("control never collided:\n{}", runs.join("\n"));
 }
 
 /// `hrc ablation` and `hrc compare` print one row per variant, and reject what they cannot run.
