@@ -247,7 +247,23 @@ impl Stack {
         let json: serde_json::Value = serde_json::from_slice(&analyzed.stdout)
             .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&analyzed.stderr)));
         assert_eq!(json["completed"], true, "{json}");
-        assert_eq!(json["scored_from"], "ground_truth", "{json}");
+        // The truth is a stream (dropped rather than late under congestion): a step or two lost
+        // on a busy machine makes `hrc analyze` score from the tracked hands, and say so. More
+        // than one in a thousand lost is the recorder failing at its job.
+        if json["scored_from"] != "ground_truth" {
+            let note = json["notes"][0].as_str().unwrap_or_default();
+            let lost: Vec<u64> = note
+                .split_whitespace()
+                .filter_map(|w| w.parse().ok())
+                .collect();
+            assert!(
+                json["scored_from"] == "tracked"
+                    && note.starts_with("the ground truth lost")
+                    && matches!(lost[..], [n, of] if n * 1000 <= of),
+                "{json}"
+            );
+            eprintln!("{name}: {note}");
+        }
         eprintln!(
             "{name}: the recorder container wrote {} samples; the trial scores robot time {:.1} s",
             rec.messages.len(),
