@@ -80,12 +80,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         Ok(all)
     };
+    // One pass over the tracks per filter: the scene's own filter is one of them, or one more.
+    let own_tau = scene.predictor.heading_tau;
+    let extra = (!HEADING_TAUS.contains(&own_tau)).then_some(own_tau);
     let by_tau: Vec<(f64, Vec<Reach>)> = HEADING_TAUS
-        .iter()
-        .chain([&scene.predictor.heading_tau])
-        .map(|&tau| Ok((tau, reaches_with(tau)?)))
+        .into_iter()
+        .chain(extra)
+        .map(|tau| Ok((tau, reaches_with(tau)?)))
         .collect::<anyhow::Result<_>>()?;
-    let own = &by_tau.last().expect("the scene's own filter").1;
+    let own = &by_tau
+        .iter()
+        .find(|(t, _)| *t == own_tau)
+        .expect("the scene's own filter")
+        .1;
     anyhow::ensure!(
         own.len() >= args.folds,
         "{}: {} reaches, fewer than the {} folds",
