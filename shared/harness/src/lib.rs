@@ -358,10 +358,22 @@ impl Drop for RunBus {
 
 /// For tests that check our output with libraries we did not write: a Python virtual environment
 /// in `dir` with `packages` (pinned PyPI requirements) installed, made once; its interpreter.
+///
+/// Tests run in parallel threads and test binaries in parallel processes, and more than one may
+/// want the same venv first: an exclusive lock on `dir.lock` makes one of them build it while the
+/// others wait, then find it ready.
 pub fn python_venv(dir: &Path, packages: &[&str]) -> anyhow::Result<PathBuf> {
     let py = dir.join("bin/python");
     let ready = dir.join(".ready");
     let want = packages.join("\n");
+    if let Some(parent) = dir.parent() {
+        std::fs::create_dir_all(parent)?;
+    }
+    let lock_path = dir.with_extension("lock");
+    let lock = std::fs::File::create(&lock_path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", lock_path.display()))?;
+    lock.lock()
+        .map_err(|e| anyhow::anyhow!("locking {}: {e}", lock_path.display()))?;
     if std::fs::read_to_string(&ready).is_ok_and(|have| have == want) {
         return Ok(py);
     }
@@ -371,6 +383,10 @@ pub fn python_venv(dir: &Path, packages: &[&str]) -> anyhow::Result<PathBuf> {
         .status()
         .map_err(|e| anyhow::anyhow!("python3 (with venv) is needed for this test: {e}"))?;
     anyhow::ensure!(status.success(), "python3 -m venv {} failed", dir.display());
+    if packages.is_empty() {
+        std::fs::write(&ready, want)?;
+        return Ok(py);
+    }
     let status = Command::new(&py)
         .args([
             "-m",
@@ -398,6 +414,28 @@ mod tests {
         assert_eq!(percentile(&v, 0.99), 99.0);
         assert_eq!(percentile(&v, 1.0), 100.0);
         assert!(percentile(&[], 0.5).is_nan());
+    }
+
+    #[test]
+    fn tests_that_want_one_venv_at_once_share_it() {
+        let Ok(true) = Command::new("python3")
+            .args(["-c", "import venv"])
+            .status()
+            .map(|s| s.success())
+        else {
+            eprintln!("skipped: no python3 with venv");
+            return;
+        };
+        let root = std::env::temp_dir().join(format!("hrc-venv-race-{}", std::process::id()));
+        let dir = root.join("venv");
+        let made: Vec<anyhow::Result<PathBuf>> = std::thread::scope(|s| {
+            let handles: Vec<_> = (0..4).map(|_| s.spawn(|| python_venv(&dir, &[]))).collect();
+            handles.into_iter().map(|h| h.join().unwrap()).collect()
+        });
+        let _ = std::fs::remove_dir_all(&root);
+        for r in made {
+            assert_eq!(r.unwrap(), dir.join("bin/python"));
+        }
     }
 
     #[test]
