@@ -175,3 +175,33 @@ fn bad_tracks_are_named_by_file_and_line() {
     let err = fails(hrc(&["calibrate", "--scene", scene, "--tracks", s(&empty)]));
     assert!(err.contains("no tracks"), "{err}");
 }
+
+#[test]
+fn a_reader_that_stops_early_ends_the_table_quietly() {
+    // `hrc calibrate ... | head -1`: standard output closed before the table is written.
+    let dir = tmp("pipe");
+    let tracks = dir.join("tracks");
+    ok(hrc(&[
+        "tracks",
+        "--beta",
+        "25",
+        "--out",
+        s(&tracks),
+        "--files",
+        "8",
+    ]));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_hrc"))
+        .args(["calibrate", "--scene", "scenes/gift-wrapping.toml"])
+        .args(["--tracks", s(&tracks), "--folds", "2"])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        out.status.success() && !stderr.contains("panicked"),
+        "{stderr}"
+    );
+}

@@ -135,8 +135,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.seed
     );
     if !args.json {
-        println!("{heading}");
-        print!("{}", table(&rows));
+        outln!("{heading}")?;
+        out!("{}", table(&rows))?;
     }
 
     let best = rows
@@ -184,9 +184,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 "at_bound": fit.at_bound,
             },
         });
-        println!("{json:#}");
+        outln!("{json:#}")?;
     } else {
-        println!("{chosen}");
+        outln!("{chosen}")?;
     }
     if let Some(out) = &args.out {
         let calibrated = Scene {
@@ -203,7 +203,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         std::fs::write(out, text).with_context(|| format!("cannot write {}", out.display()))?;
         if !args.json {
-            println!("wrote {}", out.display());
+            outln!("wrote {}", out.display())?;
         }
     }
     Ok(())
@@ -444,11 +444,11 @@ pub fn run_tracks(args: TracksArgs) -> anyhow::Result<()> {
         samples += track.len();
         super::write_file(&args.out, &format!("rational-{f:03}.csv"), &csv)?;
     }
-    println!(
+    outln!(
         "wrote {} tracks of {} reaches ({samples} samples) to {}",
         args.files,
         args.reaches,
         args.out.display()
-    );
+    )?;
     Ok(())
 }

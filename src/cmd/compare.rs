@@ -88,14 +88,15 @@ fn print(variants: &[Variant], args: &StudyArgs, first_column: &str) -> anyhow::
     );
     let rows = compare(variants, &config, |name| eprintln!("  {name}"))?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&rows)?);
+        outln!("{}", serde_json::to_string_pretty(&rows)?)?;
     } else {
-        println!(
+        outln!(
             "{} participants, seed {}: means; H hindsight, P predict-then-act, C control",
-            config.participants, config.seed
-        );
-        println!();
-        print!("{}", markdown(first_column, &rows));
+            config.participants,
+            config.seed
+        )?;
+        outln!()?;
+        out!("{}", markdown(first_column, &rows))?;
     }
     Ok(())
 }

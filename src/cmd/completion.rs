@@ -34,10 +34,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..scene.completion.clone()
     };
     if !args.json {
-        println!(
+        outln!(
             "| dwell, s | ties | detected | precision | recall | false alarms | missed (cut off) | recall of ties seen ending | delay p50, s | delay p95, s | delay max, s |"
-        );
-        println!("|---|---|---|---|---|---|---|---|---|---|---|");
+        )?;
+        outln!("|---|---|---|---|---|---|---|---|---|---|---|")?;
     }
     for &dwell in &args.dwell {
         let config = CompletionConfig {
@@ -48,7 +48,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let s = score_study(&scene, &config, args.pick.participants, args.pick.seed)?;
         let [p50, p95, max] = delays(&s);
         if args.json {
-            println!(
+            outln!(
                 "{}",
                 serde_json::json!({
                     "dwell": dwell, "radius": config.radius, "depart": config.depart,
@@ -58,14 +58,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                     "precision": s.precision(), "recall": s.recall(),
                     "delay_p50": p50, "delay_p95": p95, "delay_max": max,
                 })
-            );
+            )?;
         } else {
             let mark = if dwell == scene.completion.dwell {
                 " (scene)"
             } else {
                 ""
             };
-            println!(
+            outln!(
                 "| {dwell}{mark} | {} | {} | {:.3} | {:.3} | {} | {} ({}) | {:.3} | {p50:.2} | {p95:.2} | {max:.2} |",
                 s.ties,
                 s.detected,
@@ -75,7 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 s.missed,
                 s.cut_off,
                 s.recall_observable()
-            );
+            )?;
         }
     }
     Ok(())

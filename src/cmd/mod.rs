@@ -1,5 +1,22 @@
 //! The subcommands, one module each.
 
+/// `print!` to standard output that hands a closed pipe (`hrc study | head`) back as an error,
+/// for `main` to end on quietly, where `print!` panics.
+macro_rules! out {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        write!(std::io::stdout(), $($arg)*)
+    }};
+}
+
+/// [`out!`] with a newline, as `println!`.
+macro_rules! outln {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        writeln!(std::io::stdout(), $($arg)*)
+    }};
+}
+
 mod analyze;
 mod belief;
 mod bench;

@@ -93,11 +93,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let wall = started.elapsed().as_secs_f64();
     let simulated: f64 = result.rows.iter().map(|r| r.sim_time).sum();
 
-    print!("{}", result.table());
-    println!(
+    out!("{}", result.table())?;
+    outln!(
         "Simulated {simulated:.0} s in {wall:.2} s of wall time on {threads} threads ({:.0} simulated s per wall s).",
         simulated / wall
-    );
+    )?;
 
     let mut written = write_outputs(&result, &args.out)?;
     if args.seeds > 1 {
@@ -118,7 +118,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             results.push(run_study(&scene, &config, |_, _| {})?);
         }
         let spread = SeedSpread::of(&results);
-        print!("{}", spread.table());
+        out!("{}", spread.table())?;
         let json = serde_json::to_string_pretty(&spread)? + "\n";
         written.push(write_file(&args.out, "seeds.json", &json)?);
     }
@@ -126,7 +126,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         written.push(dir.join("manifest.csv"));
     }
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
-    println!("Wrote {}.", names.join(", "));
+    outln!("Wrote {}.", names.join(", "))?;
     Ok(())
 }
 
