@@ -171,6 +171,17 @@ fn table(scored: &[Scored]) -> String {
         for m in &s.score.missing {
             out += &format!("\n  cannot compute {}: {}", m.metrics.join(", "), m.reason);
         }
+        if let Some(v) = &s.score.precedence_violations {
+            out += &format!("\n  task precedence violations: {}", v.len());
+            for v in v {
+                out += &format!(
+                    "\n    {:.2} s  {} begun before {}",
+                    v.t,
+                    v.task,
+                    v.waiting_on.join(", ")
+                );
+            }
+        }
         for (key, n) in &s.score.invalid {
             out += &format!("\n  skipped {n} samples on {key} that are not valid messages");
         }
@@ -202,6 +213,7 @@ fn study(
     );
     let mut rows = vec![];
     let mut seeds = std::collections::BTreeSet::new();
+    let mut precedence = false;
     for (n, line) in lines {
         let at = || format!("{}:{}", manifest.display(), n + 1);
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
@@ -236,9 +248,9 @@ fn study(
             sim_time: s.score.duration_s,
             population: s.population.unwrap_or_else(|| "recorded".into()),
             protective_stop_s: s.score.protective_stop_s.unwrap_or(0.0),
-            // Recordings are not checked for task precedence.
-            precedence_violations: 0,
+            precedence_violations: s.score.precedence_violations.as_ref().map_or(0, Vec::len),
         });
+        precedence |= s.score.precedence_violations.is_some();
     }
     let participants: std::collections::BTreeSet<usize> =
         rows.iter().map(|r| r.participant).collect();
@@ -258,7 +270,7 @@ fn study(
     rows.sort_by_key(|r| (r.participant, r.order));
     let result = StudyResult {
         participants: participants.len(),
-        precedence: false,
+        precedence,
         // The study's seed when every recording names the same one.
         seed: match seeds.len() {
             1 => seeds.first().copied().flatten().unwrap_or(0),

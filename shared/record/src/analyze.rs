@@ -72,6 +72,20 @@ pub struct Score {
     pub protective_stop_s: Option<f64>,
     /// Samples in the recording that are not valid messages of their key, per key (skipped).
     pub invalid: BTreeMap<String, u64>,
+    /// The tasks the events show begun out of the scene's order ([`violations`]); `None` when the
+    /// scene declares no precedence.
+    pub precedence_violations: Option<Vec<Violation>>,
+}
+
+/// A task begun before a task it must follow was done ([`hrc_core::precedence`]).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Violation {
+    /// When, from the trial's start, s.
+    pub t: f64,
+    /// The task begun, `robot:box2` or `human:box3`.
+    pub task: String,
+    /// The tasks it must follow that were not yet done.
+    pub waiting_on: Vec<String>,
 }
 
 impl Score {
@@ -214,6 +228,65 @@ fn course(d: &Decoded, goals: usize) -> Course {
     c
 }
 
+/// The violations of `scene`'s task precedence that the task events show, `None` when it declares
+/// none. The robot's task begins at its `stamp_started`. A person's has no event of its start, so
+/// it is checked when it ends, at its `tied`: a prerequisite still undone then was undone when the
+/// tie began. A tie begun early and ended after its prerequisite is not seen (the simulation, which
+/// knows when a tie begins, counts those too). Goals the scene does not know are skipped.
+pub fn violations(events: &[(f64, TaskEvent)], scene: &Scene) -> Option<Vec<Violation>> {
+    use hrc_core::precedence::{Agent, Task};
+    let order = scene.precedence();
+    if order.is_empty() {
+        return None;
+    }
+    let n = scene.goals.len();
+    let (mut tied, mut stamped) = (vec![false; n], vec![false; n]);
+    let start = events
+        .iter()
+        .find(|(_, e)| matches!(e, TaskEvent::TrialStarted { .. }))
+        .or(events.first())
+        .map_or(0.0, |(t, _)| *t);
+    let name = |t: Task| format!("{}:{}", t.agent.name(), scene.goals[t.goal].name);
+    let mut found = vec![];
+    for (t, e) in events {
+        let (agent, goal) = match e {
+            TaskEvent::StampStarted { goal } => (Agent::Robot, goal),
+            TaskEvent::Tied { goal, .. } => (Agent::Human, goal),
+            TaskEvent::Stamped { goal } => {
+                if let Some(g) = scene.goal_index(goal.as_str()) {
+                    stamped[g] = true;
+                }
+                continue;
+            }
+            _ => continue,
+        };
+        let Some(goal) = scene.goal_index(goal.as_str()) else {
+            continue;
+        };
+        let task = Task { agent, goal };
+        let waiting_on: Vec<String> = order
+            .before(task)
+            .iter()
+            .filter(|p| match p.agent {
+                Agent::Human => !tied[p.goal],
+                Agent::Robot => !stamped[p.goal],
+            })
+            .map(|&p| name(p))
+            .collect();
+        if !waiting_on.is_empty() {
+            found.push(Violation {
+                t: t - start,
+                task: name(task),
+                waiting_on,
+            });
+        }
+        if agent == Agent::Human {
+            tied[goal] = true;
+        }
+    }
+    Some(found)
+}
+
 /// Score one recorded trial of `cell` in `scene` (its collision distance, arm and goals).
 pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) -> Score {
     let keys = Keys::new(cell);
@@ -269,6 +342,7 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
             .unwrap_or(course.robot_done.is_some() && course.human_done.is_some()),
         duration_s: scoring.duration_s,
         protective_stop_s,
+        precedence_violations: violations(&d.events, scene),
         invalid: d.invalid,
     }
 }
@@ -507,5 +581,73 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
         missing,
         scored_from: ScoredFrom::Tracked,
         duration_s: cut,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene(file: &str) -> Scene {
+        let path = format!("{}/../../scenes/{file}", env!("CARGO_MANIFEST_DIR"));
+        Scene::from_toml(&std::fs::read_to_string(&path).unwrap(), file).unwrap()
+    }
+
+    fn tied(goal: &str) -> TaskEvent {
+        TaskEvent::Tied {
+            human: "h1".parse().unwrap(),
+            goal: goal.parse().unwrap(),
+        }
+    }
+
+    #[test]
+    fn a_task_begun_out_of_order_is_a_violation_and_one_in_order_is_not() {
+        let events = vec![
+            (
+                1.0,
+                TaskEvent::TrialStarted {
+                    algorithm: "hindsight".into(),
+                },
+            ),
+            // Stamped before it is tied: the robot's violation.
+            (
+                2.0,
+                TaskEvent::StampStarted {
+                    goal: "box1".parse().unwrap(),
+                },
+            ),
+            // box3 before box1: the person's.
+            (3.0, tied("box3")),
+            (4.0, tied("box1")),
+            (4.5, tied("box4")),
+            (
+                5.0,
+                TaskEvent::StampStarted {
+                    goal: "box3".parse().unwrap(),
+                },
+            ),
+        ];
+        let v = violations(&events, &scene("precedence.toml")).unwrap();
+        assert_eq!(
+            v,
+            vec![
+                Violation {
+                    t: 1.0,
+                    task: "robot:box1".into(),
+                    waiting_on: vec!["human:box1".into()],
+                },
+                Violation {
+                    t: 2.0,
+                    task: "human:box3".into(),
+                    waiting_on: vec!["human:box1".into()],
+                },
+            ]
+        );
+        // A scene with no order has nothing to violate, and says so apart from "none found".
+        assert_eq!(violations(&events, &scene("gift-wrapping.toml")), None);
+        assert_eq!(
+            violations(&events[3..5], &scene("precedence.toml")),
+            Some(vec![])
+        );
     }
 }
