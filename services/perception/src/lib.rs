@@ -68,9 +68,19 @@ const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
 /// Run the simulated people at `rate_hz` (cell time) until `stop`; returns them, with the trial's
 /// ground-truth metrics.
 fn robot_event(people: &mut sim::SimPeople, env: Option<Envelope<TaskEventMsg>>, now: f64) {
-    match env.map(|env| env.body.event) {
-        Some(TaskEvent::Stamped { goal }) => people.on_robot_event(Some(&goal), now),
-        Some(TaskEvent::RobotDone) => people.on_robot_event(None, now),
+    let Some(env) = env else { return };
+    // The robot finished when the planner says it did, not when the event reached us: on a loaded
+    // machine it can arrive steps later (at 20× a few milliseconds of wall time are a tenth of a
+    // second of cell time), and the truth's robot time would then disagree with the recording's
+    // events. Never later than now: a planner's clock a little ahead is not the future.
+    let at = if env.stamp.is_finite() {
+        env.stamp.min(now)
+    } else {
+        now
+    };
+    match env.body.event {
+        TaskEvent::Stamped { goal } => people.on_robot_event(Some(&goal), now),
+        TaskEvent::RobotDone => people.on_robot_event(None, at),
         _ => {}
     }
 }
