@@ -226,6 +226,16 @@ async fn trial(
         .await
     });
 
+    // Perception steps once as it starts: everything that hears hands must be ready (its token
+    // comes after its subscriptions), or intent may miss the trial's first sample and believe from
+    // the second one on.
+    await_services(
+        session,
+        &keys,
+        &[Service::ArmDriver, Service::Intent, Service::Planner],
+    )
+    .await?;
+
     // Perception: the simulated people.
     let people = SimPeople::new(scene, args.seed, args.participant - 1)?;
     let node = Node::on(session.clone(), common, Service::Perception).await?;
@@ -249,20 +259,8 @@ async fn trial(
         .await
     });
 
-    // Wait until every service is up (its liveliness token answers), then start the clock.
-    let deadline = Instant::now() + Duration::from_secs(10);
-    loop {
-        let up =
-            hrc_node::session::alive_services(session, &keys, Duration::from_millis(500)).await?;
-        if Service::ALL.iter().all(|s| up.contains(s)) {
-            break;
-        }
-        anyhow::ensure!(
-            Instant::now() < deadline,
-            "services did not come up: only {up:?}"
-        );
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
+    // Wait until every service is up, then start the clock.
+    await_services(session, &keys, &Service::ALL).await?;
     let events = session
         .declare_subscriber(keys.task_events())
         .await
@@ -326,6 +324,28 @@ async fn trial(
         robot_done && tied >= goals,
         wall,
     ))
+}
+
+/// Wait until each of `services` is up: its liveliness token answers, which it declares once its
+/// subscriptions are.
+async fn await_services(
+    session: &zenoh::Session,
+    keys: &Keys,
+    services: &[Service],
+) -> anyhow::Result<()> {
+    let deadline = Instant::now() + Duration::from_secs(10);
+    loop {
+        let up =
+            hrc_node::session::alive_services(session, keys, Duration::from_millis(500)).await?;
+        if services.iter().all(|s| up.contains(s)) {
+            return Ok(());
+        }
+        anyhow::ensure!(
+            Instant::now() < deadline,
+            "services did not come up: only {up:?}"
+        );
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
 }
 
 /// A recorder of this trial on the stack's own session.
