@@ -128,9 +128,23 @@ impl Precedence {
     /// Whether every task before `t` is done (`tied[g]` for the person's, `stamped[g]` for the
     /// robot's).
     pub fn available(&self, t: Task, tied: &[bool], stamped: &[bool]) -> bool {
-        self.before(t).iter().all(|p| match p.agent {
-            Agent::Human => tied.get(p.goal).copied().unwrap_or(false),
-            Agent::Robot => stamped.get(p.goal).copied().unwrap_or(false),
+        self.waiting_on(t, tied, stamped).next().is_none()
+    }
+
+    /// The tasks before `t` that are not done yet, as [`Precedence::available`] reads `tied` and
+    /// `stamped`.
+    pub fn waiting_on<'a>(
+        &'a self,
+        t: Task,
+        tied: &'a [bool],
+        stamped: &'a [bool],
+    ) -> impl Iterator<Item = Task> + 'a {
+        self.before(t).iter().copied().filter(move |p| {
+            let done = match p.agent {
+                Agent::Human => tied.get(p.goal),
+                Agent::Robot => stamped.get(p.goal),
+            };
+            !done.copied().unwrap_or(false)
         })
     }
 

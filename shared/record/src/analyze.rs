@@ -264,15 +264,7 @@ pub fn violations(events: &[(f64, TaskEvent)], scene: &Scene) -> Option<Vec<Viol
             continue;
         };
         let task = Task { agent, goal };
-        let waiting_on: Vec<String> = order
-            .before(task)
-            .iter()
-            .filter(|p| match p.agent {
-                Agent::Human => !tied[p.goal],
-                Agent::Robot => !stamped[p.goal],
-            })
-            .map(|&p| name(p))
-            .collect();
+        let waiting_on: Vec<String> = order.waiting_on(task, &tied, &stamped).map(name).collect();
         if !waiting_on.is_empty() {
             found.push(Violation {
                 t: t - start,
