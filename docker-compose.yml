@@ -87,6 +87,14 @@ services:
     environment:
       <<: *env
       HRC_USER: arm-driver
+      # The e-stop's latch, kept across restarts of this container (docs/safety.md).
+      HRC_LATCH_FILE: /var/lib/hrc/latch.json
+      # The simulated arm starts released; a real arm's driver always waits for `hrc resume`
+      # (the flag is refused with --backend ros2). A latched or reset e-stop holds either way.
+      HRC_START_RESUMED: ${HRC_START_RESUMED:-true}
+    volumes:
+      - ./deploy/zenoh/client.json5:/etc/hrc/zenoh.json5:ro
+      - arm-latch:/var/lib/hrc
     secrets:
       - source: arm-driver-password
         target: hrc-password
@@ -158,6 +166,7 @@ networks:
 
 volumes:
   recordings: {}
+  arm-latch: {}
 
 # Made by `hrc credentials` (git ignores deploy/secrets/).
 secrets:

@@ -33,6 +33,8 @@ for image in hrc perception intent planner arm-driver; do
   chmod 1777 "$dir/rootfs/tmp"
   # Where `hrc record` writes in the compose stack: a named volume takes this directory's mode.
   if [ "$image" = hrc ]; then mkdir -p "$dir/rootfs/recordings" && chmod 1777 "$dir/rootfs/recordings"; fi
+  # Where the arm driver keeps its e-stop latch (a named volume in the compose stack).
+  if [ "$image" = arm-driver ]; then mkdir -p "$dir/rootfs/var/lib/hrc" && chmod 1777 "$dir/rootfs/var/lib/hrc"; fi
   # Static glibc resolves names itself (files, dns); say so, so /etc/hosts is read first.
   printf 'hosts: files dns\n' > "$dir/rootfs/etc/nsswitch.conf"
   cp "$bins/$bin" "$dir/"

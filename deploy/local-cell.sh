@@ -26,7 +26,9 @@ for _ in $(seq 1 50); do
   "$bin/hrc" health --connect "tcp/127.0.0.1:$port" --timeout-ms 200 > /dev/null 2>&1 && break
   sleep 0.1
 done
-"$bin/hrc-arm-driver" "${bus[@]}" > "$logs/arm-driver.log" 2>&1 & pids+=($!)
+# The driver keeps its e-stop latch in the logs folder and, as a real arm's would, holds after it
+# starts until the operator resumes (below).
+"$bin/hrc-arm-driver" "${bus[@]}" --latch-file "$logs/latch.json" > "$logs/arm-driver.log" 2>&1 & pids+=($!)
 "$bin/hrc-perception" "${bus[@]}" --source sim > "$logs/perception.log" 2>&1 & pids+=($!)
 "$bin/hrc-intent" "${bus[@]}" --scene scenes/gift-wrapping.toml > "$logs/intent.log" 2>&1 & pids+=($!)
 "$bin/hrc-planner" "${bus[@]}" --algorithm hindsight > "$logs/planner.log" 2>&1 & pids+=($!)
@@ -38,6 +40,8 @@ for _ in $(seq 1 50); do
 done
 cat "$logs/health.txt"
 "$bin/hrc" health --connect "tcp/127.0.0.1:$port" --all > /dev/null
+# The operator's go-ahead (this router is open; on the secure one only the operator may).
+"$bin/hrc" resume --connect "tcp/127.0.0.1:$port"
 sleep 2
 "$bin/hrc" belief --connect "tcp/127.0.0.1:$port"
 sleep "$seconds"

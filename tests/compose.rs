@@ -637,8 +637,8 @@ fn ms(d: Duration) -> f64 {
 // The scenarios
 
 #[test]
-fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches() {
-    scenario("trial", true, async |_stack, obs| {
+fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches_across_a_driver_restart() {
+    scenario("trial", true, async |stack, obs| {
         obs.until(TRIAL_LIMIT, "the first stamp", |t| {
             (!t.stamped.is_empty()).then_some(())
         })
@@ -695,20 +695,70 @@ fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches() {
                 "the arm left the e-stop before the reset"
             );
         }
-        let reset = Instant::now();
+        // The driver's container restarts: the latch is in its volume, and it comes back latched.
+        let driver = stack.container("arm-driver");
+        docker(&["restart", "-t", "1", &driver]);
+        let restarted = Instant::now();
+        let back = obs
+            .until(Duration::from_secs(30), "the driver back, latched", |t| {
+                t.states
+                    .iter()
+                    .find(|s| s.0 >= restarted)
+                    .map(|s| (s.0, s.2))
+            })
+            .await;
+        assert_eq!(back.1, ArmMode::EStop, "a restarted driver starts latched");
+        // The operator's reset, on the operator's key: the arm holds and moves not, while the
+        // planner keeps commanding, until the operator resumes.
+        let mut operator: Publisher<EStopMsg> = Publisher::declare(
+            &obs.session,
+            obs.keys.operator(&"wam".parse().unwrap()),
+            Qos::Safety,
+        )
+        .await
+        .unwrap();
+        // A reset on the e-stop key is refused by the router (the operator may engage there, not
+        // reset) or by the driver: the arm stays latched.
         estop
             .put(unix_now(), put(EStopAction::Reset))
             .await
             .unwrap();
+        let reset = Instant::now();
+        operator
+            .put(unix_now(), put(EStopAction::Reset))
+            .await
+            .unwrap();
+        obs.until(
+            Duration::from_secs(5),
+            "reset, waiting for the resume",
+            |t| {
+                t.states
+                    .iter()
+                    .find(|s| s.0 >= reset && s.2 == ArmMode::AwaitingResume)
+                    .map(|_| ())
+            },
+        )
+        .await;
+        tokio::time::sleep(Duration::from_secs(1)).await;
+        assert!(
+            obs.timeline.lock().unwrap().moving_since(reset).is_none(),
+            "the arm moved after the reset, before the resume"
+        );
+        let resumed = Instant::now();
+        operator
+            .put(unix_now(), put(EStopAction::Resume))
+            .await
+            .unwrap();
         let moving = obs
-            .until(Duration::from_secs(10), "moving after the reset", |t| {
-                t.moving_since(reset)
+            .until(Duration::from_secs(10), "moving after the resume", |t| {
+                t.moving_since(resumed)
             })
             .await;
         eprintln!(
-            "trial: e-stop from the host latched in {:.0} ms (first state showing it); moving {:.0} ms after the reset",
+            "trial: e-stop from the host latched in {:.0} ms (first state showing it); the restarted driver reported latched {:.0} ms after `docker restart`; moving {:.0} ms after the resume",
             ms(latched - engaged),
-            ms(moving - reset)
+            ms(back.0 - restarted),
+            ms(moving - resumed)
         );
         let started = Instant::now();
         obs.until(TRIAL_LIMIT, "the trial's end", |t| t.ended.map(|_| ()))

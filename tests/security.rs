@@ -149,6 +149,8 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
         Command::new(driver_bin())
             .args(["--mode", "client", "--connect", &ep, "--cell", cell])
             .args(["--cfg", "connect/timeout_ms:-1", "--no-ssm"])
+            .arg("--latch-file")
+            .arg(secrets.join("latch.json"))
             .args(["--user", "arm-driver", "--password-file"])
             .arg(password("arm-driver"))
             .stdout(Stdio::null())
@@ -173,22 +175,20 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
         std::thread::sleep(Duration::from_millis(200));
     }
 
-    let estop = |user: &str, reset: bool| {
+    // `hrc estop`, `hrc estop --reset` or `hrc resume`, as `user`.
+    let act = |user: &str, what: &[&str]| {
         let mut cmd = hrc();
-        cmd.args([
-            "estop",
-            "--cell",
-            cell,
-            "--connect",
-            &ep,
-            "--timeout-ms",
-            "1500",
-        ]);
-        if reset {
-            cmd.arg("--reset");
-        }
+        cmd.args(what)
+            .args(["--cell", cell, "--connect", &ep, "--timeout-ms", "1500"]);
         as_user(&mut cmd, user, &password(user));
         output(&mut cmd)
+    };
+    let estop = |user: &str, reset: bool| {
+        if reset {
+            act(user, &["estop", "--reset"])
+        } else {
+            act(user, &["estop"])
+        }
     };
     // An observer may read, not stop the arm: its e-stop is not delivered, so never confirmed.
     let out = estop("observer", false);
@@ -199,12 +199,39 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
     assert!(out.status.success(), "{}", text(&out));
     assert!(text(&out).contains("E-STOP ENGAGED"), "{}", text(&out));
     eprintln!("{}", text(&out).trim());
-    // The observer cannot release it either; the operator can.
-    let out = estop("observer", true);
+    // Nobody but the operator can reset it: not the observer, and not the roles that may engage
+    // it (on main at 353c9a4 console, tracker and clock all reset it).
+    for user in ["observer", "console", "tracker", "clock", "planner", "ros2"] {
+        let out = estop(user, true);
+        assert!(
+            !out.status.success(),
+            "{user} reset the e-stop: {}",
+            text(&out)
+        );
+    }
+    // A resume while latched is refused, even the operator's: reset first.
+    let out = act("operator", &["resume"]);
     assert!(!out.status.success(), "{}", text(&out));
     let out = estop("operator", true);
     assert!(out.status.success(), "{}", text(&out));
-    assert!(text(&out).contains("e-stop released"), "{}", text(&out));
+    assert!(
+        text(&out).contains("holds until `hrc resume`"),
+        "{}",
+        text(&out)
+    );
+    // Reset is not resume: only the operator's resume lets the arm follow commands again.
+    for user in ["console", "tracker", "planner"] {
+        let out = act(user, &["resume"]);
+        assert!(
+            !out.status.success(),
+            "{user} resumed the arm: {}",
+            text(&out)
+        );
+    }
+    let out = act("operator", &["resume"]);
+    assert!(out.status.success(), "{}", text(&out));
+    assert!(text(&out).contains("resumed"), "{}", text(&out));
+    eprintln!("{}", text(&out).trim());
 
     let _ = std::fs::remove_dir_all(&secrets);
 }

@@ -95,7 +95,12 @@ async fn separate_processes_through_a_router_with_faults() {
         &["router", "--listen", &ep],
         "router",
     );
-    let _driver = svc("hrc-arm-driver", &["--sim-clock"], "driver");
+    let latch = fresh_latch_file("stack");
+    let _driver = svc(
+        "hrc-arm-driver",
+        &["--sim-clock", "--start-resumed", "--latch-file", &latch],
+        "driver",
+    );
     let mut intent = Some(svc("hrc-intent", &["--scene", scene], "intent"));
     let mut planner = Some(svc(
         "hrc-planner",
@@ -361,7 +366,18 @@ async fn the_completion_detector_ends_a_trial_in_place_of_the_simulated_ties() {
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         spawn(service_bin(name), &a, &format!("ties-{name}"))
     };
-    let _driver = svc("hrc-arm-driver", &["--sim-clock", "--scene", scene]);
+    let latch = fresh_latch_file("ties");
+    let _driver = svc(
+        "hrc-arm-driver",
+        &[
+            "--sim-clock",
+            "--scene",
+            scene,
+            "--start-resumed",
+            "--latch-file",
+            &latch,
+        ],
+    );
     let _intent = svc("hrc-intent", &["--scene", scene]);
     let _planner = svc(
         "hrc-planner",
@@ -434,4 +450,11 @@ async fn the_completion_detector_ends_a_trial_in_place_of_the_simulated_ties() {
         "trial ended on detected ties in {:.1} s wall: {tied:?}",
         started.elapsed().as_secs_f64()
     );
+}
+
+/// A latch file no earlier run left behind, for a simulated arm's driver.
+fn fresh_latch_file(name: &str) -> String {
+    let path = std::env::temp_dir().join(format!("hrc-{name}-latch-{}.json", std::process::id()));
+    let _ = std::fs::remove_file(&path);
+    path.display().to_string()
 }

@@ -77,6 +77,7 @@ pub fn key(data: &[u8]) {
         Key::RobotState(a) => keys.robot_state(a),
         Key::RobotCmd(a) => keys.robot_cmd(a),
         Key::EStop(a) => keys.estop(a),
+        Key::Operator(a) => keys.operator(a),
         Key::TaskEvents => keys.task_events(),
         Key::TaskInput => keys.task_input(),
         Key::Clock => keys.clock(),

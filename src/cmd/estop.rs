@@ -1,19 +1,41 @@
-//! `hrc estop`: engage an arm's e-stop (latched), or reset it, from any host that reaches the bus;
-//! then wait for the arm's state to confirm it.
+//! `hrc estop`: engage an arm's e-stop (latched), or, as the operator, reset it; `hrc resume`: the
+//! operator's go-ahead after a reset or a driver start. Each waits for the arm's state to confirm.
+//!
+//! ISO 13850's order: an engage stops the arm and latches; a reset releases the latch but moves
+//! nothing (the arm holds and refuses every command); only a resume lets the planner move it again.
+//! Engaging is open to many roles (`hrc/{cell}/robot/{arm}/estop`); the reset and the resume go on
+//! the operator's key (`hrc/{cell}/robot/{arm}/operator`), which the router lets only the operator
+//! put on.
 
-use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg, RobotState};
+use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg, Fault, RobotState};
 use hrc_msgs::{ArmId, Keys};
 use hrc_node::wire::{Publisher, Qos, decode};
 use std::time::{Duration, Instant};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Release a latched e-stop instead of engaging one.
+    /// Reset a latched e-stop instead of engaging one (the operator's): the arm then holds until
+    /// `hrc resume`.
     #[arg(long)]
     reset: bool,
     /// Why (shown in the arm's state and logs).
     #[arg(long, default_value = "hrc estop")]
     reason: String,
+    #[command(flatten)]
+    target: Target,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ResumeArgs {
+    /// Who and why (shown in the driver's log).
+    #[arg(long, default_value = "hrc resume")]
+    reason: String,
+    #[command(flatten)]
+    target: Target,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct Target {
     #[arg(long, default_value = "wam")]
     arm: ArmId,
     #[command(flatten)]
@@ -24,42 +46,60 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    super::runtime()?.block_on(estop(args))
-}
-
-async fn estop(args: Args) -> anyhow::Result<()> {
-    hrc_node::log::init_with_default("warn");
-    let session = super::bus_client(&args.bus, Some(args.timeout_ms)).await?;
-    let keys = Keys::new(&args.bus.cell);
-    let states = session
-        .declare_subscriber(keys.robot_state(&args.arm))
-        .await
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
-    let mut publisher: Publisher<EStopMsg> =
-        Publisher::declare(&session, keys.estop(&args.arm), Qos::Safety).await?;
     let action = if args.reset {
         EStopAction::Reset
     } else {
         EStopAction::Engage
     };
+    super::runtime()?.block_on(send(&args.target, action, args.reason))
+}
+
+pub fn run_resume(args: ResumeArgs) -> anyhow::Result<()> {
+    super::runtime()?.block_on(send(&args.target, EStopAction::Resume, args.reason))
+}
+
+/// Whether `state` shows `action` done.
+pub fn confirms(action: EStopAction, state: &RobotState) -> bool {
+    let awaiting = state.mode == ArmMode::AwaitingResume
+        || matches!(state.fault, Some(Fault::AwaitingResume { .. }));
+    match action {
+        EStopAction::Engage => state.mode == ArmMode::EStop,
+        EStopAction::Reset => state.mode != ArmMode::EStop,
+        EStopAction::Resume => state.mode != ArmMode::EStop && !awaiting,
+    }
+}
+
+/// The key `action` goes on.
+pub fn key_of(keys: &Keys, arm: &ArmId, action: EStopAction) -> String {
+    match action {
+        EStopAction::Engage => keys.estop(arm),
+        EStopAction::Reset | EStopAction::Resume => keys.operator(arm),
+    }
+}
+
+async fn send(target: &Target, action: EStopAction, reason: String) -> anyhow::Result<()> {
+    hrc_node::log::init_with_default("warn");
+    let session = super::bus_client(&target.bus, Some(target.timeout_ms)).await?;
+    let keys = Keys::new(&target.bus.cell);
+    let arm = &target.arm;
+    let states = session
+        .declare_subscriber(keys.robot_state(arm))
+        .await
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let key = key_of(&keys, arm, action);
+    let mut publisher: Publisher<EStopMsg> =
+        Publisher::declare(&session, key.clone(), Qos::Safety).await?;
     let sent = Instant::now();
     publisher
-        .put(
-            hrc_node::clock::unix_now(),
-            EStopMsg {
-                action,
-                reason: args.reason.clone(),
-            },
-        )
+        .put(hrc_node::clock::unix_now(), EStopMsg { action, reason })
         .await?;
-    let limit = Duration::from_millis(args.timeout_ms);
+    let limit = Duration::from_millis(target.timeout_ms);
     let confirmed = tokio::time::timeout(limit, async {
         while let Ok(sample) = states.recv_async().await {
             let Ok(env) = decode::<RobotState>(&sample) else {
                 continue;
             };
-            let latched = env.body.mode == ArmMode::EStop;
-            if latched != args.reset {
+            if confirms(action, &env.body) {
                 return Some(env.body);
             }
         }
@@ -69,16 +109,15 @@ async fn estop(args: Args) -> anyhow::Result<()> {
     .ok()
     .flatten();
     let _ = session.close().await;
+    let done = match action {
+        EStopAction::Engage => "E-STOP ENGAGED",
+        EStopAction::Reset => "e-stop reset; the arm holds until `hrc resume`",
+        EStopAction::Resume => "resumed",
+    };
     match confirmed {
         Some(st) => {
             println!(
-                "{}: {} (confirmed by the arm's state in {:.0} ms: mode {:?}{})",
-                args.arm,
-                if args.reset {
-                    "e-stop released"
-                } else {
-                    "E-STOP ENGAGED"
-                },
+                "{arm}: {done} (confirmed by the arm's state in {:.0} ms: mode {:?}{})",
                 sent.elapsed().as_secs_f64() * 1e3,
                 st.mode,
                 st.fault.map(|f| format!(", {f}")).unwrap_or_default()
@@ -86,10 +125,14 @@ async fn estop(args: Args) -> anyhow::Result<()> {
             Ok(())
         }
         None => anyhow::bail!(
-            "sent, but the arm {} did not confirm within {} ms: is its driver running, and may this client put on {}?",
-            args.arm,
-            args.timeout_ms,
-            keys.estop(&args.arm)
+            "sent, but the arm {arm} did not confirm within {} ms: is its driver running, may this client put on {key}{}",
+            target.timeout_ms,
+            match action {
+                EStopAction::Engage => "?",
+                EStopAction::Reset => " (the operator only), and is the e-stop engaged?",
+                EStopAction::Resume =>
+                    " (the operator only), and was the e-stop reset first (`hrc estop --reset`)?",
+            }
         ),
     }
 }

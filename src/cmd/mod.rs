@@ -79,8 +79,10 @@ enum Command {
     Belief(belief::Args),
     /// A zenoh router for a cell whose services run as separate processes.
     Router(router::Args),
-    /// Engage an arm's e-stop (latched until `--reset`) and wait for the arm to confirm.
+    /// Engage an arm's e-stop (latched), or reset it as the operator, and wait for the arm to confirm.
     Estop(estop::Args),
+    /// The operator's go-ahead after an e-stop reset or a driver start: the arm follows the planner again.
+    Resume(estop::ResumeArgs),
     /// Tell the cell a goal is done (a person tied it, or it was stamped by other means).
     #[command(subcommand)]
     Task(task::Task),
@@ -123,6 +125,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Credentials(args)) => credentials::run(args),
         Some(Command::Health(args)) => health::run(args),
         Some(Command::Estop(args)) => estop::run(args),
+        Some(Command::Resume(args)) => estop::run_resume(args),
         Some(Command::Task(t)) => task::run(t),
         Some(Command::Soak(args)) => soak::run(args),
         Some(Command::Record(args)) => record::run(args),

@@ -178,6 +178,7 @@ async fn trial(
             driver,
             clock,
             Arc::new(hrc_arm_driver::Counters::default()),
+            None,
             stop,
         )
         .await
@@ -191,11 +192,12 @@ async fn trial(
         .with_precedence(ids, scene.precedence());
     intent.set_goals(&goals)?;
     let node = Node::on(session.clone(), common, Service::Intent).await?;
-    let stop = stopped(stop_rx.clone());
+    let (clock, stop) = (follow().await?, stopped(stop_rx.clone()));
     let intent_task = tokio::spawn(async move {
         hrc_intent::run(
             &node,
             intent,
+            clock,
             Arc::new(hrc_intent::Counters::default()),
             stop,
         )

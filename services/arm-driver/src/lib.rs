@@ -5,9 +5,16 @@
 //! simulated study steps) from the bus and publishes its state. Nothing else lives here: the arm's
 //! logic is `hrc-arm`'s.
 //!
-//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd`, `hrc/{cell}/robot/{arm}/estop` and
+//! Keys: subscribes `hrc/{cell}/robot/{arm}/cmd`, `hrc/{cell}/robot/{arm}/estop` (engage),
+//! `hrc/{cell}/robot/{arm}/operator` (the operator's reset and resume) and
 //! `hrc/{cell}/human/*/hand` (speed and separation monitoring, [`hrc_arm::ssm`]); publishes
 //! `hrc/{cell}/robot/{arm}/state`; holds `hrc/{cell}/alive/arm-driver/{instance}`.
+//!
+//! The e-stop's latch is kept in a [`latch::LatchFile`]: an engage stops the arm at the next tick
+//! and is written and synced right after it, before the state that confirms it goes out; a reset
+//! or a resume is written before it takes effect, and refused if it cannot be.
+
+pub mod latch;
 
 use hrc_arm::Driver;
 use hrc_arm::backend::ArmBackend;
@@ -17,6 +24,7 @@ use hrc_msgs::{ArmId, Envelope};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::Qos;
 use hrc_node::{Clock, Depth, Node, NodeError, Publisher, Received, Rejects, Subscriber};
+use latch::LatchFile;
 use std::future::Future;
 use std::sync::Arc;
 
@@ -33,6 +41,11 @@ pub struct Counters {
     /// Samples on the e-stop key that are not a valid e-stop message. They are counted and logged
     /// like any bad input; they do not stop the arm (nor does anything but a valid engage).
     pub malformed_estop: Rejects,
+    /// Valid e-stop messages not acted on: a reset or resume off the operator's key, a resume
+    /// while engaged, a reset with nothing to reset, one the latch file could not take.
+    pub refused_estop: Rejects,
+    /// The latch file could not be written.
+    pub latch_file: Rejects,
 }
 
 impl Default for Counters {
@@ -42,6 +55,8 @@ impl Default for Counters {
             refused: Rejects::new("arm command"),
             malformed_estop: Rejects::new("malformed e-stop"),
             malformed_hand: Rejects::new("malformed hand sample"),
+            refused_estop: Rejects::new("e-stop message"),
+            latch_file: Rejects::new("latch file write"),
         }
     }
 }
@@ -52,24 +67,30 @@ enum Input {
     /// The session closed under us.
     Closed,
     EStop(Received<Envelope<EStopMsg>>),
+    Operator(Received<Envelope<EStopMsg>>),
     Hand(Received<Envelope<HandSample>>),
     Command(Received<Envelope<ArmCommand>>),
     /// The control period is up.
     Tick,
 }
 
-/// Drive `arm` from the bus until `stop` resolves.
+/// Drive `arm` from the bus until `stop` resolves, keeping the e-stop's latch in `latch` (`None`:
+/// in memory only, for an embedded simulation whose driver lives as long as its trial).
 pub async fn run<B: ArmBackend>(
     node: &Node,
     arm: &ArmId,
     mut driver: Driver<B>,
     mut clock: Clock,
     counters: Arc<Counters>,
+    latch: Option<LatchFile>,
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
     let session = &node.session;
     let commands = Subscriber::declare(session, node.keys.robot_cmd(arm), Depth::All).await?;
     let estops = Subscriber::declare(session, node.keys.estop(arm), Depth::All).await?;
+    let operator = Subscriber::declare(session, node.keys.operator(arm), Depth::All).await?;
+    // The latch as the file has it: an engage is written after the tick that applies it.
+    let mut kept = driver.latch().clone();
     // Speed and separation monitoring takes the hands straight from perception, not through
     // intent or the planner.
     let hands = Subscriber::declare(session, node.keys.hands(), Depth::All).await?;
@@ -95,27 +116,64 @@ pub async fn run<B: ArmBackend>(
             biased;
             _ = &mut stop => Input::Stop,
             r = estops.recv() => r.map_or(Input::Closed, Input::EStop),
+            r = operator.recv() => r.map_or(Input::Closed, Input::Operator),
             r = hands.recv() => r.map_or(Input::Closed, Input::Hand),
             r = commands.recv() => r.map_or(Input::Closed, Input::Command),
             _ = clock.sleep_until(ticker.due()) => Input::Tick,
         };
         match input {
             Input::Stop | Input::Closed => break,
-            Input::EStop(r) => {
+            Input::EStop(r) | Input::Operator(r) => {
+                let key = r.key().to_owned();
+                // Engaging is never refused for its stamp: a stop is always welcome.
+                let operator = match node.keys.parse(&key) {
+                    Some(Key::EStop(a)) if &a == arm => false,
+                    Some(Key::Operator(a)) if &a == arm => true,
+                    _ => {
+                        counters
+                            .malformed_estop
+                            .reject(&key, format_args!("not an e-stop key of arm {arm}"));
+                        continue;
+                    }
+                };
                 if let Some(env) = r.accept(&counters.malformed_estop) {
                     let m = env.body;
-                    match m.action {
-                        EStopAction::Engage => {
+                    let before = driver.latch().clone();
+                    match driver.estop(m.action, &m.reason, operator) {
+                        Err(e) => counters.refused_estop.reject(&key, e),
+                        Ok(()) if m.action == EStopAction::Engage => {
                             tracing::error!(reason = %m.reason, "E-STOP engaged")
                         }
-                        EStopAction::Reset => tracing::warn!(reason = %m.reason, "e-stop reset"),
+                        Ok(()) if driver.latch() == &before => {}
+                        Ok(()) => {
+                            // A release is kept on disk before it takes effect: none is lost
+                            // to a crash, and none happens that a restart would not know of.
+                            if let Some(file) = &latch
+                                && let Err(e) = file.store(driver.latch())
+                            {
+                                counters.latch_file.reject(&key, &e);
+                                counters
+                                    .refused_estop
+                                    .reject(&key, format_args!("{:?} not kept: {e}", m.action));
+                                driver.set_latch(before);
+                                continue;
+                            }
+                            kept = driver.latch().clone();
+                            match m.action {
+                                EStopAction::Reset => tracing::warn!(
+                                    reason = %m.reason,
+                                    "e-stop reset by the operator; holding until resumed"
+                                ),
+                                _ => tracing::warn!(reason = %m.reason, "resumed by the operator"),
+                            }
+                            state.put(clock.now(), driver.state()).await?;
+                        }
                     }
-                    driver.estop(m.action, &m.reason);
                 }
             }
             Input::Hand(r) => match node.keys.parse(r.key()) {
                 Some(Key::Hand(human)) => {
-                    if let Some(env) = r.accept(&counters.malformed_hand) {
+                    if let Some(env) = node.horizon.accept(r, &counters.malformed_hand, &clock) {
                         // Seen when the tracker saw it, if its clock says so: a late sample goes
                         // stale sooner. Never later than now, whatever a wrong clock claims.
                         let seen = env.stamp.min(clock.now());
@@ -128,7 +186,14 @@ pub async fn run<B: ArmBackend>(
             },
             Input::Command(r) => {
                 let key = r.key().to_owned();
-                if let Some(env) = r.accept(&counters.malformed)
+                if !matches!(node.keys.parse(&key), Some(Key::RobotCmd(a)) if &a == arm) {
+                    counters.refused.reject(
+                        &key,
+                        format_args!("not the command key of arm {arm} of this cell"),
+                    );
+                    continue;
+                }
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock)
                     && let Err(e) = driver.command(clock.now(), env)
                 {
                     counters.refused.reject(&key, e);
@@ -138,7 +203,18 @@ pub async fn run<B: ArmBackend>(
                 let now = ticker.due();
                 driver.tick(now, period);
                 ticks += 1;
-                if ticks.is_multiple_of(every) {
+                // An engage, applied by the tick above, is kept on disk before it is confirmed.
+                let engaged = driver.latch() != &kept;
+                if engaged {
+                    if let Some(file) = &latch
+                        && let Err(e) = file.store(driver.latch())
+                    {
+                        // Still latched in memory; a restart would start holding, not moving.
+                        counters.latch_file.reject(&node.keys.estop(arm), &e);
+                    }
+                    kept = driver.latch().clone();
+                }
+                if engaged || ticks.is_multiple_of(every) {
                     let st = driver.state();
                     if st.mode != last_mode {
                         let why = st.fault.as_ref().map_or(String::new(), Fault::to_string);

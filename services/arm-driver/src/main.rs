@@ -4,6 +4,7 @@ use anyhow::Context as _;
 use clap::Parser;
 use hrc_arm::Driver;
 use hrc_arm::backend::{ArmBackend as _, SimWam};
+use hrc_arm_driver::latch::LatchFile;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::{ArmId, Service};
@@ -60,6 +61,15 @@ struct Args {
     /// the defaults if absent.
     #[arg(long)]
     ros2_config: Option<PathBuf>,
+    /// Where the e-stop's latch is kept across restarts (written and synced on every change). The
+    /// default is `hrc-latch-{cell}-{arm}.json` in the working directory.
+    #[arg(long, env = "HRC_LATCH_FILE")]
+    latch_file: Option<PathBuf>,
+    /// Start released rather than waiting for the operator's resume, unless the latch file says the
+    /// e-stop is engaged or was reset and not resumed. The simulated arm only: a real arm always
+    /// waits for the operator after a start.
+    #[arg(long, env = "HRC_START_RESUMED")]
+    start_resumed: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
@@ -115,14 +125,31 @@ async fn main() -> anyhow::Result<()> {
     if args.common.health {
         return Ok(hrc_node::session::check_health(&args.common, Service::ArmDriver).await?);
     }
+    anyhow::ensure!(
+        !(args.start_resumed && args.backend == Backend::Ros2),
+        "--start-resumed is for the simulated arm only: a real arm waits for the operator's resume"
+    );
+    let latch = LatchFile::new(args.latch_file.clone().unwrap_or_else(|| {
+        PathBuf::from(format!("hrc-latch-{}-{}.json", args.common.cell, args.arm))
+    }));
+    let (start, said) = latch.starting_latch(args.start_resumed);
+    // The file is written once at start, so a driver that cannot keep its latch says so now.
+    latch
+        .store(&start)
+        .context("the e-stop's latch must be kept across restarts (--latch-file)")?;
+    if start.is_engaged() {
+        tracing::error!(file = %latch.path().display(), "{said}");
+    } else {
+        tracing::info!(file = %latch.path().display(), "{said}");
+    }
     let node = Node::open(&args.common, Service::ArmDriver).await?;
     let counters = Arc::new(Counters::default());
     let clock = Clock::for_node(&node, args.sim_clock).await?;
     let stop = hrc_node::shutdown::signal();
     match sim {
         Some(backend) => {
-            let driver = Driver::new(backend, scene.robot.arm.clone(), config);
-            run(&node, &args.arm, driver, clock, counters, stop).await?;
+            let driver = Driver::new(backend, scene.robot.arm.clone(), config).with_latch(start);
+            run(&node, &args.arm, driver, clock, counters, Some(latch), stop).await?;
         }
         None => {
             let arm_counters = Arc::new(hrc_ros2::arm::ArmCounters::default());
@@ -130,8 +157,8 @@ async fn main() -> anyhow::Result<()> {
                 .await
                 .context("the ROS 2 arm")?;
             tracing::info!(backend = backend.name(), "arm connected");
-            let driver = Driver::new(backend, scene.robot.arm.clone(), config);
-            run(&node, &args.arm, driver, clock, counters, stop).await?;
+            let driver = Driver::new(backend, scene.robot.arm.clone(), config).with_latch(start);
+            run(&node, &args.arm, driver, clock, counters, Some(latch), stop).await?;
         }
     }
     tracing::info!("arm driver stopped; arm held");

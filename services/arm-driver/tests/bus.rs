@@ -77,7 +77,7 @@ async fn commands_and_bad_input(bus: TestBus) {
     let task = {
         let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
         tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, async {
+            run(&node, &arm, driver, clock, counters, None, async {
                 let _ = stop_rx.await;
             })
             .await
@@ -184,6 +184,7 @@ async fn commands_and_bad_input(bus: TestBus) {
             hand_seq: None,
             belief_age: None,
             coalesced: 0,
+            epoch: 0,
         },
     })
     .unwrap();
@@ -197,6 +198,7 @@ async fn commands_and_bad_input(bus: TestBus) {
             hand_seq: None,
             belief_age: None,
             coalesced: 0,
+            epoch: 0,
         },
     })
     .unwrap();
@@ -210,6 +212,7 @@ async fn commands_and_bad_input(bus: TestBus) {
             hand_seq: None,
             belief_age: None,
             coalesced: 0,
+            epoch: 0,
         },
     })
     .unwrap();
@@ -253,6 +256,7 @@ async fn command_for(cmds: &mut Publisher<ArmCommand>, clock: &Clock, how_long: 
                 hand_seq: None,
                 belief_age: None,
                 coalesced: 0,
+                epoch: 0,
             },
         )
         .await
@@ -295,7 +299,7 @@ async fn estop_scenario(bus: TestBus) {
     let task = {
         let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
         tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, async {
+            run(&node, &arm, driver, clock, counters, None, async {
                 let _ = stop_rx.await;
             })
             .await
@@ -328,6 +332,7 @@ async fn estop_scenario(bus: TestBus) {
                     hand_seq: None,
                     belief_age: None,
                     coalesced: 0,
+                    epoch: 0,
                 };
                 cmds.put(now, body).await.unwrap();
             }

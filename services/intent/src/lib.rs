@@ -23,7 +23,7 @@ use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg, TaskInputJson};
 use hrc_msgs::{Envelope, HumanId};
 use hrc_node::wire::{Inbox, Qos};
-use hrc_node::{Node, NodeError, PerKey, Publisher, Received, Rejects};
+use hrc_node::{Clock, Node, NodeError, PerKey, Publisher, Received, Rejects};
 use state::Intent;
 use std::future::Future;
 use std::sync::Arc;
@@ -38,6 +38,8 @@ pub struct Counters {
     pub refused_events: Rejects,
     pub refused_inputs: Rejects,
     pub bad_queries: Rejects,
+    /// People forgotten: unseen past the timeout, their belief publisher undeclared.
+    pub forgotten: std::sync::atomic::AtomicU64,
 }
 
 impl Default for Counters {
@@ -49,6 +51,7 @@ impl Default for Counters {
             refused_events: Rejects::new("task event"),
             refused_inputs: Rejects::new("task input"),
             bad_queries: Rejects::new("belief query"),
+            forgotten: Default::default(),
         }
     }
 }
@@ -78,6 +81,7 @@ const INBOX: usize = 1024;
 pub async fn run(
     node: &Node,
     mut intent: Intent,
+    clock: Clock,
     counters: Arc<Counters>,
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
@@ -124,7 +128,7 @@ pub async fn run(
             Input::Stop | Input::Closed => break,
             Input::Goals(r) => {
                 let key = r.key().to_owned();
-                if let Some(env) = r.accept(&counters.malformed)
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock)
                     && let Err(e) = intent.set_goals(&env.body)
                 {
                     counters.refused_goals.reject(&key, e);
@@ -132,7 +136,7 @@ pub async fn run(
             }
             Input::Event(r) => {
                 let key = r.key().to_owned();
-                if let Some(env) = r.accept(&counters.malformed)
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock)
                     && let Err(e) = intent.on_event(&env.body.event)
                 {
                     counters.refused_events.reject(&key, e);
@@ -146,9 +150,17 @@ pub async fn run(
                         .reject(&key, "not a hand key of this cell");
                     continue;
                 };
-                let Some(env) = r.accept(&counters.malformed) else {
+                let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) else {
                     continue;
                 };
+                // People gone for good are forgotten, and so are their publishers.
+                for gone in intent.forget_gone(env.stamp) {
+                    beliefs.remove(&gone);
+                    counters
+                        .forgotten
+                        .fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    tracing::info!(human = %gone, "person gone: forgotten");
+                }
                 match intent.on_hand(&human, &env) {
                     Ok(belief) => {
                         beliefs

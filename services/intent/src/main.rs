@@ -25,6 +25,10 @@ struct Args {
     /// How much belief history to keep for ?history= queries, s.
     #[arg(long, default_value_t = 60.0)]
     history_seconds: f64,
+    /// Follow the cell's simulation clock (hrc/{cell}/clock) instead of wall time: what a stamp
+    /// from the future is judged against.
+    #[arg(long, env = "HRC_SIM_CLOCK")]
+    sim_clock: bool,
 }
 
 #[tokio::main(flavor = "multi_thread", worker_threads = 2)]
@@ -57,9 +61,11 @@ async fn main() -> anyhow::Result<()> {
         return Ok(hrc_node::session::check_health(&args.common, Service::Intent).await?);
     }
     let node = Node::open(&args.common, Service::Intent).await?;
+    let clock = hrc_node::Clock::for_node(&node, args.sim_clock).await?;
     run(
         &node,
         intent,
+        clock,
         Arc::new(Counters::default()),
         hrc_node::shutdown::signal(),
     )

@@ -18,6 +18,8 @@ use thiserror::Error;
 pub enum HandReject {
     #[error("no goal set yet")]
     NoGoals,
+    #[error("{0} would be person {MAX_PEOPLE} + 1: refused")]
+    TooManyPeople(HumanId),
     #[error("predictor: {0}")]
     Predictor(#[from] PredictError),
 }
@@ -28,6 +30,10 @@ pub enum EventReject {
     UnknownGoal(GoalId),
     #[error("{0} is already done by the person")]
     AlreadyDone(GoalId),
+    #[error("{0} is already stamped: the robot is not done with it twice")]
+    AlreadyStamped(GoalId),
+    #[error("the robot has not stamped {0}: it never started on it")]
+    NotStamping(GoalId),
 }
 
 struct Person {
@@ -73,6 +79,12 @@ impl Recorded {
     }
 }
 
+/// The most people intent follows at once; a hand of one more is refused until someone is forgotten.
+pub const MAX_PEOPLE: usize = 1024;
+
+/// A person unseen this long (s of their stamps) has left: forgotten, by default.
+pub const FORGET_AFTER: f64 = 10.0;
+
 /// Beliefs for every person seen, over the cell's goals.
 pub struct Intent {
     config: PredictorConfig,
@@ -89,8 +101,11 @@ pub struct Intent {
     /// The scene's task precedence over its goals (by id): a goal not yet available to the people
     /// gets no mass. Applied while the goal set is the scene's goals.
     precedence: Option<(Vec<GoalId>, Precedence)>,
-    /// Goals the robot has stamped, for precedence.
+    /// Goals the robot has stamped, for precedence and the robot's "done".
     stamped: Vec<bool>,
+    /// Goals the robot started stamping (the planner said so).
+    stamping: Vec<bool>,
+    forget_after: f64,
 }
 
 impl Intent {
@@ -107,7 +122,34 @@ impl Intent {
             completion: CompletionConfig::default(),
             precedence: None,
             stamped: vec![],
+            stamping: vec![],
+            forget_after: FORGET_AFTER,
         }
+    }
+
+    /// Forget a person unseen for `seconds` (default [`FORGET_AFTER`]).
+    pub fn with_forget_after(mut self, seconds: f64) -> Self {
+        self.forget_after = seconds;
+        self
+    }
+
+    /// Forget everyone whose newest hand sample is more than the timeout older than `now`; who
+    /// they were.
+    pub fn forget_gone(&mut self, now: f64) -> Vec<HumanId> {
+        let gone: Vec<HumanId> = self
+            .people
+            .iter()
+            .filter(|(_, p)| {
+                p.last
+                    .as_ref()
+                    .is_some_and(|b| now - b.stamp > self.forget_after)
+            })
+            .map(|(h, _)| h.clone())
+            .collect();
+        for h in &gone {
+            self.people.remove(h);
+        }
+        gone
     }
 
     /// Follow the scene's task precedence ([`hrc_core::precedence`]), over its goals by id.
@@ -172,6 +214,7 @@ impl Intent {
             self.positions = positions;
             self.done = vec![false; self.goal_ids.len()];
             self.stamped = vec![false; self.goal_ids.len()];
+            self.stamping = vec![false; self.goal_ids.len()];
             self.people.clear();
             self.open = Arc::from(self.goal_ids.clone());
         }
@@ -198,7 +241,11 @@ impl Intent {
                 let i = index(goal)?;
                 self.mark_done(i);
             }
-            TaskEvent::Stamped { goal } if self.precedence.is_some() => {
+            TaskEvent::StampStarted { goal } => {
+                let i = index(goal)?;
+                self.stamping[i] = true;
+            }
+            TaskEvent::Stamped { goal } => {
                 let i = index(goal)?;
                 self.stamped[i] = true;
                 self.apply_precedence();
@@ -219,7 +266,15 @@ impl Intent {
             .ok_or_else(|| EventReject::UnknownGoal(input.goal.clone()))?;
         let goal = input.goal.clone();
         match input.done {
-            Side::Robot => Ok(TaskEvent::Stamped { goal }),
+            // The robot's "done" confirms a stamp the planner started; it cannot skip a box, or
+            // open what precedence puts after it, by saying so.
+            Side::Robot if self.stamped[i] => Err(EventReject::AlreadyStamped(goal)),
+            Side::Robot if !self.stamping[i] => Err(EventReject::NotStamping(goal)),
+            Side::Robot => {
+                self.stamped[i] = true;
+                self.apply_precedence();
+                Ok(TaskEvent::Stamped { goal })
+            }
             Side::Human => {
                 if self.done[i] {
                     return Err(EventReject::AlreadyDone(goal));
@@ -281,6 +336,9 @@ impl Intent {
             return Err(HandReject::NoGoals);
         }
         if !self.people.contains_key(human) {
+            if self.people.len() >= MAX_PEOPLE {
+                return Err(HandReject::TooManyPeople(human.clone()));
+            }
             let mut predictor = GoalPredictor::new(self.config.clone(), self.positions.clone())?;
             for (i, done) in self.done.iter().enumerate() {
                 if *done {

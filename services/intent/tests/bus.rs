@@ -96,7 +96,7 @@ async fn scenario(bus: TestBus) {
     let task = {
         let counters = counters.clone();
         tokio::spawn(async move {
-            run(&node, intent, counters, async {
+            run(&node, intent, hrc_node::Clock::wall(), counters, async {
                 let _ = stop_rx.await;
             })
             .await

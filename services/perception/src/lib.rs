@@ -62,6 +62,12 @@ enum SimInput {
 /// mid-trial learns within a second which boxes are done (s, cell time).
 pub const GOAL_SET_EVERY: f64 = 1.0;
 
+/// A tracked person unseen this long (s) has left: forgotten, and their hand's publisher undeclared.
+pub const FORGET_AFTER: f64 = 10.0;
+
+/// The most people an outside tracker may feed at once.
+pub const MAX_TRACKED: usize = 1024;
+
 /// Before the arm reports where it is, the simulated people see it far away, above its base.
 const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
 
@@ -141,7 +147,11 @@ pub async fn run_sim(
                 // then the last step goes out again with the finish as known now; with dt = 0 it
                 // adds nothing else to the metrics.
                 while let Some(r) = robot_events.try_recv() {
-                    robot_event(&mut people, r.accept(&counters.malformed), clock.now());
+                    robot_event(
+                        &mut people,
+                        node.horizon.accept(r, &counters.malformed, &clock),
+                        clock.now(),
+                    );
                 }
                 let mut last = people.truth();
                 last.dt = 0.0;
@@ -149,14 +159,16 @@ pub async fn run_sim(
                 break;
             }
             SimInput::State(r) => {
-                if let Some(env) = r.accept(&counters.malformed) {
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) {
                     tool = Vec3::from(env.body.tool);
                     people.set_joints(env.body.joints);
                 }
             }
-            SimInput::Event(r) => {
-                robot_event(&mut people, r.accept(&counters.malformed), clock.now())
-            }
+            SimInput::Event(r) => robot_event(
+                &mut people,
+                node.horizon.accept(r, &counters.malformed, &clock),
+                clock.now(),
+            ),
             SimInput::Step => {
                 let now = ticker.due();
                 let out = people.step(now, tool);
@@ -325,6 +337,9 @@ pub async fn run_external(
     let tracker: Subscriber<TrackerJson> =
         Subscriber::declare(&node.session, keys.trackers(), Depth::All).await?;
     let mut hands: PerKey<HumanId, HandSample> = PerKey::new(Qos::Stream);
+    // When each tracked person was last seen: a person gone for good is forgotten, publisher and
+    // all, and no more than `MAX_TRACKED` are followed at once.
+    let mut seen: std::collections::BTreeMap<HumanId, f64> = Default::default();
     let _alive = node.announce().await?;
     tokio::pin!(stop);
     loop {
@@ -343,6 +358,22 @@ pub async fn run_external(
         let Some(m) = r.accept(&counters.malformed) else {
             continue;
         };
+        let now = clock.now();
+        seen.retain(|h, at| {
+            let here = now - *at <= FORGET_AFTER;
+            if !here {
+                hands.remove(h);
+            }
+            here
+        });
+        if !seen.contains_key(&human) && seen.len() >= MAX_TRACKED {
+            counters.malformed.reject(
+                &keys.tracker(&human),
+                format_args!("more than {MAX_TRACKED} people tracked at once"),
+            );
+            continue;
+        }
+        seen.insert(human.clone(), now);
         let sample = HandSample {
             position: [m.x, m.y, m.z],
             confidence: m.confidence,

@@ -57,6 +57,7 @@ async fn scenario(bus: TestBus) {
             hrc_intent::run(
                 &intent_node,
                 intent,
+                Clock::wall(),
                 Arc::new(hrc_intent::Counters::default()),
                 stop,
             )

@@ -47,6 +47,7 @@ async fn a_python_tracker_feeds_perception_and_reads_the_belief_back() {
         hrc_intent::run(
             &node,
             intent,
+            hrc_node::Clock::wall(),
             Arc::new(hrc_intent::Counters::default()),
             async move {
                 let _ = stop_rx.wait_for(|s| *s).await;

@@ -113,7 +113,10 @@ pub async fn run(
         Publisher::declare(session, keys.task_events(), Qos::Event).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / planner.config().rate_hz;
-    tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().rate_hz, "planner up");
+    // This instance's commands are told apart from a predecessor's by it (the driver obeys a new
+    // epoch at once, and refuses an old one).
+    let epoch = hrc_node::draw_epoch();
+    tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().rate_hz, epoch = format_args!("{epoch:#x}"), "planner up");
 
     let mut intents: BTreeSet<String> = BTreeSet::new();
     let mut ticker = Ticker::new(clock.now() + period, period);
@@ -147,7 +150,7 @@ pub async fn run(
                 planner.set_intent_alive(!intents.is_empty());
             }
             Input::State(r) => {
-                if let Some(env) = r.accept(&counters.malformed) {
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) {
                     planner.on_robot_state(&env);
                 }
             }
@@ -163,7 +166,7 @@ pub async fn run(
                 let mut fresh = false;
                 for r in batch.drain(..) {
                     let key = r.key().to_owned();
-                    let Some(env) = r.accept(&counters.malformed) else {
+                    let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) else {
                         continue;
                     };
                     match planner.on_belief(&env, now) {
@@ -185,7 +188,7 @@ pub async fn run(
                 if fresh {
                     step(
                         &mut planner,
-                        (now, &clock),
+                        (now, &clock, epoch),
                         &mut commands,
                         &mut events,
                         &mut held,
@@ -195,19 +198,23 @@ pub async fn run(
                 }
             }
             Input::Goals(r) => {
-                if let Some(env) = r.accept(&counters.malformed) {
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) {
                     planner.on_goals(&env.body);
                 }
             }
             Input::Event(r) => {
-                if let Some(env) = r.accept(&counters.malformed) {
+                if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) {
                     planner.on_event(&env.body.event);
                 }
             }
             Input::Tick => {
+                for gone in planner.forget_gone(ticker.due()) {
+                    beliefs.forget(&keys.belief(&gone));
+                    tracing::info!(human = %gone, "no belief for {} s: forgotten", planner.config().forget_after);
+                }
                 step(
                     &mut planner,
-                    (ticker.due(), &clock),
+                    (ticker.due(), &clock, epoch),
                     &mut commands,
                     &mut events,
                     &mut held,
@@ -228,6 +235,7 @@ pub async fn run(
                 hand_seq: None,
                 belief_age: None,
                 coalesced: 0,
+                epoch,
             },
         )
         .await?;
@@ -238,12 +246,13 @@ pub async fn run(
 /// state changes. The command's belief age is taken as it is sent, so it counts the plan's own time.
 async fn step(
     planner: &mut Planner,
-    (now, clock): (f64, &Clock),
+    (now, clock, epoch): (f64, &Clock, u64),
     commands: &mut Publisher<ArmCommand>,
     events: &mut Publisher<TaskEventMsg>,
     held: &mut Option<state::Hold>,
 ) -> Result<(), NodeError> {
     let (mut cmd, event) = planner.tick(now);
+    cmd.epoch = epoch;
     if let Some(age) = &mut cmd.belief_age {
         *age += (clock.now() - now).max(0.0);
     }

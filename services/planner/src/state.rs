@@ -35,6 +35,9 @@ pub struct PlannerConfig {
     pub max_belief_age: f64,
     /// How long a command stays valid after it is sent, s.
     pub command_ttl: f64,
+    /// A person with no belief for this long has left the cell: forgotten, so the arm no longer
+    /// holds for them (until then it does, from `belief_timeout` on), s.
+    pub forget_after: f64,
 }
 
 impl Default for PlannerConfig {
@@ -46,6 +49,7 @@ impl Default for PlannerConfig {
             belief_timeout: 0.5,
             max_belief_age: MAX_BELIEF_AGE,
             command_ttl: 0.1,
+            forget_after: 10.0,
         }
     }
 }
@@ -290,6 +294,7 @@ impl Planner {
             hand_seq: None,
             belief_age: None,
             coalesced,
+            epoch: 0,
         };
         self.hold = self.hold_reason(now);
         let (Some(tool), None) = (self.tool, &self.hold) else {
@@ -354,9 +359,25 @@ impl Planner {
                 hand_seq,
                 belief_age,
                 coalesced,
+                epoch: 0,
             },
             event,
         )
+    }
+
+    /// Forget everyone whose newest belief is older than `forget_after` at `now`; who they were.
+    pub fn forget_gone(&mut self, now: f64) -> Vec<HumanId> {
+        let after = self.config.forget_after;
+        let gone: Vec<HumanId> = self
+            .people
+            .iter()
+            .filter(|(_, p)| now - p.stamp > after)
+            .map(|(h, _)| h.clone())
+            .collect();
+        for h in &gone {
+            self.people.remove(h);
+        }
+        gone
     }
 
     fn hold_reason(&self, now: f64) -> Option<Hold> {

@@ -74,6 +74,7 @@ async fn scenario(bus: TestBus) {
                 driver,
                 clock,
                 Arc::new(hrc_arm_driver::Counters::default()),
+                None,
                 stop,
             )
             .await

@@ -63,6 +63,7 @@ fn driver_tick(bencher: Bencher, ssm: bool) {
                 hand_seq: None,
                 belief_age: None,
                 coalesced: 0,
+                epoch: 0,
             },
         };
         let _ = driver.command(t, command);

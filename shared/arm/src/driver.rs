@@ -5,9 +5,16 @@
 //! `stop_decel`, IEC 60204-1 stop category 2) and holds. Commands that are not newer than the last
 //! one, or already expired on arrival, are refused.
 //!
-//! An e-stop ([`Driver::estop`]) is latched: from the next tick every joint is at rest (stop
-//! category 0 on the simulated arm: no ramp), every command is refused, and only a reset releases
-//! it. After a reset the arm holds until a command newer than the reset arrives.
+//! An e-stop ([`Driver::engage`]) is latched (ISO 13850): from the next tick every joint is at rest
+//! (stop category 0 on the simulated arm: no ramp), every command is refused, and only the
+//! operator's reset ([`Driver::reset`]) releases the latch. A reset does not restart the arm: it
+//! holds, refusing every command, until the operator resumes ([`Driver::resume`]), and then until a
+//! command newer than the resume arrives. The latch is a [`Latch`], which the service keeps on disk
+//! so that it survives a restart, and a service starts [`Latch::AwaitingResume`] at the least.
+//!
+//! Commands carry their planner's epoch: a new epoch is obeyed at once (a restarted planner), the
+//! epochs the driver has left are refused for good (a stale planner), and sequence numbers are
+//! compared only within one epoch, so no sequence number can lock the driver out.
 
 use crate::backend::ArmBackend;
 use crate::control::{
@@ -20,6 +27,15 @@ use hrc_core::cost::clamp_speed;
 use hrc_msgs::msg::{
     ArmAction, ArmCommand, ArmMode, ESTOP_REASON_MAX, EStopAction, Fault, RobotState,
 };
+
+/// An e-stop message the driver does not act on.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EStopReject {
+    #[error("{0:?} refused: only the operator may reset or resume, on the operator's key")]
+    NotOperator(EStopAction),
+    #[error(transparent)]
+    Latch(#[from] LatchReject),
+}
 use hrc_msgs::{Envelope, HumanId};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -95,11 +111,63 @@ impl DriverConfig {
 pub enum CommandReject {
     #[error("command {seq} is not newer than command {last}")]
     NotNewer { seq: u64, last: u64 },
+    #[error("command {seq} of planner epoch {epoch:#x}, which a newer planner replaced")]
+    RetiredEpoch { seq: u64, epoch: u64 },
     #[error("command {seq} expired at {expires:.3} s, before it arrived at {now:.3} s")]
     Expired { seq: u64, expires: f64, now: f64 },
     #[error("command {seq} refused: the e-stop is engaged ({reason:?})")]
     EStopped { seq: u64, reason: String },
+    #[error("command {seq} refused: {why}; waiting for the operator's resume")]
+    AwaitingResume { seq: u64, why: String },
 }
+
+/// The e-stop's latch, as the service keeps it on disk.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(tag = "latch", rename_all = "snake_case", deny_unknown_fields)]
+pub enum Latch {
+    /// Commands are followed.
+    Released,
+    /// The e-stop is engaged, for this reason: every joint at rest, every command refused.
+    Engaged { reason: String },
+    /// The arm holds, refusing every command, until the operator resumes (after a reset, or a
+    /// start), for this reason.
+    AwaitingResume { why: String },
+}
+
+impl Latch {
+    /// How a driver starts from what it kept: latched if it was, otherwise waiting for the
+    /// operator (a start never moves the arm by itself).
+    pub fn on_start(kept: Latch) -> Latch {
+        match kept {
+            Latch::Engaged { reason } => Latch::Engaged {
+                reason: format!("{reason} (latched before a restart)")
+                    .chars()
+                    .take(ESTOP_REASON_MAX)
+                    .collect(),
+            },
+            Latch::AwaitingResume { why } => Latch::AwaitingResume { why },
+            Latch::Released => Latch::AwaitingResume {
+                why: "the driver started".into(),
+            },
+        }
+    }
+
+    pub fn is_engaged(&self) -> bool {
+        matches!(self, Latch::Engaged { .. })
+    }
+}
+
+/// An operator action that does not apply.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum LatchReject {
+    #[error("resume refused: the e-stop is engaged ({reason:?}); reset it first")]
+    StillEngaged { reason: String },
+    #[error("nothing to reset: the e-stop is not engaged")]
+    NotEngaged,
+}
+
+/// How many planner epochs the driver remembers having left.
+const RETIRED_EPOCHS: usize = 16;
 
 pub struct Driver<B> {
     backend: B,
@@ -113,8 +181,9 @@ pub struct Driver<B> {
     velocity: Vec3,
     mode: ArmMode,
     reason: Option<Fault>,
-    /// Why the e-stop is engaged, while it is.
-    estop: Option<String>,
+    latch: Latch,
+    /// Planner epochs replaced by a newer one, newest last: their commands are refused.
+    retired: std::collections::VecDeque<u64>,
     hands: Hands,
     /// What speed and separation monitoring allowed at the last tick.
     limit: Option<Limit>,
@@ -135,7 +204,8 @@ impl<B: ArmBackend> Driver<B> {
             velocity: Vec3::zeros(),
             mode: ArmMode::Holding,
             reason: Some(Fault::NoCommandYet),
-            estop: None,
+            latch: Latch::Released,
+            retired: Default::default(),
             hands: Hands::default(),
             limit: None,
         }
@@ -155,23 +225,84 @@ impl<B: ArmBackend> Driver<B> {
         self.backend.joints().0
     }
 
-    /// Engage (latched) or reset the e-stop. Engaging again keeps the first reason.
-    pub fn estop(&mut self, action: EStopAction, reason: &str) {
+    /// Start from `latch` (what the service kept, through [`Latch::on_start`]).
+    pub fn with_latch(mut self, latch: Latch) -> Self {
+        self.latch = latch;
+        self
+    }
+
+    /// Put the latch back as it was (a release the service could not keep on disk).
+    pub fn set_latch(&mut self, latch: Latch) {
+        self.latch = latch;
+    }
+
+    /// The e-stop's latch now.
+    pub fn latch(&self) -> &Latch {
+        &self.latch
+    }
+
+    /// Engage the e-stop (latched). Engaging again keeps the first reason.
+    pub fn engage(&mut self, reason: &str) {
+        if !self.latch.is_engaged() {
+            self.latch = Latch::Engaged {
+                reason: reason.chars().take(ESTOP_REASON_MAX).collect(),
+            };
+        }
+    }
+
+    /// The operator's reset of an engaged e-stop: the arm then holds until [`Self::resume`].
+    pub fn reset(&mut self) -> Result<(), LatchReject> {
+        match &self.latch {
+            Latch::Engaged { .. } => {
+                self.latch = Latch::AwaitingResume {
+                    why: "e-stop reset".into(),
+                };
+                Ok(())
+            }
+            Latch::AwaitingResume { .. } => Ok(()),
+            Latch::Released => Err(LatchReject::NotEngaged),
+        }
+    }
+
+    /// The operator's resume: from then on the arm follows the first command newer than it.
+    pub fn resume(&mut self) -> Result<(), LatchReject> {
+        match &self.latch {
+            Latch::Engaged { reason } => Err(LatchReject::StillEngaged {
+                reason: reason.clone(),
+            }),
+            Latch::AwaitingResume { .. } => {
+                self.latch = Latch::Released;
+                // Nothing from before the resume moves the arm: wait for a newer command.
+                self.forget_command();
+                self.reason = Some(Fault::EStopReset);
+                Ok(())
+            }
+            Latch::Released => Ok(()),
+        }
+    }
+
+    /// An e-stop message: engage, reset or resume. `operator` says it came on the operator's key;
+    /// a reset or resume from anywhere else is refused.
+    pub fn estop(
+        &mut self,
+        action: EStopAction,
+        reason: &str,
+        operator: bool,
+    ) -> Result<(), EStopReject> {
         match action {
             EStopAction::Engage => {
-                if self.estop.is_none() {
-                    self.estop = Some(reason.to_owned());
-                }
+                self.engage(reason);
+                Ok(())
             }
-            EStopAction::Reset => {
-                if self.estop.take().is_some() {
-                    // Nothing from before the reset moves the arm: wait for a newer command.
-                    if let Some((_, arrived)) = &mut self.command {
-                        *arrived = f64::NEG_INFINITY;
-                    }
-                    self.reason = Some(Fault::EStopReset);
-                }
-            }
+            _ if !operator => Err(EStopReject::NotOperator(action)),
+            EStopAction::Reset => Ok(self.reset()?),
+            EStopAction::Resume => Ok(self.resume()?),
+        }
+    }
+
+    fn forget_command(&mut self) {
+        if let Some((_, arrived)) = &mut self.command {
+            *arrived = f64::NEG_INFINITY;
         }
     }
 
@@ -180,24 +311,46 @@ impl<B: ArmBackend> Driver<B> {
         self.hands.seen(human, position, now);
     }
 
+    /// The hands the monitor tracks.
+    pub fn hands(&self) -> &Hands {
+        &self.hands
+    }
+
     /// What speed and separation monitoring allowed at the last tick.
     pub fn limit(&self) -> Option<&Limit> {
         self.limit.as_ref()
     }
 
     pub fn estopped(&self) -> bool {
-        self.estop.is_some()
+        self.latch.is_engaged()
     }
 
     /// Take a command that arrived at cell time `now`.
     pub fn command(&mut self, now: f64, env: Envelope<ArmCommand>) -> Result<(), CommandReject> {
-        if let Some(reason) = &self.estop {
-            return Err(CommandReject::EStopped {
+        match &self.latch {
+            Latch::Released => {}
+            Latch::Engaged { reason } => {
+                return Err(CommandReject::EStopped {
+                    seq: env.seq,
+                    reason: reason.clone(),
+                });
+            }
+            Latch::AwaitingResume { why } => {
+                return Err(CommandReject::AwaitingResume {
+                    seq: env.seq,
+                    why: why.clone(),
+                });
+            }
+        }
+        let epoch = env.body.epoch;
+        if self.retired.contains(&epoch) {
+            return Err(CommandReject::RetiredEpoch {
                 seq: env.seq,
-                reason: reason.clone(),
+                epoch,
             });
         }
         if let Some((last, _)) = &self.command
+            && last.body.epoch == epoch
             && env.seq <= last.seq
         {
             return Err(CommandReject::NotNewer {
@@ -212,13 +365,23 @@ impl<B: ArmBackend> Driver<B> {
                 now,
             });
         }
+        if let Some((last, _)) = &self.command
+            && last.body.epoch != epoch
+        {
+            // A new planner: its predecessor's late commands are refused from now on.
+            if self.retired.len() == RETIRED_EPOCHS {
+                self.retired.pop_front();
+            }
+            self.retired.push_back(last.body.epoch);
+        }
         self.command = Some((env, now));
         Ok(())
     }
 
     /// One control period of `dt` seconds ending at cell time `now`.
     pub fn tick(&mut self, now: f64, dt: f64) {
-        if let Some(reason) = &self.estop {
+        self.hands.forget_gone(&self.config.ssm, now);
+        if let Latch::Engaged { reason } = &self.latch {
             let (q, _) = self.backend.joints();
             self.backend.apply(&Joints::zeros(), &q, dt);
             self.velocity = Vec3::zeros();
@@ -243,9 +406,15 @@ impl<B: ArmBackend> Driver<B> {
         if matches!(self.reason, Some(Fault::Arm { .. })) {
             self.reason = Some(Fault::NoCommandYet);
         }
+        let awaiting = match &self.latch {
+            Latch::AwaitingResume { why } => Some(why.clone()),
+            _ => None,
+        };
         let fresh = match &self.command {
             Some((env, arrived))
-                if env.body.expires >= now && now - arrived <= self.config.watchdog =>
+                if awaiting.is_none()
+                    && env.body.expires >= now
+                    && now - arrived <= self.config.watchdog =>
             {
                 Some(env.body.action)
             }
@@ -281,7 +450,9 @@ impl<B: ArmBackend> Driver<B> {
             None => (Vec3::zeros(), ArmMode::Stopping),
         };
         // Why the arm is not following commands: decided when it stops following, kept until a fresh one.
-        if mode == ArmMode::ProtectiveStop {
+        if let Some(why) = awaiting {
+            self.reason = Some(Fault::AwaitingResume { why });
+        } else if mode == ArmMode::ProtectiveStop {
             let separation = self
                 .limit
                 .as_ref()
@@ -311,7 +482,11 @@ impl<B: ArmBackend> Driver<B> {
         } * dt;
         self.velocity += clamp_speed(change, limit);
         self.mode = if mode == ArmMode::Stopping && self.velocity.norm() == 0.0 {
-            ArmMode::Holding
+            if matches!(self.latch, Latch::AwaitingResume { .. }) {
+                ArmMode::AwaitingResume
+            } else {
+                ArmMode::Holding
+            }
         } else {
             mode
         };
@@ -594,6 +769,7 @@ mod tests {
                 hand_seq: None,
                 belief_age: None,
                 coalesced: 0,
+                epoch: 0,
             },
         }
     }
@@ -649,7 +825,7 @@ mod tests {
     }
 
     #[test]
-    fn the_estop_stops_at_the_next_tick_stays_latched_and_a_reset_waits_for_a_newer_command() {
+    fn the_estop_stops_at_the_next_tick_stays_latched_and_a_reset_waits_for_the_resume() {
         let mut d = driver();
         let dt = 1.0 / 500.0;
         let mut t = 0.0;
@@ -666,7 +842,7 @@ mod tests {
             step(&mut d, &mut t, &mut seq, true);
         }
         assert_eq!(d.mode(), ArmMode::Moving);
-        d.estop(EStopAction::Engage, "operator");
+        d.engage("operator");
         // One control period later every joint is at rest.
         step(&mut d, &mut t, &mut seq, false);
         let st = d.state();
@@ -690,15 +866,105 @@ mod tests {
         }
         assert_eq!((d.tool() - at).norm(), 0.0);
         // A second engage keeps the first reason.
-        d.estop(EStopAction::Engage, "again");
+        d.engage("again");
         assert_eq!(d.state().fault, Some(operator));
-        // Reset: the arm holds until a command newer than the reset arrives, then follows it.
-        d.estop(EStopAction::Reset, "");
+        // Only the operator's key resets, and a resume before the reset is refused.
+        assert_eq!(
+            d.estop(EStopAction::Reset, "", false),
+            Err(EStopReject::NotOperator(EStopAction::Reset))
+        );
+        assert!(matches!(
+            d.estop(EStopAction::Resume, "", true),
+            Err(EStopReject::Latch(LatchReject::StillEngaged { .. }))
+        ));
+        assert!(d.estopped());
+        // Reset: the arm holds and refuses every command, however long the planner commands.
+        d.estop(EStopAction::Reset, "", true).unwrap();
+        for _ in 0..500 {
+            seq += 1;
+            assert!(matches!(
+                d.command(t, cmd(seq, t, [0.1, 0.0, 0.0])),
+                Err(CommandReject::AwaitingResume { .. })
+            ));
+            t += dt;
+            d.tick(t, dt);
+        }
+        assert_eq!(d.mode(), ArmMode::AwaitingResume);
+        assert_eq!((d.tool() - at).norm(), 0.0);
+        assert_eq!(
+            d.state().fault.unwrap().to_string(),
+            "e-stop reset; waiting for the operator's resume"
+        );
+        // A resume from anywhere but the operator's key is refused.
+        assert!(d.estop(EStopAction::Resume, "", false).is_err());
+        assert_eq!(
+            d.latch(),
+            &Latch::AwaitingResume {
+                why: "e-stop reset".into()
+            }
+        );
+        // Resume: the arm follows the next command, not one from before.
+        d.estop(EStopAction::Resume, "", true).unwrap();
         step(&mut d, &mut t, &mut seq, false);
-        assert_ne!(d.mode(), ArmMode::EStop);
         assert_ne!(d.mode(), ArmMode::Moving);
         step(&mut d, &mut t, &mut seq, true);
         assert_eq!(d.mode(), ArmMode::Moving);
+        assert_eq!(d.latch(), &Latch::Released);
+    }
+
+    /// What a driver starts from: latched if it was, else waiting for the operator, never moving.
+    #[test]
+    fn a_driver_starts_latched_if_it_was_and_otherwise_waits_for_the_resume() {
+        let engaged = Latch::on_start(Latch::Engaged {
+            reason: "op".into(),
+        });
+        assert!(engaged.is_engaged(), "{engaged:?}");
+        for kept in [
+            Latch::Released,
+            Latch::AwaitingResume {
+                why: "e-stop reset".into(),
+            },
+        ] {
+            let mut d = driver().with_latch(Latch::on_start(kept.clone()));
+            let (dt, mut t) = (0.002, 0.0);
+            for seq in 1..200 {
+                assert!(d.command(t, cmd(seq, t, [0.1, 0.0, 0.0])).is_err());
+                t += dt;
+                d.tick(t, dt);
+            }
+            assert_eq!(d.mode(), ArmMode::AwaitingResume, "from {kept:?}");
+        }
+        let mut d = driver().with_latch(engaged);
+        d.tick(0.002, 0.002);
+        assert_eq!(d.mode(), ArmMode::EStop);
+    }
+
+    /// A restarted planner (a new epoch) is obeyed at once whatever its sequence numbers; the old
+    /// epoch's late commands are refused; a huge sequence number locks nobody out.
+    #[test]
+    fn a_new_planner_epoch_is_obeyed_at_once_and_the_old_one_refused() {
+        let mut d = driver();
+        let with_epoch = |seq, t, epoch| {
+            let mut c = cmd(seq, t, [0.0; 3]);
+            c.body.epoch = epoch;
+            c
+        };
+        d.command(1.0, with_epoch(u64::MAX, 1.0, 1)).unwrap();
+        assert!(matches!(
+            d.command(1.0, with_epoch(5, 1.0, 1)),
+            Err(CommandReject::NotNewer { .. })
+        ));
+        // The restarted planner counts from 1 again.
+        d.command(1.0, with_epoch(1, 1.0, 2)).unwrap();
+        d.command(1.0, with_epoch(2, 1.0, 2)).unwrap();
+        assert_eq!(
+            d.command(1.0, with_epoch(u64::MAX, 1.0, 1)),
+            Err(CommandReject::RetiredEpoch {
+                seq: u64::MAX,
+                epoch: 1
+            })
+        );
+        assert_eq!(d.state().cmd_seq, 2);
     }
 
     #[test]
@@ -796,6 +1062,7 @@ mod tests {
                 hand_seq: None,
                 belief_age: None,
                 coalesced: 0,
+                epoch: 0,
             },
         };
         d.command(0.0, cmd(1, 0.0)).unwrap();

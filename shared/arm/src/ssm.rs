@@ -45,6 +45,9 @@ pub struct SsmConfig {
     pub robot_uncertainty: f64,
     /// A person's hand unseen for this long is stale, s.
     pub stale_after: f64,
+    /// A person's hand unseen for this long is forgotten: the person has left the cell, and no
+    /// longer holds the arm at the stale speed, s.
+    pub forget_after: f64,
     /// The tool speed cap while tracking is stale or absent, m/s.
     pub stale_speed: f64,
     /// Inside the protective distance the arm may still back away, at up to this tool speed, when
@@ -63,6 +66,7 @@ impl Default for SsmConfig {
             sensor_uncertainty: 0.02,
             robot_uncertainty: 0.01,
             stale_after: 0.25,
+            forget_after: 10.0,
             stale_speed: 0.05,
             retreat_speed: 0.1,
         }
@@ -103,6 +107,7 @@ impl SsmConfig {
             ("sensor_uncertainty", self.sensor_uncertainty),
             ("robot_uncertainty", self.robot_uncertainty),
             ("stale_after", self.stale_after),
+            ("forget_after", self.forget_after),
             ("stale_speed", self.stale_speed),
             ("retreat_speed", self.retreat_speed),
         ];
@@ -126,10 +131,17 @@ pub struct SsmConfigError {
     pub value: f64,
 }
 
-/// The people's hands as the driver last saw them.
+/// The most people the monitor tracks at once; a new person past it takes the place of the one
+/// unseen the longest.
+pub const MAX_HANDS: usize = 64;
+
+/// The people's hands as the driver last saw them: at most [`MAX_HANDS`], each forgotten once
+/// unseen for `forget_after`.
 #[derive(Clone, Debug, Default)]
 pub struct Hands {
     latest: Vec<(HumanId, Vec3, f64)>,
+    /// People forgotten: gone past `forget_after`, or pushed out by a newer one past `MAX_HANDS`.
+    forgotten: u64,
 }
 
 /// What the monitor allows now.
@@ -151,8 +163,39 @@ impl Hands {
                 entry.1 = position;
                 entry.2 = now;
             }
-            None => self.latest.push((human.clone(), position, now)),
+            None => {
+                if self.latest.len() >= MAX_HANDS
+                    && let Some(stalest) = (0..self.latest.len())
+                        .min_by(|&a, &b| self.latest[a].2.total_cmp(&self.latest[b].2))
+                {
+                    self.latest.swap_remove(stalest);
+                    self.forgotten += 1;
+                }
+                self.latest.push((human.clone(), position, now))
+            }
         }
+    }
+
+    /// Forget every hand unseen for longer than `config.forget_after` at cell time `now`.
+    pub fn forget_gone(&mut self, config: &SsmConfig, now: f64) {
+        let before = self.latest.len();
+        self.latest
+            .retain(|(_, _, at)| now - at <= config.forget_after);
+        self.forgotten += (before - self.latest.len()) as u64;
+    }
+
+    /// How many people are tracked.
+    pub fn len(&self) -> usize {
+        self.latest.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.latest.is_empty()
+    }
+
+    /// People forgotten so far (gone, or pushed out past [`MAX_HANDS`]).
+    pub fn forgotten(&self) -> u64 {
+        self.forgotten
     }
 
     /// Where every hand was last seen, fresh or stale.
@@ -229,5 +272,33 @@ mod tests {
             near.speed, 0.0,
             "inside the protective distance: a protective stop"
         );
+    }
+
+    /// A person who has left stops limiting the arm once forgotten, and until then still does; a
+    /// crowd of ids past the bound pushes out the stalest, never grows the table.
+    #[test]
+    fn a_person_gone_is_forgotten_and_the_table_is_bounded() {
+        let c = SsmConfig::default();
+        let far = |_: &Vec3| 10.0;
+        let mut hands = Hands::default();
+        let h1: HumanId = "h1".parse().unwrap();
+        hands.seen(&h1, Vec3::zeros(), 1.0);
+        let soon = 1.0 + c.forget_after - 0.5;
+        hands.forget_gone(&c, soon);
+        assert_eq!(hands.len(), 1, "not yet forgotten");
+        assert!(hands.limit(&c, 2.0, soon, far).speed == c.stale_speed);
+        let later = 1.0 + c.forget_after + 0.5;
+        hands.forget_gone(&c, later);
+        assert!(hands.is_empty());
+        assert_eq!(hands.forgotten(), 1);
+        for i in 0..(MAX_HANDS + 10) {
+            let h: HumanId = format!("p{i}").parse().unwrap();
+            hands.seen(&h, Vec3::zeros(), later + i as f64 * 1e-3);
+        }
+        assert_eq!(hands.len(), MAX_HANDS);
+        assert_eq!(hands.forgotten(), 11);
+        // The newest are kept.
+        let newest: HumanId = format!("p{}", MAX_HANDS + 9).parse().unwrap();
+        assert!(hands.latest.iter().any(|(h, _, _)| *h == newest));
     }
 }

@@ -196,7 +196,19 @@ pub struct RunBus {
     pub cell: hrc_msgs::CellId,
     /// The credentials and the router's configuration, removed with the bus; `None` when open.
     secrets: Option<PathBuf>,
+    /// A folder of the bus's own for what its services keep (the arm driver's latch), removed
+    /// with it.
+    state: PathBuf,
     router: Proc,
+}
+
+/// A fresh folder for a bus's services to keep things in.
+fn state_dir(cell: &hrc_msgs::CellId, endpoint: &str) -> anyhow::Result<PathBuf> {
+    let port = endpoint.rsplit(':').next().unwrap_or("0");
+    let dir = std::env::temp_dir().join(format!("hrc-bus-{}-{cell}-{port}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir)?;
+    Ok(dir)
 }
 
 /// The shipped router configuration, written beside fresh credentials for a secure run.
@@ -208,6 +220,7 @@ impl RunBus {
         let endpoint = format!("tcp/127.0.0.1:{}", free_port()?);
         let router = Proc::spawn(hrc, &["router", "--listen", &endpoint])?;
         Ok(Self {
+            state: state_dir(&cell, &endpoint)?,
             endpoint,
             cell,
             secrets: None,
@@ -241,6 +254,7 @@ impl RunBus {
             });
         match started {
             Ok((endpoint, router)) => Ok(Self {
+                state: state_dir(&cell, &endpoint)?,
                 endpoint,
                 cell,
                 secrets: Some(dir),
@@ -290,12 +304,25 @@ impl RunBus {
         a
     }
 
-    /// Start the service binary `program` on this bus as `user`, with `extra` arguments.
+    /// Start the service binary `program` on this bus as `user`, with `extra` arguments. An arm
+    /// driver of a bus keeps its latch in the bus's own folder and starts released (its arm is the
+    /// simulated one); a test of how a driver starts sets `HRC_START_RESUMED` itself.
     pub fn spawn(&self, program: &Path, user: &str, extra: &[&str]) -> anyhow::Result<Proc> {
         let mut a = self.service_args(user);
         a.extend(extra.iter().map(|s| s.to_string()));
-        let a: Vec<&str> = a.iter().map(String::as_str).collect();
-        Proc::spawn(program, &a)
+        let mut cmd = Command::new(program);
+        cmd.args(&a)
+            .env("RUST_LOG", "warn")
+            .env("HRC_LATCH_FILE", self.latch_file())
+            .env("HRC_START_RESUMED", "true")
+            .stdin(Stdio::null())
+            .stdout(Stdio::null());
+        Proc::start(&mut cmd)
+    }
+
+    /// Where an arm driver of this bus keeps its e-stop latch.
+    pub fn latch_file(&self) -> PathBuf {
+        self.state.join("latch.json")
     }
 }
 
@@ -353,6 +380,7 @@ impl Drop for RunBus {
         if let Some(dir) = &self.secrets {
             let _ = std::fs::remove_dir_all(dir);
         }
+        let _ = std::fs::remove_dir_all(&self.state);
     }
 }
 

@@ -51,6 +51,7 @@ fn cmd() -> Envelope<ArmCommand> {
             hand_seq: Some(300),
             belief_age: Some(0.0125),
             coalesced: 0,
+            epoch: 0,
         },
     }
 }

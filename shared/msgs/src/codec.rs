@@ -1,15 +1,16 @@
 //! The one codec. `encode` and `decode` are the only functions that name postcard.
 //!
-//! Layout, wire version 3: `[WIRE_VERSION, M::KIND]` then postcard of `{seq, stamp, body}`.
+//! Layout, wire version 4: `[WIRE_VERSION, M::KIND]` then postcard of `{seq, stamp, body}`.
 //! Version 2 made robot state's fault a typed [`Fault`](crate::msg::Fault), not a sentence; version 3
-//! gave arm commands the age of the belief they used and the beliefs coalesced into them.
+//! gave arm commands the age of the belief they used and the beliefs coalesced into them; version 4
+//! gave them the planner's epoch, and the e-stop its operator's resume.
 //! Decoding checks the version and the kind, rejects trailing bytes, and validates the body.
 
 use crate::msg::{Invalid, Message};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub const WIRE_VERSION: u8 = 3;
+pub const WIRE_VERSION: u8 = 4;
 
 /// A message with its sequence number and stamp (seconds on the cell's clock).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -219,6 +220,7 @@ mod tests {
                     hand_seq: Some(300),
                     belief_age: Some(0.0125),
                     coalesced: 2,
+                    epoch: 7,
                 },
             },
             event: Envelope {
@@ -297,16 +299,16 @@ mod tests {
     }
 
     const GOLDEN_HAND: &str =
-        "0301ac02000000000000f83f333333333333e33f9a9999999999b9bf333333333333d3bf0000403f";
+        "0401ac02000000000000f83f333333333333e33f9a9999999999b9bf333333333333d3bf0000403f";
     const GOLDEN_GOALS: &str =
-        "03020100000000000000000104626f7831333333333333e33f333333333333d3bf333333333333d3bf0100";
-    const GOLDEN_BELIEF: &str = "03030700000000000002400268310204626f7831000000000000d03f04626f7832000000000000e83fac02000000000000f03f0000000000000000000000000000d0bf";
-    const GOLDEN_STATE: &str = "03040900000000000008400000000000000000000000000000e03f000000000000000000000000000000400000000000000000000000000000f03f00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000333333333333d33f00000000000000009a9999999999a93f0000000000000000000000000000000000000000000000000201029a9999999999a93f2a";
-    const GOLDEN_CMD: &str = "03052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02019a9999999999893f02";
-    const GOLDEN_EVENT: &str = "03060300000000000010400502683104626f7832";
-    const GOLDEN_CLOCK: &str = "0307e807000000000000244000000000000024400000000000003440";
-    const GOLDEN_ESTOP: &str = "030802000000000000144000026f70";
-    const GOLDEN_TRUTH: &str = "030904000000000000184000000000000016407b14ae47e17a843f01000000000000e03f0000000000000000000000000000d0bf0101333333333333d33f00000000000000009a9999999999a93f01000000000000d03f010001000000000000144002";
+        "04020100000000000000000104626f7831333333333333e33f333333333333d3bf333333333333d3bf0100";
+    const GOLDEN_BELIEF: &str = "04030700000000000002400268310204626f7831000000000000d03f04626f7832000000000000e83fac02000000000000f03f0000000000000000000000000000d0bf";
+    const GOLDEN_STATE: &str = "04040900000000000008400000000000000000000000000000e03f000000000000000000000000000000400000000000000000000000000000f03f00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000333333333333d33f00000000000000009a9999999999a93f0000000000000000000000000000000000000000000000000201029a9999999999a93f2a";
+    const GOLDEN_CMD: &str = "04052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02019a9999999999893f0207";
+    const GOLDEN_EVENT: &str = "04060300000000000010400502683104626f7832";
+    const GOLDEN_CLOCK: &str = "0407e807000000000000244000000000000024400000000000003440";
+    const GOLDEN_ESTOP: &str = "040802000000000000144000026f70";
+    const GOLDEN_TRUTH: &str = "040904000000000000184000000000000016407b14ae47e17a843f01000000000000e03f0000000000000000000000000000d0bf0101333333333333d33f00000000000000009a9999999999a93f01000000000000d03f010001000000000000144002";
 
     #[test]
     fn every_sample_round_trips_and_has_its_encoding() {
@@ -342,7 +344,7 @@ mod tests {
             decode::<ClockTick>(&encode(&clock).unwrap()).unwrap(),
             clock
         );
-        assert_eq!(BeliefMsg::ENCODING, "application/x-hrc-belief;v3");
+        assert_eq!(BeliefMsg::ENCODING, "application/x-hrc-belief;v4");
         let kinds = [
             HandSample::KIND,
             GoalSet::KIND,
@@ -372,7 +374,7 @@ mod tests {
         );
         assert!(matches!(
             decode::<HandSample>(&[1, 1, 0]),
-            Err(DecodeError::Version { got: 1, want: 3 })
+            Err(DecodeError::Version { got: 1, want: 4 })
         ));
         assert!(matches!(
             decode::<BeliefMsg>(&good),
@@ -512,9 +514,9 @@ mod tests {
             }
 
             #[test]
-            fn commands_round_trip(seq in any::<u64>(), stamp in finite(), v in prop::array::uniform3(finite()), hold in any::<bool>(), hand_seq in prop::option::of(any::<u64>()), age in prop::option::of(finite()), coalesced in any::<u32>()) {
+            fn commands_round_trip(seq in any::<u64>(), stamp in finite(), v in prop::array::uniform3(finite()), hold in any::<bool>(), hand_seq in prop::option::of(any::<u64>()), age in prop::option::of(finite()), coalesced in any::<u32>(), epoch in any::<u64>()) {
                 let action = if hold { ArmAction::Hold } else { ArmAction::Velocity(v) };
-                let env = Envelope { seq, stamp, body: ArmCommand { action, expires: stamp + 0.05, hand_seq, belief_age: age, coalesced } };
+                let env = Envelope { seq, stamp, body: ArmCommand { action, expires: stamp + 0.05, hand_seq, belief_age: age, coalesced, epoch } };
                 prop_assert_eq!(decode::<ArmCommand>(&encode(&env).unwrap()).unwrap(), env);
             }
 

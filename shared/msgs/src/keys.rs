@@ -8,7 +8,8 @@
 //! | `hrc/{cell}/belief/{human}` | intent → planner, observers; also a queryable | [`BeliefMsg`](crate::msg::BeliefMsg) |
 //! | `hrc/{cell}/robot/{arm}/state` | arm driver → planner, perception, observers | [`RobotState`](crate::msg::RobotState) |
 //! | `hrc/{cell}/robot/{arm}/cmd` | planner → arm driver | [`ArmCommand`](crate::msg::ArmCommand) |
-//! | `hrc/{cell}/robot/{arm}/estop` | any authorised client → arm driver | [`EStopMsg`](crate::msg::EStopMsg) |
+//! | `hrc/{cell}/robot/{arm}/estop` | any authorised client → arm driver: engage only | [`EStopMsg`](crate::msg::EStopMsg) |
+//! | `hrc/{cell}/robot/{arm}/operator` | the operator alone → arm driver: reset, resume (and engage) | [`EStopMsg`](crate::msg::EStopMsg) |
 //! | `hrc/{cell}/task/events` | planner, perception, intent → observers | [`TaskEventMsg`](crate::msg::TaskEventMsg) |
 //! | `hrc/{cell}/task/input` | a console, pedal or button → intent | JSON, [`TaskInputJson`](crate::msg::TaskInputJson) |
 //! | `hrc/{cell}/sim/truth` | a simulated source → recorders (ground truth for the metrics) | [`SimTruth`](crate::msg::SimTruth) |
@@ -34,6 +35,7 @@ pub enum Key {
     RobotState(ArmId),
     RobotCmd(ArmId),
     EStop(ArmId),
+    Operator(ArmId),
     TaskEvents,
     TaskInput,
     Clock,
@@ -87,6 +89,11 @@ impl Keys {
     pub fn estop(&self, arm: &ArmId) -> String {
         format!("{}/robot/{arm}/estop", self.prefix)
     }
+    /// The operator's key of an arm: e-stop resets and resumes (the router lets only the operator
+    /// put here).
+    pub fn operator(&self, arm: &ArmId) -> String {
+        format!("{}/robot/{arm}/operator", self.prefix)
+    }
     pub fn task_events(&self) -> String {
         format!("{}/task/events", self.prefix)
     }
@@ -127,6 +134,7 @@ impl Keys {
             ["robot", a, "state"] => Key::RobotState(a.parse().ok()?),
             ["robot", a, "cmd"] => Key::RobotCmd(a.parse().ok()?),
             ["robot", a, "estop"] => Key::EStop(a.parse().ok()?),
+            ["robot", a, "operator"] => Key::Operator(a.parse().ok()?),
             ["task", "events"] => Key::TaskEvents,
             ["task", "input"] => Key::TaskInput,
             ["clock"] => Key::Clock,
@@ -159,6 +167,7 @@ mod tests {
             (keys.clock(), Key::Clock),
             (keys.sim_truth(), Key::SimTruth),
             (keys.estop(&a), Key::EStop(a.clone())),
+            (keys.operator(&a), Key::Operator(a.clone())),
             (
                 keys.alive(Service::ArmDriver, &i),
                 Key::Alive(Service::ArmDriver, i.clone()),

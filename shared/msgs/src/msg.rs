@@ -40,7 +40,7 @@ pub trait Message: Serialize + for<'de> Deserialize<'de> {
     const KIND: u8;
     /// Short name, as in the Encoding string.
     const NAME: &'static str;
-    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v3`.
+    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v4`.
     const ENCODING: &'static str;
     /// `Err(what is wrong)` if a field is out of its domain.
     fn validate(&self) -> Result<(), Invalid>;
@@ -51,7 +51,7 @@ macro_rules! message {
         impl Message for $ty {
             const KIND: u8 = $kind;
             const NAME: &'static str = $name;
-            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v3");
+            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v4");
             fn validate(&self) -> Result<(), Invalid> {
                 self.check()
             }
@@ -193,6 +193,9 @@ pub enum ArmMode {
     Fault,
     /// A hand is inside the protective separation distance: stopped until it leaves.
     ProtectiveStop,
+    /// Holding, and refusing every command, until the operator resumes: after an e-stop reset, and
+    /// after the driver starts (ISO 13850: a reset does not restart the machine).
+    AwaitingResume,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -225,11 +228,15 @@ pub enum Fault {
     ProtectiveStop { separation: Option<f64> },
     /// The e-stop is latched, engaged for this reason.
     EStop { reason: String },
-    /// The e-stop was reset; the arm holds until a command newer than the reset.
+    /// The operator resumed after an e-stop reset or a start; the arm holds until a command newer
+    /// than the resume. (Named for the reset that once released the arm by itself.)
     EStopReset,
     /// The arm itself cannot be commanded (its joint states stale, its link down): the driver
     /// sends it nothing until this clears. Appended last, so older messages decode as before.
     Arm { reason: String },
+    /// Holding until the operator resumes, for this reason: the e-stop was reset, or the driver
+    /// (re)started.
+    AwaitingResume { why: String },
 }
 
 impl Fault {
@@ -255,8 +262,9 @@ impl fmt::Display for Fault {
             }
             Fault::EStop { reason } if reason.is_empty() => f.write_str("e-stop"),
             Fault::EStop { reason } => write!(f, "e-stop: {reason}"),
-            Fault::EStopReset => f.write_str("e-stop reset; waiting for a command"),
+            Fault::EStopReset => f.write_str("resumed; waiting for a command"),
             Fault::Arm { reason } => write!(f, "arm fault: {reason}"),
+            Fault::AwaitingResume { why } => write!(f, "{why}; waiting for the operator's resume"),
         }
     }
 }
@@ -272,11 +280,11 @@ impl RobotState {
             Some(Fault::ProtectiveStop {
                 separation: Some(d),
             }) => finite("fault.separation", &[*d]),
-            Some(Fault::EStop { reason } | Fault::Arm { reason })
-                if reason.len() > ESTOP_REASON_MAX =>
-            {
-                Err(Invalid::ReasonTooLong(reason.len()))
-            }
+            Some(
+                Fault::EStop { reason }
+                | Fault::Arm { reason }
+                | Fault::AwaitingResume { why: reason },
+            ) if reason.len() > ESTOP_REASON_MAX => Err(Invalid::ReasonTooLong(reason.len())),
             _ => Ok(()),
         }
     }
@@ -307,6 +315,10 @@ pub struct ArmCommand {
     /// Beliefs that arrived since the previous command and were folded into this decision with no
     /// plan of their own (the planner plans once on the newest of each person).
     pub coalesced: u32,
+    /// The planner instance that sent it, drawn when it starts: the driver obeys a new epoch at
+    /// once and refuses the commands of one it has left, so a restarted planner is never locked out
+    /// by its predecessor's sequence numbers, nor a stale one let back in.
+    pub epoch: u64,
 }
 
 impl ArmCommand {
@@ -375,11 +387,16 @@ message!(ClockTick, 7, "clock");
 pub enum EStopAction {
     /// Stop at once and stay stopped, whatever else arrives, until a reset.
     Engage,
-    /// Release a latched e-stop; the arm then holds until a fresh command.
+    /// Release a latched e-stop (the operator's alone, on `hrc/{cell}/robot/{arm}/operator`); the
+    /// arm then holds, refusing every command, until the operator resumes.
     Reset,
+    /// The operator's go-ahead after a reset or a driver start (on the operator key only); the arm
+    /// then follows the first command newer than it.
+    Resume,
 }
 
-/// An emergency stop for one arm, on `hrc/{cell}/robot/{arm}/estop`.
+/// An emergency stop for one arm: an engage on `hrc/{cell}/robot/{arm}/estop` (open to many roles),
+/// or the operator's reset and resume on `hrc/{cell}/robot/{arm}/operator` (the operator's alone).
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct EStopMsg {
     pub action: EStopAction,

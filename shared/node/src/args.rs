@@ -47,6 +47,16 @@ pub struct CommonArgs {
     /// say why not and exit 1. For container health checks and deployment scripts.
     #[arg(long)]
     pub health: bool,
+    /// Refuse samples stamped more than this far ahead of the cell's clock, ms of wall time (scaled
+    /// by the simulation clock's rate): a stamp from the future would pass every "newer than" and
+    /// "fresh" check, and blind the cell to what follows it.
+    #[arg(
+        long,
+        value_name = "MS",
+        default_value_t = 50.0,
+        env = "HRC_FUTURE_TOLERANCE_MS"
+    )]
+    pub future_tolerance_ms: f64,
 }
 
 impl CommonArgs {
@@ -64,6 +74,7 @@ impl CommonArgs {
             cfg: vec!["listen/endpoints:[]".into()],
             multicast: false,
             health: false,
+            future_tolerance_ms: 50.0,
         }
     }
 }

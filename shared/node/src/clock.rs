@@ -19,7 +19,8 @@ pub enum Clock {
     /// The system's real-time clock.
     Wall,
     Sim {
-        rx: watch::Receiver<f64>,
+        /// The latest tick: cell time and rate.
+        rx: watch::Receiver<(f64, f64)>,
     },
 }
 
@@ -34,17 +35,18 @@ impl Clock {
         keys: &Keys,
         rejects: Arc<Rejects>,
     ) -> Result<Self, NodeError> {
-        let (tx, rx) = watch::channel(0.0);
+        let (tx, rx) = watch::channel((0.0, 1.0));
         let sub: Subscriber<Envelope<ClockTick>> =
             Subscriber::declare(session, keys.clock(), Depth::Latest).await?;
         tokio::spawn(async move {
             while let Some(received) = sub.recv().await {
                 // Time never runs backwards for a follower, even if a restarted source starts at 0.
                 if let Some(env) = received.accept(&rejects) {
-                    tx.send_if_modified(|t| {
+                    tx.send_if_modified(|(t, rate)| {
                         let newer = env.body.time > *t;
                         if newer {
                             *t = env.body.time;
+                            *rate = env.body.rate;
                         }
                         newer
                     });
@@ -75,7 +77,15 @@ impl Clock {
     pub fn now(&self) -> f64 {
         match self {
             Clock::Wall => unix_now(),
-            Clock::Sim { rx } => *rx.borrow(),
+            Clock::Sim { rx } => rx.borrow().0,
+        }
+    }
+
+    /// Cell seconds per wall second: 1 on the wall clock, the latest tick's rate on a simulation's.
+    pub fn rate(&self) -> f64 {
+        match self {
+            Clock::Wall => 1.0,
+            Clock::Sim { rx } => rx.borrow().1,
         }
     }
 
@@ -90,7 +100,7 @@ impl Clock {
             }
             Clock::Sim { rx } => {
                 // A dropped source freezes time: waiting forever is right, the service is idle.
-                let _ = rx.wait_for(|now| *now >= t).await;
+                let _ = rx.wait_for(|(now, _)| *now >= t).await;
             }
         }
     }

@@ -25,6 +25,20 @@ pub use args::{CommonArgs, Credentials};
 pub use clock::Clock;
 pub use session::{HealthError, Node, NodeError};
 
+/// A number drawn at random for this instance of a service (a planner's epoch): the standard
+/// library's per-process random hash keys, over the time and the process id. Not a secret; only
+/// different from every other instance's.
+pub fn draw_epoch() -> u64 {
+    use std::hash::{BuildHasher as _, Hasher as _};
+    let mut h = std::collections::hash_map::RandomState::new().build_hasher();
+    let nanos = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos());
+    h.write_u128(nanos);
+    h.write_u32(std::process::id());
+    h.finish()
+}
+
 /// A loopback TCP port the kernel just gave out, free again for a router to take.
 pub fn free_port() -> std::io::Result<u16> {
     Ok(std::net::TcpListener::bind("127.0.0.1:0")?

@@ -234,6 +234,8 @@ pub struct Node {
     pub keys: Keys,
     pub service: Service,
     pub instance: InstanceId,
+    /// What this service refuses as stamped in the future, and how many it did.
+    pub horizon: std::sync::Arc<crate::wire::Horizon>,
 }
 
 impl Node {
@@ -256,11 +258,19 @@ impl Node {
             Some(i) => i.clone(),
             None => default_instance(),
         };
+        let tolerance = args.future_tolerance_ms / 1e3;
+        if !(tolerance.is_finite() && tolerance >= 0.0) {
+            return Err(NodeError::Arguments {
+                what: format!("--future-tolerance-ms {}", args.future_tolerance_ms),
+                reason: "must be a number of ms, 0 or more",
+            });
+        }
         Ok(Self {
             session,
             keys,
             service,
             instance,
+            horizon: std::sync::Arc::new(crate::wire::Horizon::new(tolerance)),
         })
     }
 

@@ -358,6 +358,15 @@ impl<T: Incoming> LatestPerKey<T> {
         true
     }
 
+    /// Free the slot of `key` (a person who has gone): a sample of it later takes a new one.
+    pub fn forget(&self, key: &str) {
+        self.slots
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .newest
+            .remove(key);
+    }
+
     /// Samples replaced by a newer one of their key before they were taken.
     pub fn replaced(&self) -> u64 {
         self.slots
@@ -402,6 +411,87 @@ impl<K: Ord + Clone, M: Message> PerKey<K, M> {
         self.publishers
             .get_mut(id)
             .ok_or(NodeError::Missing("a publisher declared a moment ago"))
+    }
+
+    /// Undeclare the publisher of `id` (someone who has gone); a later `get` declares it again.
+    pub fn remove(&mut self, id: &K) -> bool {
+        self.publishers.remove(id).is_some()
+    }
+
+    /// How many publishers are declared.
+    pub fn len(&self) -> usize {
+        self.publishers.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.publishers.is_empty()
+    }
+}
+
+/// Refuses samples stamped further ahead of the cell's clock than a tolerance, and counts them: a
+/// sample from the future would pass every "newer than" and "fresh" check, so one such belief
+/// would make the planner refuse every real one after it, and one such hand would keep a gone
+/// hand fresh. The tolerance is wall seconds, scaled by the simulation clock's rate.
+#[derive(Debug)]
+pub struct Horizon {
+    tolerance: f64,
+    refused: Rejects,
+}
+
+impl Horizon {
+    /// The default tolerance, s: clocks synchronised by NTP on one network agree far better.
+    pub const DEFAULT_TOLERANCE: f64 = 0.05;
+
+    pub fn new(tolerance: f64) -> Self {
+        Self {
+            tolerance,
+            refused: Rejects::new("sample stamped ahead of the cell's clock"),
+        }
+    }
+
+    /// The latest stamp admitted now: the clock's time plus the tolerance at its rate.
+    pub fn latest(&self, clock: &crate::Clock) -> f64 {
+        clock.now() + self.tolerance * clock.rate()
+    }
+
+    /// Whether `stamp`, of a sample on `key`, is no further ahead of `clock` than the tolerance;
+    /// a refusal is counted and logged.
+    pub fn admits(&self, key: &str, stamp: f64, clock: &crate::Clock) -> bool {
+        let latest = self.latest(clock);
+        // NaN never reaches here (the codec refuses it), but is refused too.
+        if stamp <= latest {
+            return true;
+        }
+        self.refused.reject(
+            key,
+            format_args!(
+                "stamped {:.3} s ahead of the cell's clock (tolerance {:.3} s)",
+                stamp - clock.now(),
+                self.tolerance * clock.rate()
+            ),
+        );
+        false
+    }
+
+    /// [`Received::accept`] and [`Self::admits`] in one.
+    pub fn accept<M: Message>(
+        &self,
+        received: Received<Envelope<M>>,
+        rejects: &Rejects,
+        clock: &crate::Clock,
+    ) -> Option<Envelope<M>> {
+        let key = received.sample.key_expr().clone();
+        let env = received.accept(rejects)?;
+        self.admits(key.as_str(), env.stamp, clock).then_some(env)
+    }
+
+    /// Samples refused as stamped ahead.
+    pub fn refused(&self) -> u64 {
+        self.refused.count()
+    }
+
+    pub fn tolerance(&self) -> f64 {
+        self.tolerance
     }
 }
 

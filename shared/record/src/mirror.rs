@@ -32,7 +32,7 @@ pub fn to_json(key: &Key, payload: &[u8]) -> Result<String, MirrorError> {
         Key::Belief(_) => env::<BeliefMsg>(payload),
         Key::RobotState(_) => env::<RobotState>(payload),
         Key::RobotCmd(_) => env::<ArmCommand>(payload),
-        Key::EStop(_) => env::<EStopMsg>(payload),
+        Key::EStop(_) | Key::Operator(_) => env::<EStopMsg>(payload),
         Key::TaskEvents => env::<TaskEventMsg>(payload),
         Key::Clock => env::<ClockTick>(payload),
         Key::SimTruth => env::<SimTruth>(payload),

@@ -17,7 +17,7 @@ pub fn for_key(key: &Key) -> Option<(&'static str, Value)> {
         Key::Belief(_) => ("hrc.Belief", belief()),
         Key::RobotState(_) => ("hrc.RobotState", robot_state()),
         Key::RobotCmd(_) => ("hrc.ArmCommand", arm_command()),
-        Key::EStop(_) => ("hrc.EStop", estop()),
+        Key::EStop(_) | Key::Operator(_) => ("hrc.EStop", estop()),
         Key::TaskEvents => ("hrc.TaskEvent", task_event()),
         Key::Clock => ("hrc.ClockTick", clock()),
         Key::SimTruth => ("hrc.SimTruth", sim_truth()),
@@ -177,6 +177,8 @@ fn robot_state() -> Value {
                 object([("separation", nullable(number()))]),
             ),
             ("e_stop", object([("reason", string())])),
+            ("arm", object([("reason", string())])),
+            ("awaiting_resume", object([("why", string())])),
         ],
     );
     object([
@@ -186,7 +188,7 @@ fn robot_state() -> Value {
         ("tool_velocity", vec3()),
         (
             "mode",
-            json!({"type": "string", "enum": ["moving", "holding", "stopping", "e_stop", "fault", "protective_stop"]}),
+            json!({"type": "string", "enum": ["moving", "holding", "stopping", "e_stop", "fault", "protective_stop", "awaiting_resume"]}),
         ),
         ("fault", nullable(fault)),
         ("cmd_seq", integer()),
@@ -200,6 +202,7 @@ fn arm_command() -> Value {
         ("hand_seq", nullable(integer())),
         ("belief_age", nullable(number())),
         ("coalesced", integer()),
+        ("epoch", integer()),
     ])
 }
 
@@ -207,7 +210,7 @@ fn estop() -> Value {
     object([
         (
             "action",
-            json!({"type": "string", "enum": ["engage", "reset"]}),
+            json!({"type": "string", "enum": ["engage", "reset", "resume"]}),
         ),
         ("reason", string()),
     ])

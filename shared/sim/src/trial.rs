@@ -288,6 +288,7 @@ fn run_trial_with<T: Tap>(
                 hand_seq: None,
                 belief_age: None,
                 coalesced: 0,
+                epoch: 0,
             },
         };
         if T::ON {

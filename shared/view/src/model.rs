@@ -345,7 +345,7 @@ impl Model {
                 let cmd = body::<ArmCommand>(payload)?.body;
                 self.arm(a).cmd = Some((cmd, t));
             }
-            Key::EStop(a) => {
+            Key::EStop(a) | Key::Operator(a) => {
                 let msg = body::<EStopMsg>(payload)?.body;
                 self.arm(a).estop_asked = Some((msg, t));
             }
@@ -732,6 +732,7 @@ fn mode_name(mode: ArmMode) -> &'static str {
         ArmMode::EStop => "estop",
         ArmMode::Fault => "fault",
         ArmMode::ProtectiveStop => "protective_stop",
+        ArmMode::AwaitingResume => "awaiting_resume",
     }
 }
 
