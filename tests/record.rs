@@ -316,7 +316,7 @@ fn replay_puts_the_recorded_bytes_in_order_and_a_fresh_intent_publishes_the_reco
     );
     assert!(
         got.iter()
-            .any(|g| g["encoding"] == "application/x-hrc-hand;v3"),
+            .any(|g| g["encoding"] == "application/x-hrc-hand;v4"),
         "the recorded encoding"
     );
 

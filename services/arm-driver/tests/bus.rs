@@ -5,8 +5,9 @@
 
 use hrc_arm::backend::SimWam;
 use hrc_arm::control::ArmConfig;
-use hrc_arm::driver::{Driver, DriverConfig};
+use hrc_arm::driver::{Driver, DriverConfig, Latch};
 use hrc_arm::ssm::SsmConfig;
+use hrc_arm_driver::latch::LatchFile;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, EStopAction, EStopMsg, Fault, RobotState};
@@ -290,16 +291,28 @@ async fn estop_scenario(bus: TestBus) {
     let counters = Arc::new(Counters::default());
     let config = no_ssm();
     let period = 1.0 / config.rate_hz;
-    let driver = Driver::new(sim_wam(), ArmConfig::default(), config);
+    // The latch on disk; released to start with, as a simulated arm's may be.
+    let dir = std::env::temp_dir().join(format!(
+        "hrc-estop-{}-{}",
+        std::process::id(),
+        bus.is_secure()
+    ));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let latch = LatchFile::new(dir.join("latch.json"));
+    let (start, _) = latch.starting_latch(true);
+    assert_eq!(start, Latch::Released);
+    let driver = Driver::new(sim_wam(), ArmConfig::default(), config).with_latch(start);
     let states = session
         .declare_subscriber(keys.robot_state(&arm))
         .await
         .unwrap();
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let task = {
-        let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
+        let (arm, clock, counters, latch) =
+            (arm.clone(), clock.clone(), counters.clone(), latch.clone());
         tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, None, async {
+            run(&node, &arm, driver, clock, counters, Some(latch), async {
                 let _ = stop_rx.await;
             })
             .await
@@ -431,30 +444,220 @@ async fn estop_scenario(bus: TestBus) {
         "first latched state stamped {:.2} ms after the e-stop was put (states every 10 ms)",
         (first_latched.unwrap() - engaged_at) * 1e3
     );
-    // Reset: the planner is still commanding, so the arm moves again.
+    // The latch is on disk before the state confirming it went out.
+    assert!(latch.load().unwrap().unwrap().is_engaged());
+    let msg = |action, reason: &str| EStopMsg {
+        action,
+        reason: reason.into(),
+    };
+    // A reset on the e-stop key is refused by the driver (on main at 353c9a4 it released the arm,
+    // and the planner's commands moved it 12-23 ms later).
     estop
-        .put(
-            clock.now(),
-            EStopMsg {
-                action: EStopAction::Reset,
-                reason: "test over".into(),
-            },
-        )
+        .put(clock.now(), msg(EStopAction::Reset, "not here"))
         .await
         .unwrap();
-    let deadline = Instant::now() + Duration::from_secs(2);
+    // With access control, a console's reset on the operator's key is not even delivered.
+    if bus.is_secure() {
+        let console = bus.session("console").await;
+        let mut theirs: Publisher<EStopMsg> =
+            Publisher::declare(&console, keys.operator(&arm), Qos::Safety)
+                .await
+                .unwrap();
+        theirs
+            .put(clock.now(), msg(EStopAction::Reset, "console"))
+            .await
+            .unwrap();
+    }
+    let until = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < until {
+        assert_eq!(state().await.body.mode, ArmMode::EStop);
+    }
+    assert_eq!(
+        counters.refused_estop.count(),
+        1,
+        "the reset off the operator's key"
+    );
+    // The operator's reset: the planner is still commanding, and the arm still does not move.
+    let mut operator_key: Publisher<EStopMsg> =
+        Publisher::declare(&operator, keys.operator(&arm), Qos::Safety)
+            .await
+            .unwrap();
+    operator_key
+        .put(clock.now(), msg(EStopAction::Reset, "test over"))
+        .await
+        .unwrap();
+    let reset = Instant::now();
+    let mut waiting = 0;
+    while reset.elapsed() < Duration::from_millis(500) {
+        let st = state().await.body;
+        assert_ne!(st.mode, ArmMode::Moving, "moved after a reset: {st:?}");
+        if st.mode == ArmMode::AwaitingResume {
+            waiting += 1;
+            assert_eq!(
+                st.fault.as_ref().map(ToString::to_string).as_deref(),
+                Some("e-stop reset; waiting for the operator's resume")
+            );
+        }
+    }
+    assert!(waiting > 5, "{waiting} states said so");
+    assert!(matches!(
+        latch.load().unwrap(),
+        Some(Latch::AwaitingResume { .. })
+    ));
+    // The operator's resume: the planner's next command moves it.
+    operator_key
+        .put(clock.now(), msg(EStopAction::Resume, "go"))
+        .await
+        .unwrap();
+    let resumed = Instant::now();
     loop {
         let st = state().await.body;
         if st.mode == ArmMode::Moving {
             break;
         }
         assert!(
-            Instant::now() < deadline,
-            "not moving after the reset: {st:?}"
+            resumed.elapsed() < Duration::from_secs(2),
+            "not moving after the resume: {st:?}"
         );
+    }
+    eprintln!(
+        "moving {:.1} ms after the resume",
+        resumed.elapsed().as_secs_f64() * 1e3
+    );
+    // Engaged again, and the driver stops: a driver started from its file starts latched.
+    estop
+        .put(clock.now(), msg(EStopAction::Engage, "before a restart"))
+        .await
+        .unwrap();
+    loop {
+        if state().await.body.mode == ArmMode::EStop {
+            break;
+        }
+    }
+    stop_tx.send(()).unwrap();
+    task.await.unwrap().unwrap();
+    let (start, _) = latch.starting_latch(true);
+    assert!(start.is_engaged(), "{start:?}");
+    let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
+        .await
+        .unwrap();
+    let driver = Driver::new(sim_wam(), ArmConfig::default(), no_ssm()).with_latch(start);
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let task = {
+        let (arm, clock, counters, latch) =
+            (arm.clone(), clock.clone(), counters.clone(), latch.clone());
+        tokio::spawn(async move {
+            run(&node, &arm, driver, clock, counters, Some(latch), async {
+                let _ = stop_rx.await;
+            })
+            .await
+        })
+    };
+    let restarted = Instant::now();
+    while restarted.elapsed() < Duration::from_millis(500) {
+        let st = state().await.body;
+        assert_eq!(st.mode, ArmMode::EStop, "a restarted driver: {st:?}");
     }
     let _ = quiet_tx.send(());
     planner.await.unwrap();
+    stop_tx.send(()).unwrap();
+    task.await.unwrap().unwrap();
+    let _ = std::fs::remove_dir_all(latch.path().parent().unwrap());
+}
+
+/// A planner restarted mid-run is obeyed from its first command, however far its predecessor's
+/// sequence numbers went (on main at 353c9a4: refused, `command 1 is not newer than command 937`,
+/// and a command with seq `u64::MAX` locked the driver out for good); the predecessor's late
+/// commands are refused; a command stamped a second ahead of the cell's clock is refused and
+/// counted, and does not shut out the ones after it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_restarted_planner_is_obeyed_at_once_and_a_stamp_from_the_future_is_refused() {
+    let bus = TestBus::local(&"drv-epoch".parse().unwrap()).await;
+    let args = bus.args();
+    let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
+        .await
+        .unwrap();
+    let horizon = node.horizon.clone();
+    let keys = node.keys.clone();
+    let arm: ArmId = "wam".parse().unwrap();
+    let clock = Clock::wall();
+    let counters = Arc::new(Counters::default());
+    let driver = Driver::new(sim_wam(), ArmConfig::default(), no_ssm());
+    let session = bus.session("planner").await;
+    let states = session
+        .declare_subscriber(keys.robot_state(&arm))
+        .with(zenoh::handlers::RingChannel::new(1))
+        .await
+        .unwrap();
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let task = {
+        let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
+        tokio::spawn(async move {
+            run(&node, &arm, driver, clock, counters, None, async {
+                let _ = stop_rx.await;
+            })
+            .await
+        })
+    };
+    let put = async |seq: u64, epoch: u64, ahead: f64| {
+        let now = clock.now();
+        let env = Envelope {
+            seq,
+            stamp: now + ahead,
+            body: ArmCommand {
+                action: ArmAction::Velocity([0.05, 0.0, 0.0]),
+                expires: now + ahead + 0.1,
+                hand_seq: None,
+                belief_age: None,
+                coalesced: 0,
+                epoch,
+            },
+        };
+        session
+            .put(keys.robot_cmd(&arm), hrc_msgs::encode(&env).unwrap())
+            .await
+            .unwrap();
+    };
+    let seq_shown = async |want: u64| {
+        let t = Instant::now();
+        loop {
+            let st = next_state(&states).await;
+            if st.cmd_seq == want {
+                return t.elapsed();
+            }
+            assert!(
+                t.elapsed() < Duration::from_secs(2),
+                "never took {want}: {st:?}"
+            );
+        }
+    };
+    // The driver is up once it sends its state (its subscriptions come before).
+    next_state(&states).await;
+    // The first planner, far along.
+    for seq in [900, 937, u64::MAX] {
+        put(seq, 0xA, 0.0).await;
+    }
+    seq_shown(u64::MAX).await;
+    // Its successor counts from 1: taken at once.
+    put(1, 0xB, 0.0).await;
+    let took = seq_shown(1).await;
+    eprintln!(
+        "the restarted planner's first command shown {:.1} ms after it was sent (states every 10 ms)",
+        took.as_secs_f64() * 1e3
+    );
+    // The old planner's late command is refused.
+    put(u64::MAX, 0xA, 0.0).await;
+    // A command a second ahead of the clock is refused, and the next one of now is taken.
+    put(1000, 0xB, 1.0).await;
+    put(2, 0xB, 0.0).await;
+    seq_shown(2).await;
+    assert_eq!(horizon.refused(), 1, "the command from the future");
+    assert!(
+        counters.refused.count() >= 1,
+        "the old planner's late command"
+    );
+    let st = next_state(&states).await;
+    assert_eq!(st.cmd_seq, 2, "{st:?}");
     stop_tx.send(()).unwrap();
     task.await.unwrap().unwrap();
 }

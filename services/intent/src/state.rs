@@ -642,11 +642,36 @@ mod tests {
             .on_hand(&h1, &hand(2, 0.1, [1.0, 0.0, -0.25]))
             .unwrap();
         assert_eq!(b.body.goals.len(), 2, "box1 and box2 left every belief");
+        // The robot's "done" is refused for a box the robot never started stamping (on main at
+        // 353c9a4 it was taken, and the planner skipped the box), taken once it is stamping,
+        // and refused a second time.
+        let box3: GoalId = "box3".parse().unwrap();
         assert_eq!(
             intent.on_input(&input("box3", Side::Robot, None)),
-            Ok(TaskEvent::Stamped {
-                goal: "box3".parse().unwrap()
-            })
+            Err(EventReject::NotStamping(box3.clone()))
+        );
+        intent
+            .on_event(&TaskEvent::StampStarted { goal: box3.clone() })
+            .unwrap();
+        assert_eq!(
+            intent.on_input(&input("box3", Side::Robot, None)),
+            Ok(TaskEvent::Stamped { goal: box3.clone() })
+        );
+        assert_eq!(
+            intent.on_input(&input("box3", Side::Robot, None)),
+            Err(EventReject::AlreadyStamped(box3.clone()))
+        );
+        // Stamped by the planner itself: a "done" after it is a second one.
+        let box4: GoalId = "box4".parse().unwrap();
+        intent
+            .on_event(&TaskEvent::StampStarted { goal: box4.clone() })
+            .unwrap();
+        intent
+            .on_event(&TaskEvent::Stamped { goal: box4.clone() })
+            .unwrap();
+        assert_eq!(
+            intent.on_input(&input("box4", Side::Robot, None)),
+            Err(EventReject::AlreadyStamped(box4))
         );
         assert!(matches!(
             intent.on_input(&input("box9", Side::Human, None)),
@@ -699,5 +724,31 @@ mod tests {
         let b = p(&mut intent, 3);
         assert!(b["box4"] > 0.0, "{b:?}");
         assert!((b.values().sum::<f64>() - 1.0).abs() < 1e-12);
+    }
+
+    /// Someone who left is forgotten after the timeout, and not before; the table is bounded.
+    #[test]
+    fn people_gone_are_forgotten_and_the_table_is_bounded() {
+        let mut intent = Intent::new(PredictorConfig::default(), 10.0).with_forget_after(5.0);
+        intent.set_goals(&goals()).unwrap();
+        let (h1, h2): (HumanId, HumanId) = ("h1".parse().unwrap(), "h2".parse().unwrap());
+        intent
+            .on_hand(&h1, &hand(1, 0.0, [1.0, 0.0, -0.25]))
+            .unwrap();
+        intent
+            .on_hand(&h2, &hand(1, 4.0, [1.0, 0.0, -0.25]))
+            .unwrap();
+        assert!(intent.forget_gone(4.9).is_empty());
+        assert_eq!(intent.forget_gone(5.5), vec![h1.clone()]);
+        assert_eq!(intent.people().count(), 1);
+        for i in 0..MAX_PEOPLE {
+            let h: HumanId = format!("p{i}").parse().unwrap();
+            let _ = intent.on_hand(&h, &hand(1, 5.0, [1.0, 0.0, -0.25]));
+        }
+        assert_eq!(intent.people().count(), MAX_PEOPLE);
+        assert!(matches!(
+            intent.on_hand(&h1, &hand(2, 5.0, [1.0, 0.0, -0.25])),
+            Err(HandReject::TooManyPeople(_))
+        ));
     }
 }

@@ -86,6 +86,7 @@ async fn scenario(bus: TestBus) {
         .await
         .unwrap();
     let plan_counters = Arc::new(hrc_planner::Counters::default());
+    let plan_horizon = plan_node.horizon.clone();
     let plan = {
         let (arm, clock, stop, counters) = (
             arm_id.clone(),
@@ -197,13 +198,14 @@ async fn scenario(bus: TestBus) {
     nan.goals[0].goal = "box9".parse().unwrap();
     let unknown = hrc_msgs::Envelope {
         seq: 2,
-        stamp: clock.now() + 1.0,
+        stamp: clock.now(),
         body: nan,
     };
     intent_s
         .put(keys.belief(&h), hrc_msgs::encode(&unknown).unwrap())
         .await
         .unwrap();
+
     let deadline = Instant::now() + Duration::from_secs(5);
     // Robot state is a latest-value stream (a ring of one), and beliefs are kept newest per person:
     // garbage there may be replaced by the next sample before the planner reads it, so only events
@@ -221,6 +223,31 @@ async fn scenario(bus: TestBus) {
          {malformed}"
     );
     assert_eq!(plan_counters.refused_beliefs.count(), 1, "the unknown goal");
+    // A belief of the same person stamped a second ahead: refused and counted. On main at 353c9a4
+    // it was taken, and every belief after it refused as not newer, the arm moving on it for good.
+    let mut ahead = unknown.clone();
+    ahead.stamp = clock.now() + 1.0;
+    ahead.body.goals = (1..=4)
+        .map(|i| GoalProb {
+            goal: format!("box{i}").parse().unwrap(),
+            p: 0.25,
+        })
+        .collect();
+    intent_s
+        .put(keys.belief(&h), hrc_msgs::encode(&ahead).unwrap())
+        .await
+        .unwrap();
+    // A few more beliefs of the stream, all taken.
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(
+        plan_counters.refused_beliefs.count(),
+        1,
+        "the unknown goal only: the beliefs after the one from the future are taken"
+    );
+    assert!(
+        plan_horizon.refused() <= 1,
+        "the belief from the future, unless a newer one replaced it unread"
+    );
     let still = state(&states).await;
     assert_eq!(
         still.mode,
