@@ -299,3 +299,145 @@ fn mutual_tls_admits_only_our_certificates_with_their_passwords() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// No password in any log at any level: the router and every service binary and CLI, each with
+/// `RUST_LOG=trace`. zenoh prints its whole configuration at debug level (on main at 353c9a4
+/// `RUST_LOG=debug hrc health` printed the password); the `[hidden]` it prints instead shows the
+/// secret was there to leak.
+#[test]
+fn no_password_reaches_a_log_at_trace_level() {
+    let secrets = std::env::temp_dir().join(format!("hrc-secret-logs-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&secrets);
+    make_credentials(&secrets);
+    let passwords: Vec<(String, String)> = std::fs::read_to_string(secrets.join("credentials.txt"))
+        .unwrap()
+        .lines()
+        .filter_map(|l| l.split_once(':'))
+        .map(|(u, p)| (u.to_owned(), p.to_owned()))
+        .collect();
+    assert!(passwords.len() >= 8, "{passwords:?}");
+    let port = free_port();
+    let ep = format!("tcp/127.0.0.1:{port}");
+    let router_log = secrets.join("router.log");
+    let mut router = Proc::start(
+        hrc()
+            .args([
+                "router",
+                "--config",
+                &format!("{ROOT}/deploy/zenoh/router.json5"),
+            ])
+            .args(["--listen", &ep, "--credentials"])
+            .arg(secrets.join("credentials.txt"))
+            .env("RUST_LOG", "trace")
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&router_log).unwrap()),
+    )
+    .unwrap();
+    let as_user = |cmd: &mut Command, user: &str| {
+        cmd.args(["--user", user, "--password-file"])
+            .arg(secrets.join(format!("{user}.password")))
+            .env("RUST_LOG", "trace");
+    };
+    // The router is up once the observer gets in.
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let mut cmd = hrc();
+        cmd.args(["health", "--connect", &ep, "--timeout-ms", "500"]);
+        as_user(&mut cmd, "observer");
+        if output(&mut cmd).status.success() {
+            break;
+        }
+        assert!(
+            Instant::now() < deadline,
+            "the router never admitted the observer"
+        );
+        std::thread::sleep(Duration::from_millis(200));
+    }
+    let bins = built_beside(
+        Path::new(env!("CARGO_BIN_EXE_hrc")),
+        &[
+            "hrc-arm-driver",
+            "hrc-intent",
+            "hrc-planner",
+            "hrc-perception",
+        ],
+        &[
+            "hrc-arm-driver",
+            "hrc-intent",
+            "hrc-planner",
+            "hrc-perception",
+        ],
+    )
+    .unwrap();
+    let mut runs: Vec<(String, Output)> = vec![];
+    let connect = ["--connect", ep.as_str(), "--cell", "logs"];
+    for (bin, user) in [
+        ("hrc-arm-driver", "arm-driver"),
+        ("hrc-intent", "intent"),
+        ("hrc-planner", "planner"),
+        ("hrc-perception", "perception"),
+    ] {
+        let mut cmd = Command::new(bins.join(bin));
+        cmd.args(["--mode", "client"]).args(connect).arg("--health");
+        as_user(&mut cmd, user);
+        runs.push((bin.to_owned(), output(&mut cmd)));
+    }
+    for (what, args, user) in [
+        (
+            "hrc health",
+            vec!["health", "--all", "--timeout-ms", "500"],
+            "observer",
+        ),
+        (
+            "hrc estop",
+            vec!["estop", "--timeout-ms", "300"],
+            "operator",
+        ),
+        (
+            "hrc resume",
+            vec!["resume", "--timeout-ms", "300"],
+            "operator",
+        ),
+        (
+            "hrc belief",
+            vec!["belief", "--timeout-ms", "300"],
+            "observer",
+        ),
+        (
+            "hrc task done",
+            vec!["task", "done", "box1", "--timeout-ms", "300"],
+            "console",
+        ),
+    ] {
+        let mut cmd = hrc();
+        cmd.args(&args).args(connect);
+        as_user(&mut cmd, user);
+        runs.push((what.to_owned(), output(&mut cmd)));
+    }
+    router.interrupt(Duration::from_secs(5)).unwrap();
+    let router_text = std::fs::read_to_string(&router_log).unwrap();
+    let mut hidden = 0;
+    for (what, log) in runs
+        .iter()
+        .map(|(w, o)| (w.as_str(), text(o)))
+        .chain([("hrc router", router_text)])
+    {
+        assert!(log.len() > 1000, "{what} logged at trace level: {log}");
+        for (user, password) in &passwords {
+            assert!(
+                !log.contains(password.as_str()),
+                "{what}'s trace log holds {user}'s password"
+            );
+        }
+        hidden += log.matches(hrc_node::log::HIDDEN).count();
+    }
+    assert!(
+        hidden > 0,
+        "zenoh printed no configuration to hide a password in"
+    );
+    eprintln!(
+        "{} runs at trace level, no password; {hidden} places hidden",
+        runs.len() + 1
+    );
+    let _ = std::fs::remove_dir_all(&secrets);
+}

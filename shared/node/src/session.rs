@@ -112,7 +112,31 @@ pub fn zenoh_config(args: &CommonArgs) -> Result<Config, NodeError> {
         })?;
         set(key, value.to_owned())?;
     }
+    hide_secrets(&c);
     Ok(c)
+}
+
+/// Every secret the configuration holds, hidden from the logs from now on: the client's password,
+/// wherever it came from, and the passwords of a router's dictionary (zenoh logs its configuration
+/// at debug level, and more at trace).
+fn hide_secrets(c: &Config) {
+    let text = |key: &str| {
+        c.get_json(key)
+            .ok()
+            .and_then(|j| serde_json::from_str::<String>(&j).ok())
+    };
+    if let Some(password) = text("transport/auth/usrpwd/password") {
+        crate::log::hide(&password);
+    }
+    if let Some(file) = text("transport/auth/usrpwd/dictionary_file")
+        && let Ok(dictionary) = std::fs::read_to_string(&file)
+    {
+        for line in dictionary.lines() {
+            if let Some((_, password)) = line.split_once(':') {
+                crate::log::hide(password.trim_end());
+            }
+        }
+    }
 }
 
 /// Where hrc differs from zenoh's defaults (a configuration file replaces these: the shipped ones in
@@ -149,6 +173,7 @@ fn credentials(c: &Credentials) -> Result<Option<(String, String)>, NodeError> {
         source,
     })?;
     let password = text.lines().next().unwrap_or("").trim_end();
+    crate::log::hide(password);
     if password.is_empty() {
         return Err(NodeError::Arguments {
             what: format!("password file {}", file.display()),
