@@ -266,6 +266,8 @@ fn replay_puts_the_recorded_bytes_in_order_and_a_fresh_intent_publishes_the_reco
         file.to_str().unwrap(),
         "--connect",
         &bus.endpoint,
+        "--cell",
+        "cell1",
         "--speed",
         "10",
         "--keys",
@@ -473,6 +475,8 @@ fn the_recorder_joins_the_secure_bus_as_the_observer_and_says_when_it_cannot_wri
     let mut replay = vec![
         "replay",
         file.to_str().unwrap(),
+        "--cell",
+        "cell1",
         "--speed",
         "20",
         "--keys",
@@ -519,6 +523,8 @@ fn a_killed_recorder_leaves_a_file_readable_to_its_last_flush() {
         file.to_str().unwrap(),
         "--connect",
         &bus.endpoint,
+        "--cell",
+        "cell1",
         "--loop",
     ];
     let mut replay = Proc::spawn(Path::new(HRC), &replay).unwrap();
@@ -574,6 +580,8 @@ fn a_recorder_that_cannot_keep_up_counts_every_drop() {
         file.to_str().unwrap(),
         "--connect",
         &bus.endpoint,
+        "--cell",
+        "cell1",
         "--speed",
         "1000",
         "--keys",
@@ -597,4 +605,302 @@ fn a_recorder_that_cannot_keep_up_counts_every_drop() {
         sent,
         "every sample written or counted"
     );
+}
+
+/// A zenoh client of `endpoint`, for a test to watch and act on a bus.
+fn client(endpoint: &str) -> zenoh::Session {
+    use zenoh::Wait as _;
+    let mut args = hrc_node::CommonArgs::local("cell1".parse().unwrap());
+    args.mode = Some("client".into());
+    args.connect = vec![endpoint.into()];
+    args.cfg = vec!["connect/timeout_ms:5000".into()];
+    zenoh::open(hrc_node::session::zenoh_config(&args).unwrap())
+        .wait()
+        .unwrap()
+}
+
+type Heard = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+fn subscribe(s: &zenoh::Session, key: &str) -> Heard {
+    use zenoh::Wait as _;
+    s.declare_subscriber(key).wait().unwrap()
+}
+
+/// The next `n` samples on `sub` as (key, payload), waiting at most 10 s for each.
+fn next(sub: &Heard, n: usize) -> Vec<(String, Vec<u8>)> {
+    (0..n)
+        .map(|i| {
+            let s = sub
+                .recv_timeout(Duration::from_secs(10))
+                .unwrap()
+                .unwrap_or_else(|| panic!("sample {i} of {n} did not arrive"));
+            (
+                s.key_expr().to_string(),
+                s.payload().to_bytes().into_owned(),
+            )
+        })
+        .collect()
+}
+
+/// Declare an arm driver's liveliness token in `cell` and wait until the bus knows it.
+fn arm_driver_alive(
+    s: &zenoh::Session,
+    watcher: &zenoh::Session,
+    cell: &str,
+) -> zenoh::liveliness::LivelinessToken {
+    use zenoh::Wait as _;
+    let key = format!("hrc/{cell}/alive/arm-driver/x");
+    let token = s.liveliness().declare_token(&key).wait().unwrap();
+    let started = std::time::Instant::now();
+    loop {
+        let replies = watcher.liveliness().get(&key).wait().unwrap();
+        if replies.recv().is_ok_and(|r| r.result().is_ok()) {
+            return token;
+        }
+        assert!(
+            started.elapsed() < hrc_harness::READY_WITHIN,
+            "{key} not seen"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+/// A recording of cell1 made with hrc-record's writer: between hands and a goal set, what a replay
+/// must never send (e-stop, e-stop reset, task input, an operator's action) and the arm's command
+/// and state. Returns the samples in order.
+fn crafted(path: &Path) -> Vec<(String, Vec<u8>)> {
+    use hrc_msgs::msg::{EStopAction, EStopMsg, HandSample, Message};
+    fn env<M: Message>(body: M) -> (Vec<u8>, &'static str) {
+        let bytes = hrc_msgs::encode(&hrc_msgs::Envelope {
+            seq: 1,
+            stamp: 0.0,
+            body,
+        })
+        .unwrap();
+        (bytes, M::ENCODING)
+    }
+    let hand = || {
+        env(HandSample {
+            position: [0.1, 0.2, 0.3],
+            confidence: 1.0,
+        })
+    };
+    let estop = |action| {
+        env(EStopMsg {
+            action,
+            reason: "recorded".into(),
+        })
+    };
+    let other = |b: &[u8]| (b.to_vec(), "application/octet-stream");
+    let samples: Vec<(&str, (Vec<u8>, &str))> = vec![
+        ("hrc/cell1/human/h1/hand", hand()),
+        ("hrc/cell1/scene/goals", other(b"goals")),
+        ("hrc/cell1/robot/wam/estop", estop(EStopAction::Engage)),
+        ("hrc/cell1/task/input", other(br#"{"goal":"box1"}"#)),
+        ("hrc/cell1/robot/wam/operator", other(b"resume")),
+        ("hrc/cell1/robot/wam/estop", estop(EStopAction::Reset)),
+        ("hrc/cell1/robot/wam/cmd", other(b"cmd")),
+        ("hrc/cell1/robot/wam/state", other(b"state")),
+        ("hrc/cell1/human/h1/hand", hand()),
+    ];
+    let meta = hrc_record::Meta::new("cell1".parse().unwrap(), "test", 0);
+    let file = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
+    let mut w = hrc_record::RecordWriter::new(file, &meta).unwrap();
+    for (i, (key, (payload, encoding))) in samples.iter().enumerate() {
+        w.write(&hrc_record::Sample {
+            key,
+            encoding,
+            payload,
+            log_time: i as u64 * 1_000_000,
+        })
+        .unwrap();
+    }
+    w.finish(&BTreeMap::new()).unwrap();
+    samples
+        .into_iter()
+        .map(|(k, (p, _))| (k.to_owned(), p))
+        .collect()
+}
+
+/// `recorded` as a replay into `cell` sends it: the default's keys only, moved to `cell`.
+fn as_replayed(recorded: &[(String, Vec<u8>)], cell: &str, arm: bool) -> Vec<(String, Vec<u8>)> {
+    recorded
+        .iter()
+        .filter(|(k, _)| {
+            k.ends_with("/hand")
+                || k.ends_with("/goals")
+                || (arm && (k.ends_with("/cmd") || k.ends_with("/state")))
+        })
+        .map(|(k, p)| {
+            (
+                k.replacen("hrc/cell1/", &format!("hrc/{cell}/"), 1),
+                p.clone(),
+            )
+        })
+        .collect()
+}
+
+fn stderr(out: &Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn a_default_replay_lands_in_a_cell_of_its_own_and_the_recorded_cell_hears_nothing() {
+    let dir = tmp("default-cell");
+    let file = dir.join("crafted.mcap");
+    let recorded = crafted(&file);
+    let bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let s = client(&bus.endpoint);
+    let (live, own) = (
+        subscribe(&s, "hrc/cell1/**"),
+        subscribe(&s, "hrc/replay-cell1/**"),
+    );
+    let file = file.to_str().unwrap();
+    let out = hrc(&["replay", file, "--connect", &bus.endpoint, "--speed", "10"]);
+    let err = stderr(&out);
+    assert!(ok(out).contains("replayed 3 samples"), "{err}");
+    assert!(err.contains("into cell replay-cell1"), "{err}");
+    let want = as_replayed(&recorded, "replay-cell1", false);
+    assert_eq!(next(&own, want.len()), want);
+    // Everything replayed has arrived, in order on one session: the recorded cell got nothing.
+    assert!(
+        live.try_recv().unwrap().is_none(),
+        "the live cell heard the replay"
+    );
+
+    // The case where it would: named with --cell, the same samples land in cell1.
+    let out = hrc(&[
+        "replay",
+        file,
+        "--connect",
+        &bus.endpoint,
+        "--speed",
+        "10",
+        "--cell",
+        "cell1",
+    ]);
+    ok(out);
+    assert_eq!(
+        next(&live, want.len()),
+        as_replayed(&recorded, "cell1", false)
+    );
+    assert!(own.try_recv().unwrap().is_none());
+}
+
+#[test]
+fn a_replay_refuses_a_cell_whose_arm_driver_is_alive_unless_named_and_told() {
+    let dir = tmp("live-cell");
+    let file = dir.join("crafted.mcap");
+    let recorded = crafted(&file);
+    let file = file.to_str().unwrap();
+    let bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let (s, watcher) = (client(&bus.endpoint), client(&bus.endpoint));
+    let (live, own) = (
+        subscribe(&watcher, "hrc/cell1/**"),
+        subscribe(&watcher, "hrc/replay-cell1/**"),
+    );
+    let replay = |extra: &[&str]| {
+        let mut a = vec!["replay", file, "--connect", &bus.endpoint, "--speed", "10"];
+        a.extend(extra);
+        hrc(&a)
+    };
+    let refused = |out: Output, cell: &str| {
+        assert!(!out.status.success(), "replayed into the live {cell}");
+        let err = stderr(&out);
+        for says in [
+            format!("refusing to replay into cell {cell}"),
+            format!("hrc/{cell}/alive/arm-driver/x"),
+            format!("--cell {cell} --into-live-cell"),
+        ] {
+            assert!(err.contains(&says), "{says}: {err}");
+        }
+    };
+
+    // Even the replay's own cell, when an arm driver runs there, and the override needs the name.
+    let token = arm_driver_alive(&s, &watcher, "replay-cell1");
+    refused(replay(&[]), "replay-cell1");
+    let out = replay(&["--into-live-cell"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("--cell"), "{}", stderr(&out));
+    drop(token);
+
+    // The live cell, named but not told.
+    let token = arm_driver_alive(&s, &watcher, "cell1");
+    refused(replay(&["--cell", "cell1", "--arm"]), "cell1");
+    assert!(
+        live.try_recv().unwrap().is_none(),
+        "a refused replay sent something"
+    );
+    assert!(
+        own.try_recv().unwrap().is_none(),
+        "a refused replay sent something"
+    );
+    // Named and told: it goes, and the live cell hears it (what the refusals kept out).
+    let out = replay(&["--cell", "cell1", "--into-live-cell"]);
+    ok(out);
+    let want = as_replayed(&recorded, "cell1", false);
+    assert_eq!(next(&live, want.len()), want);
+    drop(token);
+
+    // An arm driver that comes up mid-replay stops it.
+    let mut cmd = Command::new(HRC);
+    cmd.args([
+        "replay",
+        file,
+        "--connect",
+        &bus.endpoint,
+        "--loop",
+        "--speed",
+        "0.1",
+    ])
+    .stdin(Stdio::null())
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    let mut looping = Proc::start(&mut cmd).unwrap();
+    next(&own, 1);
+    let _token = arm_driver_alive(&s, &watcher, "replay-cell1");
+    looping
+        .wait_for_stderr("an arm driver came up in cell replay-cell1")
+        .unwrap();
+    let status = looping.wait(Duration::from_secs(10)).unwrap();
+    assert_eq!(status.code(), Some(1), "{status}");
+}
+
+#[test]
+fn a_replay_never_sends_estops_resets_task_input_or_operator_actions_whatever_the_flags() {
+    let dir = tmp("never");
+    let file = dir.join("crafted.mcap");
+    let recorded = crafted(&file);
+    let bus = RunBus::open(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let s = client(&bus.endpoint);
+    let all = subscribe(&s, "hrc/**");
+    let out = hrc(&[
+        "replay",
+        file.to_str().unwrap(),
+        "--connect",
+        &bus.endpoint,
+        "--speed",
+        "10",
+        "--cell",
+        "cell1",
+        "--into-live-cell",
+        "--arm",
+        "--keys",
+        "hrc/**",
+    ]);
+    let err = stderr(&out);
+    assert!(ok(out).contains("replayed 5 samples"), "{err}");
+    // The arm's command and state arrive (--arm), so keys under robot/wam/ are seen when sent.
+    let want = as_replayed(&recorded, "cell1", true);
+    assert_eq!(want.len(), 5);
+    assert_eq!(next(&all, want.len()), want);
+    assert!(all.try_recv().unwrap().is_none(), "more than was allowed");
+    for says in [
+        "left out 4 samples",
+        "2 e-stop or e-stop reset (never replayed)",
+        "1 task input (never replayed)",
+        "hrc/cell1/robot/wam/operator",
+    ] {
+        assert!(err.contains(says), "{says}: {err}");
+    }
 }

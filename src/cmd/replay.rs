@@ -2,38 +2,87 @@
 //! recorded spacing scaled by `--speed`, each with its recorded Encoding. The services cannot tell
 //! a replayed sample from a live one: a fresh intent service fed a replayed trial publishes the
 //! recorded beliefs, bit for bit.
+//!
+//! Because the services cannot tell, a replay must never reach a live cell by accident:
+//! - it replays into a cell of its own, `replay-<recorded cell>`, unless `--cell` names another:
+//!   every recorded key `hrc/<recorded cell>/...` is rebuilt as the same key of that cell;
+//! - before it sends anything it asks the bus whether that cell's arm driver is alive, and refuses
+//!   if it is, unless the cell was named with `--cell` and `--into-live-cell` is given; an arm
+//!   driver that comes up mid-replay stops it the same way;
+//! - it sends only what it knows to be safe to repeat ([`route`]): hands, tracker hands, goal sets,
+//!   beliefs, task events and the simulation's truth; robot state, arm commands and the clock only
+//!   with `--arm`. E-stops and their resets, task input (a pedal marking a goal done), operator
+//!   actions and any key it does not know are never sent, whatever the flags; what was left out is
+//!   counted, by kind.
 
 use anyhow::Context as _;
+use hrc_msgs::keys::Key;
+use hrc_msgs::{CellId, Keys, Service};
 use hrc_record::Recording;
-use std::collections::HashMap;
+use hrc_record::read::RawMessage;
+use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use zenoh::key_expr::OwnedKeyExpr;
 use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+
+/// How long the bus has to say which arm drivers are alive in the target cell. The router answers
+/// from its own table at once; this only bounds a router that does not answer.
+const LIVELINESS_TIMEOUT: Duration = Duration::from_secs(2);
+
+/// The prefix of the cell a replay goes into when `--cell` names none.
+pub const REPLAY_CELL_PREFIX: &str = "replay-";
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
     /// The recording.
     file: PathBuf,
     #[command(flatten)]
-    bus: super::ClientArgs,
+    bus: Bus,
+    /// The cell to replay into: every recorded key `hrc/<recorded cell>/...` becomes the same key
+    /// of this cell. Default: `replay-<recorded cell>`, a cell of its own that no live stack uses.
+    /// Never taken from HRC_CELL: the target of a replay is named on the command line or is the
+    /// replay's own.
+    #[arg(long)]
+    cell: Option<CellId>,
+    /// Replay even though an arm driver is alive in the cell named by `--cell`. Without it a
+    /// replay into a cell with a live arm driver is refused: the cell's services would act on the
+    /// replayed hands and goals as on live ones, and its arm would move.
+    #[arg(long, requires = "cell")]
+    into_live_cell: bool,
     /// Recorded seconds per wall second (2 plays twice as fast).
     #[arg(long, default_value_t = 1.0)]
     speed: f64,
     /// Play again from the start when the recording ends, until stopped.
     #[arg(long = "loop")]
     repeat: bool,
-    /// Replay only keys matching these key expressions (e.g. 'hrc/cell1/human/**').
+    /// Replay only the recorded keys matching these key expressions (e.g. 'hrc/cell1/human/**'):
+    /// they select among the keys as recorded, before they move to the target cell.
     #[arg(long, num_args = 1..)]
     keys: Vec<String>,
-    /// Also replay the arm's keys (commands, e-stops and their resets, robot state) and the
-    /// clock. Without it they are left out: a recorded command or e-stop reset must not reach a
-    /// live arm. Only into a cell with no arm of its own.
+    /// Also replay the robot's state, the arm's commands and the clock. Without it they are left
+    /// out: a recorded command must not reach a live arm. E-stops, their resets, operator actions
+    /// and task input are never replayed, with or without it.
     #[arg(long)]
     arm: bool,
     /// Before the first sample, wait at most this long for a subscriber to match, ms.
     #[arg(long, default_value_t = 2000)]
     wait_ms: u64,
+}
+
+/// Where the bus is: `hrc`'s client flags but `--cell`, which here names the replay's target and
+/// has no default and no environment variable.
+#[derive(clap::Args, Debug)]
+struct Bus {
+    /// Where the bus is, e.g. tcp/10.0.0.1:7447 (a router, or `hrc run --listen`).
+    #[arg(long, short = 'e', env = "HRC_CONNECT", value_delimiter = ',')]
+    connect: Vec<String>,
+    /// A zenoh configuration file for this client (TLS, or where the router is).
+    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
+    config: Option<PathBuf>,
+    #[command(flatten)]
+    credentials: hrc_node::Credentials,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -49,42 +98,239 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.file.display()
         );
     }
+    let recorded = recorded_cell(&rec)?;
+    let target = match &args.cell {
+        Some(cell) => cell.clone(),
+        None => default_target(&recorded)?,
+    };
     let filters = super::record::parse_filters(&args.keys)?;
+    let plan = Plan::new(
+        &rec.messages,
+        &Keys::new(&recorded),
+        &Keys::new(&target),
+        &filters,
+        args.arm,
+    );
+    if let Some(left) = plan.left_out() {
+        eprintln!("hrc replay: {left}");
+    }
+    anyhow::ensure!(
+        !plan.messages.is_empty(),
+        "nothing to replay: no sample of the recording matches and may be replayed (--keys selects among the recorded keys, hrc/{recorded}/...)"
+    );
     let runtime = super::runtime()?;
-    runtime.block_on(replay(args, rec, filters))
+    runtime.block_on(replay(args, plan, recorded, target))
 }
 
-async fn replay(args: Args, rec: Recording, filters: Vec<OwnedKeyExpr>) -> anyhow::Result<()> {
-    hrc_node::log::init_with_default("warn");
-    let session = super::bus_client(&args.bus, None).await?;
-    let mut messages = vec![];
-    let mut held_back = 0usize;
-    for m in &rec.messages {
-        let key = OwnedKeyExpr::autocanonize(m.key.clone())
-            .map_err(|e| anyhow::anyhow!("{} holds a key that is not one: {e}", m.key))?;
-        if !(filters.is_empty() || filters.iter().any(|f| f.intersects(&key))) {
-            continue;
-        }
-        if !args.arm && drives_the_arm(&m.key) {
-            held_back += 1;
-            continue;
-        }
-        messages.push(m);
+/// The cell the recording was made in: its `hrc` metadata says; a file without it (written by
+/// another tool) has it in its keys, all of one cell.
+fn recorded_cell(rec: &Recording) -> anyhow::Result<CellId> {
+    if let Some(cell) = rec.meta("cell") {
+        return cell
+            .parse()
+            .with_context(|| format!("the recording's metadata names the cell {cell:?}"));
     }
-    if held_back > 0 {
-        eprintln!(
-            "hrc replay: leaving out {held_back} samples of the arm's keys and the clock (--arm replays them, into a cell with no arm of its own)"
+    let cells: BTreeSet<&str> = rec
+        .messages
+        .iter()
+        .filter_map(|m| m.key.strip_prefix("hrc/")?.split('/').next())
+        .collect();
+    match cells.into_iter().collect::<Vec<_>>().as_slice() {
+        [one] => one
+            .parse()
+            .with_context(|| format!("the recording's keys are of the cell {one:?}")),
+        [] => anyhow::bail!("the recording names no cell and holds no key of one"),
+        many => anyhow::bail!(
+            "the recording names no cell and its keys are of several ({}): which to replay is unclear",
+            many.join(", ")
+        ),
+    }
+}
+
+/// `replay-<recorded cell>`: the cell a replay goes into unless named.
+fn default_target(recorded: &CellId) -> anyhow::Result<CellId> {
+    format!("{REPLAY_CELL_PREFIX}{recorded}")
+        .parse()
+        .with_context(|| {
+            format!("the recording's cell {recorded} is too long to replay into {REPLAY_CELL_PREFIX}{recorded}: name the cell with --cell")
+        })
+}
+
+/// Why a recorded sample was not replayed.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+enum Left {
+    /// An e-stop or its reset: never.
+    EStop,
+    /// A console's or pedal's task input: never (it would mark goals done in the target cell).
+    TaskInput,
+    /// A liveliness key recorded as a sample: never (presence is not a replayable sample).
+    Alive,
+    /// A key hrc replay does not know (an operator's action, another cell's key, a key of a
+    /// newer hrc): never.
+    Unknown,
+    RobotState,
+    RobotCmd,
+    Clock,
+}
+
+impl Left {
+    fn label(self) -> &'static str {
+        match self {
+            Left::EStop => "e-stop or e-stop reset (never replayed)",
+            Left::TaskInput => "task input (never replayed)",
+            Left::Alive => "liveliness (never replayed)",
+            Left::Unknown => "of keys hrc replay does not replay (never replayed)",
+            Left::RobotState => "robot state (--arm replays it)",
+            Left::RobotCmd => "arm command (--arm replays it)",
+            Left::Clock => "clock (--arm replays it)",
+        }
+    }
+}
+
+/// Where a sample of the recorded key `key` goes in the target cell, or why it does not: an
+/// allow-list over the parsed key, so a key nobody thought about is never sent.
+fn route(recorded: &Keys, target: &Keys, key: &str, arm: bool) -> Result<String, Left> {
+    let Some(parsed) = recorded.parse(key) else {
+        return Err(Left::Unknown);
+    };
+    match parsed {
+        Key::Hand(h) => Ok(target.hand(&h)),
+        Key::Tracker(h) => Ok(target.tracker(&h)),
+        Key::Goals => Ok(target.goals()),
+        Key::Belief(h) => Ok(target.belief(&h)),
+        Key::TaskEvents => Ok(target.task_events()),
+        Key::SimTruth => Ok(target.sim_truth()),
+        Key::RobotState(a) if arm => Ok(target.robot_state(&a)),
+        Key::RobotCmd(a) if arm => Ok(target.robot_cmd(&a)),
+        Key::Clock if arm => Ok(target.clock()),
+        Key::RobotState(_) => Err(Left::RobotState),
+        Key::RobotCmd(_) => Err(Left::RobotCmd),
+        Key::Clock => Err(Left::Clock),
+        Key::EStop(_) => Err(Left::EStop),
+        Key::TaskInput => Err(Left::TaskInput),
+        Key::Alive(..) => Err(Left::Alive),
+    }
+}
+
+/// One sample to put: the recorded one, and the key it goes on.
+struct Outgoing<'a> {
+    key: String,
+    raw: &'a RawMessage,
+}
+
+/// What a replay sends, in order, and what it leaves out.
+struct Plan<'a> {
+    messages: Vec<Outgoing<'a>>,
+    left: BTreeMap<Left, u64>,
+    /// The keys left out as unknown, to name them.
+    unknown: BTreeSet<&'a str>,
+}
+
+impl<'a> Plan<'a> {
+    fn new(
+        messages: &'a [RawMessage],
+        recorded: &Keys,
+        target: &Keys,
+        filters: &[OwnedKeyExpr],
+        arm: bool,
+    ) -> Self {
+        let mut plan = Plan {
+            messages: vec![],
+            left: BTreeMap::new(),
+            unknown: BTreeSet::new(),
+        };
+        for m in messages {
+            // A recorded key that is not a key expression is not one of ours either.
+            let Ok(key) = OwnedKeyExpr::autocanonize(m.key.clone()) else {
+                plan.leave(Left::Unknown, m);
+                continue;
+            };
+            if !(filters.is_empty() || filters.iter().any(|f| f.intersects(&key))) {
+                continue;
+            }
+            match route(recorded, target, &m.key, arm) {
+                Ok(key) => plan.messages.push(Outgoing { key, raw: m }),
+                Err(why) => plan.leave(why, m),
+            }
+        }
+        plan
+    }
+
+    fn leave(&mut self, why: Left, m: &'a RawMessage) {
+        *self.left.entry(why).or_default() += 1;
+        if why == Left::Unknown {
+            self.unknown.insert(&m.key);
+        }
+    }
+
+    /// What was left out, by kind, for people; `None` if nothing was.
+    fn left_out(&self) -> Option<String> {
+        if self.left.is_empty() {
+            return None;
+        }
+        let total: u64 = self.left.values().sum();
+        let kinds: Vec<String> = self
+            .left
+            .iter()
+            .map(|(why, n)| {
+                let mut s = format!("{n} {}", why.label());
+                if *why == Left::Unknown {
+                    let named: Vec<&str> = self.unknown.iter().take(5).copied().collect();
+                    let more = self.unknown.len().saturating_sub(named.len());
+                    s += &format!(": {}", named.join(", "));
+                    if more > 0 {
+                        s += &format!(" and {more} more");
+                    }
+                }
+                s
+            })
+            .collect();
+        Some(format!("left out {total} samples: {}", kinds.join("; ")))
+    }
+}
+
+async fn replay(
+    args: Args,
+    plan: Plan<'_>,
+    recorded: CellId,
+    target: CellId,
+) -> anyhow::Result<()> {
+    hrc_node::log::init_with_default("warn");
+    let client = super::ClientArgs {
+        cell: target.clone(),
+        connect: args.bus.connect.clone(),
+        config: args.bus.config.clone(),
+        credentials: args.bus.credentials.clone(),
+    };
+    let session = super::bus_client(&client, None).await?;
+    let keys = Keys::new(&target);
+    // Watch before asking, so an arm driver coming up between the two is not missed.
+    let watch = session
+        .liveliness()
+        .declare_subscriber(keys.alive_service(Service::ArmDriver))
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot watch the liveliness of {target}: {e}"))?;
+    let live = if args.into_live_cell {
+        vec![]
+    } else {
+        alive_arm_drivers(&session, &keys).await?
+    };
+    if !live.is_empty() {
+        let _ = session.close().await;
+        anyhow::bail!(
+            "refusing to replay into cell {target}: its arm driver is alive ({}); its services would act on the replayed samples as on live ones. Replay into another cell with --cell, or, if this cell is meant, --cell {target} --into-live-cell",
+            live.join(", ")
         );
     }
-    anyhow::ensure!(!messages.is_empty(), "nothing to replay: no sample matches");
+    let messages = &plan.messages;
     // One publisher per key. One priority and reliability for all, so the router keeps the
     // recorded order across keys.
     let mut publishers = HashMap::new();
-    for m in &messages {
+    for m in messages {
         if !publishers.contains_key(m.key.as_str()) {
             let p = session
                 .declare_publisher(m.key.clone())
-                .encoding(m.encoding.as_str())
+                .encoding(m.raw.encoding.as_str())
                 .congestion_control(CongestionControl::Block)
                 .priority(Priority::Data)
                 .await
@@ -101,55 +347,109 @@ async fn replay(args: Args, rec: Recording, filters: Vec<OwnedKeyExpr>) -> anyho
         }
         tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    let first = messages[0].log_time;
+    let first = messages[0].raw.log_time;
     let span = messages
         .last()
-        .map_or(0, |m| m.log_time.saturating_sub(first));
+        .map_or(0, |m| m.raw.log_time.saturating_sub(first));
     eprintln!(
-        "hrc replay: {} samples on {} keys, {:.1} s recorded, at {}× ",
+        "hrc replay: {} samples on {} keys, {:.1} s recorded in cell {recorded}, into cell {target}, at {}× ",
         messages.len(),
         publishers.len(),
         span as f64 / 1e9,
         args.speed
     );
+    let watch = (!args.into_live_cell).then_some(&watch);
     let stop = hrc_node::shutdown::signal();
     tokio::pin!(stop);
-    let mut rounds = 0u64;
+    let (mut rounds, mut sent) = (0u64, 0u64);
     loop {
         let start = tokio::time::Instant::now();
-        for m in &messages {
-            let due =
-                Duration::from_secs_f64(m.log_time.saturating_sub(first) as f64 / 1e9 / args.speed);
-            tokio::select! {
-                _ = &mut stop => return finish(session, rounds, messages.len()).await,
-                _ = tokio::time::sleep_until(start + due) => {}
+        for m in messages {
+            let due = Duration::from_secs_f64(
+                m.raw.log_time.saturating_sub(first) as f64 / 1e9 / args.speed,
+            );
+            match wake(start + due, &mut stop, watch).await {
+                Wake::Due => {}
+                Wake::Stop => return finish(session, rounds, sent).await,
+                Wake::ArmDriver(token) => {
+                    let _ = session.close().await;
+                    anyhow::bail!(
+                        "an arm driver came up in cell {target} ({token}): replay stopped after {sent} samples"
+                    );
+                }
             }
             publishers[m.key.as_str()]
-                .put(m.data.as_slice())
+                .put(m.raw.data.as_slice())
                 .await
                 .map_err(|e| anyhow::anyhow!("cannot publish on {}: {e}", m.key))?;
+            sent += 1;
         }
         rounds += 1;
         if !args.repeat {
-            return finish(session, rounds, messages.len()).await;
+            return finish(session, rounds, sent).await;
         }
     }
 }
 
-/// An arm's command, e-stop or state, or the clock: what would move, stop, release or re-time a
-/// live cell.
-fn drives_the_arm(key: &str) -> bool {
-    let parts: Vec<&str> = key.split('/').collect();
-    matches!(
-        parts.as_slice(),
-        ["hrc", _, "robot", ..] | ["hrc", _, "clock"]
-    )
+/// What ended a wait for the next sample's time.
+enum Wake {
+    Due,
+    Stop,
+    /// An arm driver's liveliness token appeared in the target cell (or the watch on it ended).
+    ArmDriver(String),
 }
 
-async fn finish(session: zenoh::Session, rounds: u64, per_round: usize) -> anyhow::Result<()> {
+/// Wait until `at`, unless stopped first or an arm driver appears on `watch` (when watching).
+async fn wake(
+    at: tokio::time::Instant,
+    stop: &mut std::pin::Pin<&mut impl std::future::Future<Output = ()>>,
+    watch: Option<&ArmWatch>,
+) -> Wake {
+    loop {
+        let token = async {
+            match watch {
+                Some(w) => w.recv_async().await,
+                None => std::future::pending().await,
+            }
+        };
+        tokio::select! {
+            _ = stop.as_mut() => return Wake::Stop,
+            _ = tokio::time::sleep_until(at) => return Wake::Due,
+            token = token => match token {
+                // A driver going away changes nothing.
+                Ok(t) if t.kind() == SampleKind::Delete => {}
+                Ok(t) => return Wake::ArmDriver(t.key_expr().to_string()),
+                Err(_) => return Wake::ArmDriver("the watch on its liveliness ended".into()),
+            },
+        }
+    }
+}
+
+/// The subscriber to the target cell's arm-driver liveliness tokens.
+type ArmWatch =
+    zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// The liveliness tokens of the arm drivers alive in `keys`' cell now.
+async fn alive_arm_drivers(session: &zenoh::Session, keys: &Keys) -> anyhow::Result<Vec<String>> {
+    let key = keys.alive_service(Service::ArmDriver);
+    let replies = session
+        .liveliness()
+        .get(&key)
+        .timeout(LIVELINESS_TIMEOUT)
+        .await
+        .map_err(|e| anyhow::anyhow!("cannot ask the bus who is alive on {key}: {e}"))?;
+    let mut alive = BTreeSet::new();
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(token) = reply.result() {
+            alive.insert(token.key_expr().to_string());
+        }
+    }
+    Ok(alive.into_iter().collect())
+}
+
+async fn finish(session: zenoh::Session, rounds: u64, sent: u64) -> anyhow::Result<()> {
     println!(
-        "replayed {} samples ({rounds} time{})",
-        rounds * per_round as u64,
+        "replayed {sent} samples ({rounds} time{})",
         if rounds == 1 { "" } else { "s" }
     );
     // Closing flushes what is still queued to the router.
@@ -157,4 +457,111 @@ async fn finish(session: zenoh::Session, rounds: u64, per_round: usize) -> anyho
         .close()
         .await
         .map_err(|e| anyhow::anyhow!("closing the session: {e}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw(key: &str) -> RawMessage {
+        RawMessage {
+            key: key.into(),
+            encoding: "application/octet-stream".into(),
+            log_time: 0,
+            data: vec![1],
+        }
+    }
+
+    #[test]
+    fn only_the_allowed_keys_move_to_the_target_cell_and_the_rest_is_counted_by_kind() {
+        let (recorded, target) = (
+            Keys::new(&"cell1".parse().unwrap()),
+            Keys::new(&"replay-cell1".parse().unwrap()),
+        );
+        let messages: Vec<RawMessage> = [
+            "hrc/cell1/human/h1/hand",
+            "hrc/cell1/tracker/h1/hand",
+            "hrc/cell1/scene/goals",
+            "hrc/cell1/belief/h1",
+            "hrc/cell1/task/events",
+            "hrc/cell1/sim/truth",
+            "hrc/cell1/robot/wam/state",
+            "hrc/cell1/robot/wam/cmd",
+            "hrc/cell1/clock",
+            "hrc/cell1/robot/wam/estop",
+            "hrc/cell1/robot/wam/estop",
+            "hrc/cell1/task/input",
+            "hrc/cell1/robot/wam/operator",
+            "hrc/cell1/alive/arm-driver/x",
+            "hrc/cell2/human/h1/hand",
+            "hrc/cell1/human/h1/hand/extra",
+        ]
+        .map(raw)
+        .into();
+        let sent = |arm: bool, filters: &[OwnedKeyExpr]| -> (Vec<String>, BTreeMap<Left, u64>) {
+            let plan = Plan::new(&messages, &recorded, &target, filters, arm);
+            (
+                plan.messages.into_iter().map(|m| m.key).collect(),
+                plan.left,
+            )
+        };
+        let (keys, left) = sent(false, &[]);
+        assert_eq!(
+            keys,
+            [
+                "hrc/replay-cell1/human/h1/hand",
+                "hrc/replay-cell1/tracker/h1/hand",
+                "hrc/replay-cell1/scene/goals",
+                "hrc/replay-cell1/belief/h1",
+                "hrc/replay-cell1/task/events",
+                "hrc/replay-cell1/sim/truth",
+            ]
+        );
+        let want_never = [
+            (Left::EStop, 2),
+            (Left::TaskInput, 1),
+            (Left::Alive, 1),
+            (Left::Unknown, 3),
+        ];
+        let mut want: BTreeMap<Left, u64> = want_never.into();
+        want.extend([(Left::RobotState, 1), (Left::RobotCmd, 1), (Left::Clock, 1)]);
+        assert_eq!(left, want);
+        // With --arm and every key selected, the arm's keys go too, and the never-kinds stay out.
+        let all = [OwnedKeyExpr::autocanonize("hrc/**".to_owned()).unwrap()];
+        let (keys, left) = sent(true, &all);
+        assert_eq!(keys.len(), 9);
+        assert!(keys.contains(&"hrc/replay-cell1/robot/wam/cmd".to_owned()));
+        assert!(keys.iter().all(|k| k.starts_with("hrc/replay-cell1/")));
+        assert_eq!(left, want_never.into());
+        // --keys narrows before anything else: the unselected are not counted as left out.
+        let hands = [OwnedKeyExpr::autocanonize("hrc/cell1/human/**".to_owned()).unwrap()];
+        let (keys, left) = sent(true, &hands);
+        assert_eq!(keys, ["hrc/replay-cell1/human/h1/hand"]);
+        assert_eq!(left, [(Left::Unknown, 1)].into());
+    }
+
+    #[test]
+    fn the_recorded_cell_comes_from_the_metadata_or_else_the_keys() {
+        let mut rec = Recording {
+            messages: vec![raw("hrc/lab-a/human/h1/hand"), raw("hrc/lab-a/clock")],
+            ..Recording::default()
+        };
+        assert_eq!(recorded_cell(&rec).unwrap().as_str(), "lab-a");
+        rec.metadata.insert(
+            hrc_record::META_RUN.into(),
+            [("cell".to_owned(), "lab-b".to_owned())].into(),
+        );
+        assert_eq!(recorded_cell(&rec).unwrap().as_str(), "lab-b");
+        rec.metadata.clear();
+        rec.messages.push(raw("hrc/lab-c/clock"));
+        let err = recorded_cell(&rec).unwrap_err().to_string();
+        assert!(err.contains("lab-a, lab-c"), "{err}");
+        assert_eq!(
+            default_target(&"cell1".parse().unwrap()).unwrap().as_str(),
+            "replay-cell1"
+        );
+        let long: CellId = "c".repeat(64).parse().unwrap();
+        let err = default_target(&long).unwrap_err().to_string();
+        assert!(err.contains("--cell"), "{err}");
+    }
 }
