@@ -95,7 +95,9 @@ enum Command {
     Soak(soak::Args),
     /// Everything of one cell on the bus, into an MCAP file (raw envelopes and a JSON mirror).
     Record(record::Args),
-    /// A recording's samples back onto the bus, in order, at their recorded spacing.
+    /// A recording's samples back onto the bus, in order, at their recorded spacing, into a cell
+    /// of its own (`replay-<recorded cell>`) unless `--cell` names one; never into a cell whose arm
+    /// driver is alive unless named with `--into-live-cell`; never e-stops, resets or task input.
     Replay(replay::Args),
     /// The paper's metrics from recordings; with --study, the study's files from a manifest of them.
     Analyze(analyze::Args),
