@@ -13,7 +13,7 @@ use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg};
 use hrc_msgs::{ArmId, Keys};
 use hrc_node::wire::{Publisher, Qos};
 use hrc_view::playback::{Item, Playback, Timed};
-use hrc_view::server::{EStopRequest, FrameMsg, PageInfo, Server, Stats};
+use hrc_view::server::{EStopRequest, FrameMsg, Limits, PageInfo, Server, Stats};
 use hrc_view::source::{Live, RATES, Recorded, live_frames, recorded_frames};
 use hrc_view::{Model, ViewConfig};
 use std::collections::BTreeMap;
@@ -31,7 +31,7 @@ pub const QUEUE: usize = 1 << 14;
 /// How long the e-stop's answer waits for the arm's state to show it.
 const CONFIRM_WITHIN: Duration = Duration::from_secs(2);
 
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct Args {
     #[command(flatten)]
     bus: super::ClientArgs,
@@ -56,8 +56,25 @@ pub struct Args {
     queue: usize,
 }
 
+/// How long, once stopping, the view waits for work still on its threads: the bus session may be
+/// opening on one of its own, waiting for a router nobody runs, and is not waited for.
+const STOP_WITHIN: Duration = Duration::from_millis(500);
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    super::runtime()?.block_on(view(args))
+    let runtime = super::runtime()?;
+    let outcome = runtime.block_on(async {
+        // The signal first: watched from the start, before the recording is read or the bus
+        // session opened, and answered whatever they are doing.
+        tokio::select! {
+            biased;
+            () = hrc_node::shutdown::signal() => Ok(()),
+            r = view(args) => r,
+        }
+    });
+    // Dropping a runtime waits for its blocking threads, one of which may be opening a session
+    // that waits for its router forever.
+    runtime.shutdown_timeout(STOP_WITHIN);
+    outcome
 }
 
 async fn view(args: Args) -> anyhow::Result<()> {
@@ -94,7 +111,13 @@ async fn view(args: Args) -> anyhow::Result<()> {
     let cell = args.bus.cell.to_string();
     let (server, bus) = match &args.recording {
         Some(path) => {
-            let (recorded, scene_name) = load_recording(&args, path)?;
+            // Read on a thread of its own, so a signal is answered while a long recording loads.
+            let (recorded, scene_name) = {
+                let (args, path) = (args.clone(), path.clone());
+                tokio::task::spawn_blocking(move || load_recording(&args, &path))
+                    .await
+                    .context("the thread that reads the recording")??
+            };
             let recorded = Arc::new(recorded);
             tokio::spawn(recorded_frames(recorded.clone(), tx, args.rate));
             eprintln!(
@@ -115,6 +138,7 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 frames: rx,
                 estop: None,
                 stats,
+                limits: Limits::default(),
             };
             (server, None)
         }
@@ -150,12 +174,12 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 frames: rx,
                 estop: args.allow_estop.then_some(estop_tx),
                 stats,
+                limits: Limits::default(),
             };
             (server, Some((live, estop_rx)))
         }
     };
-    let app = hrc_view::server::router(server);
-    let serve = async move { axum::serve(listener, app).await };
+    let serve = hrc_view::server::serve(listener, server);
     let bus_side = async {
         match bus {
             Some((live, estop_rx)) => watch_bus(&args, live, estop_rx).await,
@@ -165,7 +189,6 @@ async fn view(args: Args) -> anyhow::Result<()> {
     tokio::select! {
         r = serve => r.context("the web server stopped")?,
         r = bus_side => r?,
-        _ = hrc_node::shutdown::signal() => {}
     }
     Ok(())
 }

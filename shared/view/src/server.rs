@@ -4,40 +4,93 @@
 //! |---|---|
 //! | `GET /` | the page (HTML and SVG, embedded; nothing is fetched from anywhere else) |
 //! | `GET /app.js` | its script |
-//! | `GET /events` | SSE: a `snapshot` (a frame and the belief history), then a `frame` per display period |
+//! | `GET /info` | what the page is told about this server once |
+//! | `GET /events` | SSE: a `snapshot` (a frame and the belief history), then a `frame` per display period; at most [`Limits::streams`] at once, past that 503 with `Retry-After` |
 //! | `GET /api/frame` | the snapshot now, as JSON (for scripts) |
-//! | `GET /api/stats` | what the server sent and skipped |
+//! | `GET /api/stats` | what the server sent, skipped and refused |
 //! | `POST /api/estop` | `{"arm": "wam", "action": "engage" \| "reset", "confirm": true}`, only with `--allow-estop` |
 //! | `POST /api/playback` | `{"play": 2.0}`, `{"pause": true}` or `{"seek": 12.5}`, only over a recording |
 //!
 //! Frames go through a `watch` channel: a page that is slow gets the newest frame when it is ready
 //! and skips the ones in between (counted), so no page ever makes the bus or the model wait.
-//! The POST routes take only `application/json`, which a page of another origin cannot send without
-//! a CORS preflight that this server never grants, and only with a `Host` that is an IP address or
-//! `localhost` and an `Origin`, if any, of that host: a site that re-points its own name at this
-//! address (DNS rebinding) is refused. `hrc view` serves an e-stop only on a loopback address.
+//!
+//! **Who may ask.** Every route, the page and the event stream as much as the POSTs, answers only a
+//! request whose `Host` is an IP address or `localhost`, with this server's port or none; anything
+//! else gets 403 and says why. A site that re-points its own name at this address (DNS rebinding)
+//! would otherwise read the cell through its visitor's browser: its requests carry its own name.
+//! The POST routes also take only `application/json`, which a page of another origin cannot send
+//! without a CORS preflight that this server never grants, and an `Origin`, if any, of that host.
+//! Every response forbids framing (`frame-ancestors 'none'` in its CSP, `X-Frame-Options: DENY`
+//! for older browsers), so no other page can dress the e-stop up as its own button, and sniffing
+//! (`X-Content-Type-Options: nosniff`). `hrc view` serves an e-stop only on a loopback address.
+//!
+//! **What one client can hold.** [`serve`] drives each connection itself, because `axum::serve`
+//! bounds neither how many there are nor how long a request head may take: at most
+//! [`Limits::connections`] at once (the next waits in the kernel's backlog), a request head (the
+//! first, and each on a kept-alive connection) within [`Limits::header_timeout`] or the connection
+//! is closed, and each request answered within [`Limits::request_timeout`] (a body sent a byte at a
+//! time) or 408.
 
 use axum::Router;
-use axum::extract::{Json, State};
-use axum::http::{HeaderMap, StatusCode, header};
+use axum::extract::{Json, Request, State};
+use axum::http::{HeaderMap, HeaderValue, StatusCode, Uri, header};
+use axum::middleware::Next;
 use axum::response::sse::{Event, KeepAlive, Sse};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
-use futures_util::stream::Stream;
 use hrc_msgs::ArmId;
 use hrc_msgs::msg::EStopAction;
+use hyper_util::rt::{TokioIo, TokioTimer};
+use hyper_util::service::TowerToHyperService;
 use serde::{Deserialize, Serialize};
 use std::convert::Infallible;
+use std::net::{Ipv4Addr, Ipv6Addr};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
-use tokio::sync::{mpsc, oneshot, watch};
+use tokio::net::TcpListener;
+use tokio::sync::{OwnedSemaphorePermit, Semaphore, mpsc, oneshot, watch};
 
 const PAGE: &str = include_str!("page.html");
 const SCRIPT: &str = include_str!("app.js");
-/// A page's content security policy: its own script and styles, its own server, nothing else.
-const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; \
-                   connect-src 'self'; img-src 'self' data:";
+/// A page's content security policy: its own script and styles, its own server, nothing else, and
+/// no page (of any origin) may frame it.
+pub const CSP: &str = "default-src 'none'; script-src 'self'; style-src 'self' 'unsafe-inline'; \
+                       connect-src 'self'; img-src 'self' data:; frame-ancestors 'none'; \
+                       base-uri 'none'; form-action 'none'";
+/// How long a page refused for too many streams is asked to wait, s.
+const RETRY_AFTER_S: u64 = 5;
+
+/// What one client, careless or hostile, can hold of the view; every bound is per server.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limits {
+    /// Connections at once. A page holds one for its event stream and a few, briefly, for the
+    /// rest; past this the next connection waits in the kernel's backlog until one closes, so
+    /// the server's memory and descriptors stay bounded whoever connects.
+    pub connections: usize,
+    /// Event streams at once (each costs a connection for as long as its page is open, and a
+    /// frame's JSON per display period). Fewer than `connections`, so that pages past it can
+    /// still be told, with a 503, to come back.
+    pub streams: usize,
+    /// How long a connection may take to send a request head: its first, or its next one when
+    /// kept alive (so idle kept-alive connections are bounded too). A client that opens a
+    /// connection and sends half a request line is closed after this.
+    pub header_timeout: Duration,
+    /// How long a request (its body included) may take to be answered; longer than the e-stop's
+    /// own 10 s wait for the bus side. Event streams count only until their head is sent.
+    pub request_timeout: Duration,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Self {
+            connections: 64,
+            streams: 16,
+            header_timeout: Duration::from_secs(10),
+            request_timeout: Duration::from_secs(20),
+        }
+    }
+}
 
 /// One frame, as every page gets it.
 #[derive(Clone, Debug, Default)]
@@ -106,6 +159,14 @@ pub struct Stats {
     pub frames_skipped: AtomicU64,
     pub snapshots_sent: AtomicU64,
     pub estops: AtomicU64,
+    /// Requests refused for their `Host` (a name that is not an address, or another port).
+    pub refused_host: AtomicU64,
+    /// Event streams refused because [`Limits::streams`] were open.
+    pub refused_streams: AtomicU64,
+    /// Connections closed because their request head did not come in time.
+    pub header_timeouts: AtomicU64,
+    /// Requests not answered within [`Limits::request_timeout`].
+    pub request_timeouts: AtomicU64,
 }
 
 #[derive(Serialize)]
@@ -115,6 +176,12 @@ struct StatsView {
     frames_skipped: u64,
     snapshots_sent: u64,
     estops: u64,
+    refused_host: u64,
+    refused_streams: u64,
+    header_timeouts: u64,
+    request_timeouts: u64,
+    /// Event streams open now.
+    streams: usize,
 }
 
 /// The server's state.
@@ -125,10 +192,93 @@ pub struct Server {
     /// `None`: no e-stop from this page.
     pub estop: Option<mpsc::Sender<EStopRequest>>,
     pub stats: Arc<Stats>,
+    pub limits: Limits,
 }
 
-/// Every route, over `server`.
-pub fn router(server: Server) -> Router {
+/// The server as its routes see it: what it was given, the port its `Host` must name, and the
+/// event streams' places.
+struct App {
+    server: Server,
+    port: u16,
+    streams: Arc<Semaphore>,
+}
+
+impl std::ops::Deref for App {
+    type Target = Server;
+    fn deref(&self) -> &Server {
+        &self.server
+    }
+}
+
+type Shared = State<Arc<App>>;
+
+/// Serve `server` on `listener` until the future is dropped (or the listener fails for good),
+/// within [`Server::limits`].
+pub async fn serve(listener: TcpListener, server: Server) -> std::io::Result<()> {
+    let limits = server.limits;
+    let port = listener.local_addr()?.port();
+    let stats = server.stats.clone();
+    let app = router(server, port);
+    let places = Arc::new(Semaphore::new(limits.connections.max(1)));
+    let mut http = hyper::server::conn::http1::Builder::new();
+    http.timer(TokioTimer::new())
+        .header_read_timeout(limits.header_timeout);
+    loop {
+        // Taken before the accept: past the bound, connections wait in the backlog.
+        let place = places
+            .clone()
+            .acquire_owned()
+            .await
+            .expect("the connections' semaphore is never closed");
+        let stream = match listener.accept().await {
+            Ok((stream, _)) => stream,
+            Err(e) if gone_before_accepted(&e) => continue,
+            // Out of descriptors or memory: the listener is fine, the process is full; wait
+            // rather than spin.
+            Err(_) => {
+                tokio::time::sleep(Duration::from_secs(1)).await;
+                continue;
+            }
+        };
+        // Frames are small and should leave as they are made.
+        let _ = stream.set_nodelay(true);
+        let conn =
+            http.serve_connection(TokioIo::new(stream), TowerToHyperService::new(app.clone()));
+        let stats = stats.clone();
+        tokio::spawn(connection(conn, place, stats));
+    }
+}
+
+/// One connection to its end, its place then given back.
+async fn connection<F>(conn: F, place: OwnedSemaphorePermit, stats: Arc<Stats>)
+where
+    F: std::future::Future<Output = Result<(), hyper::Error>>,
+{
+    if let Err(e) = conn.await
+        && e.is_timeout()
+    {
+        stats.header_timeouts.fetch_add(1, Ordering::Relaxed);
+    }
+    drop(place);
+}
+
+/// An accept error of one connection (it went before it was taken), not of the listener.
+fn gone_before_accepted(e: &std::io::Error) -> bool {
+    use std::io::ErrorKind::{ConnectionAborted, ConnectionRefused, ConnectionReset};
+    matches!(
+        e.kind(),
+        ConnectionAborted | ConnectionRefused | ConnectionReset
+    )
+}
+
+/// Every route, over `server` listening on `port`, each behind [`guard`].
+fn router(server: Server, port: u16) -> Router {
+    let streams = Arc::new(Semaphore::new(server.limits.streams));
+    let app = Arc::new(App {
+        server,
+        port,
+        streams,
+    });
     Router::new()
         .route("/", get(page))
         .route("/app.js", get(script))
@@ -138,16 +288,101 @@ pub fn router(server: Server) -> Router {
         .route("/api/stats", get(stats))
         .route("/api/estop", post(estop))
         .route("/api/playback", post(playback))
-        .with_state(Arc::new(server))
+        .layer(axum::middleware::from_fn_with_state(app.clone(), guard))
+        .with_state(app)
 }
 
-type Shared = State<Arc<Server>>;
+/// Before every route (and the 404 of none): the `Host` must name this server by address; the
+/// answer must come within the bound; and whatever the answer, it may not be framed or sniffed.
+async fn guard(State(app): Shared, request: Request, next: Next) -> Response {
+    let mut response = match by_address(request.headers(), request.uri(), app.port) {
+        Err(why) => {
+            app.stats.refused_host.fetch_add(1, Ordering::Relaxed);
+            refuse(StatusCode::FORBIDDEN, why)
+        }
+        Ok(()) => match tokio::time::timeout(app.limits.request_timeout, next.run(request)).await {
+            Ok(response) => response,
+            Err(_) => {
+                app.stats.request_timeouts.fetch_add(1, Ordering::Relaxed);
+                refuse(
+                    StatusCode::REQUEST_TIMEOUT,
+                    format!(
+                        "not answered within {} s (a request and its body must come at once)",
+                        app.limits.request_timeout.as_secs()
+                    ),
+                )
+            }
+        },
+    };
+    let headers = response.headers_mut();
+    headers.insert(
+        header::CONTENT_SECURITY_POLICY,
+        HeaderValue::from_static(CSP),
+    );
+    headers.insert(header::X_FRAME_OPTIONS, HeaderValue::from_static("DENY"));
+    headers.insert(
+        header::X_CONTENT_TYPE_OPTIONS,
+        HeaderValue::from_static("nosniff"),
+    );
+    response
+}
+
+/// A request must name this server by address, not by a name someone else may point here: its
+/// `Host` (and its URI's authority, if absolute) an IP address or `localhost`, with `port` or none.
+fn by_address(headers: &HeaderMap, uri: &Uri, port: u16) -> Result<(), String> {
+    let Some(host) = headers.get(header::HOST) else {
+        return Err("a request without a Host is refused: name this view by its address".into());
+    };
+    let host = host.to_str().unwrap_or("(not text)");
+    let hint = || {
+        format!(
+            "open the view by its address and port (http://127.0.0.1:{port}/ or \
+             http://localhost:{port}/), not {host:?}: a name that is not an address may be \
+             someone else's (DNS rebinding)"
+        )
+    };
+    if !names_this_server(host, port) {
+        return Err(hint());
+    }
+    match uri.authority() {
+        Some(a) if !names_this_server(a.as_str(), port) => Err(hint()),
+        _ => Ok(()),
+    }
+}
+
+/// `host[:port]` is an IP address or `localhost`, with `port` or none.
+fn names_this_server(host: &str, port: u16) -> bool {
+    let (name, given) = if let Some(rest) = host.strip_prefix('[') {
+        // [v6] or [v6]:port
+        let Some((v6, after)) = rest.split_once(']') else {
+            return false;
+        };
+        if v6.parse::<Ipv6Addr>().is_err() {
+            return false;
+        }
+        match after {
+            "" => return true,
+            _ => match after.strip_prefix(':') {
+                Some(p) => (None, Some(p)),
+                None => return false,
+            },
+        }
+    } else {
+        match host.split_once(':') {
+            Some((name, p)) => (Some(name), Some(p)),
+            None => (Some(host), None),
+        }
+    };
+    let name_ok =
+        name.is_none_or(|n| n.eq_ignore_ascii_case("localhost") || n.parse::<Ipv4Addr>().is_ok());
+    let port_ok = given.is_none_or(|p| p.parse::<u16>() == Ok(port));
+    name_ok && port_ok
+}
 
 async fn page() -> Response {
     (
         [
             (header::CONTENT_TYPE, "text/html; charset=utf-8"),
-            (header::CONTENT_SECURITY_POLICY, CSP),
             (header::CACHE_CONTROL, "no-store"),
         ],
         PAGE,
@@ -186,65 +421,75 @@ async fn stats(State(s): Shared) -> Json<StatsView> {
         frames_skipped: get(&s.stats.frames_skipped),
         snapshots_sent: get(&s.stats.snapshots_sent),
         estops: get(&s.stats.estops),
+        refused_host: get(&s.stats.refused_host),
+        refused_streams: get(&s.stats.refused_streams),
+        header_timeouts: get(&s.stats.header_timeouts),
+        request_timeouts: get(&s.stats.request_timeouts),
+        streams: s.limits.streams - s.streams.available_permits(),
     })
 }
 
-/// One page's stream: a snapshot, then the newest frame each time there is one.
-async fn events(State(s): Shared) -> Sse<impl Stream<Item = Result<Event, Infallible>>> {
+/// One page's stream: a snapshot, then the newest frame each time there is one; or 503 when
+/// [`Limits::streams`] pages are watching already.
+async fn events(State(s): Shared) -> Response {
+    let Ok(place) = s.streams.clone().try_acquire_owned() else {
+        s.stats.refused_streams.fetch_add(1, Ordering::Relaxed);
+        return (
+            StatusCode::SERVICE_UNAVAILABLE,
+            [(header::RETRY_AFTER, RETRY_AFTER_S.to_string())],
+            format!(
+                "{} pages are watching this view already, the most it serves at once; \
+                 try again in {RETRY_AFTER_S} s",
+                s.limits.streams
+            ),
+        )
+            .into_response();
+    };
     s.stats.pages.fetch_add(1, Ordering::Relaxed);
     let mut rx = s.frames.clone();
     let last_seq = rx.borrow_and_update().seq;
-    let state = (s, rx, None::<u64>, last_seq);
-    let stream = futures_util::stream::unfold(state, |(s, mut rx, epoch, last_seq)| async move {
-        let Some(epoch) = epoch else {
-            let (epoch, snapshot) = s.source.snapshot();
-            s.stats.snapshots_sent.fetch_add(1, Ordering::Relaxed);
-            let event = Event::default().event("snapshot").data(snapshot);
-            return Some((Ok(event), (s, rx, Some(epoch), last_seq)));
-        };
-        // The sender gone: the server is stopping.
-        rx.changed().await.ok()?;
-        let msg = rx.borrow_and_update().clone();
-        if msg.epoch != epoch {
-            let (epoch, snapshot) = s.source.snapshot();
-            s.stats.snapshots_sent.fetch_add(1, Ordering::Relaxed);
-            let event = Event::default().event("snapshot").data(snapshot);
-            return Some((Ok(event), (s, rx, Some(epoch), msg.seq)));
-        }
-        let skipped = msg.seq.saturating_sub(last_seq).saturating_sub(1);
-        s.stats.frames_skipped.fetch_add(skipped, Ordering::Relaxed);
-        s.stats.frames_sent.fetch_add(1, Ordering::Relaxed);
-        let event = Event::default().event("frame").data(&*msg.json);
-        Some((Ok(event), (s, rx, Some(epoch), msg.seq)))
-    });
-    Sse::new(stream).keep_alive(KeepAlive::new().interval(Duration::from_secs(5)))
+    // The place goes with the stream's state, so it is given back when the page goes.
+    let state = (s, rx, None::<u64>, last_seq, place);
+    let stream =
+        futures_util::stream::unfold(state, |(s, mut rx, epoch, last_seq, place)| async move {
+            let Some(epoch) = epoch else {
+                let (epoch, snapshot) = s.source.snapshot();
+                s.stats.snapshots_sent.fetch_add(1, Ordering::Relaxed);
+                let event = Event::default().event("snapshot").data(snapshot);
+                return Some((
+                    Ok::<_, Infallible>(event),
+                    (s, rx, Some(epoch), last_seq, place),
+                ));
+            };
+            // The sender gone: the server is stopping.
+            rx.changed().await.ok()?;
+            let msg = rx.borrow_and_update().clone();
+            if msg.epoch != epoch {
+                let (epoch, snapshot) = s.source.snapshot();
+                s.stats.snapshots_sent.fetch_add(1, Ordering::Relaxed);
+                let event = Event::default().event("snapshot").data(snapshot);
+                return Some((Ok(event), (s, rx, Some(epoch), msg.seq, place)));
+            }
+            let skipped = msg.seq.saturating_sub(last_seq).saturating_sub(1);
+            s.stats.frames_skipped.fetch_add(skipped, Ordering::Relaxed);
+            s.stats.frames_sent.fetch_add(1, Ordering::Relaxed);
+            let event = Event::default().event("frame").data(&*msg.json);
+            Some((Ok(event), (s, rx, Some(epoch), msg.seq, place)))
+        });
+    Sse::new(stream)
+        .keep_alive(KeepAlive::new().interval(Duration::from_secs(5)))
+        .into_response()
 }
 
 fn refuse(status: StatusCode, why: impl Into<String>) -> Response {
     (status, why.into()).into_response()
 }
 
-/// A request that changes something must name this server by address (not by a name someone else
-/// may point here), and come from a page of this server if it says where it comes from.
-fn same_site(headers: &HeaderMap) -> Result<(), Response> {
+/// A request that changes something must come from a page of this server if it says where it
+/// comes from (its `Host` was checked already, by [`guard`]).
+fn same_origin(headers: &HeaderMap) -> Result<(), Response> {
     let text = |name| headers.get(name).and_then(|v| v.to_str().ok());
     let host = text(header::HOST).unwrap_or_default();
-    let hostname = match host.rsplit_once(':') {
-        Some((name, port)) if port.bytes().all(|b| b.is_ascii_digit()) => name,
-        _ => host,
-    };
-    let by_address = hostname == "localhost"
-        || hostname.parse::<std::net::IpAddr>().is_ok()
-        || hostname
-            .strip_prefix('[')
-            .and_then(|h| h.strip_suffix(']'))
-            .is_some_and(|h| h.parse::<std::net::Ipv6Addr>().is_ok());
-    if !by_address {
-        return Err(refuse(
-            StatusCode::FORBIDDEN,
-            format!("open the view by its address (127.0.0.1 or localhost), not {host:?}"),
-        ));
-    }
     match text(header::ORIGIN) {
         Some(origin) if origin.split_once("://").map(|(_, h)| h) != Some(host) => Err(refuse(
             StatusCode::FORBIDDEN,
@@ -255,7 +500,7 @@ fn same_site(headers: &HeaderMap) -> Result<(), Response> {
 }
 
 async fn estop(State(s): Shared, headers: HeaderMap, body: Option<Json<EStopBody>>) -> Response {
-    if let Err(refused) = same_site(&headers) {
+    if let Err(refused) = same_origin(&headers) {
         return refused;
     }
     let Some(tx) = &s.estop else {
@@ -298,7 +543,7 @@ async fn estop(State(s): Shared, headers: HeaderMap, body: Option<Json<EStopBody
 }
 
 async fn playback(State(s): Shared, headers: HeaderMap, body: Option<Json<Control>>) -> Response {
-    if let Err(refused) = same_site(&headers) {
+    if let Err(refused) = same_origin(&headers) {
         return refused;
     }
     if !s.info.recording {
