@@ -1,7 +1,7 @@
 //! `hrc view` in a real browser: Debian's chromium and chromium-driver, driven by PyPI selenium
 //! (`tests/python/view_browser.py`), over a live trial (`hrc run --listen`), the secure stack's
 //! arm driver (the e-stop button, as the operator and as the observer), a recording, and a router
-//! that dies and comes back.
+//! that dies and comes back, and a page refused because the view serves as many as it may.
 //!
 //! Without chromium these tests say so and pass, unless `HRC_REQUIRE_BROWSER=1` (CI installs it and
 //! sets that). Screenshots go to `screenshots/` in the build directory (`CARGO_TARGET_DIR`).
@@ -230,4 +230,18 @@ fn the_page_says_when_the_router_is_gone_and_recovers_when_it_returns() {
     );
     assert!(v["lost_shown_s"].as_f64().unwrap() < 5.0, "{v}");
     drop(router);
+}
+
+#[test]
+fn a_page_past_the_views_stream_cap_says_the_view_is_full_and_connects_when_a_place_frees() {
+    let Some(py) = python() else { return };
+    let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
+    // No router: the page still gets frames (the bus shown as lost), which is all this needs.
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let (_view, url) = view(&["--connect", &ep]);
+    let streams = hrc_view::server::Limits::default().streams.to_string();
+    let v = browser(&py, &["full", &url, "--streams", &streams]);
+    assert_eq!(v["full_shown"], "view full, retrying", "{v}");
+    assert!(v["connected_after_s"].as_f64().unwrap() < 10.0, "{v}");
+    assert_eq!(v["page_errors"], 0, "{v}");
 }

@@ -10,6 +10,7 @@ fails. tests/view.rs starts the cell and the views and calls it; BENCHMARKS.md's
   scrub URL                                   a recording: scrubbing moves the hand; play advances
   reconnect URL --hrc HRC --router EP         the router killed and started again
   cost URL --seconds S [--soak HRC]           frame times from the Performance API (under `hrc soak`)
+  full URL --streams N                        N streams held open: the page says the view is full, then connects once one goes
 """
 
 import argparse
@@ -17,11 +18,13 @@ import json
 import math
 import os
 import signal
+import socket
 import struct
 import subprocess
 import sys
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 
 # Selenium Manager must download nothing: the browser and its driver are Debian's.
@@ -376,6 +379,43 @@ def cost(args):
     return out
 
 
+def full(args):
+    """As many event streams as the view serves, held by raw sockets: the page is refused (503), says
+    so, and connects by itself once one of them goes."""
+    netloc = urllib.parse.urlsplit(args.url).netloc
+    host, port = netloc.rsplit(":", 1)
+    held = []
+    d = None
+    out = {}
+    try:
+        for i in range(args.streams):
+            s = socket.create_connection((host, int(port)), timeout=10)
+            s.sendall(f"GET /events HTTP/1.1\r\nHost: {netloc}\r\n\r\n".encode())
+            status = s.recv(4096).split(b"\r\n", 1)[0]
+            if b" 200 " not in status:
+                raise Failed(f"stream {i}: {status!r}")
+            held.append(s)
+        d = browser()
+        d.get(args.url)
+        link = lambda: d.find_element(By.ID, "link").text  # noqa: E731
+        wait_for("the page saying the view is full", lambda: link() == "view full, retrying", 10)
+        out["full_shown"] = link()
+        if js(d, "window.hrc.frames") != 0:
+            raise Failed("frames reached a page that was refused")
+        held.pop().close()
+        left = time.monotonic()
+        # The server finds the socket gone at its next frame; the page asks again 5 s after its refusal.
+        wait_for("the page connected once a stream went", lambda: link() == "connected" and js(d, "window.hrc.frames >= 2"), 15)
+        out["connected_after_s"] = round(time.monotonic() - left, 3)
+        out["page_errors"] = page_errors(d)
+    finally:
+        if d:
+            d.quit()
+        for s in held:
+            s.close()
+    return out
+
+
 def serves(url):
     try:
         with urllib.request.urlopen(url + "info", timeout=1) as r:
@@ -387,7 +427,7 @@ def serves(url):
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="cmd", required=True)
-    for name in ["live", "button", "scrub", "reconnect", "cost"]:
+    for name in ["live", "button", "scrub", "reconnect", "cost", "full"]:
         p = sub.add_parser(name)
         p.add_argument("url")
         p.add_argument("--shots", default="target/screenshots")
@@ -404,6 +444,8 @@ def main():
             p.add_argument("--hrc", required=True)
             p.add_argument("--router", required=True)
             p.add_argument("--router-pid", type=int, required=True)
+        if name == "full":
+            p.add_argument("--streams", type=int, required=True)
         if name == "cost":
             p.add_argument("--seconds", type=float, default=10.0)
             p.add_argument("--soak", metavar="HRC", help="run `HRC soak --view` and watch its view")

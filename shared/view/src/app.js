@@ -281,7 +281,12 @@ function connect() {
   const link = $("link");
   const es = new EventSource("/events");
   es.addEventListener("open", () => { link.textContent = "connected"; link.className = "badge ok"; });
-  es.addEventListener("error", () => { link.textContent = "reconnecting"; link.className = "badge bad"; });
+  es.addEventListener("error", () => {
+    link.textContent = "reconnecting"; link.className = "badge bad";
+    // A refusal (503: as many pages as the view serves are open) closes the stream for good, where
+    // a lost connection is retried by the browser: ask again, as the server's Retry-After says.
+    if (es.readyState === EventSource.CLOSED) { link.textContent = "view full, retrying"; setTimeout(connect, 5000); }
+  });
   es.addEventListener("snapshot", (e) => {
     const s = JSON.parse(e.data);
     history = s.history || {};

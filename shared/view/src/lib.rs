@@ -10,7 +10,7 @@
 //! | [`model`] | pure: bus samples in (decoded with the one codec, refused and counted if malformed), [`model::Frame`]s out |
 //! | [`playback`] | pure: a recording's samples played into a model, at a speed, paused, seeked |
 //! | [`source`] | the live and the recorded source, each with its loop at the display rate |
-//! | [`server`] | axum: the embedded page and script, frames as Server-Sent Events, the e-stop and playback routes |
+//! | [`server`] | axum on connections it drives itself: the embedded page and script, frames as Server-Sent Events, the e-stop and playback routes; every route `Host`-checked, connections, streams and slow requests bounded ([`server::Limits`]) |
 //!
 //! The page (`page.html`, `app.js`) is plain HTML, JavaScript and SVG, compiled into the binary; it
 //! fetches nothing but its own server. The server sends at most the display rate, the newest frame
