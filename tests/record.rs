@@ -897,9 +897,8 @@ fn a_replay_never_sends_estops_resets_task_input_or_operator_actions_whatever_th
     assert!(all.try_recv().unwrap().is_none(), "more than was allowed");
     for says in [
         "left out 4 samples",
-        "2 e-stop or e-stop reset (never replayed)",
+        "3 e-stop, reset or resume (never replayed)",
         "1 task input (never replayed)",
-        "hrc/cell1/robot/wam/operator",
     ] {
         assert!(err.contains(says), "{says}: {err}");
     }

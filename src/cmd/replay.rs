@@ -176,7 +176,7 @@ enum Left {
 impl Left {
     fn label(self) -> &'static str {
         match self {
-            Left::EStop => "e-stop or e-stop reset (never replayed)",
+            Left::EStop => "e-stop, reset or resume (never replayed)",
             Left::TaskInput => "task input (never replayed)",
             Left::Alive => "liveliness (never replayed)",
             Left::Unknown => "of keys hrc replay does not replay (never replayed)",
@@ -206,7 +206,8 @@ fn route(recorded: &Keys, target: &Keys, key: &str, arm: bool) -> Result<String,
         Key::RobotState(_) => Err(Left::RobotState),
         Key::RobotCmd(_) => Err(Left::RobotCmd),
         Key::Clock => Err(Left::Clock),
-        Key::EStop(_) => Err(Left::EStop),
+        // The operator's reset and resume, as the e-stop: never from a recording.
+        Key::EStop(_) | Key::Operator(_) => Err(Left::EStop),
         Key::TaskInput => Err(Left::TaskInput),
         Key::Alive(..) => Err(Left::Alive),
     }
@@ -518,10 +519,10 @@ mod tests {
             ]
         );
         let want_never = [
-            (Left::EStop, 2),
+            (Left::EStop, 3),
             (Left::TaskInput, 1),
             (Left::Alive, 1),
-            (Left::Unknown, 3),
+            (Left::Unknown, 2),
         ];
         let mut want: BTreeMap<Left, u64> = want_never.into();
         want.extend([(Left::RobotState, 1), (Left::RobotCmd, 1), (Left::Clock, 1)]);

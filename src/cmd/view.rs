@@ -9,8 +9,8 @@
 //! arm's state to confirm it.
 
 use anyhow::Context as _;
+use hrc_msgs::Keys;
 use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg};
-use hrc_msgs::{ArmId, Keys};
 use hrc_node::wire::{Publisher, Qos};
 use hrc_view::playback::{Item, Playback, Timed};
 use hrc_view::server::{EStopRequest, FrameMsg, Limits, PageInfo, Server, Stats};
@@ -258,7 +258,7 @@ async fn watch_bus(
     let keys = Keys::new(&args.bus.cell);
     let opened = tokio::sync::OnceCell::<zenoh::Session>::new();
     let estop = async {
-        let mut publishers: BTreeMap<ArmId, Publisher<EStopMsg>> = BTreeMap::new();
+        let mut publishers: BTreeMap<String, Publisher<EStopMsg>> = BTreeMap::new();
         let who = args.bus.credentials.user.clone().unwrap_or_default();
         while let Some(req) = estops.recv().await {
             let answer = match opened.get() {
@@ -372,7 +372,7 @@ async fn follow(
 async fn send_estop(
     session: &zenoh::Session,
     keys: &Keys,
-    publishers: &mut BTreeMap<ArmId, Publisher<EStopMsg>>,
+    publishers: &mut BTreeMap<String, Publisher<EStopMsg>>,
     who: &str,
     req: &EStopRequest,
     live: &Live,
@@ -383,10 +383,12 @@ async fn send_estop(
         "no arm {} on this bus has sent its state",
         req.arm
     );
-    let publisher = match publishers.entry(req.arm.clone()) {
+    // An engage on the e-stop key; the operator's reset and resume on the operator's key.
+    let key = super::estop::key_of(keys, &req.arm, req.action);
+    let publisher = match publishers.entry(key.clone()) {
         std::collections::btree_map::Entry::Occupied(p) => p.into_mut(),
         std::collections::btree_map::Entry::Vacant(v) => {
-            let p = Publisher::declare(session, keys.estop(&req.arm), Qos::Safety).await?;
+            let p = Publisher::declare(session, key.clone(), Qos::Safety).await?;
             v.insert(p)
         }
     };
@@ -401,19 +403,21 @@ async fn send_estop(
             },
         )
         .await?;
-    let want_latched = req.action == EStopAction::Engage;
+    let done = |mode: ArmMode| match req.action {
+        EStopAction::Engage => mode == ArmMode::EStop,
+        EStopAction::Reset => mode != ArmMode::EStop,
+        EStopAction::Resume => !matches!(mode, ArmMode::EStop | ArmMode::AwaitingResume),
+    };
     let sent = Instant::now();
     while sent.elapsed() < CONFIRM_WITHIN {
-        let latched = live.with(|m, _| m.arm_mode(&req.arm).map(|mode| mode == ArmMode::EStop));
-        if latched == Some(want_latched) {
+        if live.with(|m, _| m.arm_mode(&req.arm).is_some_and(done)) {
             return Ok(());
         }
         tokio::time::sleep(Duration::from_millis(20)).await;
     }
     anyhow::bail!(
-        "sent, but {}'s state did not confirm it within {} ms: is its driver running, and may {who} put on {}?",
+        "sent, but {}'s state did not confirm it within {} ms: is its driver running, and may {who} put on {key}?",
         req.arm,
         CONFIRM_WITHIN.as_millis(),
-        keys.estop(&req.arm)
     )
 }

@@ -175,22 +175,30 @@ def live(args):
         status, text = post(args.url + "api/estop", {"arm": "wam", "action": "engage", "confirm": True})
         if status != 403:
             raise Failed(f"the observer's server answered an e-stop with {status}: {text}")
-        # `hrc estop` from elsewhere: the page shows it within 1 s, and the reset.
-        for action, want in [("engage", True), ("reset", False)]:
-            cmd = [args.hrc, "estop", "--connect", args.connect, "--cell", args.cell]
+        # `hrc estop` from elsewhere: the page shows it within 1 s; then the reset, which holds the
+        # arm until the resume, and the resume.
+        shown = {
+            "engage": lambda: mode(d) == "estop",
+            "reset": lambda: mode(d) == "awaiting_resume",
+            "resume": lambda: mode(d) not in ("", "estop", "awaiting_resume"),
+        }
+        for action in ["engage", "reset", "resume"]:
+            cmd = [args.hrc, "resume" if action == "resume" else "estop",
+                   "--connect", args.connect, "--cell", args.cell]
             if action == "reset":
                 cmd.append("--reset")
             started = time.monotonic()
             p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-            _, took = wait_for(f"the page showing the e-stop {action}",
-                               lambda: (mode(d) == "estop") == want, 5)
+            _, took = wait_for(f"the page showing the e-stop {action}", shown[action], 5)
             p.wait(10)
             if p.returncode != 0:
                 raise Failed(f"hrc estop {action}: {p.stderr.read().decode()}")
             out[f"estop_{action}_shown_s"] = round(time.monotonic() - started, 3)
-            if want:
+            if action == "engage":
                 out["estop_banner"] = d.find_element(By.ID, "banner").text
                 shot(d, args, "view-estop.png")
+            if action == "reset":
+                out["reset_why"] = d.find_element(By.CSS_SELECTOR, "#arms .why").text
         if out["estop_engage_shown_s"] > 1.0:
             raise Failed(f"the page showed the e-stop {out['estop_engage_shown_s']} s after `hrc estop`")
         out["page_errors"] = page_errors(d)
@@ -239,6 +247,16 @@ def button(args):
         d.find_element(By.ID, "confirm-yes").click()
         wait_for("the reset", lambda: mode(d) not in ("", "estop"), 3)
         out["mode_after_reset"] = mode(d)
+        if out["mode_after_reset"] != "awaiting_resume":
+            raise Failed(f"a reset let the arm go: {out['mode_after_reset']}")
+        # The operator's resume, with its own confirmation.
+        r, _ = wait_for("the resume button", lambda: d.find_elements(By.CSS_SELECTOR, "#arms button[data-action='resume']"), 3)
+        r[0].click()
+        wait_for("the resume's confirmation", lambda: d.find_element(By.ID, "confirm").is_displayed(), 3)
+        out["resume_text"] = d.find_element(By.ID, "confirm-text").text
+        d.find_element(By.ID, "confirm-yes").click()
+        wait_for("the resume", lambda: mode(d) not in ("", "estop", "awaiting_resume"), 3)
+        out["mode_after_resume"] = mode(d)
         if args.denied:
             status, text = post(args.denied + "api/estop", {"arm": "wam", "action": "engage", "confirm": True})
             out["denied"] = {"status": status, "text": text}

@@ -132,11 +132,15 @@ function drawArms(f) {
       `${a.protective_distance == null ? "off" : fix(a.protective_distance, 3) + " m"} · closest hand ` +
       `${a.separation == null ? "none" : fix(a.separation, 3) + " m"} · state ${fix(1000 * a.age, 0)} ms old · ${cmd}`;
     const act = row.querySelector(".act");
-    const want = info && info.estop ? (a.mode === "estop" ? "reset" : "engage") : "";
+    // Latched: reset. Reset (or just started): the e-stop, and the operator's resume beside it.
+    const want = !(info && info.estop) ? "" : a.mode === "estop" ? "reset"
+      : a.mode === "awaiting_resume" ? "resume" : "engage";
     if (act.dataset.want !== want) {
       act.dataset.want = want;
+      const engage = `<button data-arm="${esc(a.arm)}" data-action="engage" class="estop">E-STOP</button>`;
       act.innerHTML = want === "reset" ? `<button data-arm="${esc(a.arm)}" data-action="reset" class="estop-reset">Reset e-stop…</button>`
-                    : want === "engage" ? `<button data-arm="${esc(a.arm)}" data-action="engage" class="estop">E-STOP</button>` : "";
+                    : want === "resume" ? `${engage} <button data-arm="${esc(a.arm)}" data-action="resume" class="estop-reset">Resume…</button>`
+                    : want === "engage" ? engage : "";
     }
   });
 }
@@ -216,6 +220,7 @@ function drawHeader(f) {
   bus.textContent = f.bus.connected ? "connected" : `lost ${since} s ago`;
   bus.className = "badge " + (f.bus.connected ? "ok" : "bad");
   const latched = f.arms.filter((a) => a.mode === "estop").map((a) => a.arm);
+  const waiting = f.arms.filter((a) => a.mode === "awaiting_resume").map((a) => a.arm);
   const banner = $("banner");
   if (!f.bus.connected) {
     banner.textContent = `The bus is gone (${since} s): reconnecting by itself. What you see is as of then.`;
@@ -223,6 +228,9 @@ function drawHeader(f) {
   } else if (latched.length) {
     banner.textContent = `E-STOP LATCHED on ${latched.join(", ")}`;
     banner.className = "show bad";
+  } else if (waiting.length) {
+    banner.textContent = `Reset, waiting for the operator's resume: ${waiting.join(", ")}`;
+    banner.className = "show";
   } else banner.className = "";
   const parts = [];
   if (f.clock_rate != null) parts.push(`cell time ${fix(f.cell_time, 1)} s (×${fix(f.clock_rate, 0)})`);
@@ -297,7 +305,7 @@ function connect() {
   es.addEventListener("frame", (e) => { window.hrc.frames++; schedule(JSON.parse(e.data)); });
 }
 
-// The e-stop: a confirmation to engage, a second to reset.
+// The e-stop: a confirmation to engage, to reset, and to resume.
 function ask(text, yes) {
   return new Promise((resolve) => {
     const d = $("confirm");
@@ -312,7 +320,9 @@ function ask(text, yes) {
 async function estop(arm, action) {
   const ok = action === "engage"
     ? await ask(`Engage the e-stop on ${arm}? The arm stops at once and stays stopped until it is reset.`, "Engage e-stop")
-    : await ask(`Release the e-stop on ${arm}? It then holds until the planner sends a fresh command.`, "Reset e-stop");
+    : action === "reset"
+    ? await ask(`Reset the e-stop on ${arm}? The arm stays where it is, and holds, until you resume it.`, "Reset e-stop")
+    : await ask(`Resume ${arm}? It follows the planner again from its next command.`, "Resume");
   if (!ok) return;
   const r = await fetch("/api/estop", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ arm, action, confirm: true }) });
   if (!r.ok) alert(`e-stop not sent: ${await r.text()}`);

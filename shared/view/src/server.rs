@@ -8,7 +8,7 @@
 //! | `GET /events` | SSE: a `snapshot` (a frame and the belief history), then a `frame` per display period; at most [`Limits::streams`] at once, past that 503 with `Retry-After` |
 //! | `GET /api/frame` | the snapshot now, as JSON (for scripts) |
 //! | `GET /api/stats` | what the server sent, skipped and refused |
-//! | `POST /api/estop` | `{"arm": "wam", "action": "engage" \| "reset", "confirm": true}`, only with `--allow-estop` |
+//! | `POST /api/estop` | `{"arm": "wam", "action": "engage" \| "reset" \| "resume", "confirm": true}`, only with `--allow-estop` |
 //! | `POST /api/playback` | `{"play": 2.0}`, `{"pause": true}` or `{"seek": 12.5}`, only over a recording |
 //!
 //! Frames go through a `watch` channel: a page that is slow gets the newest frame when it is ready
@@ -512,7 +512,7 @@ async fn estop(State(s): Shared, headers: HeaderMap, body: Option<Json<EStopBody
     let Some(Json(body)) = body else {
         return refuse(
             StatusCode::BAD_REQUEST,
-            "expected application/json: {\"arm\": ..., \"action\": \"engage\" | \"reset\", \"confirm\": true}",
+            "expected application/json: {\"arm\": ..., \"action\": \"engage\" | \"reset\" | \"resume\", \"confirm\": true}",
         );
     };
     if !body.confirm {
