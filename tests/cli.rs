@@ -346,8 +346,11 @@ fn the_belief_can_be_queried_from_another_process_mid_trial() {
         engaged.contains("E-STOP ENGAGED") && engaged.contains("e-stop: cli test"),
         "{engaged}"
     );
-    let released = ok(hrc(&["estop", "--reset", "--connect", &endpoint]));
-    assert!(released.contains("e-stop released"), "{released}");
+    let reset = ok(hrc(&["estop", "--reset", "--connect", &endpoint]));
+    assert!(reset.contains("holds until `hrc resume`"), "{reset}");
+    assert!(reset.contains("AwaitingResume"), "{reset}");
+    let resumed = ok(hrc(&["resume", "--connect", &endpoint]));
+    assert!(resumed.contains("resumed"), "{resumed}");
     let _ = stack.kill();
     let _ = stack.wait();
     let v: serde_json::Value = serde_json::from_str(answer.lines().next().unwrap()).unwrap();

@@ -254,9 +254,11 @@ impl<B: ArmBackend> Driver<B> {
     pub fn reset(&mut self) -> Result<(), LatchReject> {
         match &self.latch {
             Latch::Engaged { .. } => {
-                self.latch = Latch::AwaitingResume {
-                    why: "e-stop reset".into(),
-                };
+                let why = "e-stop reset".to_owned();
+                // Said at once: every joint is at rest already, and stays so.
+                self.mode = ArmMode::AwaitingResume;
+                self.reason = Some(Fault::AwaitingResume { why: why.clone() });
+                self.latch = Latch::AwaitingResume { why };
                 Ok(())
             }
             Latch::AwaitingResume { .. } => Ok(()),
@@ -274,6 +276,7 @@ impl<B: ArmBackend> Driver<B> {
                 self.latch = Latch::Released;
                 // Nothing from before the resume moves the arm: wait for a newer command.
                 self.forget_command();
+                self.mode = ArmMode::Holding;
                 self.reason = Some(Fault::EStopReset);
                 Ok(())
             }
