@@ -12,13 +12,16 @@
 //!
 //! Joint states older than `arm.stale_after` are a fault ([`ArmBackend::fault`]): the driver then
 //! sends nothing (the controller holds the last position) and shows the fault in its state until
-//! they are fresh again.
+//! they are fresh again. A joint state the arm could not have sent (another publisher's, or a jump
+//! past the velocity limits: [`crate::plausible`]) is not followed: it latches a fault until the
+//! driver restarts.
 
 use crate::config::Ros2Config;
 use crate::msgs::{Float64MultiArray, JointState, MultiArrayDimension, MultiArrayLayout};
+use crate::plausible::Plausible;
 use crate::rmw::{self, RawSample, RmwError, RosNode};
 use hrc_arm::backend::ArmBackend;
-use hrc_arm::wam::Joints;
+use hrc_arm::wam::{Joints, VELOCITY_LIMITS};
 use hrc_node::Rejects;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -34,6 +37,9 @@ pub struct ArmCounters {
     pub dropped: AtomicU64,
     /// Commands that could not be put.
     pub commands_failed: Rejects,
+    /// Valid joint states the arm could not have sent (another publisher's, a jump): each latches
+    /// the backend's fault.
+    pub implausible: Rejects,
 }
 
 impl Default for ArmCounters {
@@ -42,15 +48,26 @@ impl Default for ArmCounters {
             joint_states: Rejects::new("ROS 2 joint state"),
             dropped: AtomicU64::new(0),
             commands_failed: Rejects::new("ROS 2 arm command"),
+            implausible: Rejects::new("implausible ROS 2 joint state"),
         }
     }
 }
 
-/// The newest joint state and when it came.
+/// The newest joint state followed and when it came, or why none is followed any more.
 struct Latest {
     q: Joints,
     qd: Joints,
     at: Instant,
+    /// The first implausible state's reason: from then on nothing is followed.
+    latched: Option<String>,
+}
+
+/// One valid joint state: the driver's joints, its publisher and its header's stamp (s).
+struct State {
+    q: Joints,
+    qd: Joints,
+    gid: [u8; 16],
+    stamp: f64,
 }
 
 /// Where each of the driver's joints is in a joint state's arrays: by name, as ros2_control does not
@@ -92,12 +109,11 @@ impl ArmBackend for Ros2Arm {
     }
 
     fn fault(&self) -> Option<String> {
-        let age = self
-            .latest
-            .lock()
-            .unwrap_or_else(|e| e.into_inner())
-            .at
-            .elapsed();
+        let latest = self.latest.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(why) = &latest.latched {
+            return Some(why.clone());
+        }
+        let age = latest.at.elapsed();
         (age > self.stale_after).then(|| {
             format!(
                 "joint states stale: the newest is {:.0} ms old (limit {:.0} ms)",
@@ -153,9 +169,10 @@ pub async fn connect(
         .await?;
     let mut publisher = node.publisher::<Float64MultiArray>(&command_topic).await?;
 
-    // The first valid state, within the configured time.
+    // The first valid state, within the configured time: its publisher is the arm.
     let names = arm.joints.clone();
     let mut order = rmw::Order::default();
+    let mut plausible = Plausible::new(Joints::from(VELOCITY_LIMITS));
     let within = Duration::from_secs_f64(arm.first_state_within);
     let deadline = tokio::time::Instant::now() + within;
     let first = loop {
@@ -169,14 +186,18 @@ pub async fn connect(
             }
         };
         match take_state(&raw, &names, &mut order) {
-            Ok(state) => break state,
+            Ok(state) => match plausible.check(state.gid, state.stamp, &state.q) {
+                Ok(()) => break state,
+                Err(why) => counters.implausible.reject(&raw.key, why),
+            },
             Err(why) => counters.joint_states.reject(&raw.key, why),
         }
     };
     let latest = Arc::new(Mutex::new(Latest {
-        q: first.0,
-        qd: first.1,
+        q: first.q,
+        qd: first.qd,
         at: Instant::now(),
+        latched: None,
     }));
 
     let reader = {
@@ -189,13 +210,7 @@ pub async fn connect(
                     .dropped
                     .store(dropped.load(Ordering::Relaxed), Ordering::Relaxed);
                 match take_state(&raw, &names, &mut order) {
-                    Ok((q, qd)) => {
-                        *latest.lock().unwrap_or_else(|e| e.into_inner()) = Latest {
-                            q,
-                            qd,
-                            at: Instant::now(),
-                        }
-                    }
+                    Ok(state) => follow(&latest, &mut plausible, state, &raw.key, &counters),
                     Err(why) => counters.joint_states.reject(&raw.key, why),
                 }
             }
@@ -241,13 +256,48 @@ pub async fn connect(
     ))
 }
 
-fn take_state(
-    raw: &RawSample,
-    names: &[String],
-    order: &mut rmw::Order,
-) -> Result<(Joints, Joints), String> {
-    let (msg, _) = rmw::accept::<JointState>(raw, order).map_err(|e| e.to_string())?;
-    joints_by_name(names, &msg)
+fn take_state(raw: &RawSample, names: &[String], order: &mut rmw::Order) -> Result<State, String> {
+    let (msg, a) = rmw::accept::<JointState>(raw, order).map_err(|e| e.to_string())?;
+    let (q, qd) = joints_by_name(names, &msg)?;
+    let stamp = f64::from(msg.header.stamp.sec) + f64::from(msg.header.stamp.nanosec) * 1e-9;
+    Ok(State {
+        q,
+        qd,
+        gid: a.gid,
+        stamp,
+    })
+}
+
+/// Follow `state` if it is plausible; else latch the fault (counted), and follow nothing more.
+fn follow(
+    latest: &Mutex<Latest>,
+    plausible: &mut Plausible,
+    state: State,
+    key: &str,
+    counters: &ArmCounters,
+) {
+    let mut latest = latest.lock().unwrap_or_else(|e| e.into_inner());
+    if latest.latched.is_some() {
+        return;
+    }
+    match plausible.check(state.gid, state.stamp, &state.q) {
+        Ok(()) => {
+            *latest = Latest {
+                q: state.q,
+                qd: state.qd,
+                at: Instant::now(),
+                latched: None,
+            }
+        }
+        Err(why) => {
+            tracing::error!(
+                key,
+                "ROS 2 arm faulted, latched until the driver restarts: {why}"
+            );
+            latest.latched = Some(why.to_string());
+            counters.implausible.reject(key, why);
+        }
+    }
 }
 
 #[cfg(test)]

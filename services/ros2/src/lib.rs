@@ -13,6 +13,7 @@
 //! | [`config`] | names on the ROS 2 side: domain, namespace, node, frame, topics |
 //! | [`bridge`] | the bridge service's loop (`hrc-ros2`) |
 //! | [`arm`] | [`arm::Ros2Arm`], a ros2_control arm behind `hrc-arm-driver --backend ros2` |
+//! | [`plausible`] | whether a joint state is one the arm could have sent (its publisher, its speed) |
 //!
 //! **The belief** goes out as `sensor_msgs/msg/JointState`: `name` the open goals, `position` their
 //! probabilities, `header.frame_id` the person. It is the one standard message that pairs names
@@ -24,6 +25,7 @@ pub mod arm;
 pub mod bridge;
 pub mod config;
 pub mod msgs;
+pub mod plausible;
 pub mod rmw;
 
 pub use config::Ros2Config;

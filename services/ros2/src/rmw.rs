@@ -5,7 +5,9 @@
 //! - a topic's key is `<domain>/<topic without its leading />/<pkg>::msg::dds_::<Type>_/RIHS01_<hash>`;
 //! - every sample carries a 33-byte attachment: sequence number (i64 LE, from 1 per publisher),
 //!   source timestamp (i64 LE, ns since the UNIX epoch), `0x10` (the length of what follows), and
-//!   the publisher's GID; a subscriber of rmw_zenoh drops a sample without one;
+//!   the publisher's GID; a subscriber of rmw_zenoh drops a sample without one, and reads these
+//!   fields from the start of a longer one, ignoring what follows (so do we: a later release may
+//!   append fields);
 //! - each node, publisher and subscription holds a liveliness token,
 //!   `@ros2_lv/<domain>/<zid>/<node id>/<entity id>/<NN|MP|MS>/<enclave>/<namespace>/<node>` and, for
 //!   publishers and subscriptions, `/<topic>/<type>/<hash>/<qos>`, with every `/` inside a name
@@ -138,15 +140,16 @@ impl Attachment {
         b
     }
 
+    /// The fields at the start of `b`; bytes after them are ignored, as rmw_zenoh does.
     pub fn parse(b: &[u8]) -> Result<Self, Reject> {
-        if b.len() != ATTACHMENT_LEN || b[16] != 16 {
+        if b.len() < ATTACHMENT_LEN || b[16] != 16 {
             return Err(Reject::Attachment(b.len()));
         }
         let i64_at = |i: usize| i64::from_le_bytes(b[i..i + 8].try_into().expect("8 bytes"));
         Ok(Self {
             seq: i64_at(0),
             source_timestamp: i64_at(8),
-            gid: b[17..].try_into().expect("16 bytes"),
+            gid: b[17..ATTACHMENT_LEN].try_into().expect("16 bytes"),
         })
     }
 }
@@ -156,7 +159,7 @@ impl Attachment {
 pub enum Reject {
     #[error("no attachment (rmw_zenoh sends one with every sample)")]
     NoAttachment,
-    #[error("attachment of {0} bytes is not rmw_zenoh's 33 (sequence, timestamp, GID)")]
+    #[error("attachment of {0} bytes is not rmw_zenoh's (at least 33: sequence, timestamp, GID)")]
     Attachment(usize),
     #[error("sequence number {seq} after {last} from the same publisher: out of order or repeated")]
     OutOfOrder { seq: i64, last: i64 },
@@ -496,6 +499,12 @@ mod tests {
         );
         assert_eq!(Attachment::parse(&a.to_bytes()).unwrap(), a);
         assert!(Attachment::parse(&a.to_bytes()[..32]).is_err());
+        // Longer: the fields from its start, the rest ignored; a wrong GID length is still refused.
+        let mut longer = a.to_bytes().to_vec();
+        longer.extend([0xee; 7]);
+        assert_eq!(Attachment::parse(&longer).unwrap(), a);
+        longer[16] = 8;
+        assert!(Attachment::parse(&longer).is_err());
         let ns = NodeName {
             namespace: "/hrc".into(),
             ..node
