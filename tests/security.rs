@@ -299,3 +299,202 @@ fn mutual_tls_admits_only_our_certificates_with_their_passwords() {
     }
     let _ = std::fs::remove_dir_all(&base);
 }
+
+/// A zenoh client of `bus` as `user`, once the router admits it.
+async fn client(bus: &hrc_harness::RunBus, user: &str) -> zenoh::Session {
+    let mut me = hrc_node::CommonArgs::local(bus.cell.clone());
+    me.mode = Some("client".into());
+    me.connect = vec![bus.endpoint.clone()];
+    me.cfg = vec![];
+    let (user, file) = bus.credentials(user).expect("a secure bus");
+    me.credentials.user = Some(user.clone());
+    me.credentials.password_file = Some(file);
+    let config = hrc_node::session::zenoh_config(&me).unwrap();
+    let deadline = Instant::now() + hrc_harness::READY_WITHIN;
+    loop {
+        match zenoh::open(config.clone()).await {
+            Ok(s) => return s,
+            Err(e) => assert!(Instant::now() < deadline, "{user} never got in: {e}"),
+        }
+        tokio::time::sleep(Duration::from_millis(200)).await;
+    }
+}
+
+/// rmw_zenoh's keys of the ros2_control arm's two topics (deploy/ros2/ros2.toml's [arm]).
+const COMMANDS: &str = "0/forward_position_controller/commands/std_msgs::msg::dds_::Float64MultiArray_/\
+                        RIHS01_1025ddc6b9552d191f89ef1a8d2f60f3d373e28b283d8891ddcc974e8c55397f";
+const JOINT_STATES: &str = "0/joint_states/sensor_msgs::msg::dds_::JointState_/\
+                            RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e";
+
+/// A publisher on `key` that something hears through the router.
+async fn heard_publisher(session: &zenoh::Session, key: &str) -> zenoh::pubsub::Publisher<'static> {
+    let p = session.declare_publisher(key.to_owned()).await.unwrap();
+    let deadline = Instant::now() + hrc_harness::READY_WITHIN;
+    while !p.matching_status().await.unwrap().matching() {
+        assert!(Instant::now() < deadline, "nobody hears {key}");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    p
+}
+
+type Sub = zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>;
+
+/// Everything `sub` got so far.
+fn drained(sub: &Sub) -> Vec<String> {
+    sub.drain()
+        .map(|s| {
+            format!(
+                "{} {:?} {}",
+                s.key_expr(),
+                s.kind(),
+                s.payload().try_to_string().unwrap_or_default()
+            )
+        })
+        .collect()
+}
+
+/// The next sample of `sub`, within a bound.
+async fn next(sub: &Sub, what: &str) -> String {
+    let s = tokio::time::timeout(Duration::from_secs(10), sub.recv_async())
+        .await
+        .unwrap_or_else(|_| panic!("{what} never arrived"))
+        .unwrap();
+    format!(
+        "{} {:?} {}",
+        s.key_expr(),
+        s.kind(),
+        s.payload().try_to_string().unwrap_or_default()
+    )
+}
+
+/// One path to the arm through the shipped router: the bridge's user `ros2` (any ROS 2 node that
+/// logs in as it) may neither command the ros2_control arm nor feed the driver joint states, not
+/// even through a put on a wildcard; only the arm driver commands it and only the ros2_control node
+/// (`ros2-control`) puts its joint states, and each of those arrives (so a refusal is visible as
+/// one). A second `ros2` client listening on `0/**` shows which puts the router let in at all.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn only_the_arm_driver_commands_the_ros2_arm_and_only_its_controller_reports_its_joints() {
+    let bus = hrc_harness::RunBus::secure(
+        Path::new(env!("CARGO_BIN_EXE_hrc")),
+        "rosacl".parse().unwrap(),
+    )
+    .unwrap();
+    let ros2 = client(&bus, "ros2").await;
+    let witness = client(&bus, "ros2").await;
+    let driver = client(&bus, "arm-driver").await;
+    let control = client(&bus, "ros2-control").await;
+    let seen = witness.declare_subscriber("0/**").await.unwrap();
+    let commands = control
+        .declare_subscriber("0/forward_position_controller/commands/**")
+        .await
+        .unwrap();
+    let joint_states = driver
+        .declare_subscriber("0/joint_states/**")
+        .await
+        .unwrap();
+    let driver_commands = heard_publisher(&driver, COMMANDS).await;
+    let control_states = heard_publisher(&control, JOINT_STATES).await;
+    let marker = heard_publisher(&ros2, "0/hrc/marker").await;
+
+    // `ros2`: the arm's keys, a delete, and wildcards that cover them, then a marker.
+    for key in [COMMANDS, JOINT_STATES] {
+        ros2.put(key, "ros2").await.unwrap();
+        ros2.delete(key).await.unwrap();
+    }
+    for key in ["0/**", "0/*/commands/**", "0/joint_states/**"] {
+        ros2.put(key, "ros2 wildcard").await.unwrap();
+    }
+    marker.put("marker").await.unwrap();
+    let mut let_in = vec![];
+    loop {
+        let got = next(&seen, "the marker").await;
+        if got.starts_with("0/hrc/marker") {
+            break;
+        }
+        let_in.push(got);
+    }
+    // Its puts on the arm's keys never got past the router's door; two wildcards did (a deny covers
+    // only the keys it includes), to be stopped on the way out to the arm's two ends.
+    assert_eq!(
+        let_in,
+        [
+            "0/** Put ros2 wildcard",
+            "0/*/commands/** Put ros2 wildcard"
+        ],
+        "the router let in"
+    );
+
+    // Each end may put only its own topic: the controller no commands, the driver no joint states.
+    // (Remote only: a session's own subscribers hear its puts without the router.)
+    let remote = zenoh::sample::Locality::Remote;
+    control
+        .put(COMMANDS, "control")
+        .allowed_destination(remote)
+        .await
+        .unwrap();
+    driver
+        .put(JOINT_STATES, "driver")
+        .allowed_destination(remote)
+        .await
+        .unwrap();
+    // The good outcome, sent after all the refused ones: it arrives, first and alone.
+    driver_commands.put("arm-driver").await.unwrap();
+    control_states.put("ros2-control").await.unwrap();
+    assert_eq!(
+        next(&commands, "the arm driver's command").await,
+        format!("{COMMANDS} Put arm-driver")
+    );
+    assert_eq!(
+        next(&joint_states, "the controller's joint state").await,
+        format!("{JOINT_STATES} Put ros2-control")
+    );
+    // The witness hears both good ones (and nothing the two ends were refused).
+    let mut witnessed = vec![
+        next(&seen, "a good put").await,
+        next(&seen, "a good put").await,
+    ];
+    witnessed.sort();
+    assert_eq!(
+        witnessed,
+        [
+            format!("{COMMANDS} Put arm-driver"),
+            format!("{JOINT_STATES} Put ros2-control")
+        ]
+    );
+    // A last round trip, then nothing else came to anyone.
+    marker.put("marker").await.unwrap();
+    assert!(
+        next(&seen, "the last marker")
+            .await
+            .starts_with("0/hrc/marker")
+    );
+    driver_commands.put("again").await.unwrap();
+    assert!(next(&commands, "the last command").await.ends_with("again"));
+    assert_eq!(drained(&commands), Vec::<String>::new());
+    assert_eq!(drained(&joint_states), Vec::<String>::new());
+    assert_eq!(drained(&seen).len(), 1, "the last command only");
+    eprintln!(
+        "ros2's 4 puts and deletes on the arm's keys and 3 wildcards, the ends' 2 crossed puts: none reached the arm's ends"
+    );
+}
+
+/// `hrc credentials` writes every password file and the router's dictionary readable by their
+/// owner only, in a folder only its owner may enter.
+#[test]
+fn the_credentials_are_private_to_their_owner() {
+    use std::os::unix::fs::PermissionsExt as _;
+    let dir = std::env::temp_dir().join(format!("hrc-cred-modes-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    make_credentials(&dir);
+    let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+    assert_eq!(mode(&dir), 0o700);
+    let mut files = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        assert_eq!(mode(&path), 0o600, "{}", path.display());
+        files += 1;
+    }
+    // Every user's password, and the dictionary.
+    assert_eq!(files, hrc_node::credentials::USERS.len() + 1);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -12,9 +12,13 @@
 set -euo pipefail
 dir="${1:-$(dirname "$0")/../secrets/tls}"
 shift || true
-users=(perception tracker intent planner arm-driver clock operator observer)
+# Every user of the access control (and of `hrc credentials`).
+users=(perception tracker intent planner arm-driver clock operator observer console ros2 ros2-control)
 days=30
 
+# Every file is made owner-only as it is created (a private key is never readable by others, not
+# even for an instant); the certificates are then opened to all.
+umask 077
 mkdir -p "$dir"
 chmod 700 "$dir"
 cd "$dir"
@@ -44,8 +48,9 @@ for user in "${users[@]}"; do
   sign "$user" "$user" "DNS:$user"
 done
 rm -f ca.srl
-# Readable by the container user each one is mounted into; DIR itself is owner-only. The CA's key
-# stays owner-only: keep it, or delete it once the certificates are made.
-chmod 644 ./*.pem ./*.key
-chmod 600 ca.key
+# Certificates are public. Every private key stays 0600, the CA's too (keep it, or delete it once the
+# certificates are made): a process that reads a key runs as the files' owner (docker-compose.yml:
+# HRC_UID and HRC_GID). DIR itself is owner-only.
+chmod 644 ./*.pem
+chmod 600 ./*.key
 echo "test CA and certificates for router (${san}) and ${users[*]} in $(pwd)"
