@@ -2,6 +2,7 @@
 # simulation clock, each its own container, images built here (deploy/build-images.sh; no registry).
 #
 #   cargo run --release -- credentials && deploy/build-images.sh
+#   export HRC_UID=$(id -u) HRC_GID=$(id -g)   # who owns deploy/secrets/: the containers run as them
 #   docker compose up -d --wait      # (docker-compose up -d with compose v1)
 #   export HRC_CONNECT=tcp/127.0.0.1:7447 HRC_USER=operator HRC_PASSWORD_FILE=deploy/secrets/operator.password
 #   cargo run --release -- health --all
@@ -13,13 +14,24 @@
 # Every client authenticates to the router (user and password, deploy/secrets/, made by
 # `hrc credentials`) and may put only on its own keys (deploy/zenoh/router.json5).
 #
+# The secrets are 0600, their owner's only. Compose mounts a file secret as it is on the host
+# (compose v1 and v2 ignore a file secret's uid, gid and mode), so every container runs as the
+# secrets' owner, HRC_UID:HRC_GID (compose refuses to start without them), with every capability
+# dropped: even as uid 0 it then reads only files it owns, and cannot gain privileges.
+#
 # Two networks mirror the lab: `cell` is the arm's machine (arm driver, perception beside the
 # tracker), `compute` the inference machine (intent, planner); only the router is on both, so every
 # message between them crosses it. Variables: HRC_SPEED (simulated seconds per wall second, default
 # 1), HRC_ROUTER_PORT (host port on 127.0.0.1, default 7447), HRC_ALGORITHM (hindsight,
 # predict_then_act or control), HRC_PARTICIPANT, HRC_SEED, RUST_LOG.
 
+x-private: &private
+  user: "${HRC_UID:?export HRC_UID=$(id -u) HRC_GID=$(id -g), the owner of deploy/secrets}:${HRC_GID:?export HRC_GID=$(id -g)}"
+  cap_drop: [ALL]
+  security_opt: ["no-new-privileges:true"]
+
 x-client: &client
+  <<: *private
   pull_policy: never
   restart: unless-stopped
   # Inside a container cut off its network every name lookup would block 10 s; fail in 1 s instead.
@@ -40,6 +52,7 @@ x-env: &env
 
 services:
   router:
+    <<: *private
     image: hrc:local
     pull_policy: never
     restart: unless-stopped

@@ -112,6 +112,14 @@ fn build_images() {
     });
 }
 
+/// The owner of deploy/secrets/ (made by [`build_images`]): uid and gid.
+fn secrets_owner() -> (u32, u32) {
+    use std::os::unix::fs::MetadataExt as _;
+    let m = std::fs::metadata(format!("{ROOT}/deploy/secrets/credentials.txt"))
+        .expect("the credentials are made before the stack starts");
+    (m.uid(), m.gid())
+}
+
 fn run(program: &str, args: &[&str], env: &[(&str, String)]) -> Output {
     Command::new(program)
         .args(args)
@@ -161,6 +169,9 @@ impl Stack {
             ("HRC_ROUTER_PORT", self.port.to_string()),
             ("HRC_ALGORITHM", "hindsight".into()),
             ("RUST_LOG", "info".into()),
+            // The containers run as the owner of the secrets (0600), as docker-compose.yml asks.
+            ("HRC_UID", secrets_owner().0.to_string()),
+            ("HRC_GID", secrets_owner().1.to_string()),
         ]
     }
 
