@@ -347,11 +347,16 @@ async fn a_whole_trial_drives_a_standin_ros2_control_arm() {
         .map(|v| v.to_string())
         .collect::<Vec<_>>()
         .join(",");
+    // The stand-in moves no faster than the arm the driver's limits are of.
+    let limits = hrc_arm::wam::VELOCITY_LIMITS
+        .map(|v| v.to_string())
+        .join(",");
     let speed = 5.0;
     let arm_out = std::env::temp_dir().join(format!("hrc-ros2-{}-arm.json", std::process::id()));
     let mut standin = Proc::start(
         Command::new(&py)
             .args([PEER, "arm", &bus.endpoint, "--initial", &initial, "--bad"])
+            .args(["--velocity-limits", &limits])
             .args(["--time-scale", &speed.to_string()])
             .stdout(std::fs::File::create(&arm_out).unwrap())
             .stderr(log("standin")),

@@ -286,7 +286,10 @@ def arm(args):
     signal.signal(signal.SIGINT, lambda *_: done.set())
     JS = TS.types["sensor_msgs/msg/JointState"]
     period = 1.0 / args.rate
+    limits = [float(v) for v in args.velocity_limits.split(",")]
+    assert len(limits) == 7
     prev, prev_t = list(q), time.time()
+    t0 = prev_t
     bad_sent = not args.bad
     while not done.is_set():
         time.sleep(period)
@@ -299,14 +302,17 @@ def arm(args):
             continue
         if not bad_sent and got["commands"] > 0:
             # Once the driver is listening (it commands): one joint state of every kind of bad input.
-            bad_states(z, args.domain, joints)
+            bad_states(z, args.domain, joints, states)
             bad_sent = True
-        # Velocities per second of the cell's clock, which runs --time-scale times wall time, as a
-        # simulator's does under use_sim_time.
+        # Time and velocities on the cell's clock, which runs --time-scale times wall time, as a
+        # simulator's do under use_sim_time: the stamps too.
         dt = (now - prev_t) * args.time_scale
+        # Toward the target no faster than the joints' limits, as an arm goes (commands that come
+        # in a burst after a delay are caught up with, not jumped to).
+        cur = [p + max(-lim * dt, min(lim * dt, c - p)) for c, p, lim in zip(cur, prev, limits)]
         vel = [(c - p) / dt for c, p in zip(cur, prev)] if dt > 0 else [0.0] * 7
         prev, prev_t = cur, now
-        states.put(JS(header=header(now, "base_link"), name=joints,
+        states.put(JS(header=header(t0 + (now - t0) * args.time_scale, "base_link"), name=joints,
                       position=np.array(cur, dtype=np.float64),
                       velocity=np.array(vel, dtype=np.float64),
                       effort=np.array([], dtype=np.float64)))
@@ -317,8 +323,9 @@ def arm(args):
     z.close()
 
 
-def bad_states(z, domain, joints):
-    """One joint state of every kind of bad input, on the arm's own key."""
+def bad_states(z, domain, joints, states):
+    """One joint state of every kind of bad input, on the arm's own key and as the arm's publisher
+    (its GID, sequence numbers after its own): each is refused for what it is, not for its GID."""
     typename = "sensor_msgs/msg/JointState"
     JS = TS.types["sensor_msgs/msg/JointState"]
 
@@ -329,13 +336,14 @@ def bad_states(z, domain, joints):
                                          effort=np.array([], dtype=np.float64)), typename))
     raw = z.declare_publisher(key(domain, "/joint_states", typename))
     wrong_hash = z.declare_publisher(key(domain, "/joint_states", typename, "RIHS01_" + "1" * 64))
-    g = b"\x24" * 16
-    raw.put(js([0.0] * 7)[:20], attachment=attachment(10, g))
-    wrong_hash.put(js([0.0] * 7), attachment=attachment(11, g))
-    raw.put(js([float("nan")] * 7), attachment=attachment(12, g))
+    g, n = states.gid, states.seq
+    states.seq += 10
+    raw.put(js([0.0] * 7)[:20], attachment=attachment(n + 1, g))
+    wrong_hash.put(js([0.0] * 7), attachment=attachment(n + 2, g))
+    raw.put(js([float("nan")] * 7), attachment=attachment(n + 3, g))
     raw.put(js([0.0] * 7))
-    raw.put(js([0.0] * 6, joints[:6]), attachment=attachment(13, g))
-    raw.put(js([0.0] * 7), attachment=attachment(9, g))
+    raw.put(js([0.0] * 6, joints[:6]), attachment=attachment(n + 4, g))
+    raw.put(js([0.0] * 7), attachment=attachment(n - 1, g))
 
 
 def main():
@@ -363,6 +371,7 @@ def main():
     a.add_argument("--initial", required=True)
     a.add_argument("--rate", type=float, default=200.0)
     a.add_argument("--time-scale", type=float, default=1.0)
+    a.add_argument("--velocity-limits", default="0.75,0.75,2.0,2.0,2.5,2.5,2.5")
     a.add_argument("--bad", action="store_true")
     args = ap.parse_args()
     {"graph": graph, "tracker": tracker, "arm": arm}[args.cmd](args)
