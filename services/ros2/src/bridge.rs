@@ -213,6 +213,7 @@ pub async fn run(
 ) -> Result<Stats, BridgeError> {
     let keys = &node.keys;
     let session = &node.session;
+    let wall = hrc_node::Clock::wall();
     let ros = RosNode::declare(session, config.domain_id, &config.namespace, &config.node).await?;
 
     let mut inbox = Inbox::new(INBOX);
@@ -347,6 +348,11 @@ pub async fn run(
             }
             Input::RosHand(raw) => match hand_in(&raw, &hands_in, &config.frame_id, &mut order) {
                 Ok((human, env)) => {
+                    // A header stamped ahead of now would keep this hand fresh after it is gone
+                    // (ROS 2 stamps are wall time; a `use_sim_time` tracker's are behind it).
+                    if !node.horizon.admits(&raw.key, env.stamp, &wall) {
+                        continue;
+                    }
                     if !room(human.as_str()) {
                         counters.hands_in.reject(&raw.key, "too many people");
                         continue;
