@@ -6,7 +6,9 @@
 use hrc_core::Vec3;
 use hrc_harness::{Proc, RunBus, built_beside};
 use hrc_msgs::Keys;
-use hrc_msgs::msg::{ArmMode, BeliefMsg, Fault, RobotState, TaskEvent, TaskEventMsg};
+use hrc_msgs::msg::{
+    ArmMode, BeliefMsg, EStopAction, EStopMsg, Fault, RobotState, TaskEvent, TaskEventMsg,
+};
 use hrc_node::CommonArgs;
 use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
@@ -386,6 +388,8 @@ async fn a_whole_trial_drives_a_standin_ros2_control_arm() {
                 "--rate",
                 "100",
             ])
+            .arg("--latch-file")
+            .arg(bus.latch_file())
             .env("RUST_LOG", "warn")
             .stdout(Stdio::null())
             .stderr(std::fs::File::create(&driver_log).unwrap()),
@@ -427,6 +431,21 @@ async fn a_whole_trial_drives_a_standin_ros2_control_arm() {
             .stderr(log("clock")),
     )
     .unwrap();
+    // A real arm's driver holds after it starts until the operator resumes (docs/safety.md); this
+    // bus is open, so the test may.
+    let resume = hrc_msgs::encode(&hrc_msgs::Envelope {
+        seq: 1,
+        stamp: 0.0,
+        body: EStopMsg {
+            action: EStopAction::Resume,
+            reason: "ros2 test".into(),
+        },
+    })
+    .unwrap();
+    session
+        .put(keys.operator(&"wam".parse().unwrap()), resume)
+        .await
+        .unwrap();
 
     let (mut stamped, mut tied, mut robot_done) = (0, 0, false);
     let started = Instant::now();

@@ -175,7 +175,10 @@ fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
     let v = browser(&py, &["button", &url, "--denied", &denied]);
     assert_eq!(v["denied"]["status"], 502, "{v}");
     assert_eq!(v["rebound"], 403, "{v}");
-    assert_eq!(v["mode_after_reset"], "holding", "{v}");
+    // A reset holds the arm until the operator's resume (docs/safety.md); then it holds on no
+    // command, as there is no planner here.
+    assert_eq!(v["mode_after_reset"], "awaiting_resume", "{v}");
+    assert_eq!(v["mode_after_resume"], "holding", "{v}");
 }
 
 #[test]
