@@ -24,7 +24,7 @@ use hrc_msgs::{ArmId, Envelope, HumanId};
 use hrc_node::wire::{Inbox, Qos};
 use hrc_node::{Node, NodeError, PerKey, Received, Rejects};
 use serde::Serialize;
-use std::collections::{BTreeMap, BTreeSet};
+use std::collections::BTreeMap;
 use std::future::Future;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -199,7 +199,15 @@ impl<K: Ord + Clone, M: RosMessage> Lazy<K, M> {
             .expect("inserted above")
             .put(msg)
     }
+
+    /// Undeclare the publisher of `id` (an arm or person gone).
+    fn remove(&mut self, id: &K) {
+        self.publishers.remove(id);
+    }
 }
+
+/// An arm or person unseen this long is forgotten, topics and all, making room for new ones.
+const FORGET_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
 
 /// The most arms and people the bridge makes topics for (a flood of made-up ids must not grow it).
 const MAX_IDS: usize = 256;
@@ -254,7 +262,9 @@ pub async fn run(
     let mut events = ros.publisher::<StringMsg>(&events_topic).await?;
     let joint_names = config.arm.joints.clone();
     let mut stats = Stats::default();
-    let mut ids: BTreeSet<String> = BTreeSet::new();
+    // Every arm and person with topics, and when the bridge last heard of them.
+    let mut ids: BTreeMap<String, std::time::Instant> = BTreeMap::new();
+    let mut next_sweep = std::time::Instant::now() + FORGET_AFTER;
     let _alive = node.announce().await?;
     tracing::info!(
         node = %config.node,
@@ -272,9 +282,41 @@ pub async fn run(
             r = ros_hands.recv_async() => r.map_or(Input::Closed, Input::RosHand),
             i = inbox.recv() => i.unwrap_or(Input::Closed),
         };
+        // Whoever has been gone a while is forgotten: their publishers and tokens go.
+        let now = std::time::Instant::now();
+        if now >= next_sweep {
+            next_sweep = now + std::time::Duration::from_secs(1);
+            let gone: Vec<String> = ids
+                .iter()
+                .filter(|(_, at)| now.duration_since(**at) > FORGET_AFTER)
+                .map(|(id, _)| id.clone())
+                .collect();
+            for id in gone {
+                ids.remove(&id);
+                if let Ok(h) = id.parse::<HumanId>() {
+                    hands.remove(&h);
+                    beliefs.remove(&h);
+                    announced.remove(&h);
+                    hands_to_cell.remove(&h);
+                }
+                if let Ok(a) = id.parse::<ArmId>() {
+                    joint_states.remove(&a);
+                }
+                tracing::info!(id, "gone for {} s: forgotten", FORGET_AFTER.as_secs());
+            }
+        }
         // A new arm or person gets topics only while there is room for them.
-        let mut room =
-            |id: &str| ids.contains(id) || (ids.len() < MAX_IDS && ids.insert(id.to_owned()));
+        let mut room = |id: &str| {
+            if let Some(at) = ids.get_mut(id) {
+                *at = now;
+                true
+            } else if ids.len() < MAX_IDS {
+                ids.insert(id.to_owned(), now);
+                true
+            } else {
+                false
+            }
+        };
         match input {
             Input::Stop | Input::Closed => break,
             Input::State(r) => {
