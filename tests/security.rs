@@ -252,6 +252,17 @@ fn mutual_tls_admits_only_our_certificates_with_their_passwords() {
         let out = output(Command::new(Path::new(ROOT).join("deploy/tls/make-test-ca.sh")).arg(dir));
         assert!(out.status.success(), "{}", text(&out));
     }
+    // A certificate for every user of the access control (on main at 353c9a4 none for console or
+    // ros2), each key readable by its owner only.
+    for user in hrc_node::credentials::USERS {
+        use std::os::unix::fs::PermissionsExt as _;
+        assert!(
+            ours.join(format!("{user}.pem")).is_file(),
+            "no certificate for {user}"
+        );
+        let key = std::fs::metadata(ours.join(format!("{user}.key"))).unwrap();
+        assert_eq!(key.permissions().mode() & 0o777, 0o600, "{user}.key");
+    }
     make_credentials(&secrets);
     let port = free_port();
     // The name in the router's certificate.
@@ -360,12 +371,14 @@ fn no_password_reaches_a_log_at_trace_level() {
             "hrc-intent",
             "hrc-planner",
             "hrc-perception",
+            "hrc-ros2",
         ],
         &[
             "hrc-arm-driver",
             "hrc-intent",
             "hrc-planner",
             "hrc-perception",
+            "hrc-ros2",
         ],
     )
     .unwrap();
@@ -376,6 +389,7 @@ fn no_password_reaches_a_log_at_trace_level() {
         ("hrc-intent", "intent"),
         ("hrc-planner", "planner"),
         ("hrc-perception", "perception"),
+        ("hrc-ros2", "ros2"),
     ] {
         let mut cmd = Command::new(bins.join(bin));
         cmd.args(["--mode", "client"]).args(connect).arg("--health");
