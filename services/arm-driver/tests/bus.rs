@@ -33,6 +33,28 @@ fn no_ssm() -> DriverConfig {
     }
 }
 
+type Driven = tokio::task::JoinHandle<Result<(), hrc_node::NodeError>>;
+
+/// The driver service on `node`, until the sender is used (or dropped).
+fn drive(
+    node: Node,
+    arm: &ArmId,
+    driver: Driver<SimWam>,
+    clock: &Clock,
+    counters: &Arc<Counters>,
+    latch: Option<LatchFile>,
+) -> (tokio::sync::oneshot::Sender<()>, Driven) {
+    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+    let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
+    let task = tokio::spawn(async move {
+        run(&node, &arm, driver, clock, counters, latch, async {
+            let _ = stop_rx.await;
+        })
+        .await
+    });
+    (stop_tx, task)
+}
+
 /// The next robot state; the subscriber keeps only the latest (a ring channel), so this is fresh.
 async fn next_state(
     sub: &zenoh::pubsub::Subscriber<zenoh::handlers::RingChannelHandler<zenoh::sample::Sample>>,
@@ -74,16 +96,7 @@ async fn commands_and_bad_input(bus: TestBus) {
         .with(zenoh::handlers::RingChannel::new(1))
         .await
         .unwrap();
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let task = {
-        let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
-        tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, None, async {
-                let _ = stop_rx.await;
-            })
-            .await
-        })
-    };
+    let (stop_tx, task) = drive(node, &arm, driver, &clock, &counters, None);
     let start = next_state(&states).await;
     assert_eq!(start.mode, ArmMode::Holding);
     // It announced itself.
@@ -307,17 +320,7 @@ async fn estop_scenario(bus: TestBus) {
         .declare_subscriber(keys.robot_state(&arm))
         .await
         .unwrap();
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let task = {
-        let (arm, clock, counters, latch) =
-            (arm.clone(), clock.clone(), counters.clone(), latch.clone());
-        tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, Some(latch), async {
-                let _ = stop_rx.await;
-            })
-            .await
-        })
-    };
+    let (stop_tx, task) = drive(node, &arm, driver, &clock, &counters, Some(latch.clone()));
     // The hostile planner: 100 Hz of "move", whatever happens, until told to stop.
     let (quiet_tx, mut quiet_rx) = tokio::sync::oneshot::channel::<()>();
     let planner = {
@@ -542,17 +545,7 @@ async fn estop_scenario(bus: TestBus) {
         .await
         .unwrap();
     let driver = Driver::new(sim_wam(), ArmConfig::default(), no_ssm()).with_latch(start);
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let task = {
-        let (arm, clock, counters, latch) =
-            (arm.clone(), clock.clone(), counters.clone(), latch.clone());
-        tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, Some(latch), async {
-                let _ = stop_rx.await;
-            })
-            .await
-        })
-    };
+    let (stop_tx, task) = drive(node, &arm, driver, &clock, &counters, Some(latch.clone()));
     let restarted = Instant::now();
     while restarted.elapsed() < Duration::from_millis(500) {
         let st = state().await.body;
@@ -589,16 +582,7 @@ async fn a_restarted_planner_is_obeyed_at_once_and_a_stamp_from_the_future_is_re
         .with(zenoh::handlers::RingChannel::new(1))
         .await
         .unwrap();
-    let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
-    let task = {
-        let (arm, clock, counters) = (arm.clone(), clock.clone(), counters.clone());
-        tokio::spawn(async move {
-            run(&node, &arm, driver, clock, counters, None, async {
-                let _ = stop_rx.await;
-            })
-            .await
-        })
-    };
+    let (stop_tx, task) = drive(node, &arm, driver, &clock, &counters, None);
     let put = async |seq: u64, epoch: u64, ahead: f64| {
         let now = clock.now();
         let env = Envelope {
