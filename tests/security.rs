@@ -628,7 +628,17 @@ async fn only_the_arm_driver_commands_the_ros2_arm_and_only_its_controller_repor
     assert!(next(&commands, "the last command").await.ends_with("again"));
     assert_eq!(drained(&commands), Vec::<String>::new());
     assert_eq!(drained(&joint_states), Vec::<String>::new());
-    assert_eq!(drained(&seen).len(), 1, "the last command only");
+    // The witness hears the last command too (in its own time), and nothing else.
+    assert!(
+        next(&seen, "the last command, witnessed")
+            .await
+            .ends_with("again")
+    );
+    assert_eq!(
+        drained(&seen),
+        Vec::<String>::new(),
+        "the last command only"
+    );
     eprintln!(
         "ros2's 4 puts and deletes on the arm's keys and 3 wildcards, the ends' 2 crossed puts: none reached the arm's ends"
     );
