@@ -58,15 +58,20 @@ pub fn run_resume(args: ResumeArgs) -> anyhow::Result<()> {
     super::runtime()?.block_on(send(&args.target, EStopAction::Resume, args.reason))
 }
 
-/// Whether `state` shows `action` done.
-pub fn confirms(action: EStopAction, state: &RobotState) -> bool {
-    let awaiting = state.mode == ArmMode::AwaitingResume
-        || matches!(state.fault, Some(Fault::AwaitingResume { .. }));
+/// Whether an arm in `mode` shows `action` done.
+pub fn shown_by(action: EStopAction, mode: ArmMode) -> bool {
     match action {
-        EStopAction::Engage => state.mode == ArmMode::EStop,
-        EStopAction::Reset => state.mode != ArmMode::EStop,
-        EStopAction::Resume => state.mode != ArmMode::EStop && !awaiting,
+        EStopAction::Engage => mode == ArmMode::EStop,
+        EStopAction::Reset => mode != ArmMode::EStop,
+        EStopAction::Resume => !matches!(mode, ArmMode::EStop | ArmMode::AwaitingResume),
     }
+}
+
+/// Whether `state` shows `action` done: its mode, and for a resume no fault that still waits
+/// (an arm stopping after the resume is not yet in `Holding`).
+pub fn confirms(action: EStopAction, state: &RobotState) -> bool {
+    let waiting = matches!(state.fault, Some(Fault::AwaitingResume { .. }));
+    shown_by(action, state.mode) && !(action == EStopAction::Resume && waiting)
 }
 
 /// The key `action` goes on.

@@ -10,7 +10,7 @@
 
 use anyhow::Context as _;
 use hrc_msgs::Keys;
-use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg};
+use hrc_msgs::msg::EStopMsg;
 use hrc_node::wire::{Publisher, Qos};
 use hrc_view::playback::{Item, Playback, Timed};
 use hrc_view::server::{EStopRequest, FrameMsg, Limits, PageInfo, Server, Stats};
@@ -403,11 +403,7 @@ async fn send_estop(
             },
         )
         .await?;
-    let done = |mode: ArmMode| match req.action {
-        EStopAction::Engage => mode == ArmMode::EStop,
-        EStopAction::Reset => mode != ArmMode::EStop,
-        EStopAction::Resume => !matches!(mode, ArmMode::EStop | ArmMode::AwaitingResume),
-    };
+    let done = |mode| super::estop::shown_by(req.action, mode);
     let sent = Instant::now();
     while sent.elapsed() < CONFIRM_WITHIN {
         if live.with(|m, _| m.arm_mode(&req.arm).is_some_and(done)) {

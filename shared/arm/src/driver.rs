@@ -27,15 +27,6 @@ use hrc_core::cost::clamp_speed;
 use hrc_msgs::msg::{
     ArmAction, ArmCommand, ArmMode, ESTOP_REASON_MAX, EStopAction, Fault, RobotState,
 };
-
-/// An e-stop message the driver does not act on.
-#[derive(Debug, Error, Clone, PartialEq)]
-pub enum EStopReject {
-    #[error("{0:?} refused: only the operator may reset or resume, on the operator's key")]
-    NotOperator(EStopAction),
-    #[error(transparent)]
-    Latch(#[from] LatchReject),
-}
 use hrc_msgs::{Envelope, HumanId};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -134,13 +125,17 @@ pub enum Latch {
     AwaitingResume { why: String },
 }
 
+/// What a restart adds to an engaged latch's reason (once, however many restarts).
+const RESTARTED: &str = " (latched before a restart)";
+
 impl Latch {
     /// How a driver starts from what it kept: latched if it was, otherwise waiting for the
     /// operator (a start never moves the arm by itself).
     pub fn on_start(kept: Latch) -> Latch {
         match kept {
+            Latch::Engaged { reason } if reason.ends_with(RESTARTED) => Latch::Engaged { reason },
             Latch::Engaged { reason } => Latch::Engaged {
-                reason: format!("{reason} (latched before a restart)")
+                reason: format!("{reason}{RESTARTED}")
                     .chars()
                     .take(ESTOP_REASON_MAX)
                     .collect(),
@@ -155,6 +150,15 @@ impl Latch {
     pub fn is_engaged(&self) -> bool {
         matches!(self, Latch::Engaged { .. })
     }
+}
+
+/// An e-stop message the driver does not act on.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum EStopReject {
+    #[error("{0:?} refused: only the operator may reset or resume, on the operator's key")]
+    NotOperator(EStopAction),
+    #[error(transparent)]
+    Latch(#[from] LatchReject),
 }
 
 /// An operator action that does not apply.
@@ -409,13 +413,10 @@ impl<B: ArmBackend> Driver<B> {
         if matches!(self.reason, Some(Fault::Arm { .. })) {
             self.reason = Some(Fault::NoCommandYet);
         }
-        let awaiting = match &self.latch {
-            Latch::AwaitingResume { why } => Some(why.clone()),
-            _ => None,
-        };
+        let awaiting = matches!(self.latch, Latch::AwaitingResume { .. });
         let fresh = match &self.command {
             Some((env, arrived))
-                if awaiting.is_none()
+                if !awaiting
                     && env.body.expires >= now
                     && now - arrived <= self.config.watchdog =>
             {
@@ -453,8 +454,11 @@ impl<B: ArmBackend> Driver<B> {
             None => (Vec3::zeros(), ArmMode::Stopping),
         };
         // Why the arm is not following commands: decided when it stops following, kept until a fresh one.
-        if let Some(why) = awaiting {
-            self.reason = Some(Fault::AwaitingResume { why });
+        if let Latch::AwaitingResume { why } = &self.latch {
+            // Said once, not rebuilt every tick.
+            if !matches!(&self.reason, Some(Fault::AwaitingResume { why: w }) if w == why) {
+                self.reason = Some(Fault::AwaitingResume { why: why.clone() });
+            }
         } else if mode == ArmMode::ProtectiveStop {
             let separation = self
                 .limit
@@ -485,7 +489,7 @@ impl<B: ArmBackend> Driver<B> {
         } * dt;
         self.velocity += clamp_speed(change, limit);
         self.mode = if mode == ArmMode::Stopping && self.velocity.norm() == 0.0 {
-            if matches!(self.latch, Latch::AwaitingResume { .. }) {
+            if awaiting {
                 ArmMode::AwaitingResume
             } else {
                 ArmMode::Holding
@@ -922,6 +926,8 @@ mod tests {
             reason: "op".into(),
         });
         assert!(engaged.is_engaged(), "{engaged:?}");
+        // Restarted again: the reason says so once.
+        assert_eq!(Latch::on_start(engaged.clone()), engaged);
         for kept in [
             Latch::Released,
             Latch::AwaitingResume {

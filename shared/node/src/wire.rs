@@ -480,9 +480,12 @@ impl Horizon {
         rejects: &Rejects,
         clock: &crate::Clock,
     ) -> Option<Envelope<M>> {
-        let key = received.sample.key_expr().clone();
-        let env = received.accept(rejects)?;
-        self.admits(key.as_str(), env.stamp, clock).then_some(env)
+        if let Ok(env) = &received.msg
+            && !self.admits(received.key(), env.stamp, clock)
+        {
+            return None;
+        }
+        received.accept(rejects)
     }
 
     /// Samples refused as stamped ahead.
