@@ -84,6 +84,11 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
         "idle_time_s",
         "idle_pct",
         "boxes_completed",
+        "contact_s",
+        "contact_still_s",
+        "contact_moving_s",
+        "longest_contact_s",
+        "clamp_episodes",
     ];
     // The file keeps the documented order.
     let raw = read(&a.join("summary.json"));
@@ -109,7 +114,7 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "participant,population,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed,protective_stop_s"
+        "participant,population,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed,contact_s,contact_still_s,contact_moving_s,longest_contact_s,clamp_episodes,protective_stop_s"
     );
     assert_eq!(lines.count(), 18);
 }
@@ -244,9 +249,11 @@ fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
         stdout.contains("robot done") && stdout.contains("h1 tied"),
         "{stdout}"
     );
-    // The bad outcome must be visible: control without the monitor collides with this person. The
-    // stack runs in real time, and on a machine busy with the other tests its timing shifts enough
-    // to miss the contact now and then, so it gets three tries at half the speed.
+    // The bad outcome must be visible: control with the paper's models (no monitor, and a task that
+    // never gives up a box a hand comes to, which keeps control clear of this person by itself)
+    // collides with this person. The stack runs in real time, and on a machine busy with the other
+    // tests its timing shifts enough to miss the contact now and then, so it gets three tries at
+    // half the speed.
     let mut runs = vec![];
     while runs.len() < 3 {
         let control = ok(hrc(&[
@@ -255,7 +262,8 @@ fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
             "control",
             "--speed",
             "5",
-            "--no-ssm",
+            "--scene",
+            "scenes/paper-exact.toml",
         ]));
         let collided = run_metric(&control, "collision_time_pct") > 0.0;
         runs.push(control);
@@ -271,8 +279,8 @@ fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
 fn ablation_and_compare_print_a_row_per_variant() {
     let stdout = ok(hrc(&["ablation", "--participants", "2", "--seed", "3"]));
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ")).collect();
-    // The header, the default, seven rules, all off.
-    assert_eq!(rows.len(), 1 + 1 + 7 + 1, "{stdout}");
+    // The header, the default, eleven rules, all off.
+    assert_eq!(rows.len(), 1 + 1 + 11 + 1, "{stdout}");
     assert!(rows.last().unwrap().contains("paper-exact"), "{stdout}");
     let json = ok(hrc(&[
         "compare",

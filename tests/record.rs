@@ -45,7 +45,9 @@ fn tmp(name: &str) -> PathBuf {
     dir
 }
 
-/// One hindsight trial of `hrc run --record`, shared by the tests: its file and what it printed.
+/// One hindsight trial of `hrc run --record`, shared by the tests: its file and what it printed. At
+/// 5× real time: faster, a busy machine delivers hand samples late enough in cell time that the
+/// monitor grows their reach and holds the arm, and the trial drags.
 fn recorded_run() -> &'static (PathBuf, String) {
     static RUN: OnceLock<(PathBuf, String)> = OnceLock::new();
     RUN.get_or_init(|| {
@@ -55,7 +57,7 @@ fn recorded_run() -> &'static (PathBuf, String) {
             "--algorithm",
             "hindsight",
             "--speed",
-            "20",
+            "5",
             "--record",
             dir.to_str().unwrap(),
         ]));
@@ -81,7 +83,7 @@ fn a_recorded_run_scores_to_the_metrics_the_run_printed() {
     let (file, stdout) = recorded_run();
     assert!(stdout.contains("recorded"), "{stdout}");
     let printed = printed_metrics(stdout);
-    assert_eq!(printed.len(), 9, "{stdout}");
+    assert_eq!(printed.len(), 14, "{stdout}");
     let json: Value =
         serde_json::from_str(&ok(hrc(&["analyze", "--json", file.to_str().unwrap()]))).unwrap();
     assert_eq!(json["scored_from"], "ground_truth");
@@ -318,7 +320,7 @@ fn replay_puts_the_recorded_bytes_in_order_and_a_fresh_intent_publishes_the_reco
     );
     assert!(
         got.iter()
-            .any(|g| g["encoding"] == "application/x-hrc-hand;v4"),
+            .any(|g| g["encoding"] == "application/x-hrc-hand;v5"),
         "the recorded encoding"
     );
 
@@ -393,7 +395,8 @@ fn the_study_from_its_recordings_is_the_study() {
         assert_eq!(a, b, "{file}: hrc study and hrc analyze --study differ");
     }
     // trials.csv too, but for the protective-stop seconds: the study counts the driver's 500 Hz
-    // ticks, a recording has robot state at 100 Hz.
+    // ticks, a recording has robot state at 100 Hz, so each stop's start and end may each be off by
+    // a state's 10 ms (the release makes stops shorter and more of them: a few per trial).
     let rows = |dir: &Path| -> Vec<Vec<String>> {
         std::fs::read_to_string(dir.join("trials.csv"))
             .unwrap()
@@ -409,7 +412,7 @@ fn the_study_from_its_recordings_is_the_study() {
         assert_eq!(x[..n], y[..n], "a trial's metrics differ");
         let (p, q): (f64, f64) = (x[n].parse().unwrap(), y[n].parse().unwrap());
         assert!(
-            (p - q).abs() <= 0.01,
+            (p - q).abs() <= 0.05,
             "protective stop {p} s in the study, {q} s recorded"
         );
         stopped += usize::from(p > 0.0);

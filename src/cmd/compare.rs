@@ -2,7 +2,9 @@
 
 use super::load_scene;
 use hrc_core::predict::PredictorModel;
-use hrc_sim::compare::{Variant, ablation, compare, markdown};
+use hrc_sim::compare::{
+    LONG_CONTACT_S, Variant, ablation, compare, compare_seeds, contact_markdown, markdown,
+};
 use std::path::PathBuf;
 
 /// What every comparison shares with `hrc study`.
@@ -16,6 +18,10 @@ pub struct StudyArgs {
     /// The rows as JSON instead of a table.
     #[arg(long)]
     json: bool,
+    /// The contact table instead: each row over this many seeds (SEED, SEED+1, …), with clamp
+    /// episodes, long contacts and contact seconds, and 95 % intervals across the seeds.
+    #[arg(long)]
+    contact_seeds: Option<u64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -80,6 +86,34 @@ pub fn run_compare(args: CompareArgs) -> anyhow::Result<()> {
 
 fn print(variants: &[Variant], args: &StudyArgs, first_column: &str) -> anyhow::Result<()> {
     let config = args.pick.config(args.threads)?;
+    if let Some(n) = args.contact_seeds {
+        anyhow::ensure!(n > 0, "--contact-seeds must be at least 1");
+        let end = config.seed.checked_add(n).ok_or_else(|| {
+            anyhow::anyhow!("--seed {} plus --contact-seeds {n} overflows", config.seed)
+        })?;
+        let seeds: Vec<u64> = (config.seed..end).collect();
+        eprintln!(
+            "{} variants × {n} seeds × {} participants × 3 algorithms",
+            variants.len(),
+            config.participants
+        );
+        let rows = compare_seeds(variants, &config, &seeds, |name, seed| {
+            eprintln!("  {name}, seed {seed}")
+        })?;
+        if args.json {
+            outln!("{}", serde_json::to_string_pretty(&rows)?)?;
+        } else {
+            outln!(
+                "{} participants × seeds {}–{}: clamps and long contacts (> {LONG_CONTACT_S:.0} s) counted over every trial; seconds are the mean over seeds of each seed's mean per trial, ± the 95 % interval across seeds; H hindsight, P predict-then-act, C control",
+                config.participants,
+                config.seed,
+                end - 1
+            )?;
+            outln!()?;
+            out!("{}", contact_markdown(first_column, &rows))?;
+        }
+        return Ok(());
+    }
     eprintln!(
         "{} studies of {} participants × 3 algorithms, seed {}",
         variants.len(),

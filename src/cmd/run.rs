@@ -289,6 +289,7 @@ async fn trial(
             TaskEvent::Committed { goal } => format!("robot heads for {goal}"),
             TaskEvent::StampStarted { goal } => format!("robot stamps {goal}"),
             TaskEvent::Stamped { goal } => format!("{goal} stamped"),
+            TaskEvent::Abandoned { goal } => format!("robot gives {goal} up for now"),
             TaskEvent::RobotDone => {
                 robot_done = true;
                 "robot done".to_owned()

@@ -44,7 +44,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let _ = write!(trace, ",p{h}_{}", g.name);
             }
         }
-        trace.push_str(",phase\n");
+        trace.push_str(",phase,mode,arm_distance\n");
     }
     let outcome = run_trial_traced(&scene, &setup, |tick| {
         if args.trace.is_none() {
@@ -61,7 +61,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 let _ = write!(trace, ",{p:.6}");
             }
         }
-        let _ = writeln!(trace, ",{:?}", tick.phase);
+        let _ = writeln!(
+            trace,
+            ",{:?},{:?},{:.5}",
+            tick.phase, tick.mode, tick.arm_distance
+        );
     })?;
 
     let mut out = std::io::stdout().lock();

@@ -174,10 +174,14 @@ pub async fn run<B: ArmBackend>(
             Input::Hand(r) => match node.keys.parse(r.key()) {
                 Some(Key::Hand(human)) => {
                     if let Some(env) = node.horizon.accept(r, &counters.malformed_hand, &clock) {
-                        // Seen when the tracker saw it, if its clock says so: a late sample goes
-                        // stale sooner. Never later than now, whatever a wrong clock claims.
-                        let seen = env.stamp.min(clock.now());
-                        driver.hand(&human, env.body.position.into(), seen);
+                        // Stamped when the tracker saw it: a late sample goes stale sooner. The
+                        // horizon refused one stamped too far ahead (its tolerance scaled by the
+                        // clock's rate); one stamped less far ahead counts as seen now.
+                        let (position, now) = (env.body.position.into(), clock.now());
+                        let stamp = env.stamp.min(now);
+                        if let Err(e) = driver.hand(&human, position, stamp, now) {
+                            counters.malformed_hand.reject(&node.keys.hand(&human), e);
+                        }
                     }
                 }
                 _ => counters

@@ -245,6 +245,11 @@ impl Intent {
                 let i = index(goal)?;
                 self.stamping[i] = true;
             }
+            // A stamp given up is not being stamped: the robot's "done" cannot confirm it.
+            TaskEvent::Abandoned { goal } => {
+                let i = index(goal)?;
+                self.stamping[i] = false;
+            }
             TaskEvent::Stamped { goal } => {
                 let i = index(goal)?;
                 self.stamped[i] = true;

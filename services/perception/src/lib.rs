@@ -161,7 +161,7 @@ pub async fn run_sim(
             SimInput::State(r) => {
                 if let Some(env) = node.horizon.accept(r, &counters.malformed, &clock) {
                     tool = Vec3::from(env.body.tool);
-                    people.set_joints(env.body.joints);
+                    people.set_robot(&env.body);
                 }
             }
             SimInput::Event(r) => robot_event(

@@ -6,10 +6,10 @@
 use hrc_arm::wam::Joints;
 use hrc_core::Vec3;
 use hrc_core::metrics::TrialMetrics;
-use hrc_msgs::msg::{GoalSet, GoalState, HandSample, TaskEvent};
+use hrc_msgs::msg::{ArmMode, GoalSet, GoalState, HandSample, RobotState, TaskEvent};
 use hrc_msgs::{GoalId, HumanId};
 use hrc_scene::Scene;
-use hrc_sim::people::{Output, People};
+use hrc_sim::people::{ArmSeen, Output, People};
 
 pub struct SimPeople {
     people: People,
@@ -17,6 +17,8 @@ pub struct SimPeople {
     boxes: Vec<Vec3>,
     goal_ids: Vec<GoalId>,
     joints: Option<Joints>,
+    tool_speed: f64,
+    protective_stop: bool,
     out: Output,
 }
 
@@ -49,13 +51,18 @@ impl SimPeople {
                 .map(|g| g.name.parse())
                 .collect::<Result<_, _>>()?,
             joints: None,
+            tool_speed: 0.0,
+            protective_stop: false,
             out: Output::default(),
         })
     }
 
-    /// The arm's joints, from robot state (for the whole-arm distance).
-    pub fn set_joints(&mut self, q: [f64; 7]) {
-        self.joints = Some(Joints::from(q));
+    /// The arm as its latest robot state says: its joints (for the whole-arm distance), its tool's
+    /// speed and whether it is in a protective stop (for the contact metrics).
+    pub fn set_robot(&mut self, state: &RobotState) {
+        self.joints = Some(Joints::from(state.joints));
+        self.tool_speed = Vec3::from(state.tool_velocity).norm();
+        self.protective_stop = state.mode == ArmMode::ProtectiveStop;
     }
 
     /// A box was stamped; or the robot finished (`goal = None`) at cell time `t`.
@@ -108,8 +115,13 @@ impl SimPeople {
 
     /// Advance everyone to cell time `t`, the arm's tool at `tool`.
     pub fn step(&mut self, t: f64, tool: Vec3) -> Step {
-        self.people
-            .step(t, tool, self.joints.as_ref(), &mut self.out);
+        let arm = ArmSeen {
+            tool,
+            joints: self.joints.as_ref(),
+            tool_speed: self.tool_speed,
+            protective_stop: self.protective_stop,
+        };
+        self.people.step(t, arm, &mut self.out);
         // Frames are stamped in trial time; the bus's stamps are cell time.
         let origin = t - self.people.trial_time(t);
         Step {

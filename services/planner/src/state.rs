@@ -8,14 +8,17 @@
 //!
 //! Every command says how old the oldest belief it used was, and how many beliefs were folded into
 //! it without a plan of their own.
+//!
+//! The task hears the driver's protective stop from robot state, and gives up an approach or a
+//! stamp that a hand or the stop holds ([`hrc_core::task`]; the same code the study steps).
 
 use hrc_core::Vec3;
 use hrc_core::policy::{People, Policy, PolicyKind};
 use hrc_core::precedence::Precedence;
 use hrc_core::predict::Belief;
 use hrc_core::restrict::RestrictionSet;
-use hrc_core::task::{StampTask, TaskEvent as CoreEvent};
-use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEvent};
+use hrc_core::task::{ArmNow, StampTask, TaskEvent as CoreEvent};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, BeliefMsg, GoalSet, RobotState, TaskEvent};
 use hrc_msgs::{Envelope, GoalId, HumanId};
 use hrc_scene::Scene;
 use std::collections::BTreeMap;
@@ -108,6 +111,9 @@ pub struct Planner {
     precedence: Precedence,
     tied: Vec<bool>,
     tool: Option<Vec3>,
+    /// The driver's protective stop, as the latest robot state says: the task gives up a box the
+    /// arm is held short of.
+    protective_stop: bool,
     intent_alive: bool,
     hold: Option<Hold>,
     started: bool,
@@ -146,6 +152,7 @@ impl Planner {
             precedence: scene.precedence(),
             tied: vec![false; n],
             tool: None,
+            protective_stop: false,
             intent_alive: false,
             hold: Some(Hold::NoRobotState),
             started: false,
@@ -177,6 +184,7 @@ impl Planner {
 
     pub fn on_robot_state(&mut self, env: &Envelope<RobotState>) {
         self.tool = Some(Vec3::from(env.body.tool));
+        self.protective_stop = env.body.mode == ArmMode::ProtectiveStop;
     }
 
     /// Beliefs of a person the planner has no room for were refused: it holds the arm from now on,
@@ -337,9 +345,13 @@ impl Planner {
             }
             self.task.follow_precedence(&self.precedence, &self.tied);
         }
-        let (v, event) =
-            self.task
-                .step(now, tool, people, &self.restrictions, self.policy.as_mut());
+        let arm = ArmNow {
+            tool,
+            protective_stop: self.protective_stop,
+        };
+        let (v, event) = self
+            .task
+            .step(now, arm, people, &self.restrictions, self.policy.as_mut());
         let event = event.map(|e| match e {
             CoreEvent::Committed { goal } => TaskEvent::Committed {
                 goal: self.goal_ids[goal].clone(),
@@ -351,6 +363,9 @@ impl Planner {
                 goal: self.goal_ids[goal].clone(),
             },
             CoreEvent::RobotDone => TaskEvent::RobotDone,
+            CoreEvent::Abandoned { goal } => TaskEvent::Abandoned {
+                goal: self.goal_ids[goal].clone(),
+            },
         });
         (
             ArmCommand {
@@ -500,6 +515,67 @@ mod tests {
             "box2 is the person's until they leave it"
         );
         assert!(!planner.is_done());
+    }
+
+    /// The task hears the driver's protective stop in robot state: an approach the arm is held
+    /// short of, in a protective stop, is given up and the planner chooses again.
+    #[test]
+    fn a_protective_stop_in_robot_state_gives_the_approach_up() {
+        let scene = Scene::default();
+        let mut planner = Planner::new(&scene, PlannerConfig::default()).unwrap();
+        let mut arm = PointArm::home(&scene);
+        planner.set_intent_alive(true);
+        let (dt, mut stopped_at, mut events) = (0.01, None, vec![]);
+        for k in 0..4000u32 {
+            let t = f64::from(k) * dt;
+            let mut body = robot_state(arm.tool());
+            if stopped_at.is_some() {
+                body.mode = ArmMode::ProtectiveStop;
+            }
+            let seq = u64::from(k) + 1;
+            planner.on_robot_state(&Envelope {
+                seq,
+                stamp: t,
+                body,
+            });
+            if k % 3 == 0 {
+                // Nobody near any box: only the stop can end the approach early.
+                let away = belief(seq, t, [0.25; 4], [1.5, 0.0, 0.5]);
+                take(&mut planner, away).unwrap();
+            }
+            let (cmd, event) = planner.tick(t);
+            if let Some(e) = event {
+                if matches!(e, TaskEvent::Committed { .. }) && stopped_at.is_none() {
+                    stopped_at = Some(t);
+                }
+                let abandoned = matches!(e, TaskEvent::Abandoned { .. });
+                events.push((t, e));
+                if abandoned {
+                    break;
+                }
+            }
+            if let (ArmAction::Velocity(v), None) = (cmd.action, stopped_at) {
+                arm.step(Vec3::from(v), dt);
+            }
+        }
+        let stopped_at = stopped_at.expect("the robot committed to a box");
+        let Some((t, TaskEvent::Abandoned { goal })) = events.last().cloned() else {
+            panic!("never given up: {events:?}")
+        };
+        let Some((_, TaskEvent::Committed { goal: committed })) = events
+            .iter()
+            .find(|(_, e)| matches!(e, TaskEvent::Committed { .. }))
+            .cloned()
+        else {
+            unreachable!("found above")
+        };
+        assert_eq!(goal, committed);
+        let patience = scene.robot.task.stop_patience;
+        assert!(
+            (t - stopped_at - patience).abs() < 0.05,
+            "given up {:.2} s into the stop",
+            t - stopped_at
+        );
     }
 
     #[test]

@@ -20,8 +20,8 @@ use crate::backend::ArmBackend;
 use crate::control::{
     ArmConfig, CartesianController, JointLimiter, distance_to_arm, signed_distance_to_arm,
 };
-use crate::ssm::{Hands, Limit, SsmConfig};
-use crate::wam::{Frames, Joints, Wam};
+use crate::ssm::{HandReject, Hands, Limit, SsmConfig};
+use crate::wam::{Frames, JOINT_LIMITS, Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
 use hrc_msgs::msg::{
@@ -69,6 +69,18 @@ impl Default for DriverConfig {
 /// How far ahead a retreat inside the protective distance is judged: long enough that the change in
 /// separation is well above rounding, short against a hand's motion, s.
 const RETREAT_LOOKAHEAD: f64 = 0.05;
+/// The tool's path is kept as a point this often, s, for [`TRAIL_LENGTH`], s.
+const TRAIL_STEP: f64 = 0.05;
+const TRAIL_LENGTH: f64 = 1.0;
+/// Hands this far from the arm or nearer (or within the protective distance at the release's
+/// speed, if that is more) must not come closer during a release, m.
+const RELEASE_NEIGHBOURHOOD: f64 = 0.3;
+/// A release direction must gain at least this share of the tool's motion on the closest hand:
+/// backing sideways off a hand below the tool gains little at first, and more as it goes.
+const RELEASE_GAIN: f64 = 0.05;
+/// A release ends this far beyond the protective distance at rest, so that it does not restart at
+/// once, m.
+const RELEASE_CLEARANCE: f64 = 0.02;
 
 /// A driver setting that cannot work.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -191,6 +203,30 @@ pub struct Driver<B> {
     hands: Hands,
     /// What speed and separation monitoring allowed at the last tick.
     limit: Option<Limit>,
+    /// Since when a freshly seen hand has been inside the protective distance with the arm
+    /// stopped for it (the release starts `release_after` later), and whether it is releasing.
+    held_since: Option<f64>,
+    releasing: bool,
+    /// The direction the release is taking, kept while it still backs away from every hand (a
+    /// change of direction would blend the two in the velocity ramp).
+    release_direction: Option<Vec3>,
+    /// The tool's recent path, oldest first, a point every [`TRAIL_STEP`]: backing along it is one
+    /// way out of a protective stop.
+    trail: std::collections::VecDeque<(f64, Vec3)>,
+    /// Releases begun, and ticks a release found no way out and held.
+    releases: u64,
+    release_blocked: u64,
+}
+
+/// The 26 directions from a cube's centre to its corners, edges and faces (not normalised).
+fn cube_directions() -> impl Iterator<Item = Vec3> {
+    (0..27).filter(|&i| i != 13).map(|i| {
+        Vec3::new(
+            f64::from(i / 9 - 1),
+            f64::from(i / 3 % 3 - 1),
+            f64::from(i % 3 - 1),
+        )
+    })
 }
 
 impl<B: ArmBackend> Driver<B> {
@@ -212,7 +248,19 @@ impl<B: ArmBackend> Driver<B> {
             retired: Default::default(),
             hands: Hands::default(),
             limit: None,
+            held_since: None,
+            releasing: false,
+            release_direction: None,
+            trail: Default::default(),
+            releases: 0,
+            release_blocked: 0,
         }
+    }
+
+    /// Releases from a protective stop begun so far, and control periods one found no direction
+    /// that backs away from every hand (it held then).
+    pub fn releases(&self) -> (u64, u64) {
+        (self.releases, self.release_blocked)
     }
 
     pub fn config(&self) -> &DriverConfig {
@@ -313,9 +361,17 @@ impl<B: ArmBackend> Driver<B> {
         }
     }
 
-    /// A hand sample of `human` at `position`, arrived at cell time `now`.
-    pub fn hand(&mut self, human: &HumanId, position: Vec3, now: f64) {
-        self.hands.seen(human, position, now);
+    /// A hand sample of `human` at `position`, stamped `stamp` (the tracker's frame), arrived at
+    /// cell time `now`.
+    pub fn hand(
+        &mut self,
+        human: &HumanId,
+        position: Vec3,
+        stamp: f64,
+        now: f64,
+    ) -> Result<(), HandReject> {
+        self.hands
+            .seen(&self.config.ssm, human, position, stamp, now)
     }
 
     /// The hands the monitor tracks.
@@ -438,11 +494,13 @@ impl<B: ArmBackend> Driver<B> {
         } else {
             self.config.max_speed
         };
-        let (target, mode) = match fresh {
-            Some(ArmAction::Velocity(v)) => {
+        let release = self.release(now, &frames, &q);
+        let (target, mode) = match (release, fresh) {
+            (Some(v), _) => (v, ArmMode::ProtectiveStop),
+            (None, Some(ArmAction::Velocity(v))) => {
                 let v = Vec3::from(v);
                 let back = clamp_speed(v, self.retreat_cap());
-                if cap < back.norm() && self.backs_away(&frames, &q, &back) {
+                if cap < back.norm() && self.backs_away(now, &frames, &q, &back) {
                     (back, ArmMode::Moving)
                 } else if cap == 0.0 && v.norm() > 0.0 {
                     (Vec3::zeros(), ArmMode::ProtectiveStop)
@@ -450,8 +508,8 @@ impl<B: ArmBackend> Driver<B> {
                     (clamp_speed(v, cap), ArmMode::Moving)
                 }
             }
-            Some(ArmAction::Hold) => (Vec3::zeros(), ArmMode::Holding),
-            None => (Vec3::zeros(), ArmMode::Stopping),
+            (None, Some(ArmAction::Hold)) => (Vec3::zeros(), ArmMode::Holding),
+            (None, None) => (Vec3::zeros(), ArmMode::Stopping),
         };
         // Why the arm is not following commands: decided when it stops following, kept until a fresh one.
         if let Latch::AwaitingResume { why } = &self.latch {
@@ -517,6 +575,152 @@ impl<B: ArmBackend> Driver<B> {
         self.backend.apply(&qd, &q_next, dt);
     }
 
+    /// The release from a protective stop, whatever the command: once a freshly seen hand has been
+    /// inside the protective distance at rest for `release_after` with the arm stopped for it, the
+    /// tool backs away from every hand at the release speed, until that hand is
+    /// [`RELEASE_CLEARANCE`] beyond the protective distance; then the arm holds, and commands are
+    /// followed again under the monitor's cap. `None` when there is no release now.
+    ///
+    /// The direction is the candidate that gains the most separation over [`RETREAT_LOOKAHEAD`]:
+    /// back along the tool's recent path, straight home, and the 26 directions of a cube; one
+    /// that brings any hand within [`RELEASE_NEIGHBOURHOOD`] closer (a control period, 50 ms, and
+    /// the ramp's turn ahead), takes a joint past its limit, or gains less than [`RELEASE_GAIN`]
+    /// of its motion is never taken. With none left the arm holds (a stop, counted in
+    /// [`Driver::releases`]).
+    fn release(&mut self, now: f64, frames: &Frames, q: &Joints) -> Option<Vec3> {
+        let tool = frames.tool;
+        if self
+            .trail
+            .back()
+            .is_none_or(|&(at, _)| now - at >= TRAIL_STEP)
+        {
+            self.trail.push_back((now, tool));
+            while self
+                .trail
+                .front()
+                .is_some_and(|&(at, _)| now - at > TRAIL_LENGTH)
+            {
+                self.trail.pop_front();
+            }
+        }
+        let ssm = &self.config.ssm;
+        let limit = self.limit.as_ref()?;
+        let speed = self.release_cap();
+        let at_rest = ssm.protective_distance(0.0, self.config.stop_decel);
+        let inside = limit.fresh_separation < at_rest;
+        let awaiting = matches!(self.latch, Latch::AwaitingResume { .. });
+        if !ssm.enabled || !ssm.release || speed == 0.0 || awaiting {
+            self.end_release();
+            return None;
+        }
+        if self.releasing {
+            if limit.fresh_separation >= at_rest + RELEASE_CLEARANCE {
+                self.end_release();
+                return None;
+            }
+        } else if inside && limit.speed == 0.0 {
+            let since = *self.held_since.get_or_insert(now);
+            if now - since < ssm.release_after {
+                return None;
+            }
+            self.releasing = true;
+            self.releases += 1;
+        } else {
+            self.held_since = None;
+            return None;
+        }
+        let threshold = RELEASE_GAIN * speed * RETREAT_LOOKAHEAD;
+        if let Some(d) = self.release_direction
+            && self
+                .gain(now, frames, q, &(d * speed))
+                .is_some_and(|gain| gain >= threshold)
+        {
+            return Some(d * speed);
+        }
+        let back = self.trail.front().map(|&(_, p)| p - tool);
+        let home = self.wam.tool(&self.rest) - tool;
+        let mut best: Option<(f64, Vec3)> = None;
+        for d in back.into_iter().chain([home]).chain(cube_directions()) {
+            let Some(d) = d.try_normalize(1e-9) else {
+                continue;
+            };
+            let v = d * speed;
+            if let Some(gain) = self.gain(now, frames, q, &v)
+                && best.is_none_or(|(b, _)| gain > b)
+            {
+                best = Some((gain, v));
+            }
+        }
+        match best {
+            Some((gain, v)) if gain >= threshold => {
+                self.release_direction = Some(v / speed);
+                Some(v)
+            }
+            _ => {
+                self.release_direction = None;
+                self.release_blocked += 1;
+                Some(Vec3::zeros())
+            }
+        }
+    }
+
+    fn end_release(&mut self) {
+        (self.held_since, self.releasing, self.release_direction) = (None, false, None);
+    }
+
+    /// How much tool velocity `v` from `q` gains, over [`RETREAT_LOOKAHEAD`], on the closest place
+    /// a hand may be at cell time `now`; `None` if it brings any hand within
+    /// [`RELEASE_NEIGHBOURHOOD`] closer or takes a joint past its limit.
+    fn gain(&self, now: f64, frames: &Frames, q: &Joints, v: &Vec3) -> Option<f64> {
+        let qd = self.controller(0.0).joint_velocity(frames, q, v);
+        // One control period ahead too: a link may dip toward a hand before it draws away. And as
+        // far ahead as the ramp needs to turn the tool round: a direction is left only while it
+        // still backs away, so the turn to the next does not go toward a hand.
+        let soon = self.wam.frames(&(q + qd / self.config.rate_hz));
+        let turn = self
+            .wam
+            .frames(&(q + qd * (2.0 * v.norm() / self.config.accel)));
+        let ahead = q + qd * RETREAT_LOOKAHEAD;
+        let within = ahead
+            .iter()
+            .zip(JOINT_LIMITS)
+            .all(|(x, (lo, hi))| (lo..=hi).contains(x));
+        if !within {
+            return None;
+        }
+        let ahead = self.wam.frames(&ahead);
+        let radii = self.arm.link_radii;
+        // Never closer to a hand the release's own protective distance covers, or nearer.
+        let ssm = &self.config.ssm;
+        let near = ssm
+            .protective_distance(v.norm(), self.config.stop_decel)
+            .max(RELEASE_NEIGHBOURHOOD);
+        let (mut closest_now, mut closest_then) = (f64::INFINITY, f64::INFINITY);
+        for reach in self.hands.reaches(ssm, now) {
+            let now = signed_distance_to_arm(frames, radii, &reach.position) - reach.radius;
+            let then = signed_distance_to_arm(&ahead, radii, &reach.position) - reach.radius;
+            let next = signed_distance_to_arm(&soon, radii, &reach.position) - reach.radius;
+            let late = signed_distance_to_arm(&turn, radii, &reach.position) - reach.radius;
+            if now <= near && (then < now || next < now || late < now) {
+                return None;
+            }
+            closest_now = closest_now.min(now);
+            closest_then = closest_then.min(then);
+        }
+        Some(closest_then - closest_now)
+    }
+
+    /// How fast the arm releases itself: the release speed, and no more than the stale-tracking
+    /// speed while some hand is stale.
+    fn release_cap(&self) -> f64 {
+        let ssm = &self.config.ssm;
+        match &self.limit {
+            Some(limit) if limit.stale => ssm.release_speed.min(ssm.stale_speed),
+            Some(_) => ssm.release_speed,
+            None => 0.0,
+        }
+    }
+
     /// How fast the arm may back away from the hands: the retreat speed, and no more than the
     /// stale-tracking speed while some hand is stale (0 with the monitor off: no retreat rule then).
     fn retreat_cap(&self) -> f64 {
@@ -532,7 +736,7 @@ impl<B: ArmBackend> Driver<B> {
     /// hand the protective distance at `v` covers (fresh or stale, at its last place) is closer to
     /// the arm, and the closest has gained at least half the tool's motion. Signed distances, so a
     /// hand inside a link counts by how deep.
-    fn backs_away(&self, frames: &Frames, q: &Joints, v: &Vec3) -> bool {
+    fn backs_away(&self, now: f64, frames: &Frames, q: &Joints, v: &Vec3) -> bool {
         let speed = v.norm();
         if speed == 0.0 {
             return false;
@@ -548,12 +752,13 @@ impl<B: ArmBackend> Driver<B> {
             .ssm
             .protective_distance(speed, self.config.stop_decel);
         let mut closest: Option<(f64, f64)> = None;
-        for p in self.hands.positions() {
-            let now = signed_distance_to_arm(frames, radii, p);
+        for hand in self.hands.reaches(&self.config.ssm, now) {
+            let p = &hand.position;
+            let now = signed_distance_to_arm(frames, radii, p) - hand.radius;
             if now > reach {
                 continue;
             }
-            let then = signed_distance_to_arm(&ahead, radii, p);
+            let then = signed_distance_to_arm(&ahead, radii, p) - hand.radius;
             if then < now {
                 return false;
             }
@@ -640,7 +845,7 @@ mod tests {
         ] {
             for _ in 0..1500 {
                 if (seq % 15) == 0 {
-                    d.hand(&h1, hand, t); // 33 Hz
+                    d.hand(&h1, hand, t, t).unwrap(); // 33 Hz
                 }
                 seq += 1;
                 let toward = (hand - d.tool()).normalize() * config.max_speed;
@@ -657,7 +862,7 @@ mod tests {
             // The hand comes to the arm, inside the distance: a protective stop.
             let inside = d.tool() + Vec3::new(0.0, 0.0, 0.05);
             for _ in 0..100 {
-                d.hand(&h1, inside, t);
+                d.hand(&h1, inside, t, t).unwrap();
                 seq += 1;
                 let toward = (inside - d.tool()).normalize() * config.max_speed;
                 let _ = d.command(t, cmd(seq, t, toward.into()));
@@ -675,7 +880,7 @@ mod tests {
             let away = Vec3::new(1.5, 0.0, 0.5);
             for _ in 0..500 {
                 if (seq % 15) == 0 {
-                    d.hand(&h1, away, t);
+                    d.hand(&h1, away, t, t).unwrap();
                 }
                 seq += 1;
                 let _ = d.command(
@@ -718,6 +923,8 @@ mod tests {
         let run = |retreat_speed: f64| {
             let mut config = DriverConfig::default();
             config.ssm.retreat_speed = retreat_speed;
+            // The command's retreat alone: the release (tested below) would back away by itself.
+            config.ssm.release_after = 1e9;
             let arm = ArmConfig::default();
             let mut d = Driver::new(sim_wam(), arm.clone(), config);
             let wam = Wam::new(arm.tool_length);
@@ -730,7 +937,7 @@ mod tests {
             let mut drive = |d: &mut Driver<SimWam>, v: [f64; 3], ticks: usize| {
                 let mut fastest: f64 = 0.0;
                 for _ in 0..ticks {
-                    d.hand(&h1, hand, t);
+                    d.hand(&h1, hand, t, t).unwrap();
                     seq += 1;
                     d.command(t, cmd(seq, t, v)).unwrap();
                     t += dt;
@@ -764,6 +971,166 @@ mod tests {
             "held next to the hand: {end:.3} m"
         );
         assert_eq!(mode, ArmMode::ProtectiveStop);
+    }
+
+    /// A planner that pushes the tool at `target` every tick, at the driver's top speed.
+    fn push(d: &mut Driver<SimWam>, seq: u64, t: f64, target: Vec3) {
+        let toward = (target - d.tool()).normalize() * d.config().max_speed;
+        let _ = d.command(t, cmd(seq, t, toward.into()));
+    }
+
+    /// The whole arm's distance to `p`.
+    fn arm_distance(d: &Driver<SimWam>, p: &Vec3) -> f64 {
+        let arm = ArmConfig::default();
+        distance_to_arm(
+            &Wam::new(arm.tool_length).frames(&d.joints()),
+            arm.link_radii,
+            p,
+        )
+    }
+
+    /// A hand seen 5 cm from the tool and then not again (occluded, as by the arm itself): the arm
+    /// stays stopped, whatever the planner asks, until the person is forgotten. It does not creep
+    /// into where the hand was once the hand goes stale.
+    #[test]
+    fn a_hand_seen_next_to_the_tool_and_then_occluded_keeps_the_arm_stopped() {
+        let mut d = Driver::new(sim_wam(), ArmConfig::default(), DriverConfig::default());
+        let h1: HumanId = "h1".parse().unwrap();
+        let hand = d.tool() + Vec3::new(0.05, 0.0, 0.0);
+        let start = d.tool();
+        let (dt, mut t) = (1.0 / 500.0, 0.0);
+        d.hand(&h1, hand, t, t).unwrap();
+        for seq in 1..=2500 {
+            // Toward the hand, then across it.
+            let target = if seq < 1200 {
+                hand
+            } else {
+                hand + Vec3::new(0.0, 0.3, 0.0)
+            };
+            push(&mut d, seq, t, target);
+            t += dt;
+            d.tick(t, dt);
+            let moved = (d.tool() - start).norm();
+            assert!(moved < 1e-3, "the tool moved {moved:.4} m by {t:.2} s");
+        }
+        let limit = d.limit().unwrap();
+        assert!(limit.lost && limit.speed == 0.0, "{limit:?}");
+        assert_eq!(d.mode(), ArmMode::ProtectiveStop);
+    }
+
+    /// The same person seen near by one source and far by another, every tick (the far one last,
+    /// or stamped older): the near one is never hidden, and the arm never comes nearer to it.
+    #[test]
+    fn a_far_sample_of_the_same_person_every_tick_does_not_release_a_near_one() {
+        for far_stamp_lag in [0.0, 0.03] {
+            let mut d = Driver::new(sim_wam(), ArmConfig::default(), DriverConfig::default());
+            let h1: HumanId = "h1".parse().unwrap();
+            let near = d.tool() + Vec3::new(0.06, 0.0, -0.02);
+            let far = Vec3::new(1.5, 0.0, 0.5);
+            let start = arm_distance(&d, &near);
+            let (dt, mut t) = (1.0 / 500.0, 0.0);
+            for seq in 1..=1500 {
+                if seq % 15 == 1 {
+                    d.hand(&h1, near, t, t).unwrap();
+                    d.hand(&h1, far, t - far_stamp_lag, t).unwrap();
+                }
+                push(&mut d, seq, t, near);
+                t += dt;
+                d.tick(t, dt);
+                let now = arm_distance(&d, &near);
+                assert!(
+                    now >= start - 1e-3,
+                    "lag {far_stamp_lag}: the arm came from {start:.3} m to {now:.3} m of the near hand at {t:.2} s"
+                );
+            }
+        }
+    }
+
+    /// A hand against the tool and a planner pushing into it: after `release_after` the driver
+    /// backs the tool away by itself, at no more than the retreat speed, never toward a second hand
+    /// above the tool (where backing away from the first would go), and then holds. Not while
+    /// the driver awaits the operator's resume: then nothing moves.
+    #[test]
+    fn a_stop_with_a_hand_against_the_tool_ends_in_a_release_away_from_every_hand() {
+        let config = DriverConfig::default();
+        let at_rest = config.ssm.protective_distance(0.0, config.stop_decel);
+        let mut d = Driver::new(sim_wam(), ArmConfig::default(), config.clone());
+        let (h1, h2): (HumanId, HumanId) = ("h1".parse().unwrap(), "h2".parse().unwrap());
+        let against = d.tool() + Vec3::new(0.0, 0.0, -0.03);
+        let above = d.tool() + Vec3::new(0.0, 0.0, 0.15);
+        let start = (arm_distance(&d, &against), arm_distance(&d, &above));
+        let (dt, mut t) = (1.0 / 500.0, 0.0);
+        let (mut fastest, mut closest_above, mut released_at) = (0.0f64, start.1, None);
+        let (tool0, mut first_move, mut lowest_above) = (d.tool(), None, start.1);
+        for seq in 1..=2000 {
+            if seq % 15 == 1 {
+                d.hand(&h1, against, t, t).unwrap();
+                d.hand(&h2, above, t, t).unwrap();
+            }
+            push(&mut d, seq, t, against);
+            t += dt;
+            d.tick(t, dt);
+            fastest = fastest.max(Vec3::from(d.state().tool_velocity).norm());
+            // The release (in the protective stop) never goes toward the second hand, but for
+            // the ramp turning the tool from one direction to the next (micrometres); commands
+            // under the monitor's cap may, as far as the protective distance allows.
+            let above_now = arm_distance(&d, &above);
+            if d.mode() == ArmMode::ProtectiveStop {
+                assert!(
+                    above_now >= closest_above - 2e-5,
+                    "toward the second hand at {t:.3} s: {above_now:.6} m after {closest_above:.6} m"
+                );
+                lowest_above = lowest_above.min(above_now);
+            }
+            closest_above = above_now;
+            if first_move.is_none() && (d.tool() - tool0).norm() > 1e-6 {
+                first_move = Some(t);
+            }
+            if released_at.is_none() && arm_distance(&d, &against) >= at_rest {
+                released_at = Some(t);
+            }
+        }
+        let released_at = released_at.unwrap_or_else(|| {
+            panic!(
+                "the release never got the arm out: {:.4} m from the hand, releases {:?}, {:?}",
+                arm_distance(&d, &against),
+                d.releases(),
+                d.mode()
+            )
+        });
+        // 9 cm to go, partly sideways (straight up is toward the second hand), at 0.1 m/s.
+        assert!(released_at < 2.5, "out at {released_at:.3} s");
+        let first_move = first_move.expect("the arm moved");
+        assert!(
+            first_move >= config.ssm.release_after,
+            "moved at {first_move:.3} s, before the release was due"
+        );
+        assert!(fastest <= config.ssm.release_speed + 1e-3, "{fastest} m/s");
+        assert!(arm_distance(&d, &against) > start.0 + 0.03);
+        assert!(
+            lowest_above >= start.1 - 1e-4,
+            "the release came to {lowest_above:.5} m of the second hand, from {:.5} m",
+            start.1
+        );
+        let (releases, _) = d.releases();
+        assert!(releases >= 1);
+
+        // Awaiting the operator's resume: the same hand holds the arm, and nothing moves.
+        let mut d = Driver::new(sim_wam(), ArmConfig::default(), config).with_latch(
+            Latch::AwaitingResume {
+                why: "restarted".into(),
+            },
+        );
+        let start = d.tool();
+        for k in 0..1000 {
+            if k % 15 == 0 {
+                d.hand(&h1, against, t, t).unwrap();
+            }
+            t += dt;
+            d.tick(t, dt);
+        }
+        assert!((d.tool() - start).norm() < 1e-9);
+        assert_eq!(d.releases().0, 0);
     }
 
     fn cmd(seq: u64, stamp: f64, v: [f64; 3]) -> Envelope<ArmCommand> {

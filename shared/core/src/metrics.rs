@@ -6,7 +6,14 @@
 //! - human idle time: hands still, not working, counted only while the robot is still working
 //!   (idle after the robot finished cannot be the robot's fault); idle percent of the human's time;
 //! - boxes completed (stamped and tied);
-//! - beyond the paper: the minimum distance between a hand and any part of the arm.
+//! - beyond the paper: the minimum distance between a hand and any part of the arm;
+//! - beyond the paper, the hazard a monitor can create (issue 25's endpoints, fixed before the
+//!   monitor changed): **contact** seconds, a hand within the collision distance of the tool (the
+//!   paper's collision, in seconds rather than percent), split into the tool still
+//!   ([`STILL_SPEED`]) and moving, the longest unbroken contact, and **clamp episodes**: a
+//!   protective stop lasting longer than [`CLAMP_AFTER`] with a hand within the collision distance
+//!   of any part of the arm the whole time (ISO/TS 15066's quasi-static contact: the arm holds a
+//!   hand and does not let go).
 
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
@@ -24,14 +31,24 @@ pub struct Metrics<T> {
     pub idle_time_s: T,
     pub idle_pct: T,
     pub boxes_completed: T,
+    pub contact_s: T,
+    pub contact_still_s: T,
+    pub contact_moving_s: T,
+    pub longest_contact_s: T,
+    pub clamp_episodes: T,
 }
+
+/// Below this tool speed a contact is with the tool still, m/s.
+pub const STILL_SPEED: f64 = 0.005;
+/// A protective stop with a hand this long within the collision distance of the arm is a clamp, s.
+pub const CLAMP_AFTER: f64 = 1.0;
 
 /// The metrics of one trial.
 pub type TrialMetrics = Metrics<f64>;
 
 impl<T> Metrics<T> {
     /// Metric names in output order.
-    pub const NAMES: [&'static str; 9] = [
+    pub const NAMES: [&'static str; 14] = [
         "collision_time_pct",
         "min_distance_m",
         "arm_min_distance_m",
@@ -41,10 +58,15 @@ impl<T> Metrics<T> {
         "idle_time_s",
         "idle_pct",
         "boxes_completed",
+        "contact_s",
+        "contact_still_s",
+        "contact_moving_s",
+        "longest_contact_s",
+        "clamp_episodes",
     ];
 
     /// Values in the order of [`Self::NAMES`].
-    pub fn into_array(self) -> [T; 9] {
+    pub fn into_array(self) -> [T; 14] {
         [
             self.collision_time_pct,
             self.min_distance_m,
@@ -55,11 +77,16 @@ impl<T> Metrics<T> {
             self.idle_time_s,
             self.idle_pct,
             self.boxes_completed,
+            self.contact_s,
+            self.contact_still_s,
+            self.contact_moving_s,
+            self.longest_contact_s,
+            self.clamp_episodes,
         ]
     }
 
     /// From values in the order of [`Self::NAMES`].
-    pub fn from_array(v: [T; 9]) -> Self {
+    pub fn from_array(v: [T; 14]) -> Self {
         let [
             collision_time_pct,
             min_distance_m,
@@ -70,6 +97,11 @@ impl<T> Metrics<T> {
             idle_time_s,
             idle_pct,
             boxes_completed,
+            contact_s,
+            contact_still_s,
+            contact_moving_s,
+            longest_contact_s,
+            clamp_episodes,
         ] = v;
         Self {
             collision_time_pct,
@@ -81,6 +113,11 @@ impl<T> Metrics<T> {
             idle_time_s,
             idle_pct,
             boxes_completed,
+            contact_s,
+            contact_still_s,
+            contact_moving_s,
+            longest_contact_s,
+            clamp_episodes,
         }
     }
 
@@ -103,6 +140,10 @@ pub struct Tick<'a> {
     pub idle_humans: usize,
     /// The robot still has work to do.
     pub robot_working: bool,
+    /// How fast the tool moves, m/s.
+    pub tool_speed: f64,
+    /// The arm's driver is in a protective stop (speed and separation monitoring).
+    pub protective_stop: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -113,6 +154,15 @@ pub struct TrialRecorder {
     min_ee: f64,
     min_arm: f64,
     idle: f64,
+    contact_still: f64,
+    contact_moving: f64,
+    /// The unbroken contact now, and the longest.
+    contact_run: f64,
+    longest_contact: f64,
+    /// How long the arm has been stopped with a hand near it; whether that stretch was counted.
+    clamp_run: f64,
+    clamp_counted: bool,
+    clamp_episodes: usize,
 }
 
 impl TrialRecorder {
@@ -124,6 +174,13 @@ impl TrialRecorder {
             min_ee: f64::INFINITY,
             min_arm: f64::INFINITY,
             idle: 0.0,
+            contact_still: 0.0,
+            contact_moving: 0.0,
+            contact_run: 0.0,
+            longest_contact: 0.0,
+            clamp_run: 0.0,
+            clamp_counted: false,
+            clamp_episodes: 0,
         }
     }
 
@@ -138,6 +195,25 @@ impl TrialRecorder {
         self.min_arm = self.min_arm.min(tick.arm_distance);
         if d < self.collision_distance {
             self.collision += tick.dt;
+            if tick.tool_speed < STILL_SPEED {
+                self.contact_still += tick.dt;
+            } else {
+                self.contact_moving += tick.dt;
+            }
+            self.contact_run += tick.dt;
+            self.longest_contact = self.longest_contact.max(self.contact_run);
+        } else {
+            self.contact_run = 0.0;
+        }
+        if tick.protective_stop && tick.arm_distance < self.collision_distance {
+            self.clamp_run += tick.dt;
+            if self.clamp_run > CLAMP_AFTER && !self.clamp_counted {
+                self.clamp_counted = true;
+                self.clamp_episodes += 1;
+            }
+        } else {
+            self.clamp_run = 0.0;
+            self.clamp_counted = false;
         }
         if tick.robot_working && !tick.hands.is_empty() {
             self.idle += tick.dt * tick.idle_humans as f64 / tick.hands.len() as f64;
@@ -162,6 +238,11 @@ impl TrialRecorder {
             idle_time_s: self.idle,
             idle_pct: pct(self.idle, human_time),
             boxes_completed: boxes_completed as f64,
+            contact_s: self.collision,
+            contact_still_s: self.contact_still,
+            contact_moving_s: self.contact_moving,
+            longest_contact_s: self.longest_contact,
+            clamp_episodes: self.clamp_episodes as f64,
         }
     }
 }
@@ -186,6 +267,8 @@ mod tests {
                 arm_distance: 0.5,
                 idle_humans: idle,
                 robot_working: k < 700,
+                tool_speed: if k < 150 { 0.0 } else { 0.1 },
+                protective_stop: false,
             });
         }
         let m = rec.finish(7.0, 10.0, 4);
@@ -199,5 +282,44 @@ mod tests {
         assert!((m.min_distance_m - 0.05).abs() < 1e-12);
         assert_eq!(m.total_time_s, 10.0);
         assert_eq!(m.boxes_completed, 4.0);
+        assert!((m.contact_s - 1.0).abs() < 1e-9);
+        assert!(
+            (m.contact_still_s - 0.5).abs() < 1e-9,
+            "{}",
+            m.contact_still_s
+        );
+        assert!((m.contact_moving_s - 0.5).abs() < 1e-9);
+        assert!((m.longest_contact_s - 1.0).abs() < 1e-9);
+        assert_eq!(m.clamp_episodes, 0.0, "no protective stop");
+    }
+
+    /// A stop with a hand at the arm is a clamp once it lasts past `CLAMP_AFTER`, counted once per
+    /// stretch; a short one, or one with the hand clear, is not.
+    #[test]
+    fn a_clamp_is_a_long_stop_with_a_hand_at_the_arm() {
+        let mut rec = TrialRecorder::new(0.08);
+        let hands = [Vec3::new(1.0, 0.0, 0.0)];
+        let mut tick = |stop: bool, arm_distance: f64, n: usize| {
+            for _ in 0..n {
+                rec.record(&Tick {
+                    dt: 0.01,
+                    hands: &hands,
+                    ee: Vec3::zeros(),
+                    arm_distance,
+                    idle_humans: 0,
+                    robot_working: true,
+                    tool_speed: 0.0,
+                    protective_stop: stop,
+                });
+            }
+        };
+        tick(true, 0.02, 250); // one clamp, 2.5 s
+        tick(false, 0.02, 10);
+        tick(true, 0.02, 90); // 0.9 s: not a clamp
+        tick(true, 0.5, 300); // stopped, hand clear: not a clamp
+        tick(true, 0.02, 120); // a second clamp
+        let m = rec.finish(10.0, 10.0, 4);
+        assert_eq!(m.clamp_episodes, 2.0);
+        assert_eq!(m.contact_s, 0.0, "the hand never came near the tool");
     }
 }

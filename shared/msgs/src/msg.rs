@@ -40,7 +40,7 @@ pub trait Message: Serialize + for<'de> Deserialize<'de> {
     const KIND: u8;
     /// Short name, as in the Encoding string.
     const NAME: &'static str;
-    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v4`.
+    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v5`.
     const ENCODING: &'static str;
     /// `Err(what is wrong)` if a field is out of its domain.
     fn validate(&self) -> Result<(), Invalid>;
@@ -51,7 +51,7 @@ macro_rules! message {
         impl Message for $ty {
             const KIND: u8 = $kind;
             const NAME: &'static str = $name;
-            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v4");
+            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v5");
             fn validate(&self) -> Result<(), Invalid> {
                 self.check()
             }
@@ -340,13 +340,31 @@ message!(ArmCommand, 5, "arm-cmd");
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum TaskEvent {
-    TrialStarted { algorithm: String },
-    Committed { goal: GoalId },
-    StampStarted { goal: GoalId },
-    Stamped { goal: GoalId },
+    TrialStarted {
+        algorithm: String,
+    },
+    Committed {
+        goal: GoalId,
+    },
+    StampStarted {
+        goal: GoalId,
+    },
+    Stamped {
+        goal: GoalId,
+    },
     RobotDone,
-    Tied { human: HumanId, goal: GoalId },
-    TrialEnded { completed: bool },
+    Tied {
+        human: HumanId,
+        goal: GoalId,
+    },
+    TrialEnded {
+        completed: bool,
+    },
+    /// The robot gave up its approach to, or its stamp of, `goal`: a hand came into the box, or
+    /// the arm made no progress in a protective stop. It chooses again; the box is still to stamp.
+    Abandoned {
+        goal: GoalId,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -436,6 +454,10 @@ pub struct SimTruth {
     pub tool: [f64; 3],
     /// The closest any hand came to any part of the arm, m (`None` before the arm reported joints).
     pub arm_distance: Option<f64>,
+    /// How fast the tool moved, m/s.
+    pub tool_speed: f64,
+    /// The arm's driver was in a protective stop.
+    pub protective_stop: bool,
     /// The robot still had work to do at this step (idle counts only then).
     pub robot_working: bool,
     /// Trial time the robot finished its task, when it has.
@@ -451,6 +473,7 @@ impl SimTruth {
         finite("trial_time", &[self.trial_time])?;
         finite("dt", &[self.dt])?;
         finite("tool", &self.tool)?;
+        finite("tool_speed", &[self.tool_speed])?;
         for h in &self.hands {
             finite("hands", h)?;
         }

@@ -221,7 +221,9 @@ fn course(d: &Decoded, goals: usize) -> Course {
                 }
             }
             TaskEvent::TrialEnded { completed } => c.ended = Some(*completed),
-            TaskEvent::Committed { .. } | TaskEvent::StampStarted { .. } => {}
+            TaskEvent::Committed { .. }
+            | TaskEvent::StampStarted { .. }
+            | TaskEvent::Abandoned { .. } => {}
         }
     }
     c.boxes_completed = tied.intersection(&stamped).count();
@@ -380,6 +382,8 @@ fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Scoring {
             arm_distance: t.arm_distance.unwrap_or(f64::INFINITY),
             idle_humans: t.idle.iter().filter(|&&i| i).count(),
             robot_working: t.robot_working,
+            tool_speed: t.tool_speed,
+            protective_stop: t.protective_stop,
         });
     }
     let (_, last) = truth
@@ -397,6 +401,17 @@ fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Scoring {
         duration_s: cut,
     }
 }
+
+/// The metrics that need where the tool and the arm were, and where the hands were.
+const DISTANCES: &[&str] = &["collision_time_pct", "min_distance_m", "arm_min_distance_m"];
+/// The contact metrics, which need that and the arm's speed and mode too.
+const CONTACT: &[&str] = &[
+    "contact_s",
+    "contact_still_s",
+    "contact_moving_s",
+    "longest_contact_s",
+    "clamp_episodes",
+];
 
 /// One person's tracked hand: its latest position and the samples of the speed window.
 struct Track {
@@ -444,20 +459,14 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
     let mut missing = vec![];
     if d.states.is_empty() {
         missing.push(Missing {
-            metrics: vec!["collision_time_pct", "min_distance_m", "arm_min_distance_m"],
+            metrics: [DISTANCES, CONTACT].concat(),
             reason: "the recording has no robot state: where the tool and the arm were is unknown"
                 .into(),
         });
     }
     if d.hands.is_empty() {
         missing.push(Missing {
-            metrics: vec![
-                "collision_time_pct",
-                "min_distance_m",
-                "arm_min_distance_m",
-                "idle_time_s",
-                "idle_pct",
-            ],
+            metrics: [DISTANCES, CONTACT, &["idle_time_s", "idle_pct"]].concat(),
             reason: "the recording has no tracked hand".into(),
         });
     }
@@ -539,16 +548,18 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
         } else {
             0
         };
-        let (ee, arm_distance) = match state {
+        let (ee, arm_distance, tool_speed, protective_stop) = match state {
             Some(s) => {
                 let frames = wam.frames(&Joints::from(s.joints));
                 let arm = hands
                     .iter()
                     .map(|h| distance_to_arm(&frames, scene.robot.arm.link_radii, h))
                     .fold(f64::INFINITY, f64::min);
-                (Vec3::from(s.tool), arm)
+                let speed = Vec3::from(s.tool_velocity).norm();
+                let stopped = s.mode == ArmMode::ProtectiveStop;
+                (Vec3::from(s.tool), arm, speed, stopped)
             }
-            None => (Vec3::repeat(f64::INFINITY), f64::INFINITY),
+            None => (Vec3::repeat(f64::INFINITY), f64::INFINITY, 0.0, false),
         };
         rec.record(&Tick {
             dt: last_tick.map_or(0.0, |l| t - l),
@@ -557,6 +568,8 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
             arm_distance,
             idle_humans: idle,
             robot_working: course.robot_done.is_none_or(|done| t < done),
+            tool_speed,
+            protective_stop,
         });
         last_tick = Some(t);
     }

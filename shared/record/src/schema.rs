@@ -229,6 +229,7 @@ fn task_event() -> Value {
                 ("stamped", goal()),
                 ("tied", object([("human", string()), ("goal", string())])),
                 ("trial_ended", object([("completed", boolean())])),
+                ("abandoned", goal()),
             ],
         ),
     )])
@@ -246,6 +247,8 @@ fn sim_truth() -> Value {
         ("idle", array(boolean(), None)),
         ("tool", vec3()),
         ("arm_distance", nullable(number())),
+        ("tool_speed", number()),
+        ("protective_stop", boolean()),
         ("robot_working", boolean()),
         ("robot_done", nullable(number())),
         ("human_done", nullable(number())),

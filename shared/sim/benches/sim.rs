@@ -7,7 +7,7 @@ use divan::{Bencher, black_box};
 use hrc_core::Vec3;
 use hrc_core::policy::PolicyKind;
 use hrc_scene::Scene;
-use hrc_sim::people::{Output, People};
+use hrc_sim::people::{ArmSeen, Output, People};
 use hrc_sim::study::participant;
 use hrc_sim::trial::{TrialSetup, run_trial};
 
@@ -24,7 +24,7 @@ fn people_step(bencher: Bencher) {
     let (tool, mut k) = (Vec3::new(0.3, 0.0, 0.05), 0u32);
     bencher.bench_local(|| {
         k += 1;
-        people.step(f64::from(k) * 0.01, tool, None, &mut out);
+        people.step(f64::from(k) * 0.01, ArmSeen::parked(tool), &mut out);
         black_box(out.samples.len())
     });
 }

@@ -179,7 +179,33 @@ pub struct People {
     last_dt: f64,
     last_arm_distance: f64,
     last_tool: Vec3,
+    last_tool_speed: f64,
+    last_protective_stop: bool,
     last_robot_working: bool,
+}
+
+/// The arm as the people see it at a step.
+#[derive(Clone, Copy, Debug)]
+pub struct ArmSeen<'a> {
+    pub tool: Vec3,
+    /// For the whole-arm distance; `None` before the arm has reported them.
+    pub joints: Option<&'a Joints>,
+    /// How fast the tool moves, m/s.
+    pub tool_speed: f64,
+    /// The driver is in a protective stop.
+    pub protective_stop: bool,
+}
+
+impl ArmSeen<'_> {
+    /// An arm standing still at `tool`, its joints unknown: for tests and benches of the people.
+    pub fn parked(tool: Vec3) -> Self {
+        Self {
+            tool,
+            joints: None,
+            tool_speed: 0.0,
+            protective_stop: false,
+        }
+    }
 }
 
 impl People {
@@ -224,6 +250,8 @@ impl People {
             last_dt: 0.0,
             last_arm_distance: f64::INFINITY,
             last_tool: Vec3::zeros(),
+            last_tool_speed: 0.0,
+            last_protective_stop: false,
             last_robot_working: true,
         }
     }
@@ -285,6 +313,12 @@ impl People {
         self.robot_done.get_or_insert(t);
     }
 
+    /// The closest any hand came to any part of the arm at the last step, m (infinite before the
+    /// arm reported its joints).
+    pub fn arm_distance(&self) -> f64 {
+        self.last_arm_distance
+    }
+
     /// The paper's metrics so far (a trial cut off at cell time `t` counts its times up to `t`).
     pub fn metrics(&self, t: f64) -> TrialMetrics {
         self.finish_at(self.trial_time(t))
@@ -301,6 +335,8 @@ impl People {
             idle: self.humans.iter().map(SimHuman::is_idle).collect(),
             tool: self.last_tool.into(),
             arm_distance: Some(self.last_arm_distance).filter(|d| d.is_finite()),
+            tool_speed: self.last_tool_speed,
+            protective_stop: self.last_protective_stop,
             robot_working: self.last_robot_working,
             robot_done: self.robot_done,
             human_done: self.human_done,
@@ -327,10 +363,10 @@ impl People {
         )
     }
 
-    /// Advance everyone to cell time `t`, the arm's tool at `tool` and its joints at `joints` (for
-    /// the whole-arm distance; `None` before the arm has reported them). Clears `out` first.
-    pub fn step(&mut self, t: f64, tool: Vec3, joints: Option<&Joints>, out: &mut Output) {
+    /// Advance everyone to cell time `t`, the arm as `arm`. Clears `out` first.
+    pub fn step(&mut self, t: f64, arm: ArmSeen, out: &mut Output) {
         out.clear();
+        let tool = arm.tool;
         let t = t - *self.origin.get_or_insert(t);
         self.update_blocked();
         for i in 0..self.humans.len() {
@@ -379,7 +415,7 @@ impl People {
             self.human_done = Some(t);
         }
 
-        let arm_distance = match joints {
+        let arm_distance = match arm.joints {
             Some(q) => {
                 let frames = self.wam.frames(q);
                 self.hands
@@ -394,6 +430,7 @@ impl People {
         let robot_working = self.robot_done.is_none();
         (self.last_dt, self.last_arm_distance) = (dt, arm_distance);
         (self.last_tool, self.last_robot_working) = (tool, robot_working);
+        (self.last_tool_speed, self.last_protective_stop) = (arm.tool_speed, arm.protective_stop);
         self.recorder.record(&Tick {
             dt,
             hands: &self.hands,
@@ -401,6 +438,8 @@ impl People {
             arm_distance,
             idle_humans: self.humans.iter().filter(|h| h.is_idle()).count(),
             robot_working,
+            tool_speed: arm.tool_speed,
+            protective_stop: arm.protective_stop,
         });
 
         self.tracker.step(t, &self.hands, &mut out.samples);
@@ -423,7 +462,7 @@ mod tests {
         let mut out = Output::default();
         let mut samples = vec![];
         for k in 0..30_000u32 {
-            p.step(f64::from(k) * 0.01, far, None, &mut out);
+            p.step(f64::from(k) * 0.01, ArmSeen::parked(far), &mut out);
             samples.extend(&out.samples);
             if p.all_tied() {
                 break;
@@ -459,7 +498,7 @@ mod tests {
         let (mut errors, mut gaps, mut last, mut late) = (vec![], 0, None::<f64>, 0.0f64);
         for k in 0..6000u32 {
             let t = f64::from(k) * 0.01;
-            p.step(t, far, None, &mut out);
+            p.step(t, ArmSeen::parked(far), &mut out);
             let truth = p.hands()[0];
             for s in &out.samples {
                 late = late.max(t - s.t);
@@ -500,7 +539,7 @@ mod tests {
             let (mut samples, mut ties) = (0usize, 0usize);
             let mut k = 0u32;
             while !p.all_tied() && k < 12_000 {
-                p.step(t0 + f64::from(k) * 0.01, far, None, &mut out);
+                p.step(t0 + f64::from(k) * 0.01, ArmSeen::parked(far), &mut out);
                 samples += out.samples.len();
                 ties += out.ties.len();
                 k += 1;

@@ -11,6 +11,44 @@ pub struct MeanSd {
     pub sd: f64,
 }
 
+/// A mean with its two-sided 95 % confidence interval (Student's t, `n − 1` degrees of freedom);
+/// the half-width is 0 for a single value, NaN for none.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Interval {
+    pub mean: f64,
+    pub half_width: f64,
+    pub n: usize,
+}
+
+pub fn interval(xs: &[f64]) -> Interval {
+    let MeanSd { mean, sd } = mean_sd(xs);
+    let n = xs.len();
+    let half_width = match n {
+        0 => f64::NAN,
+        1 => 0.0,
+        _ => t_critical_975((n - 1) as f64) * sd / (n as f64).sqrt(),
+    };
+    Interval {
+        mean,
+        half_width,
+        n,
+    }
+}
+
+/// The t with a two-sided p of 0.05 at `df` degrees of freedom, by bisection on the distribution.
+pub fn t_critical_975(df: f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 1000.0);
+    for _ in 0..100 {
+        let mid = 0.5 * (lo + hi);
+        if t_two_sided(mid, df) > 0.05 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    0.5 * (lo + hi)
+}
+
 pub fn mean_sd(xs: &[f64]) -> MeanSd {
     let n = xs.len() as f64;
     if xs.is_empty() {
@@ -211,6 +249,18 @@ fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Against printed tables: t(0.975) is 12.706 at 1 df, 2.262 at 9, 1.960 in the limit.
+    #[test]
+    fn the_95_percent_interval_uses_students_t() {
+        for (df, t) in [(1.0, 12.706), (9.0, 2.262), (27.0, 2.052), (1e6, 1.960)] {
+            assert!((t_critical_975(df) - t).abs() < 1e-3, "df {df}");
+        }
+        let i = interval(&[1.0, 2.0, 3.0]);
+        assert_eq!(i.mean, 2.0);
+        assert!((i.half_width - 4.303 / 3f64.sqrt()).abs() < 1e-3);
+        assert_eq!(interval(&[5.0]).half_width, 0.0);
+    }
 
     #[test]
     fn f_distribution_reproduces_the_papers_reported_p_values() {

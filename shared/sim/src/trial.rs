@@ -8,7 +8,7 @@
 //! with its ramps, watchdog and monitor ([`hrc_arm::Driver`], the code the arm driver service runs).
 
 use crate::human::Participant;
-use crate::people::{Output, People};
+use crate::people::{ArmSeen, Output, People};
 use crate::tap::{NoTap, Publish, Tap};
 use hrc_arm::backend::SimWam;
 use hrc_arm::control::ArmError;
@@ -18,8 +18,8 @@ use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::{self, PolicyKind};
 use hrc_core::precedence::{Agent, Task};
 use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictError};
-use hrc_core::task::{Phase, StampTask, TaskEvent};
-use hrc_msgs::msg::{ArmAction, ArmCommand};
+use hrc_core::task::{ArmNow, Phase, StampTask, TaskEvent};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode};
 use hrc_msgs::{Envelope, HumanId, Keys};
 use hrc_scene::Scene;
 use serde::Serialize;
@@ -36,6 +36,8 @@ pub enum TrialError {
     Predictor(#[from] PredictError),
     #[error("the arm driver refused the policy's command: {0}")]
     Command(#[from] CommandReject),
+    #[error("the arm driver's monitor refused a simulated hand sample: {0}")]
+    Hand(#[from] hrc_arm::ssm::HandReject),
     #[error("a goal's name is not a bus id")]
     GoalId(#[from] hrc_msgs::IdError),
 }
@@ -57,6 +59,7 @@ pub enum EventKind {
     RobotDone,
     Tied { human: usize, goal: usize },
     HumanDone { human: usize },
+    Abandoned { goal: usize },
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -96,6 +99,10 @@ pub struct TraceTick<'a> {
     pub hands: &'a [Vec3],
     pub beliefs: &'a [Belief],
     pub phase: Phase,
+    /// The driver's mode after the tick.
+    pub mode: ArmMode,
+    /// The closest any true hand came to any part of the arm at the tick's start, m.
+    pub arm_distance: f64,
 }
 
 /// Run one trial to the end.
@@ -172,10 +179,17 @@ fn run_trial_with<T: Tap>(
     // Where the tool is: computed once after the driver's ticks, used by the trace and by the next
     // control tick (nothing moves the arm in between).
     let mut tool = driver.tool();
+    let mut tool_speed = 0.0;
     loop {
         let t = tick as f64 * sim.dt;
 
-        people.step(t, tool, Some(&driver.joints()), &mut out);
+        let arm = ArmSeen {
+            tool,
+            joints: Some(&driver.joints()),
+            tool_speed,
+            protective_stop: driver.mode() == ArmMode::ProtectiveStop,
+        };
+        people.step(t, arm, &mut out);
         for &(human, goal) in &out.ties {
             events.push(Event {
                 t,
@@ -217,8 +231,8 @@ fn run_trial_with<T: Tap>(
             };
             beliefs[s.human].clone_from(predictors[s.human].observe(sample)?);
             tracked[s.human] = s.position;
-            // Seen at the frame's time: a late sample goes stale sooner.
-            driver.hand(&ids[s.human], s.position, s.t);
+            // Stamped at the frame's time, delivered now: a late sample goes stale sooner.
+            driver.hand(&ids[s.human], s.position, s.t, t)?;
             if T::ON {
                 bus.hand(s.t, s.human, s.position, &beliefs[s.human], people.tied());
             }
@@ -234,7 +248,11 @@ fn run_trial_with<T: Tap>(
             open: &open,
         };
         task.follow_precedence(&order, people.tied());
-        let (v, ev) = task.step(t, tool, who, &restrictions, policy.as_mut());
+        let arm = ArmNow {
+            tool,
+            protective_stop: driver.mode() == ArmMode::ProtectiveStop,
+        };
+        let (v, ev) = task.step(t, arm, who, &restrictions, policy.as_mut());
         if let Some(TaskEvent::StampStarted { goal }) = ev {
             let stamp = Task {
                 agent: Agent::Robot,
@@ -258,6 +276,9 @@ fn run_trial_with<T: Tap>(
                         goal: bus.goal(goal),
                     },
                     TaskEvent::RobotDone => Msg::RobotDone,
+                    TaskEvent::Abandoned { goal } => Msg::Abandoned {
+                        goal: bus.goal(goal),
+                    },
                 };
                 bus.event(t, msg);
             }
@@ -274,6 +295,7 @@ fn run_trial_with<T: Tap>(
                         people.robot_finished(t);
                         EventKind::RobotDone
                     }
+                    TaskEvent::Abandoned { goal } => EventKind::Abandoned { goal },
                 },
             });
         }
@@ -300,12 +322,14 @@ fn run_trial_with<T: Tap>(
         driver.command(t, command)?;
         for k in 1..=substeps {
             driver.tick(t + f64::from(k) * period, period);
-            if driver.mode() == hrc_msgs::msg::ArmMode::ProtectiveStop {
+            if driver.mode() == ArmMode::ProtectiveStop {
                 protective_stop_s += period;
             }
         }
 
-        tool = driver.tool();
+        let moved = driver.tool();
+        tool_speed = (moved - tool).norm() / sim.dt;
+        tool = moved;
         if T::ON {
             // Stamped as the next tick will be: the arm as the people see it then.
             bus.robot_state((tick + 1) as f64 * sim.dt, driver.state());
@@ -317,6 +341,8 @@ fn run_trial_with<T: Tap>(
             hands: people.hands(),
             beliefs: &beliefs,
             phase: task.phase(),
+            mode: driver.mode(),
+            arm_distance: people.arm_distance(),
         });
 
         tick += 1;
@@ -394,6 +420,9 @@ mod tests {
         let scene = Scene::default();
         let mut unmonitored = Scene::default();
         unmonitored.robot.driver.ssm.enabled = false;
+        // Nor a task that gives up a box a hand comes to (which keeps control clear of these
+        // people by itself).
+        unmonitored.robot.task.yield_radius = 0.0;
         let mut control_collided = 0;
         for seed in 0..6 {
             let out = run_trial(&scene, &setup(PolicyKind::Hindsight, seed)).unwrap();
@@ -436,6 +465,36 @@ mod tests {
         assert!(mean > 0.0, "careless people never collided: {collisions:?}");
     }
 
+    /// Careless people reach through a tool the monitor stopped. With the release from a protective
+    /// stop, occluded hands kept and the task giving up a held box, none of them is clamped or in
+    /// contact for long, under hindsight or control; with those rules off (the arm as it was before
+    /// them) the same people are clamped, so the metric can see it.
+    #[test]
+    fn careless_people_are_never_clamped_and_without_the_rules_they_are() {
+        let path =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/careless.toml");
+        let scene = Scene::load(&path).unwrap();
+        let mut before = scene.clone();
+        let ssm = &mut before.robot.driver.ssm;
+        (ssm.release, ssm.keep_occluded, ssm.window) = (false, false, 0.0);
+        let task = &mut before.robot.task;
+        (task.yield_radius, task.stop_patience, task.stall_time) = (0.0, 0.0, 0.0);
+        let mut clamped_before = 0.0;
+        for (kind, participants) in [(PolicyKind::Hindsight, 0..5), (PolicyKind::Control, 8..13)] {
+            for i in participants {
+                let setup = crate::study::trial_setup(&scene, 1, i, kind);
+                let m = run_trial(&scene, &setup).unwrap().metrics;
+                assert_eq!(m.clamp_episodes, 0.0, "{kind} participant {i}: {m:?}");
+                assert!(m.contact_s <= 3.0, "{kind} participant {i}: {m:?}");
+                clamped_before += run_trial(&before, &setup).unwrap().metrics.clamp_episodes;
+            }
+        }
+        assert!(
+            clamped_before >= 3.0,
+            "{clamped_before} clamps without the rules"
+        );
+    }
+
     #[test]
     fn same_seed_same_trial() {
         let scene = Scene::default();
@@ -462,6 +521,9 @@ mod several_people {
         assert_eq!(scene.human.rest.len(), 2);
         let mut unmonitored = scene.clone();
         unmonitored.robot.driver.ssm.enabled = false;
+        // Nor a task that gives up a box a hand comes to (which keeps control clear of these
+        // people by itself).
+        unmonitored.robot.task.yield_radius = 0.0;
         let mut control_collided = 0;
         for seed in 0..4 {
             let people = crate::study::participant(&scene, seed, 0);

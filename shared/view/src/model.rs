@@ -534,7 +534,9 @@ impl Model {
             {
                 self.claimed.push(goal.clone());
             }
-            TaskEvent::Stamped { goal } => self.claimed.retain(|g| g != goal),
+            TaskEvent::Stamped { goal } | TaskEvent::Abandoned { goal } => {
+                self.claimed.retain(|g| g != goal)
+            }
             _ => {}
         }
         self.events_total += 1;
@@ -880,7 +882,7 @@ pub struct EStopView {
 pub struct EventView {
     /// Cell time.
     pub t: f64,
-    /// trial_started, committed, stamp_started, stamped, robot_done, tied, trial_ended.
+    /// trial_started, committed, stamp_started, stamped, robot_done, tied, trial_ended, abandoned.
     pub kind: &'static str,
     pub goal: Option<String>,
     pub text: String,
@@ -903,6 +905,11 @@ impl EventView {
             TaskEvent::Stamped { goal } => ("stamped", Some(goal), format!("stamped {goal}")),
             TaskEvent::RobotDone => ("robot_done", None, "robot done".to_owned()),
             TaskEvent::Tied { human, goal } => ("tied", Some(goal), format!("{human} tied {goal}")),
+            TaskEvent::Abandoned { goal } => (
+                "abandoned",
+                Some(goal),
+                format!("robot gave {goal} up for now"),
+            ),
             TaskEvent::TrialEnded { completed } => (
                 "trial_ended",
                 None,

@@ -94,6 +94,9 @@ pub trait Policy: Send {
     fn may_commit(&mut self, input: &PolicyInput, r: usize) -> bool;
     /// The robot finished robot goal `r`.
     fn on_achieved(&mut self, _r: usize) {}
+    /// The task gave robot goal `r` up ([`crate::task::TaskEvent::Abandoned`]): it is closed for a
+    /// while, and the policy chooses again.
+    fn on_abandoned(&mut self, _r: usize) {}
 }
 
 /// The three algorithms of the study, by their names on the command line and in files.

@@ -63,4 +63,7 @@ impl Policy for PredictThenAct {
             self.target = None;
         }
     }
+    fn on_abandoned(&mut self, r: usize) {
+        self.on_achieved(r);
+    }
 }
