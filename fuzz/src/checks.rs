@@ -2,7 +2,6 @@
 //! that holds its invariants, and never panic. The fuzz targets call these; so does the regression
 //! test (`tests/fuzz.rs`) on every input under `fuzz/regressions/`, on the stable toolchain.
 
-use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{
     ArmCommand, BeliefMsg, ClockTick, EStopMsg, GoalSet, HandSample, Message, RobotState, SimTruth,
     TaskEventMsg, TrackerJson,
@@ -69,21 +68,7 @@ pub fn key(data: &[u8]) {
     };
     let keys = Keys::new(&"cell1".parse().expect("a valid cell"));
     let Some(k) = keys.parse(text) else { return };
-    let rendered = match &k {
-        Key::Hand(h) => keys.hand(h),
-        Key::Tracker(h) => keys.tracker(h),
-        Key::Goals => keys.goals(),
-        Key::Belief(h) => keys.belief(h),
-        Key::RobotState(a) => keys.robot_state(a),
-        Key::RobotCmd(a) => keys.robot_cmd(a),
-        Key::EStop(a) => keys.estop(a),
-        Key::Operator(a) => keys.operator(a),
-        Key::TaskEvents => keys.task_events(),
-        Key::TaskInput => keys.task_input(),
-        Key::Clock => keys.clock(),
-        Key::SimTruth => keys.sim_truth(),
-        Key::Alive(s, i) => keys.alive(*s, i),
-    };
+    let rendered = keys.render(&k);
     assert_eq!(rendered, text, "{k:?}");
 }
 

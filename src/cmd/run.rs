@@ -9,16 +9,14 @@ use hrc_arm::Driver;
 use hrc_arm::backend::SimWam;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
-use hrc_intent::state::Intent;
 use hrc_msgs::msg::{TaskEvent, TaskEventMsg};
 use hrc_msgs::{ArmId, CellId, Keys, Service};
 use hrc_node::clock::ClockSource;
 use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
 use hrc_node::{Clock, CommonArgs, Node, Rejects};
-use hrc_perception::sim::SimPeople;
-use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_scene::Scene;
+use hrc_sim::source::SimPeople;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -185,12 +183,7 @@ async fn trial(
     });
 
     // Intent.
-    let goals = hrc_intent::goal_set(scene)?;
-    let ids = goals.goals.iter().map(|g| g.id.clone()).collect();
-    let mut intent = Intent::new(scene.predictor.clone(), 60.0)
-        .with_completion(scene.completion.clone())
-        .with_precedence(ids, scene.precedence());
-    intent.set_goals(&goals)?;
+    let intent = hrc_cell::intent(scene, 60.0)?;
     let node = Node::on(session.clone(), common, Service::Intent).await?;
     let (clock, stop) = (follow().await?, stopped(stop_rx.clone()));
     let intent_task = tokio::spawn(async move {
@@ -205,15 +198,7 @@ async fn trial(
     });
 
     // The planner.
-    let planner = Planner::new(
-        scene,
-        PlannerConfig {
-            algorithm,
-            seed: args.seed,
-            rate_hz: 1.0 / scene.sim.dt,
-            ..PlannerConfig::default()
-        },
-    )?;
+    let planner = hrc_cell::planner(scene, algorithm, args.seed)?;
     let node = Node::on(session.clone(), common, Service::Planner).await?;
     let (a, clock, stop) = (arm.clone(), follow().await?, stopped(stop_rx.clone()));
     let planner_task = tokio::spawn(async move {

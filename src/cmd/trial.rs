@@ -75,7 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.algorithm, args.participant, args.seed
     )?;
     for e in &outcome.events {
-        writeln!(out, "  {:7.2} s  {}", e.t, serde_json::to_string(&e.what)?)?;
+        writeln!(out, "  {:7.2} s  {}", e.t, serde_json::to_string(&e.event)?)?;
     }
     writeln!(
         out,

@@ -2,8 +2,9 @@
 //!
 //! | module | what it holds |
 //! |---|---|
-//! | [`state`] | [`state::Intent`]: a goal predictor per person, the goal set, bounded histories. No I/O |
-//! | this file | [`run`]: the service loop, and the belief queryable |
+//! The loop around [`hrc_cell::Intent`] (a goal predictor per person, the goal set, bounded
+//! histories; no I/O, and the same code the study steps): [`run`], the service loop, and the
+//! belief queryable.
 //!
 //! Keys: subscribes `hrc/{cell}/human/*/hand`, `hrc/{cell}/scene/goals`, `hrc/{cell}/task/events`
 //! and `hrc/{cell}/task/input` (JSON from a console, pedal or button, turned into the task event it
@@ -17,14 +18,12 @@
 //!   share one key, so ask with `ConsolidationMode::None` (Python: `consolidation=zenoh.ConsolidationMode.NONE`),
 //!   or zenoh hands you only the latest.
 
-pub mod state;
-
+use hrc_cell::Intent;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{BeliefMsg, GoalSet, HandSample, Message, TaskEventMsg, TaskInputJson};
 use hrc_msgs::{Envelope, HumanId};
 use hrc_node::wire::{Inbox, Qos};
 use hrc_node::{Clock, Node, NodeError, PerKey, Publisher, Received, Rejects};
-use state::Intent;
 use std::future::Future;
 use std::sync::Arc;
 use zenoh::bytes::Encoding;
@@ -66,11 +65,6 @@ enum Input {
     Hand(Received<Envelope<HandSample>>),
     Done(Received<TaskInputJson>),
     Query(zenoh::query::Query),
-}
-
-/// A scene's goals as a goal set, nothing done yet.
-pub fn goal_set(scene: &hrc_scene::Scene) -> Result<GoalSet, hrc_msgs::IdError> {
-    GoalSet::fresh(scene.goals.iter().map(|g| (g.name.as_str(), g.position)))
 }
 
 /// Inputs intent holds before delivery waits: hands, goal sets and events, in arrival order.

@@ -1,8 +1,8 @@
 //! `hrc-intent`: the intent service.
 
 use clap::Parser;
+use hrc_cell::Intent;
 use hrc_core::predict::PredictorConfig;
-use hrc_intent::state::Intent;
 use hrc_intent::{Counters, run};
 use hrc_msgs::Service;
 use hrc_node::{CommonArgs, Node};
@@ -43,20 +43,11 @@ async fn main() -> anyhow::Result<()> {
         Some(p) => Some(Scene::load(p)?),
         None => None,
     };
-    let config = scene
-        .as_ref()
-        .map_or_else(PredictorConfig::default, |s| s.predictor.clone());
-    let mut intent = Intent::new(config, args.history_seconds).with_completion(
-        scene
-            .as_ref()
-            .map_or_else(Default::default, |s| s.completion.clone()),
-    );
-    if let Some(scene) = &scene {
-        let goals = hrc_intent::goal_set(scene)?;
-        let ids = goals.goals.iter().map(|g| g.id.clone()).collect();
-        intent = intent.with_precedence(ids, scene.precedence());
-        intent.set_goals(&goals)?;
-    }
+    // With a scene, its goals from the start; without, the first goal set on the bus.
+    let intent = match &scene {
+        Some(scene) => hrc_cell::intent(scene, args.history_seconds)?,
+        None => Intent::new(PredictorConfig::default(), args.history_seconds),
+    };
     if args.common.health {
         return Ok(hrc_node::session::check_health(&args.common, Service::Intent).await?);
     }

@@ -4,9 +4,9 @@
 //! perception, the planner and an observer are each their own authenticated client, and clients
 //! without the right try to put hand samples and goal sets.
 
+use hrc_cell::Intent;
 use hrc_core::Vec3;
 use hrc_core::predict::{GoalPredictor, HandSample as CoreSample, PredictorConfig};
-use hrc_intent::state::Intent;
 use hrc_intent::{Counters, run};
 use hrc_msgs::msg::{BeliefMsg, GoalSet, GoalState, HandSample};
 use hrc_msgs::{Envelope, HumanId, Service};

@@ -3,7 +3,7 @@
 //! Hand samples for `hrc/{cell}/human/{human}/hand`, from one of three sources chosen at start-up
 //! (swap sources by restarting perception alone; nothing else notices):
 //!
-//! - **sim** ([`sim::SimPeople`]): the scene's simulated people, who see the arm through
+//! - **sim** ([`hrc_sim::source::SimPeople`]): the scene's simulated people, who see the arm through
 //!   `hrc/{cell}/robot/{arm}/state`; hands as the scene's tracker gives them (its rate, noise,
 //!   latency and dropouts; stamped with their frame's time); ties published as
 //!   `tied` events on `hrc/{cell}/task/events`, and the goal set with its done flags on
@@ -20,8 +20,6 @@
 //!   going from box to box at any rate, stamped when it is published; the source of
 //!   `hrc bench latency` and `hrc soak`.
 
-pub mod sim;
-
 use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{GoalSet, HandSample, RobotState, TaskEvent, TaskEventMsg, TrackerJson};
@@ -29,6 +27,7 @@ use hrc_msgs::{ArmId, Envelope, HumanId};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::Qos;
 use hrc_node::{Clock, Depth, Node, NodeError, PerKey, Publisher, Received, Rejects, Subscriber};
+use hrc_sim::source::SimPeople;
 use hrc_sim::track::TrackSample;
 use std::collections::BTreeMap;
 use std::future::Future;
@@ -73,7 +72,7 @@ const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];
 
 /// Run the simulated people at `rate_hz` (cell time) until `stop`; returns them, with the trial's
 /// ground-truth metrics.
-fn robot_event(people: &mut sim::SimPeople, env: Option<Envelope<TaskEventMsg>>, now: f64) {
+fn robot_event(people: &mut SimPeople, env: Option<Envelope<TaskEventMsg>>, now: f64) {
     let Some(env) = env else { return };
     // The robot finished when the planner says it did, not when the event reached us: on a loaded
     // machine it can arrive steps later (at 20× a few milliseconds of wall time are a tenth of a
@@ -98,13 +97,13 @@ fn robot_event(people: &mut sim::SimPeople, env: Option<Envelope<TaskEventMsg>>,
 pub async fn run_sim(
     node: &Node,
     arm: &ArmId,
-    mut people: sim::SimPeople,
+    mut people: SimPeople,
     rate_hz: f64,
     publish_ties: bool,
     mut clock: Clock,
     counters: Arc<Counters>,
     stop: impl Future<Output = ()>,
-) -> Result<sim::SimPeople, NodeError> {
+) -> Result<SimPeople, NodeError> {
     let keys = &node.keys;
     let session = &node.session;
     let states: Subscriber<Envelope<RobotState>> =

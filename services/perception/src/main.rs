@@ -4,8 +4,9 @@ use clap::{Parser, ValueEnum};
 use hrc_msgs::msg::GoalSet;
 use hrc_msgs::{ArmId, HumanId, Service};
 use hrc_node::{Clock, CommonArgs, Node};
-use hrc_perception::{Counters, run_external, run_replay, run_sim, run_synthetic, sim::SimPeople};
+use hrc_perception::{Counters, run_external, run_replay, run_sim, run_synthetic};
 use hrc_scene::Scene;
+use hrc_sim::source::SimPeople;
 use std::path::PathBuf;
 use std::sync::Arc;
 

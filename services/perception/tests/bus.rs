@@ -3,8 +3,8 @@
 //! session, and again across a router with the cell's access control, where only the tracker may
 //! feed perception.
 
+use hrc_cell::Intent;
 use hrc_core::predict::GoalPredictor;
-use hrc_intent::state::Intent;
 use hrc_msgs::msg::{BeliefMsg, HandSample};
 use hrc_msgs::{HumanId, Service};
 use hrc_node::testing::TestBus;
@@ -46,7 +46,7 @@ async fn scenario(bus: TestBus) {
     // Intent with the scene's goals and predictor.
     let mut intent = Intent::new(scene.predictor.clone(), 60.0);
     intent
-        .set_goals(&hrc_intent::goal_set(&scene).unwrap())
+        .set_goals(&hrc_cell::goal_set(&scene).unwrap())
         .unwrap();
     let intent_node = Node::on(bus.session("intent").await, &args, Service::Intent)
         .await

@@ -3,7 +3,7 @@
 //! its own process; this test process is the router and runs intent. Python then queries the belief
 //! it caused, as JSON.
 
-use hrc_intent::state::Intent;
+use hrc_cell::Intent;
 use hrc_msgs::Service;
 use hrc_node::session::zenoh_config;
 use hrc_node::{CommonArgs, Node};
@@ -37,7 +37,7 @@ async fn a_python_tracker_feeds_perception_and_reads_the_belief_back() {
     let scene = Scene::default();
     let mut intent = Intent::new(scene.predictor.clone(), 60.0);
     intent
-        .set_goals(&hrc_intent::goal_set(&scene).unwrap())
+        .set_goals(&hrc_cell::goal_set(&scene).unwrap())
         .unwrap();
     let node = Node::on(session.clone(), &router, Service::Intent)
         .await

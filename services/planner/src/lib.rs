@@ -1,9 +1,7 @@
 //! # hrc-planner
 //!
-//! | module | what it holds |
-//! |---|---|
-//! | [`state`] | [`state::Planner`]: the policy and the stamping task, the inputs, the safe hold. No I/O |
-//! | this file | [`run`]: the service loop at the control rate |
+//! [`run`]: the service loop at the control rate around [`hrc_cell::Planner`] (the policy and the
+//! stamping task, the inputs, the safe hold; no I/O, and the same code the study steps).
 //!
 //! Keys: subscribes `hrc/{cell}/belief/*`, `hrc/{cell}/robot/{arm}/state`, `hrc/{cell}/task/events`,
 //! `hrc/{cell}/scene/goals` (to catch up on ties it missed) and the liveliness of
@@ -17,8 +15,7 @@
 //! once, so a plan that costs more than the time between beliefs never builds a queue. What it
 //! folded in is counted in each command (`coalesced`), with the age of the oldest belief used.
 
-pub mod state;
-
+use hrc_cell::planner::{self as state, Planner};
 use hrc_msgs::msg::{ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEventMsg};
 use hrc_msgs::{ArmId, Envelope, Service};
 use hrc_node::clock::Ticker;
@@ -26,7 +23,6 @@ use hrc_node::wire::Qos;
 use hrc_node::{
     Clock, Depth, LatestPerKey, Node, NodeError, Publisher, Received, Rejects, Subscriber,
 };
-use state::Planner;
 use std::collections::BTreeSet;
 use std::future::Future;
 use std::sync::Arc;

@@ -1,10 +1,10 @@
 //! `hrc-planner`: the planner service.
 
 use clap::Parser;
+use hrc_cell::{Planner, PlannerConfig};
 use hrc_core::policy::PolicyKind;
 use hrc_msgs::{ArmId, Service};
 use hrc_node::{Clock, CommonArgs, Node};
-use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_planner::{Counters, run};
 use hrc_scene::Scene;
 use std::path::PathBuf;
@@ -39,7 +39,7 @@ struct Args {
     /// Hold the arm while a person's newest belief came in older than this, s of cell time since
     /// its hand sample (the pipeline is behind). The default is the time a hand reaching at
     /// 0.5 m/s takes to cross the 0.1 m occupied radius.
-    #[arg(long, default_value_t = hrc_planner::state::MAX_BELIEF_AGE)]
+    #[arg(long, default_value_t = hrc_cell::planner::MAX_BELIEF_AGE)]
     max_belief_age: f64,
     /// Follow the cell's simulation clock instead of wall time.
     #[arg(long, env = "HRC_SIM_CLOCK")]

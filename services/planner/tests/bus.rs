@@ -6,13 +6,13 @@
 
 use hrc_arm::Driver;
 use hrc_arm::backend::SimWam;
+use hrc_cell::{Planner, PlannerConfig};
 use hrc_core::Vec3;
 use hrc_msgs::msg::{ArmMode, BeliefMsg, GoalProb, RobotState};
 use hrc_msgs::{ArmId, HumanId, InstanceId, Service};
 use hrc_node::testing::TestBus;
 use hrc_node::wire::{Publisher, Qos, decode};
 use hrc_node::{Clock, Node};
-use hrc_planner::state::{Planner, PlannerConfig};
 use hrc_scene::Scene;
 use std::sync::Arc;
 use std::sync::atomic::Ordering;

@@ -121,6 +121,25 @@ impl Keys {
         format!("{}/alive/**", self.prefix)
     }
 
+    /// The key a parsed [`Key`] came from: [`Self::parse`] backwards.
+    pub fn render(&self, key: &Key) -> String {
+        match key {
+            Key::Hand(h) => self.hand(h),
+            Key::Tracker(h) => self.tracker(h),
+            Key::Goals => self.goals(),
+            Key::Belief(h) => self.belief(h),
+            Key::RobotState(a) => self.robot_state(a),
+            Key::RobotCmd(a) => self.robot_cmd(a),
+            Key::EStop(a) => self.estop(a),
+            Key::Operator(a) => self.operator(a),
+            Key::TaskEvents => self.task_events(),
+            Key::TaskInput => self.task_input(),
+            Key::Clock => self.clock(),
+            Key::SimTruth => self.sim_truth(),
+            Key::Alive(s, i) => self.alive(*s, i),
+        }
+    }
+
     /// What a concrete key of this cell is; `None` for another cell's keys, wildcards and anything
     /// not in the table.
     pub fn parse(&self, key: &str) -> Option<Key> {

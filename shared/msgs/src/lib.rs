@@ -16,7 +16,9 @@ pub mod codec;
 pub mod ids;
 pub mod keys;
 pub mod msg;
+pub mod sample;
 
 pub use codec::{DecodeError, Envelope, WIRE_VERSION, decode, encode, to_json};
 pub use ids::{ArmId, CellId, GoalId, HumanId, IdError, InstanceId, Service};
 pub use keys::Keys;
+pub use sample::{Sample, SampleError};

@@ -19,8 +19,8 @@ use hrc_arm::wam::{Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::metrics::{Metrics, Tick, TrialMetrics, TrialRecorder};
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{ArmMode, GoalSet, HandSample, RobotState, SimTruth, TaskEvent, TaskEventMsg};
-use hrc_msgs::{CellId, Envelope, GoalId, HumanId, Keys, decode};
+use hrc_msgs::msg::{ArmMode, GoalSet, RobotState, SimTruth, TaskEvent};
+use hrc_msgs::{CellId, GoalId, HumanId, Keys, Sample};
 use hrc_scene::Scene;
 use serde::Serialize;
 use std::collections::{BTreeMap, BTreeSet, VecDeque};
@@ -133,46 +133,30 @@ pub(crate) fn decoded(rec: &Recording, keys: &Keys) -> Decoded {
     let mut d = Decoded::default();
     let mut arm = None;
     for m in &rec.messages {
-        fn env<M: hrc_msgs::msg::Message>(
-            d: &mut Decoded,
-            m: &crate::read::RawMessage,
-        ) -> Option<Envelope<M>> {
-            let env = decode::<M>(&m.data).ok();
-            if env.is_none() {
-                *d.invalid.entry(m.key.clone()).or_default() += 1;
-            }
-            env
+        let Some(key) = keys.parse(&m.key) else {
+            continue;
+        };
+        // Only what the metrics need is decoded.
+        if !matches!(
+            key,
+            Key::Hand(_) | Key::RobotState(_) | Key::TaskEvents | Key::SimTruth | Key::Goals
+        ) {
+            continue;
         }
-        match keys.parse(&m.key) {
-            Some(Key::Hand(h)) => {
-                if let Some(e) = env::<HandSample>(&mut d, m) {
-                    d.hands.push((e.stamp, h, Vec3::from(e.body.position)));
-                }
+        let Ok(sample) = Sample::decode(key, &m.data) else {
+            *d.invalid.entry(m.key.clone()).or_default() += 1;
+            continue;
+        };
+        match sample {
+            Sample::Hand(h, e) => d.hands.push((e.stamp, h, Vec3::from(e.body.position))),
+            // One arm is scored: the first that reported.
+            Sample::RobotState(a, e) if arm.get_or_insert_with(|| a.clone()) == &a => {
+                d.states.push((e.stamp, e.body));
             }
-            Some(Key::RobotState(a)) => {
-                // One arm is scored: the first that reported.
-                if arm.get_or_insert_with(|| a.clone()) == &a
-                    && let Some(e) = env::<RobotState>(&mut d, m)
-                {
-                    d.states.push((e.stamp, e.body));
-                }
-            }
-            Some(Key::TaskEvents) => {
-                if let Some(e) = env::<TaskEventMsg>(&mut d, m) {
-                    d.events.push((e.stamp, e.body.event));
-                }
-            }
-            Some(Key::SimTruth) => {
-                if let Some(e) = env::<SimTruth>(&mut d, m) {
-                    d.truth.push((e.seq, e.body));
-                }
-            }
-            Some(Key::Goals) => {
-                if let Some(e) = env::<GoalSet>(&mut d, m)
-                    && d.goals.is_none()
-                {
-                    d.goals = Some(e.body);
-                }
+            Sample::TaskEvent(e) => d.events.push((e.stamp, e.body.event)),
+            Sample::SimTruth(e) => d.truth.push((e.seq, e.body)),
+            Sample::Goals(e) => {
+                d.goals.get_or_insert(e.body);
             }
             _ => {}
         }

@@ -6,11 +6,12 @@
 
 use crate::study::trial_setup;
 use crate::tap::Tap;
-use crate::trial::{EventKind, TrialError, run_trial_tapped};
+use crate::trial::{TrialError, run_trial_tapped};
 use hrc_core::Vec3;
 use hrc_core::completion::{CompletionConfig, CompletionDetector};
 use hrc_core::policy::PolicyKind;
 use hrc_msgs::keys::Key;
+use hrc_msgs::msg::TaskEvent;
 use hrc_msgs::msg::{HandSample, Message};
 use hrc_msgs::{Envelope, Keys};
 use hrc_scene::Scene;
@@ -121,9 +122,12 @@ pub fn score_trial(
         .map(|_| CompletionDetector::new(config.clone(), goals.clone()))
         .collect();
     let mut tied_at: Vec<Option<f64>> = vec![None; goals.len()];
+    let ids = hrc_cell::Goals::of(scene)?;
     for e in &outcome.events {
-        if let EventKind::Tied { goal, .. } = e.what {
-            tied_at[goal].get_or_insert(e.t);
+        if let TaskEvent::Tied { goal, .. } = &e.event
+            && let Some(i) = ids.index(goal)
+        {
+            tied_at[i].get_or_insert(e.t);
         }
     }
     let mut score = Score {

@@ -1,40 +1,53 @@
-//! One trial: one algorithm, the simulated participants, the deployed arm driver over the simulated
+//! One trial: one algorithm, the simulated participants, and the cell as it ships: perception's
+//! simulated source, intent and the planner ([`hrc_cell`]), and the arm driver over the simulated
 //! WAM, from start until every box is stamped and tied (or the time limit).
 //!
-//! Each control tick (`sim.dt`): the people move and the tracker samples them ([`People`], the same
-//! cell loop perception's simulated source runs); delivered samples feed one predictor per person
-//! and the driver's speed and separation monitor; the policy turns the beliefs into a tool velocity;
-//! it goes to the driver as a command, as the planner's would, and the driver ticks at its own rate
-//! with its ramps, watchdog and monitor ([`hrc_arm::Driver`], the code the arm driver service runs).
+//! Each control tick (`sim.dt`), in the order the bus delivers them in the stack:
+//! - the people move and the tracker samples them ([`SimPeople`], what perception publishes); a
+//!   person's tie goes to intent and the planner as a task event, with the goal set;
+//! - each delivered sample goes to the driver's speed and separation monitor and to intent
+//!   ([`Intent::on_hand`]), whose belief goes to the planner at once ([`Planner::on_belief`]);
+//! - the planner ticks ([`Planner::tick`]): its command goes to the driver, its task event back to
+//!   intent and to the people;
+//! - the driver ticks at its own rate with its ramps, watchdog and monitor ([`hrc_arm::Driver`],
+//!   the code the arm driver service runs), and its state goes to the planner and the people.
+//!
+//! The trial keeps no policy, task or belief code of its own: a rule added to the planner or to
+//! intent is in the study's tables at once.
 
 use crate::human::Participant;
-use crate::people::{ArmSeen, Output, People};
+use crate::source::SimPeople;
 use crate::tap::{NoTap, Publish, Tap};
 use hrc_arm::backend::SimWam;
 use hrc_arm::control::ArmError;
 use hrc_arm::driver::{CommandReject, Driver};
+use hrc_cell::intent::{EventReject, HandReject as IntentReject};
+use hrc_cell::{CellError, Goals, Intent, Planner};
 use hrc_core::Vec3;
 use hrc_core::metrics::TrialMetrics;
-use hrc_core::policy::{self, PolicyKind};
+use hrc_core::policy::PolicyKind;
 use hrc_core::precedence::{Agent, Task};
-use hrc_core::predict::{Belief, GoalPredictor, HandSample, PredictError};
-use hrc_core::task::{ArmNow, Phase, StampTask, TaskEvent};
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode};
-use hrc_msgs::{Envelope, HumanId, Keys};
+use hrc_core::predict::Belief;
+use hrc_core::task::{Phase, TaskEvent as TaskStep};
+use hrc_msgs::msg::{ArmMode, RobotState, TaskEvent};
+use hrc_msgs::{Envelope, Keys};
 use hrc_scene::Scene;
 use serde::Serialize;
 use thiserror::Error;
-
-/// How long a command stays valid: the planner's default (`hrc-planner`'s `command_ttl`), s.
-pub const COMMAND_TTL: f64 = 0.1;
 
 #[derive(Debug, Error)]
 pub enum TrialError {
     #[error(transparent)]
     Arm(#[from] ArmError),
-    #[error("predictor: {0}")]
-    Predictor(#[from] PredictError),
-    #[error("the arm driver refused the policy's command: {0}")]
+    #[error("the cell: {0}")]
+    Cell(#[from] CellError),
+    #[error("intent refused a simulated hand sample: {0}")]
+    Intent(#[from] IntentReject),
+    #[error("intent refused a task event: {0}")]
+    Event(#[from] EventReject),
+    #[error("the planner refused intent's belief: {0}")]
+    Belief(#[from] hrc_cell::planner::InputReject),
+    #[error("the arm driver refused the planner's command: {0}")]
     Command(#[from] CommandReject),
     #[error("the arm driver's monitor refused a simulated hand sample: {0}")]
     Hand(#[from] hrc_arm::ssm::HandReject),
@@ -42,24 +55,11 @@ pub enum TrialError {
     GoalId(#[from] hrc_msgs::IdError),
 }
 
-/// Something that happened in a trial, for logs and task events.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+/// Something that happened in a trial: a task event as it went on the bus, at trial time `t`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Event {
     pub t: f64,
-    #[serde(flatten)]
-    pub what: EventKind,
-}
-
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
-#[serde(tag = "event", rename_all = "snake_case")]
-pub enum EventKind {
-    Committed { goal: usize },
-    StampStarted { goal: usize },
-    Stamped { goal: usize },
-    RobotDone,
-    Tied { human: usize, goal: usize },
-    HumanDone { human: usize },
-    Abandoned { goal: usize },
+    pub event: TaskEvent,
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -97,6 +97,7 @@ pub struct TraceTick<'a> {
     pub tool: Vec3,
     /// True hands.
     pub hands: &'a [Vec3],
+    /// What the planner planned on, per person (uniform before a person's first sample).
     pub beliefs: &'a [Belief],
     pub phase: Phase,
     /// The driver's mode after the tick.
@@ -135,6 +136,32 @@ pub fn cell() -> hrc_msgs::CellId {
     "cell1".parse().expect("a valid id")
 }
 
+/// Intent and the planner, and what goes between them and to everyone else in one control tick.
+struct Cell<'a, T: Tap> {
+    intent: Intent,
+    planner: Planner,
+    goals: Goals,
+    bus: Publish<'a, T>,
+    events: Vec<Event>,
+}
+
+impl<T: Tap> Cell<'_, T> {
+    /// A task event, as the bus hands it to intent and the planner (and to the planner's own
+    /// subscription, where it changes nothing). Intent may refuse a tie it inferred itself already.
+    fn event(&mut self, t: f64, event: TaskEvent) -> Result<(), TrialError> {
+        match self.intent.on_event(&event) {
+            Ok(()) | Err(EventReject::AlreadyDone(_)) => {}
+            Err(e) => return Err(e.into()),
+        }
+        self.planner.on_event(&event);
+        if T::ON {
+            self.bus.event(t, event.clone());
+        }
+        self.events.push(Event { t, event });
+        Ok(())
+    }
+}
+
 fn run_trial_with<T: Tap>(
     scene: &Scene,
     setup: &TrialSetup,
@@ -143,182 +170,128 @@ fn run_trial_with<T: Tap>(
     tap: &mut T,
 ) -> Result<TrialOutcome, TrialError> {
     let sim = &scene.sim;
-    let boxes = scene.goal_positions();
-    let n_boxes = boxes.len();
-    let restrictions = scene.restriction_set();
     let home = scene.robot.task.home();
     let backend = SimWam::at_home(&scene.robot.arm, home)?;
     let mut driver = Driver::new(backend, scene.robot.arm.clone(), scene.robot.driver.clone());
     // The driver runs at its own rate: whole periods per control tick.
     let substeps = (sim.dt * scene.robot.driver.rate_hz).round().max(1.0) as u32;
     let period = sim.dt / f64::from(substeps);
-    let mut task = StampTask::new(scene.robot.task.clone(), boxes.clone(), scene.attractor());
-    let mut policy = scene.policy(setup.algorithm, setup.seed);
-
-    let mut people = People::new(scene, &setup.participants, setup.trial_index, setup.seed);
-    let ids: Vec<HumanId> = (1..=people.len()).map(HumanId::numbered).collect();
-    let mut predictors = (0..people.len())
-        .map(|_| GoalPredictor::new(scene.predictor.clone(), boxes.clone()))
-        .collect::<Result<Vec<_>, _>>()?;
-    let mut beliefs: Vec<Belief> = predictors.iter().map(|p| p.belief().clone()).collect();
-    let mut tracked: Vec<Vec3> = people.hands().to_vec();
-    let mut open = vec![true; n_boxes];
-    let mut out = Output::default();
-    let mut events = Vec::new();
-    let mut protective_stop_s = 0.0;
     let order = scene.precedence();
+
+    let mut people = SimPeople::for_trial(scene, setup)?;
+    let ids: Vec<_> = people.people().cloned().collect();
+    let mut cell = Cell {
+        // No history: nobody queries a simulated trial's intent.
+        intent: hrc_cell::intent(scene, 0.0)?,
+        planner: hrc_cell::planner(scene, setup.algorithm, setup.seed)?,
+        goals: Goals::of(scene)?,
+        bus: Publish::new(tap, keys.clone()),
+        events: Vec::new(),
+    };
+    // Intent is up before the first tick, as `hrc run` waits for it.
+    cell.planner.set_intent_alive(true);
+    let n_goals = cell.goals.ids().len();
+    let mut beliefs = vec![Belief::from_probs(vec![1.0 / n_goals as f64; n_goals]); ids.len()];
+    let mut hand_seq = vec![0u64; ids.len()];
+    let mut protective_stop_s = 0.0;
     let mut precedence_violations = 0;
-    let mut bus = Publish::new(tap, keys.clone(), scene, people.len())?;
+    let mut state_seq = 0;
+    let mut robot_state = |t: f64, state: RobotState| {
+        state_seq += 1;
+        Envelope {
+            seq: state_seq,
+            stamp: t,
+            body: state,
+        }
+    };
+    let state = robot_state(0.0, driver.state());
+    cell.planner.on_robot_state(&state);
+    people.set_robot(&state.body);
     if T::ON {
-        let algorithm = setup.algorithm.name().to_owned();
-        bus.event(0.0, hrc_msgs::msg::TaskEvent::TrialStarted { algorithm });
-        bus.goal_set(0.0, people.tied(), people.stamped());
+        cell.bus.goal_set(0.0, people.goal_set());
+        cell.bus.robot_state(state);
     }
 
     let mut tick: u64 = 0;
-    // Where the tool is: computed once after the driver's ticks, used by the trace and by the next
-    // control tick (nothing moves the arm in between).
     let mut tool = driver.tool();
-    let mut tool_speed = 0.0;
     loop {
         let t = tick as f64 * sim.dt;
 
-        let arm = ArmSeen {
-            tool,
-            joints: Some(&driver.joints()),
-            tool_speed,
-            protective_stop: driver.mode() == ArmMode::ProtectiveStop,
-        };
-        people.step(t, arm, &mut out);
-        for &(human, goal) in &out.ties {
-            events.push(Event {
-                t,
-                what: EventKind::Tied { human, goal },
-            });
-            // Everyone's predictor learns that the box needs no more work from a person.
-            for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
-                belief.clone_from(pred.remove_goal(goal)?);
-            }
+        // Perception.
+        let step = people.step(t, tool);
+        precedence_violations += step.violations;
+        let tied = !step.events.is_empty();
+        for event in step.events {
+            cell.event(t, event)?;
+        }
+        if tied {
+            let goals = people.goal_set();
+            cell.intent.set_goals(&goals).map_err(CellError::from)?;
+            cell.planner.on_goals(&goals);
             if T::ON {
-                bus.tied(t, human, goal);
+                cell.bus.goal_set(t, goals);
             }
         }
-        if T::ON && !out.ties.is_empty() {
-            bus.goal_set(t, people.tied(), people.stamped());
-        }
-        precedence_violations += out.violations.len();
-        if !order.is_empty() {
-            // A box the people may not work on yet has no mass in anyone's belief.
-            for (pred, belief) in predictors.iter_mut().zip(beliefs.iter_mut()) {
-                for g in 0..n_boxes {
-                    let open = !people.tied()[g] && !people.blocked()[g];
-                    if pred.is_active(g) != open {
-                        belief.clone_from(pred.set_active(g, open)?);
-                    }
-                }
-            }
-        }
-        for &human in &out.done {
-            events.push(Event {
-                t,
-                what: EventKind::HumanDone { human },
-            });
-        }
-        for s in &out.samples {
-            let sample = HandSample {
-                t: s.t,
-                position: s.position,
+        for (human, stamp, body) in step.samples {
+            let k = ids
+                .iter()
+                .position(|h| *h == human)
+                .expect("one of the people");
+            hand_seq[k] += 1;
+            let position = Vec3::from(body.position);
+            let hand = Envelope {
+                seq: hand_seq[k],
+                stamp,
+                body,
             };
-            beliefs[s.human].clone_from(predictors[s.human].observe(sample)?);
-            tracked[s.human] = s.position;
             // Stamped at the frame's time, delivered now: a late sample goes stale sooner.
-            driver.hand(&ids[s.human], s.position, s.t, t)?;
+            driver.hand(&human, position, stamp, t)?;
+            let belief = cell.intent.on_hand(&human, &hand)?;
+            cell.planner.on_belief(&belief, t)?;
             if T::ON {
-                bus.hand(s.t, s.human, s.position, &beliefs[s.human], people.tied());
+                cell.bus.hand(&human, hand.clone());
+                cell.bus.belief(&human, belief);
+            }
+            if let Some(tie) = cell.intent.detect(&human, &hand) {
+                cell.event(t, tie)?;
             }
         }
 
-        // The policy, as the planner runs it.
-        open.iter_mut()
-            .zip(people.tied())
-            .for_each(|(open, &tied)| *open = !tied);
-        let who = policy::People {
-            beliefs: &beliefs,
-            hands: &tracked,
-            open: &open,
-        };
-        task.follow_precedence(&order, people.tied());
-        let arm = ArmNow {
-            tool,
-            protective_stop: driver.mode() == ArmMode::ProtectiveStop,
-        };
-        let (v, ev) = task.step(t, arm, who, &restrictions, policy.as_mut());
-        if let Some(TaskEvent::StampStarted { goal }) = ev {
-            let stamp = Task {
-                agent: Agent::Robot,
-                goal,
-            };
-            if !order.available(stamp, people.tied(), people.stamped()) {
-                precedence_violations += 1;
-            }
-        }
-        if let Some(ev) = ev {
-            if T::ON {
-                use hrc_msgs::msg::TaskEvent as Msg;
-                let msg = match ev {
-                    TaskEvent::Committed { goal } => Msg::Committed {
-                        goal: bus.goal(goal),
-                    },
-                    TaskEvent::StampStarted { goal } => Msg::StampStarted {
-                        goal: bus.goal(goal),
-                    },
-                    TaskEvent::Stamped { goal } => Msg::Stamped {
-                        goal: bus.goal(goal),
-                    },
-                    TaskEvent::RobotDone => Msg::RobotDone,
-                    TaskEvent::Abandoned { goal } => Msg::Abandoned {
-                        goal: bus.goal(goal),
-                    },
-                };
-                bus.event(t, msg);
-            }
-            events.push(Event {
-                t,
-                what: match ev {
-                    TaskEvent::Committed { goal } => EventKind::Committed { goal },
-                    TaskEvent::StampStarted { goal } => EventKind::StampStarted { goal },
-                    TaskEvent::Stamped { goal } => {
-                        people.stamped_box(goal);
-                        EventKind::Stamped { goal }
-                    }
-                    TaskEvent::RobotDone => {
-                        people.robot_finished(t);
-                        EventKind::RobotDone
-                    }
-                    TaskEvent::Abandoned { goal } => EventKind::Abandoned { goal },
-                },
-            });
-        }
-
-        // The arm, as the driver runs it.
+        // The planner: its command, then its event, as the service publishes them.
+        let (command, event) = cell.planner.tick(t);
         let command = Envelope {
             seq: tick + 1,
             stamp: t,
-            body: ArmCommand {
-                action: ArmAction::Velocity(v.into()),
-                expires: t + COMMAND_TTL,
-                hand_seq: None,
-                belief_age: None,
-                coalesced: 0,
-                epoch: 0,
-            },
+            body: command,
         };
         if T::ON {
-            bus.command(command.clone());
-            if matches!(ev, Some(TaskEvent::Stamped { .. })) {
-                bus.goal_set(t, people.tied(), people.stamped());
+            cell.bus.command(command.clone());
+        }
+        if let Some(event) = event {
+            match cell.goals.from_wire(&event) {
+                Some(TaskStep::StampStarted { goal }) => {
+                    let stamp = Task {
+                        agent: Agent::Robot,
+                        goal,
+                    };
+                    if !order.available(stamp, people.sim().tied(), people.sim().stamped()) {
+                        precedence_violations += 1;
+                    }
+                }
+                Some(TaskStep::Stamped { goal }) => {
+                    people.on_robot_event(Some(cell.goals.id(goal)), t)
+                }
+                Some(TaskStep::RobotDone) => people.on_robot_event(None, t),
+                _ => {}
+            }
+            let stamped = matches!(event, TaskEvent::Stamped { .. });
+            cell.event(t, event)?;
+            if T::ON && stamped {
+                cell.bus.goal_set(t, people.goal_set());
             }
         }
+
+        // The arm driver.
         driver.command(t, command)?;
         for k in 1..=substeps {
             driver.tick(t + f64::from(k) * period, period);
@@ -326,39 +299,44 @@ fn run_trial_with<T: Tap>(
                 protective_stop_s += period;
             }
         }
-
-        let moved = driver.tool();
-        tool_speed = (moved - tool).norm() / sim.dt;
-        tool = moved;
+        tool = driver.tool();
+        // Stamped as the next tick will be: the arm as the people and the planner see it then.
+        let state = robot_state((tick + 1) as f64 * sim.dt, driver.state());
+        cell.planner.on_robot_state(&state);
+        people.set_robot(&state.body);
         if T::ON {
-            // Stamped as the next tick will be: the arm as the people see it then.
-            bus.robot_state((tick + 1) as f64 * sim.dt, driver.state());
-            bus.truth(t, people.truth());
+            cell.bus.robot_state(state);
+            cell.bus.truth(t, people.truth());
+        }
+        for (belief, human) in beliefs.iter_mut().zip(&ids) {
+            if let Some(planned) = cell.planner.belief(human) {
+                belief.clone_from(planned);
+            }
         }
         trace(&TraceTick {
             t,
             tool,
-            hands: people.hands(),
+            hands: people.sim().hands(),
             beliefs: &beliefs,
-            phase: task.phase(),
+            phase: cell.planner.phase(),
             mode: driver.mode(),
-            arm_distance: people.arm_distance(),
+            arm_distance: people.sim().arm_distance(),
         });
 
         tick += 1;
         let completed = people.robot_done() && people.all_tied();
         if completed || t >= sim.max_trial_time {
             if T::ON {
-                bus.event(t, hrc_msgs::msg::TaskEvent::TrialEnded { completed });
+                cell.bus.event(t, TaskEvent::TrialEnded { completed });
             }
             return Ok(TrialOutcome {
                 algorithm: setup.algorithm,
-                metrics: people.metrics(t),
+                metrics: people.sim().metrics(t),
                 completed,
                 sim_time: t,
                 protective_stop_s,
                 precedence_violations,
-                events,
+                events: cell.events,
             });
         }
     }
@@ -392,22 +370,18 @@ mod tests {
                 "{kind}: {:?}",
                 out.metrics
             );
-            let stamped: Vec<usize> = out
+            let mut stamped: Vec<&str> = out
                 .events
                 .iter()
-                .filter_map(|e| {
-                    if let EventKind::Stamped { goal } = e.what {
-                        Some(goal)
-                    } else {
-                        None
-                    }
+                .filter_map(|e| match &e.event {
+                    TaskEvent::Stamped { goal } => Some(goal.as_str()),
+                    _ => None,
                 })
                 .collect();
-            let mut sorted = stamped.clone();
-            sorted.sort_unstable();
+            stamped.sort_unstable();
             assert_eq!(
-                sorted,
-                vec![0, 1, 2, 3],
+                stamped,
+                ["box1", "box2", "box3", "box4"],
                 "{kind}: each box stamped exactly once"
             );
         }
@@ -542,14 +516,14 @@ mod several_people {
                 "seed {seed}: {:?}",
                 out.metrics
             );
-            let tied_by = |h: usize| {
+            let tied_by = |h: &str| {
                 out.events
                     .iter()
-                    .filter(|e| matches!(e.what, EventKind::Tied { human, .. } if human == h))
+                    .filter(|e| matches!(&e.event, TaskEvent::Tied { human, .. } if human.as_str() == h))
                     .count()
             };
-            assert!(tied_by(0) > 0 && tied_by(1) > 0, "both people work");
-            assert_eq!(tied_by(0) + tied_by(1), 6, "each box tied once");
+            assert!(tied_by("h1") > 0 && tied_by("h2") > 0, "both people work");
+            assert_eq!(tied_by("h1") + tied_by("h2"), 6, "each box tied once");
             // The same people, control, no monitor: a collision shows when there is one.
             let setup = TrialSetup {
                 algorithm: PolicyKind::Control,
@@ -568,5 +542,171 @@ mod several_people {
             control_collided > 0,
             "control never collided with two people"
         );
+    }
+}
+
+/// The study steps what the services run: a trial's bus, replayed through a fresh intent and
+/// planner through the one decoder, reproduces every belief, command and task event they gave in
+/// the trial, byte for byte.
+#[cfg(test)]
+mod replayed {
+    use super::*;
+    use hrc_msgs::msg::{Message, TaskEventMsg};
+    use hrc_msgs::{Sample, encode};
+    use std::path::Path;
+
+    /// Every sample a trial put on the bus, encoded as the stack sends it, in order.
+    #[derive(Default)]
+    struct Wire(Vec<(String, Vec<u8>)>);
+
+    impl Tap for Wire {
+        fn put<M: Message>(&mut self, key: &str, env: Envelope<M>) {
+            self.0
+                .push((key.to_owned(), encode(&env).expect("encodes")));
+        }
+    }
+
+    #[derive(Debug, Default, PartialEq)]
+    struct Matched {
+        beliefs: usize,
+        commands: usize,
+        events: usize,
+    }
+
+    fn replay(scene: &Scene, setup: &TrialSetup) -> Matched {
+        let keys = Keys::new(&cell());
+        let mut wire = Wire::default();
+        let out = run_trial_tapped(scene, setup, &keys, &mut wire).unwrap();
+        assert!(out.completed, "{:?}", out.metrics);
+        let mut intent = hrc_cell::intent(scene, 0.0).unwrap();
+        let mut planner = hrc_cell::planner(scene, setup.algorithm, setup.seed).unwrap();
+        planner.set_intent_alive(true);
+        let (mut now, mut matched) = (0.0, Matched::default());
+        let mut belief: Option<Envelope<hrc_msgs::msg::BeliefMsg>> = None;
+        let mut own: Option<TaskEvent> = None;
+        for (i, (key, bytes)) in wire.0.iter().enumerate() {
+            let sample = Sample::decode(keys.parse(key).expect("a key of the cell"), bytes)
+                .unwrap_or_else(|e| panic!("message {i} on {key}: {e}"));
+            assert!(
+                belief.is_none() || matches!(sample, Sample::Belief(..)),
+                "message {i}: intent gave a belief the trial did not publish"
+            );
+            match sample {
+                Sample::Hand(h, env) => {
+                    belief = Some(intent.on_hand(&h, &env).unwrap());
+                    own = intent.detect(&h, &env);
+                }
+                Sample::Belief(_, env) => {
+                    assert_eq!(belief.take().as_ref(), Some(&env), "message {i}");
+                    planner.on_belief(&env, now).unwrap();
+                    matched.beliefs += 1;
+                }
+                Sample::RobotCmd(_, env) => {
+                    assert!(
+                        own.is_none(),
+                        "message {i}: an event of the planner is missing"
+                    );
+                    let (command, event) = planner.tick(env.stamp);
+                    assert_eq!(command, env.body, "message {i} at {} s", env.stamp);
+                    own = event;
+                    matched.commands += 1;
+                }
+                Sample::TaskEvent(env) => {
+                    let TaskEventMsg { event } = env.body;
+                    if let Some(mine) = own.take() {
+                        assert_eq!(mine, event, "message {i}");
+                        matched.events += 1;
+                    }
+                    match intent.on_event(&event) {
+                        Ok(()) | Err(hrc_cell::intent::EventReject::AlreadyDone(_)) => {}
+                        Err(e) => panic!("message {i}: {e}"),
+                    }
+                    planner.on_event(&event);
+                }
+                Sample::Goals(env) => {
+                    intent.set_goals(&env.body).unwrap();
+                    planner.on_goals(&env.body);
+                }
+                Sample::RobotState(_, env) => {
+                    now = env.stamp;
+                    planner.on_robot_state(&env);
+                }
+                _ => {}
+            }
+        }
+        assert!(belief.is_none() && own.is_none());
+        matched
+    }
+
+    fn scene(name: &str) -> Scene {
+        Scene::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("../../scenes")
+                .join(name),
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn a_trials_bus_replayed_through_intent_and_the_planner_gives_what_they_gave() {
+        // The default cell under every algorithm; a late, lossy tracker (the planner holds on late
+        // beliefs); ties inferred from the hand track (intent's detector).
+        for (name, kind) in [
+            ("gift-wrapping.toml", PolicyKind::Hindsight),
+            ("gift-wrapping.toml", PolicyKind::PredictThenAct),
+            ("gift-wrapping.toml", PolicyKind::Control),
+            ("kinect.toml", PolicyKind::Hindsight),
+            ("live-ties.toml", PolicyKind::Hindsight),
+        ] {
+            let scene = scene(name);
+            let setup = crate::study::trial_setup(&scene, 3, 1, kind);
+            let m = replay(&scene, &setup);
+            assert!(
+                m.beliefs > 100 && m.commands > 1000 && m.events >= 9,
+                "{name} {kind}: {m:?}"
+            );
+        }
+    }
+
+    /// The replay can fail: a planner with another configuration than the trial's gives other
+    /// commands, and the comparison sees it.
+    #[test]
+    fn a_planner_configured_otherwise_does_not_replay_the_trial() {
+        let scene = scene("gift-wrapping.toml");
+        let setup = crate::study::trial_setup(&scene, 3, 1, PolicyKind::Hindsight);
+        let mut other = scene.clone();
+        other.robot.task.yield_radius *= 2.0;
+        let keys = Keys::new(&cell());
+        let mut wire = Wire::default();
+        run_trial_tapped(&scene, &setup, &keys, &mut wire).unwrap();
+        let differ = {
+            let mut planner = hrc_cell::planner(&other, setup.algorithm, setup.seed).unwrap();
+            planner.set_intent_alive(true);
+            let mut intent = hrc_cell::intent(&other, 0.0).unwrap();
+            let mut now = 0.0;
+            let mut differ = 0;
+            for (key, bytes) in &wire.0 {
+                match Sample::decode(keys.parse(key).unwrap(), bytes).unwrap() {
+                    Sample::Hand(h, env) => {
+                        let b = intent.on_hand(&h, &env).unwrap();
+                        planner.on_belief(&b, now).unwrap();
+                    }
+                    Sample::RobotState(_, env) => {
+                        now = env.stamp;
+                        planner.on_robot_state(&env);
+                    }
+                    Sample::TaskEvent(env) => {
+                        let _ = intent.on_event(&env.body.event);
+                        planner.on_event(&env.body.event);
+                    }
+                    Sample::RobotCmd(_, env) => {
+                        differ += usize::from(planner.tick(env.stamp).0 != env.body)
+                    }
+                    _ => {}
+                }
+            }
+            differ
+        };
+        assert!(differ > 0, "another planner gave the same commands");
     }
 }

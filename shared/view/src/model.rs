@@ -14,10 +14,10 @@ use hrc_arm::wam::{DOF, Wam};
 use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{
-    ArmAction, ArmCommand, ArmMode, BeliefMsg, ClockTick, EStopMsg, GoalSet, GoalState, HandSample,
-    Message, RobotState, SimTruth, TaskEvent, TaskEventMsg, TrackerJson,
+    ArmAction, ArmCommand, ArmMode, BeliefMsg, ClockTick, EStopMsg, GoalSet, GoalState, RobotState,
+    SimTruth, TaskEvent,
 };
-use hrc_msgs::{ArmId, CellId, DecodeError, GoalId, HumanId, Keys, decode};
+use hrc_msgs::{ArmId, CellId, DecodeError, GoalId, HumanId, Keys, Sample, SampleError};
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use thiserror::Error;
@@ -73,6 +73,18 @@ impl ViewConfig {
             chart_window: 30.0,
             chart_every: 0.1,
             events_kept: 200,
+        }
+    }
+}
+
+impl From<SampleError> for Refused {
+    fn from(e: SampleError) -> Self {
+        match e {
+            SampleError::Decode(e) => Self::Decode(e),
+            SampleError::Tracker(e) => Self::Tracker(e.to_string()),
+            SampleError::TaskInput(e) => Self::Tracker(e.to_string()),
+            // A liveliness token's key is no sample's.
+            SampleError::NoMessage => Self::Key,
         }
     }
 }
@@ -310,57 +322,39 @@ impl Model {
     }
 
     fn take(&mut self, key: &Key, payload: &[u8], t: f64) -> Result<(), Refused> {
-        fn body<M: Message>(payload: &[u8]) -> Result<hrc_msgs::Envelope<M>, Refused> {
-            Ok(decode::<M>(payload)?)
-        }
-        match key {
-            Key::Hand(h) => {
-                let env = body::<HandSample>(payload)?;
+        match Sample::decode(key.clone(), payload)? {
+            Sample::Hand(h, env) => {
                 let b = env.body;
-                self.hand(h, b.position, b.confidence, env.seq, env.stamp, t)?;
+                self.hand(&h, b.position, b.confidence, env.seq, env.stamp, t)?;
                 self.saw(env.stamp);
             }
-            Key::Tracker(_) => {
-                TrackerJson::parse(payload).map_err(|e| Refused::Tracker(e.to_string()))?;
-            }
-            // Intent answers it with a task event, which is what the page shows.
-            Key::TaskInput => {
-                hrc_msgs::msg::TaskInputJson::parse(payload)
-                    .map_err(|e| Refused::Tracker(e.to_string()))?;
-            }
-            Key::Goals => self.goals_changed(body::<GoalSet>(payload)?.body),
-            Key::Belief(h) => {
-                let env = body::<BeliefMsg>(payload)?;
-                self.belief(h, env.body, env.stamp, t)?;
+            // Checked only. Intent answers a task input with a task event, which is what the page
+            // shows.
+            Sample::Tracker(..) | Sample::TaskInput(_) => {}
+            Sample::Goals(env) => self.goals_changed(env.body),
+            Sample::Belief(h, env) => {
+                self.belief(&h, env.body, env.stamp, t)?;
                 self.saw(env.stamp);
             }
-            Key::RobotState(a) => {
-                let env = body::<RobotState>(payload)?;
-                let arm = self.arm(a);
+            Sample::RobotState(a, env) => {
+                let arm = self.arm(&a);
                 arm.state = env.body;
                 arm.at = t;
                 self.saw(env.stamp);
             }
-            Key::RobotCmd(a) => {
-                let cmd = body::<ArmCommand>(payload)?.body;
-                self.arm(a).cmd = Some((cmd, t));
+            Sample::RobotCmd(a, env) => self.arm(&a).cmd = Some((env.body, t)),
+            Sample::EStop(a, env) | Sample::Operator(a, env) => {
+                self.arm(&a).estop_asked = Some((env.body, t));
             }
-            Key::EStop(a) | Key::Operator(a) => {
-                let msg = body::<EStopMsg>(payload)?.body;
-                self.arm(a).estop_asked = Some((msg, t));
-            }
-            Key::TaskEvents => {
-                let env = body::<TaskEventMsg>(payload)?;
+            Sample::TaskEvent(env) => {
                 self.event(env.body.event, env.stamp);
                 self.saw(env.stamp);
             }
-            Key::Clock => {
-                let tick = body::<ClockTick>(payload)?.body;
-                self.clock = Some(tick);
-                self.saw(tick.time);
+            Sample::Clock(env) => {
+                self.clock = Some(env.body);
+                self.saw(env.body.time);
             }
-            Key::SimTruth => self.truth = Some(body::<SimTruth>(payload)?.body),
-            Key::Alive(..) => return Err(Refused::Key),
+            Sample::SimTruth(env) => self.truth = Some(env.body),
         }
         Ok(())
     }
@@ -952,7 +946,7 @@ pub struct Snapshot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use hrc_msgs::msg::GoalProb;
+    use hrc_msgs::msg::{GoalProb, HandSample, Message, TaskEventMsg};
 
     fn encode<M: Message + Clone>(seq: u64, stamp: f64, body: &M) -> Vec<u8> {
         let env = hrc_msgs::Envelope {

@@ -1,15 +1,15 @@
-//! The simulated source: the scene's people as the study draws them ([`hrc_sim::people::People`],
-//! the cell loop the study runs), seeing the arm through robot state, their hands sampled by the
-//! scene's tracker. This adds only the bus's names: people `h1`, `h2`, … and the scene's goal ids.
-//! No I/O.
+//! Perception's simulated source: the scene's people as the study draws them ([`People`], the
+//! cell loop), seeing the arm through robot state, their hands sampled by the scene's tracker. This
+//! adds only the bus's names: people `h1`, `h2`, … and the scene's goal ids. No I/O: the perception
+//! service publishes what it gives, and a study's trial ([`crate::trial`]) hands it to intent.
 
+use crate::people::{ArmSeen, Output, People};
 use hrc_arm::wam::Joints;
 use hrc_core::Vec3;
 use hrc_core::metrics::TrialMetrics;
 use hrc_msgs::msg::{ArmMode, GoalSet, GoalState, HandSample, RobotState, TaskEvent};
 use hrc_msgs::{GoalId, HumanId};
 use hrc_scene::Scene;
-use hrc_sim::people::{ArmSeen, Output, People};
 
 pub struct SimPeople {
     people: People,
@@ -28,18 +28,28 @@ pub struct Step {
     /// Each with its frame's cell time.
     pub samples: Vec<(HumanId, f64, HandSample)>,
     pub events: Vec<TaskEvent>,
+    /// Bows started this step that task precedence did not allow yet.
+    pub violations: usize,
 }
 
 impl SimPeople {
     /// The people of `scene` as participant `participant` (0-based) of the study with `seed`, in
     /// their hindsight trial (its seed and its place in their sequence).
     pub fn new(scene: &Scene, seed: u64, participant: usize) -> Result<Self, hrc_msgs::IdError> {
-        let setup = hrc_sim::study::trial_setup(
+        let setup = crate::study::trial_setup(
             scene,
             seed,
             participant,
             hrc_core::policy::PolicyKind::Hindsight,
         );
+        Self::for_trial(scene, &setup)
+    }
+
+    /// The people of a trial as `setup` draws them.
+    pub fn for_trial(
+        scene: &Scene,
+        setup: &crate::trial::TrialSetup,
+    ) -> Result<Self, hrc_msgs::IdError> {
         let people = People::new(scene, &setup.participants, setup.trial_index, setup.seed);
         Ok(Self {
             ids: (1..=people.len()).map(HumanId::numbered).collect(),
@@ -113,6 +123,11 @@ impl SimPeople {
         self.ids.iter()
     }
 
+    /// The simulation underneath: true hands, who tied what, the metrics.
+    pub fn sim(&self) -> &People {
+        &self.people
+    }
+
     /// Advance everyone to cell time `t`, the arm's tool at `tool`.
     pub fn step(&mut self, t: f64, tool: Vec3) -> Step {
         let arm = ArmSeen {
@@ -146,6 +161,7 @@ impl SimPeople {
                     goal: self.goal_ids[goal].clone(),
                 })
                 .collect(),
+            violations: self.out.violations.len(),
         }
     }
 }

@@ -1,4 +1,5 @@
-//! The planner's state and logic, with no I/O: beliefs, robot state, task events and intent's
+//! The planner's state and logic, with no I/O (the planner service runs it on the bus, the study
+//! in the simulated cell): beliefs, robot state, task events and intent's
 //! presence in; one arm command (and any task events) out per control tick.
 //!
 //! Safe hold: with no robot state yet, with intent's liveliness token gone, with no belief newer
@@ -17,7 +18,7 @@ use hrc_core::policy::{People, Policy, PolicyKind};
 use hrc_core::precedence::Precedence;
 use hrc_core::predict::Belief;
 use hrc_core::restrict::RestrictionSet;
-use hrc_core::task::{ArmNow, StampTask, TaskEvent as CoreEvent};
+use hrc_core::task::{ArmNow, StampTask};
 use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, BeliefMsg, GoalSet, RobotState, TaskEvent};
 use hrc_msgs::{Envelope, GoalId, HumanId};
 use hrc_scene::Scene;
@@ -100,7 +101,8 @@ struct PersonView {
 
 pub struct Planner {
     config: PlannerConfig,
-    goal_ids: Vec<GoalId>,
+    /// The scene's goal ids, in order, for beliefs in and the task's events out.
+    goals: crate::Goals,
     goal_index: BTreeMap<GoalId, usize>,
     restrictions: RestrictionSet,
     task: StampTask,
@@ -130,12 +132,8 @@ pub struct Planner {
 
 impl Planner {
     pub fn new(scene: &Scene, config: PlannerConfig) -> Result<Self, hrc_msgs::IdError> {
-        let goal_ids = scene
-            .goals
-            .iter()
-            .map(|g| g.name.parse())
-            .collect::<Result<Vec<GoalId>, _>>()?;
-        let n = goal_ids.len();
+        let goals = crate::Goals::of(scene)?;
+        let n = goals.ids().len();
         Ok(Self {
             task: StampTask::new(
                 scene.robot.task.clone(),
@@ -145,8 +143,8 @@ impl Planner {
             policy: scene.policy(config.algorithm, config.seed),
             restrictions: scene.restriction_set(),
             config,
-            goal_index: goal_ids.iter().cloned().zip(0..).collect(),
-            goal_ids,
+            goal_index: goals.ids().iter().cloned().zip(0..).collect(),
+            goals,
             people: BTreeMap::new(),
             human_open: vec![true; n],
             precedence: scene.precedence(),
@@ -174,8 +172,16 @@ impl Planner {
     pub fn is_done(&self) -> bool {
         self.task.is_done()
     }
+    /// Where the stamping task is.
+    pub fn phase(&self) -> hrc_core::task::Phase {
+        self.task.phase()
+    }
+    /// What the planner plans on for `human`: their newest belief, if any came.
+    pub fn belief(&self, human: &HumanId) -> Option<&Belief> {
+        self.people.get(human).map(|p| &p.belief)
+    }
     pub fn goal_ids(&self) -> &[GoalId] {
-        &self.goal_ids
+        self.goals.ids()
     }
 
     pub fn set_intent_alive(&mut self, alive: bool) {
@@ -211,10 +217,10 @@ impl Planner {
         // Every belief is planned on at once: read it into reused buffers, no allocation.
         let probs = &mut self.probs;
         probs.clear();
-        probs.resize(self.goal_ids.len(), 0.0);
+        probs.resize(self.goals.ids().len(), 0.0);
         for (k, g) in b.goals.iter().enumerate() {
             // Intent lists the goals in the scene's order: look there first, then up the index.
-            let i = match self.goal_ids.get(k) {
+            let i = match self.goals.ids().get(k) {
                 Some(id) if *id == g.goal => Some(k),
                 _ => self.goal_index.get(&g.goal).copied(),
             }
@@ -352,21 +358,7 @@ impl Planner {
         let (v, event) = self
             .task
             .step(now, arm, people, &self.restrictions, self.policy.as_mut());
-        let event = event.map(|e| match e {
-            CoreEvent::Committed { goal } => TaskEvent::Committed {
-                goal: self.goal_ids[goal].clone(),
-            },
-            CoreEvent::StampStarted { goal } => TaskEvent::StampStarted {
-                goal: self.goal_ids[goal].clone(),
-            },
-            CoreEvent::Stamped { goal } => TaskEvent::Stamped {
-                goal: self.goal_ids[goal].clone(),
-            },
-            CoreEvent::RobotDone => TaskEvent::RobotDone,
-            CoreEvent::Abandoned { goal } => TaskEvent::Abandoned {
-                goal: self.goal_ids[goal].clone(),
-            },
-        });
+        let event = event.map(|e| self.goals.to_wire(e));
         (
             ArmCommand {
                 action: ArmAction::Velocity(v.into()),
