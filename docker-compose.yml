@@ -56,7 +56,7 @@ services:
     image: hrc:local
     pull_policy: never
     restart: unless-stopped
-    command: ["router", "--config", "/etc/hrc/router.json5"]
+    command: ["cell", "router", "--config", "/etc/hrc/router.json5"]
     volumes:
       - ./deploy/zenoh/router.json5:/etc/hrc/router.json5:ro
     secrets:
@@ -73,7 +73,7 @@ services:
       - "127.0.0.1:${HRC_ROUTER_PORT:-7447}:7447"
     networks: [cell, compute]
     healthcheck:
-      test: ["CMD", "/usr/local/bin/hrc", "health", "--connect", "tcp/127.0.0.1:7447"]
+      test: ["CMD", "/usr/local/bin/hrc", "cell", "health", "--connect", "tcp/127.0.0.1:7447"]
       interval: 2s
       timeout: 4s
       retries: 3
@@ -82,7 +82,7 @@ services:
   clock:
     <<: *client
     image: hrc:local
-    command: ["clock"]
+    command: ["cell", "clock"]
     hostname: clock
     environment:
       <<: *env
@@ -159,7 +159,7 @@ services:
     image: hrc:local
     profiles: [record]
     restart: "no"
-    command: ["record", "--out", "/recordings"]
+    command: ["data", "record", "--out", "/recordings"]
     hostname: recorder
     environment:
       <<: *env

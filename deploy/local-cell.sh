@@ -20,10 +20,10 @@ pids=()
 stop() { kill "${pids[@]}" 2>/dev/null || true; wait 2>/dev/null || true; }
 trap stop EXIT
 
-"$bin/hrc" router --listen "tcp/127.0.0.1:$port" > "$logs/router.log" 2>&1 & pids+=($!)
+"$bin/hrc" cell router --listen "tcp/127.0.0.1:$port" > "$logs/router.log" 2>&1 & pids+=($!)
 # The services give up on a router that is not there yet (deploy/zenoh/client.json5 would wait).
 for _ in $(seq 1 50); do
-  "$bin/hrc" health --connect "tcp/127.0.0.1:$port" --timeout-ms 200 > /dev/null 2>&1 && break
+  "$bin/hrc" cell health --connect "tcp/127.0.0.1:$port" --timeout-ms 200 > /dev/null 2>&1 && break
   sleep 0.1
 done
 # The driver keeps its e-stop latch in the logs folder and, as a real arm's would, holds after it
@@ -35,11 +35,11 @@ done
 
 # Up once every service's liveliness token answers (each declares it when ready).
 for _ in $(seq 1 50); do
-  if "$bin/hrc" health --connect "tcp/127.0.0.1:$port" --all --timeout-ms 500 > "$logs/health.txt" 2>&1; then break; fi
+  if "$bin/hrc" cell health --connect "tcp/127.0.0.1:$port" --all --timeout-ms 500 > "$logs/health.txt" 2>&1; then break; fi
   sleep 0.2
 done
 cat "$logs/health.txt"
-"$bin/hrc" health --connect "tcp/127.0.0.1:$port" --all > /dev/null
+"$bin/hrc" cell health --connect "tcp/127.0.0.1:$port" --all > /dev/null
 # The operator's go-ahead (this router is open; on the secure one only the operator may).
 "$bin/hrc" resume --connect "tcp/127.0.0.1:$port"
 sleep 2

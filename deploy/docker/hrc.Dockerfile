@@ -1,5 +1,5 @@
-# hrc: the CLI, for the router (`hrc router`), the simulation clock (`hrc clock`) and host-side tools
-# (`hrc health`, `hrc belief`).
+# hrc: the CLI, for the router (`hrc cell router`), the simulation clock (`hrc cell clock`) and host-side tools
+# (`hrc cell health`, `hrc belief`).
 # No `# syntax=` line: it would make BuildKit ask a registry for the frontend.
 # The binary is statically linked (glibc with crt-static), so any base works: deploy/build-images.sh
 # passes BASE=scratch; with a registry, `docker build` uses Debian for a shell to debug with.

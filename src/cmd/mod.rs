@@ -17,31 +17,20 @@ macro_rules! outln {
     }};
 }
 
-mod analyze;
 mod belief;
 mod bench;
-mod calibrate;
-mod clock;
-mod compare;
-mod completion;
-mod credentials;
+mod cell;
+mod data;
 mod estop;
-mod health;
-mod latency;
-mod predict;
-mod record;
-mod replay;
-mod router;
+mod predictor;
 mod run;
-mod soak;
-mod study;
+mod sim;
 mod task;
-mod trial;
-mod view;
 
 use anyhow::Context as _;
 use clap::{Parser, Subcommand};
 use hrc_scene::Scene;
+use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 
 #[derive(Parser, Debug)]
@@ -55,30 +44,11 @@ pub struct Cli {
     command: Option<Command>,
 }
 
+/// The operator's commands at the top; everything else in five groups.
 #[derive(Subcommand, Debug)]
 enum Command {
     /// The whole stack in one process on the simulated cell (the default): one trial per algorithm.
     Run(run::Args),
-    /// The paper's within-subjects study on the simulated cell.
-    Study(study::Args),
-    /// The study with each rule beyond the paper switched off, one at a time, then all together.
-    Ablation(compare::AblationArgs),
-    /// The study on several scenes (other people, another tracker), one row each.
-    Compare(compare::CompareArgs),
-    /// The completion detector against the simulated people's true ties: precision, recall, delay.
-    Completion(completion::Args),
-    /// Goal probabilities for a recorded hand track, as CSV on stdout.
-    Predict(predict::Args),
-    /// Fit the predictor to labelled reaches; compare its models on reaches held out.
-    Calibrate(calibrate::Args),
-    /// Labelled tracks of a noisy-rational reacher with a known beta, to calibrate on.
-    Tracks(calibrate::TracksArgs),
-    /// One simulated trial: its task events and metrics, optionally a per-tick trace.
-    Trial(trial::Args),
-    /// The current belief over a person's goals, from the bus.
-    Belief(belief::Args),
-    /// A zenoh router for a cell whose services run as separate processes.
-    Router(router::Args),
     /// Engage an arm's e-stop (latched), or reset it as the operator, and wait for the arm to confirm.
     Estop(estop::Args),
     /// The operator's go-ahead after an e-stop reset or a driver start: the arm follows the planner again.
@@ -86,25 +56,20 @@ enum Command {
     /// Tell the cell a goal is done (a person tied it, or it was stamped by other means).
     #[command(subcommand)]
     Task(task::Task),
-    /// Is the bus up, and which services are on it (exit 1 if a required one is not).
-    Health(health::Args),
-    /// Publish the cell's accelerated simulation clock.
-    Clock(clock::Args),
-    /// Make the cell's credentials: a password per user and the router's dictionary.
-    Credentials(credentials::Args),
-    /// Many people and goals through the services, with access control, for a bounded time:
-    /// dropped samples, latency percentiles, resident memory.
-    Soak(soak::Args),
-    /// Everything of one cell on the bus, into an MCAP file (raw envelopes and a JSON mirror).
-    Record(record::Args),
-    /// A recording's samples back onto the bus, in order, at their recorded spacing, into a cell
-    /// of its own (`replay-<recorded cell>`) unless `--cell` names one; never into a cell whose arm
-    /// driver is alive unless named with `--into-live-cell`; never e-stops, resets or task input.
-    Replay(replay::Args),
-    /// The paper's metrics from recordings; with --study, the study's files from a manifest of them.
-    Analyze(analyze::Args),
-    /// The cell in a browser: live from the bus, or a recording played back.
-    View(view::Args),
+    /// The current belief over a person's goals, from the bus.
+    Belief(belief::Args),
+    /// The simulated cell: the paper's study, its ablation, other scenes, one trial.
+    #[command(subcommand)]
+    Sim(sim::Sim),
+    /// The goal predictor: predict on a track, calibrate on labelled reaches, make such reaches.
+    #[command(subcommand)]
+    Predictor(predictor::Predictor),
+    /// A cell's infrastructure: its router, clock, credentials and health.
+    #[command(subcommand)]
+    Cell(cell::Cell),
+    /// Recordings: record the bus, replay, analyse, and the view in a browser.
+    #[command(subcommand)]
+    Data(data::Data),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -113,30 +78,49 @@ enum Command {
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Some(Command::Run(args)) => run::run(args),
-        Some(Command::Study(args)) => study::run(args),
-        Some(Command::Ablation(args)) => compare::run_ablation(args),
-        Some(Command::Compare(args)) => compare::run_compare(args),
-        Some(Command::Predict(args)) => predict::run(args),
-        Some(Command::Calibrate(args)) => calibrate::run(args),
-        Some(Command::Tracks(args)) => calibrate::run_tracks(args),
-        Some(Command::Completion(args)) => completion::run(args),
-        Some(Command::Trial(args)) => trial::run(args),
-        Some(Command::Belief(args)) => belief::run(args),
-        Some(Command::Router(args)) => router::run(args),
-        Some(Command::Clock(args)) => clock::run(args),
-        Some(Command::Credentials(args)) => credentials::run(args),
-        Some(Command::Health(args)) => health::run(args),
         Some(Command::Estop(args)) => estop::run(args),
         Some(Command::Resume(args)) => estop::run_resume(args),
         Some(Command::Task(t)) => task::run(t),
-        Some(Command::Soak(args)) => soak::run(args),
-        Some(Command::Record(args)) => record::run(args),
-        Some(Command::Analyze(args)) => analyze::run(args),
-        Some(Command::Replay(args)) => replay::run(args),
-        Some(Command::View(args)) => view::run(args),
-        Some(Command::Bench(b)) => bench::run(b),
+        Some(Command::Belief(args)) => belief::run(args),
+        Some(Command::Sim(c)) => sim::run(c),
+        Some(Command::Predictor(c)) => predictor::run(c),
+        Some(Command::Cell(c)) => cell::run(c),
+        Some(Command::Data(c)) => data::run(c),
+        Some(Command::Bench(c)) => bench::run(c),
         None => run::run(run::Args::default()),
     }
+}
+
+/// The commands that were top level before the groups, and their group: `hrc study` still runs
+/// `hrc sim study`, so scripts and muscle memory keep working.
+const MOVED: [(&str, &str); 17] = [
+    ("study", "sim"),
+    ("ablation", "sim"),
+    ("compare", "sim"),
+    ("trial", "sim"),
+    ("completion", "sim"),
+    ("predict", "predictor"),
+    ("calibrate", "predictor"),
+    ("tracks", "predictor"),
+    ("router", "cell"),
+    ("clock", "cell"),
+    ("credentials", "cell"),
+    ("health", "cell"),
+    ("record", "data"),
+    ("replay", "data"),
+    ("analyze", "data"),
+    ("view", "data"),
+    ("soak", "bench"),
+];
+
+/// The command line with a command of the old flat tree put into its group.
+pub fn regroup(mut args: Vec<OsString>) -> Vec<OsString> {
+    if let Some(first) = args.get(1).and_then(|a| a.to_str())
+        && let Some((_, group)) = MOVED.iter().find(|(old, _)| *old == first)
+    {
+        args.insert(1, OsString::from(group));
+    }
+    args
 }
 
 /// The async runtime of the commands that talk on the bus (zenoh needs a multi-thread runtime).
@@ -147,11 +131,9 @@ fn runtime() -> anyhow::Result<tokio::runtime::Runtime> {
         .build()?)
 }
 
-/// How a command-line tool reaches the bus: the same flags and `HRC_*` variables as the services.
-#[derive(clap::Args, Clone, Debug)]
-struct ClientArgs {
-    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
-    cell: hrc_msgs::CellId,
+/// Where the bus is and who a tool is on it: the same flags and `HRC_*` variables as the services.
+#[derive(clap::Args, Clone, Debug, Default)]
+struct BusArgs {
     /// Where the bus is, e.g. tcp/10.0.0.1:7447 (a router, or `hrc run --listen`).
     #[arg(long, short = 'e', env = "HRC_CONNECT", value_delimiter = ',')]
     connect: Vec<String>,
@@ -162,14 +144,44 @@ struct ClientArgs {
     credentials: hrc_node::Credentials,
 }
 
+/// How a command-line tool reaches a cell: the cell's name, and the bus.
+#[derive(clap::Args, Clone, Debug)]
+struct ClientArgs {
+    #[arg(long, default_value = "cell1", env = "HRC_CELL")]
+    cell: hrc_msgs::CellId,
+    #[command(flatten)]
+    bus: BusArgs,
+}
+
+impl std::ops::Deref for ClientArgs {
+    type Target = BusArgs;
+    fn deref(&self) -> &BusArgs {
+        &self.bus
+    }
+}
+
 impl ClientArgs {
     /// A client of the router at `endpoint`, with no file and no credentials.
     fn at(cell: hrc_msgs::CellId, endpoint: &str) -> Self {
         Self {
             cell,
-            connect: vec![endpoint.to_owned()],
-            config: None,
-            credentials: hrc_node::Credentials::default(),
+            bus: BusArgs {
+                connect: vec![endpoint.to_owned()],
+                ..BusArgs::default()
+            },
+        }
+    }
+}
+
+/// A tool's arguments as a service's: a client of the router, and nothing else of the network.
+impl From<&ClientArgs> for hrc_node::CommonArgs {
+    fn from(args: &ClientArgs) -> Self {
+        Self {
+            config: args.config.clone(),
+            mode: Some("client".into()),
+            connect: args.connect.clone(),
+            credentials: args.credentials.clone(),
+            ..Self::local(args.cell.clone())
         }
     }
 }
@@ -183,11 +195,7 @@ async fn bus_client(args: &ClientArgs, timeout_ms: Option<u64>) -> anyhow::Resul
         !args.connect.is_empty() || args.config.is_some(),
         "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
     );
-    let mut common = hrc_node::CommonArgs::local(args.cell.clone());
-    common.config.clone_from(&args.config);
-    common.mode = Some("client".into());
-    common.connect.clone_from(&args.connect);
-    common.credentials = args.credentials.clone();
+    let mut common = hrc_node::CommonArgs::from(args);
     let timeout = timeout_ms.map_or(-1, |ms| i64::try_from(ms).unwrap_or(i64::MAX));
     common.cfg = vec![format!("connect/timeout_ms:{timeout}")];
     zenoh::open(hrc_node::session::zenoh_config(&common)?)
@@ -205,8 +213,8 @@ async fn bus_client(args: &ClientArgs, timeout_ms: Option<u64>) -> anyhow::Resul
 async fn observer(bus: &hrc_harness::RunBus) -> anyhow::Result<zenoh::Session> {
     let mut me = ClientArgs::at(bus.cell.clone(), &bus.endpoint);
     if let Some((user, file)) = bus.credentials("observer") {
-        me.credentials.user = Some(user);
-        me.credentials.password_file = Some(file);
+        me.bus.credentials.user = Some(user);
+        me.bus.credentials.password_file = Some(file);
     }
     bus_client(&me, None).await
 }
@@ -233,6 +241,28 @@ impl StudyPick {
             threads: threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         })
+    }
+}
+
+/// `--scene FILE`: the cell a command simulates or predicts in.
+#[derive(clap::Args, Clone, Debug, Default)]
+struct SceneArg {
+    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
+    #[arg(long = "scene", value_name = "FILE")]
+    path: Option<PathBuf>,
+}
+
+impl SceneArg {
+    fn load(&self) -> anyhow::Result<Scene> {
+        load_scene(self.path.as_deref())
+    }
+
+    /// The file's name, for a recording's metadata.
+    fn name(&self) -> String {
+        self.path.as_ref().map_or_else(
+            || "gift-wrapping.toml (built in)".to_owned(),
+            |p| p.display().to_string(),
+        )
     }
 }
 

@@ -3,7 +3,6 @@
 //! accelerated simulation clock. One trial per algorithm, live task events, the paper's metrics.
 //! `--listen tcp/127.0.0.1:7447` lets outside clients (`hrc belief`, Python) join the same bus.
 
-use super::load_scene;
 use anyhow::Context as _;
 use hrc_arm::Driver;
 use hrc_arm::backend::SimWam;
@@ -31,9 +30,8 @@ pub struct Args {
     participant: usize,
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
-    #[arg(long)]
-    scene: Option<PathBuf>,
+    #[command(flatten)]
+    scene: crate::cmd::SceneArg,
     /// Simulated seconds per wall second.
     #[arg(long, default_value_t = 10.0)]
     speed: f64,
@@ -58,7 +56,7 @@ impl Default for Args {
             algorithm: None,
             participant: 1,
             seed: 1,
-            scene: None,
+            scene: super::SceneArg::default(),
             speed: 10.0,
             cell: "cell1".parse().expect("valid id"),
             listen: vec![],
@@ -74,7 +72,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.speed > 0.0 && args.speed.is_finite(),
         "--speed must be positive"
     );
-    let mut scene = load_scene(args.scene.as_deref())?;
+    let mut scene = args.scene.load()?;
     scene.robot.driver.ssm.enabled &= !args.no_ssm;
     if let Some(dir) = &args.record {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
@@ -343,27 +341,23 @@ async fn start_recorder(
     args: &Args,
     algorithm: PolicyKind,
     dir: &std::path::Path,
-) -> anyhow::Result<super::record::LiveRecorder> {
+) -> anyhow::Result<super::data::record::LiveRecorder> {
     let path = dir.join(format!(
         "{}-p{}-{}.mcap",
         args.cell,
         args.participant,
         algorithm.name()
     ));
-    let mut meta = hrc_record::Meta::new(args.cell.clone(), "hrc run", super::record::now_ns());
+    let mut meta =
+        hrc_record::Meta::new(args.cell.clone(), "hrc run", super::data::record::now_ns());
     meta.algorithm = Some(algorithm.name().to_owned());
     meta.participant = Some(args.participant);
     meta.seed = Some(args.seed);
     meta.scene = Some(hrc_record::SceneFile {
-        name: args
-            .scene
-            .as_ref()
-            .map_or("gift-wrapping.toml (built in)".to_owned(), |p| {
-                p.display().to_string()
-            }),
+        name: args.scene.name(),
         text: scene.to_toml(),
     });
     meta.extra.insert("speed".into(), args.speed.to_string());
-    let queue = super::record::QUEUE;
-    super::record::LiveRecorder::start(session, &args.cell, vec![], &path, &meta, queue).await
+    let queue = super::data::record::QUEUE;
+    super::data::record::LiveRecorder::start(session, &args.cell, vec![], &path, &meta, queue).await
 }

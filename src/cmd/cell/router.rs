@@ -28,7 +28,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let runtime = super::runtime()?;
+    let runtime = crate::cmd::runtime()?;
     runtime.block_on(async {
         hrc_node::log::init();
         let mut common = CommonArgs::local("router".parse()?);

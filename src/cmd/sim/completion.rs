@@ -2,7 +2,7 @@
 //! the simulated people, whose ties are known: precision, recall and delay, for the scene's
 //! `[completion]` settings at several dwell times.
 
-use super::load_scene;
+use crate::cmd::load_scene;
 use hrc_core::completion::CompletionConfig;
 use hrc_sim::completion::{Score, score_study};
 use std::path::PathBuf;
@@ -10,7 +10,7 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
-    pick: super::StudyPick,
+    pick: crate::cmd::StudyPick,
     /// Scene file (TOML); the built-in gift-wrapping cell if absent. Its `[completion]` gives the
     /// radius and departure distance.
     #[arg(long)]

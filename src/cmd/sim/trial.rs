@@ -1,7 +1,6 @@
 //! `hrc trial`: one trial of the study (the same participant, position and seed as in `hrc study`),
 //! its task events and metrics, and optionally a per-tick trace.
 
-use super::load_scene;
 use anyhow::Context as _;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
@@ -22,9 +21,8 @@ pub struct Args {
     /// The study's seed (the same participant as in `hrc study --seed`).
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
-    #[arg(long)]
-    scene: Option<PathBuf>,
+    #[command(flatten)]
+    scene: crate::cmd::SceneArg,
     /// Write a CSV trace, one row per control tick: t, tool x/y/z, each hand's x/y/z, each belief, phase.
     #[arg(long)]
     trace: Option<PathBuf>,
@@ -32,7 +30,7 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.participant > 0, "--participant is 1-based");
-    let scene = load_scene(args.scene.as_deref())?;
+    let scene = args.scene.load()?;
     let setup = trial_setup(&scene, args.seed, args.participant - 1, args.algorithm);
 
     let mut trace = String::new();

@@ -39,7 +39,7 @@ pub struct Args {
     /// The recording.
     file: PathBuf,
     #[command(flatten)]
-    bus: Bus,
+    bus: crate::cmd::BusArgs,
     /// The cell to replay into: every recorded key `hrc/<recorded cell>/...` becomes the same key
     /// of this cell. Default: `replay-<recorded cell>`, a cell of its own that no live stack uses.
     /// Never taken from HRC_CELL: the target of a replay is named on the command line or is the
@@ -71,20 +71,6 @@ pub struct Args {
     wait_ms: u64,
 }
 
-/// Where the bus is: `hrc`'s client flags but `--cell`, which here names the replay's target and
-/// has no default and no environment variable.
-#[derive(clap::Args, Debug)]
-struct Bus {
-    /// Where the bus is, e.g. tcp/10.0.0.1:7447 (a router, or `hrc run --listen`).
-    #[arg(long, short = 'e', env = "HRC_CONNECT", value_delimiter = ',')]
-    connect: Vec<String>,
-    /// A zenoh configuration file for this client (TLS, or where the router is).
-    #[arg(long, value_name = "FILE", env = "HRC_ZENOH_CONFIG")]
-    config: Option<PathBuf>,
-    #[command(flatten)]
-    credentials: hrc_node::Credentials,
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(
         args.speed > 0.0 && args.speed.is_finite(),
@@ -103,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(cell) => cell.clone(),
         None => default_target(&recorded)?,
     };
-    let filters = super::record::parse_filters(&args.keys)?;
+    let filters = crate::cmd::data::record::parse_filters(&args.keys)?;
     let plan = Plan::new(
         &rec.messages,
         &Keys::new(&recorded),
@@ -118,7 +104,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         !plan.messages.is_empty(),
         "nothing to replay: no sample of the recording matches and may be replayed (--keys selects among the recorded keys, hrc/{recorded}/...)"
     );
-    let runtime = super::runtime()?;
+    let runtime = crate::cmd::runtime()?;
     runtime.block_on(replay(args, plan, recorded, target))
 }
 
@@ -297,13 +283,11 @@ async fn replay(
     target: CellId,
 ) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("warn");
-    let client = super::ClientArgs {
+    let client = crate::cmd::ClientArgs {
         cell: target.clone(),
-        connect: args.bus.connect.clone(),
-        config: args.bus.config.clone(),
-        credentials: args.bus.credentials.clone(),
+        bus: args.bus.clone(),
     };
-    let session = super::bus_client(&client, None).await?;
+    let session = crate::cmd::bus_client(&client, None).await?;
     let keys = Keys::new(&target);
     // Watch before asking, so an arm driver coming up between the two is not missed.
     let watch = session

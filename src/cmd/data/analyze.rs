@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ground_truth: !args.tracked,
         idle_speed: args.idle_speed,
     };
-    let fallback = super::load_scene(args.scene.as_deref())?;
+    let fallback = crate::cmd::load_scene(args.scene.as_deref())?;
     let forced = args.scene.is_some();
     if let Some(manifest) = &args.study {
         return study(manifest, &args.out, &fallback, forced, options);
@@ -279,7 +279,7 @@ fn study(
         rows,
     };
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let written = super::study::write_outputs(&result, out)?;
+    let written = crate::cmd::sim::study::write_outputs(&result, out)?;
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();
     let mut stdout = std::io::stdout().lock();
     write!(stdout, "{}", result.table())?;

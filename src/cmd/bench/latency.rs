@@ -110,20 +110,20 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         true => Some(RunBus::open(&hrc, format!("bench-rec{pid}").parse()?)?),
         false => None,
     };
-    super::runtime()?.block_on(async {
-        let session = super::observer(&open).await?;
+    crate::cmd::runtime()?.block_on(async {
+        let session = crate::cmd::observer(&open).await?;
         let raw = raw_phase(&session, &open.endpoint, &args).await?;
         let services = services_phase(&session, &bin_dir, &open, &args, None).await?;
         let secured = match &secure {
             Some(bus) => {
-                let session = super::observer(bus).await?;
+                let session = crate::cmd::observer(bus).await?;
                 Some(services_phase(&session, &bin_dir, bus, &args, None).await?)
             }
             None => None,
         };
         let with_recorder = match &recorded {
             Some(bus) => {
-                let session = super::observer(bus).await?;
+                let session = crate::cmd::observer(bus).await?;
                 let file = std::env::temp_dir().join(format!("hrc-bench-{pid}.mcap"));
                 let phase =
                     services_phase(&session, &bin_dir, bus, &args, Some((&hrc, &file))).await;
@@ -472,7 +472,7 @@ impl Probe {
 
 /// `hrc bench relay`: one process of the raw chain.
 pub fn relay(args: RelayArgs) -> anyhow::Result<()> {
-    super::runtime()?.block_on(async {
+    crate::cmd::runtime()?.block_on(async {
         let session = client(&args.connect).await?;
         let qos = match args.qos.as_str() {
             "stream" => Qos::Stream,
@@ -543,7 +543,11 @@ async fn token(
 
 /// A client session of the router at `endpoint`, waiting for it.
 async fn client(endpoint: &str) -> anyhow::Result<zenoh::Session> {
-    super::bus_client(&super::ClientArgs::at("bench".parse()?, endpoint), None).await
+    crate::cmd::bus_client(
+        &crate::cmd::ClientArgs::at("bench".parse()?, endpoint),
+        None,
+    )
+    .await
 }
 
 async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyhow::Result<()> {

@@ -1,6 +1,6 @@
 //! `hrc ablation` and `hrc compare`: whole studies side by side, as markdown tables.
 
-use super::load_scene;
+use crate::cmd::load_scene;
 use hrc_core::predict::PredictorModel;
 use hrc_sim::compare::{
     LONG_CONTACT_S, Variant, ablation, compare, compare_seeds, contact_markdown, markdown,
@@ -11,7 +11,7 @@ use std::path::PathBuf;
 #[derive(clap::Args, Debug)]
 pub struct StudyArgs {
     #[command(flatten)]
-    pick: super::StudyPick,
+    pick: crate::cmd::StudyPick,
     /// Worker threads; results do not depend on it. Default: every core.
     #[arg(long)]
     threads: Option<usize>,

@@ -1,6 +1,6 @@
 //! `hrc study`: the paper's study on the simulated cell, with its table, files and figures.
 
-use super::{load_scene, write_file};
+use crate::cmd::write_file;
 use anyhow::Context as _;
 use hrc_scene::Scene;
 use hrc_sim::study::{SeedSpread, StudyConfig, StudyResult, run_study, run_study_with};
@@ -12,10 +12,9 @@ use std::time::Instant;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
-    pick: super::StudyPick,
-    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
-    #[arg(long)]
-    scene: Option<PathBuf>,
+    pick: crate::cmd::StudyPick,
+    #[command(flatten)]
+    scene: crate::cmd::SceneArg,
     /// Where summary.json, stats.json, trials.csv and the figures go.
     #[arg(long, default_value = "out/study")]
     out: PathBuf,
@@ -53,7 +52,7 @@ pub fn write_outputs(result: &StudyResult, out: &Path) -> anyhow::Result<Vec<Pat
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
-    let mut scene = load_scene(args.scene.as_deref())?;
+    let mut scene = args.scene.load()?;
     if args.no_ssm {
         scene.robot.driver.ssm.enabled = false;
     }
@@ -140,7 +139,7 @@ fn recorded_study(
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let cell = hrc_sim::trial::cell();
     let keys = hrc_msgs::Keys::new(&cell);
-    let start = super::record::now_ns();
+    let start = crate::cmd::data::record::now_ns();
     let scene_file = hrc_record::SceneFile {
         name: "scene.toml".into(),
         text: scene.to_toml(),

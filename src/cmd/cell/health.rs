@@ -8,7 +8,7 @@ use std::time::Duration;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
-    bus: super::ClientArgs,
+    bus: crate::cmd::ClientArgs,
     /// A service that must be up (repeatable); with none, only the router is checked.
     #[arg(long = "service", value_name = "SERVICE")]
     services: Vec<Service>,
@@ -21,12 +21,12 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    super::runtime()?.block_on(check(args))
+    crate::cmd::runtime()?.block_on(check(args))
 }
 
 async fn check(args: Args) -> anyhow::Result<()> {
     hrc_node::log::init_with_default("error");
-    let session = super::bus_client(&args.bus, Some(args.timeout_ms)).await?;
+    let session = crate::cmd::bus_client(&args.bus, Some(args.timeout_ms)).await?;
     let up = alive_services(
         &session,
         &Keys::new(&args.bus.cell),

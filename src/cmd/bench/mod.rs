@@ -3,11 +3,13 @@
 //! - `hrc bench study`: the study's speed, simulated seconds per wall second, on one thread and on
 //!   every core, in the same run (so the speed-up is a ratio of two measurements taken side by side).
 //! - `hrc bench latency`: hand sample to arm command through the services, against raw zenoh
-//!   relays in the same run ([`super::latency`]).
+//!   relays in the same run ([`latency`]).
+//! - `hrc bench soak`: many people and goals through the secure stack for a bounded time ([`soak`]).
 
-use super::load_scene;
+pub mod latency;
+pub mod soak;
+
 use hrc_sim::study::run_study;
-use std::path::PathBuf;
 use std::time::Instant;
 
 #[derive(clap::Subcommand, Debug)]
@@ -15,19 +17,21 @@ pub enum Bench {
     /// The study's speed on one thread and on every core.
     Study(StudyArgs),
     /// Hand sample to arm command through the services as processes, against raw zenoh relays.
-    Latency(super::latency::LatencyArgs),
+    Latency(latency::LatencyArgs),
     /// One process of the raw relay chain (started by `hrc bench latency`).
     #[command(hide = true)]
-    Relay(super::latency::RelayArgs),
+    Relay(latency::RelayArgs),
+    /// Many people and goals through the services, with access control, for a bounded time:
+    /// dropped samples, latency percentiles, resident memory.
+    Soak(soak::Args),
 }
 
 #[derive(clap::Args, Debug)]
 pub struct StudyArgs {
     #[command(flatten)]
-    pick: super::StudyPick,
-    /// Scene file (TOML); the built-in gift-wrapping cell if absent.
-    #[arg(long)]
-    scene: Option<PathBuf>,
+    pick: crate::cmd::StudyPick,
+    #[command(flatten)]
+    scene: crate::cmd::SceneArg,
     /// Repetitions of each measurement; the best is reported (the least disturbed by other work).
     #[arg(long, default_value_t = 3)]
     repeat: usize,
@@ -39,14 +43,15 @@ pub struct StudyArgs {
 pub fn run(bench: Bench) -> anyhow::Result<()> {
     match bench {
         Bench::Study(args) => study(args),
-        Bench::Latency(args) => super::latency::latency(args),
-        Bench::Relay(args) => super::latency::relay(args),
+        Bench::Latency(args) => latency::latency(args),
+        Bench::Relay(args) => latency::relay(args),
+        Bench::Soak(args) => soak::run(args),
     }
 }
 
 fn study(args: StudyArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.repeat > 0, "--repeat must be at least 1");
-    let scene = load_scene(args.scene.as_deref())?;
+    let scene = args.scene.load()?;
     let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
     let measure = |threads: usize| -> anyhow::Result<(f64, f64)> {
         let config = args.pick.config(Some(threads))?;

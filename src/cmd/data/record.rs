@@ -28,7 +28,7 @@ pub const FLUSH_EVERY: Duration = Duration::from_secs(1);
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
-    bus: super::ClientArgs,
+    bus: crate::cmd::ClientArgs,
     /// The file to write, or a directory to write `hrc-<cell>-<UTC time>.mcap` into; that name
     /// in the working directory if absent.
     #[arg(long)]
@@ -56,7 +56,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let runtime = super::runtime()?;
+    let runtime = crate::cmd::runtime()?;
     runtime.block_on(record(args))
 }
 
@@ -97,7 +97,7 @@ async fn record(args: Args) -> anyhow::Result<()> {
         });
     }
     let filters = parse_filters(&args.keys)?;
-    let session = super::bus_client(&args.bus, None).await?;
+    let session = crate::cmd::bus_client(&args.bus, None).await?;
     anyhow::ensure!(args.queue > 0, "--queue must be at least 1");
     let recorder = LiveRecorder::start(&session, &cell, filters, &out, &meta, args.queue).await?;
     eprintln!(

@@ -34,7 +34,7 @@ const CONFIRM_WITHIN: Duration = Duration::from_secs(2);
 #[derive(clap::Args, Clone, Debug)]
 pub struct Args {
     #[command(flatten)]
-    bus: super::ClientArgs,
+    bus: crate::cmd::ClientArgs,
     /// Where to serve the page (port 0: any free port, printed).
     #[arg(long, default_value = "127.0.0.1:8080")]
     listen: String,
@@ -61,7 +61,7 @@ pub struct Args {
 const STOP_WITHIN: Duration = Duration::from_millis(500);
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let runtime = super::runtime()?;
+    let runtime = crate::cmd::runtime()?;
     let outcome = runtime.block_on(async {
         // The signal first: watched from the start, before the recording is read or the bus
         // session opened, and answered whatever they are doing.
@@ -143,7 +143,7 @@ async fn view(args: Args) -> anyhow::Result<()> {
             (server, None)
         }
         None => {
-            let scene = super::load_scene(args.scene.as_deref())?;
+            let scene = crate::cmd::load_scene(args.scene.as_deref())?;
             let live = Arc::new(Live::new(Model::new(ViewConfig::new(
                 args.bus.cell.clone(),
                 &scene,
@@ -279,10 +279,11 @@ async fn watch_bus(
         // The page is up already; it says "lost" until the bus answers. Opening a session that
         // waits for its router holds the thread it runs on, so it runs on one of its own.
         let (client, handle) = (args.bus.clone(), tokio::runtime::Handle::current());
-        let session =
-            tokio::task::spawn_blocking(move || handle.block_on(super::bus_client(&client, None)))
-                .await
-                .context("the bus session's thread")??;
+        let session = tokio::task::spawn_blocking(move || {
+            handle.block_on(crate::cmd::bus_client(&client, None))
+        })
+        .await
+        .context("the bus session's thread")??;
         let session = opened.get_or_init(|| async { session }).await;
         follow(session, &keys, args.queue, &live).await
     };
@@ -384,7 +385,7 @@ async fn send_estop(
         req.arm
     );
     // An engage on the e-stop key; the operator's reset and resume on the operator's key.
-    let key = super::estop::key_of(keys, &req.arm, req.action);
+    let key = crate::cmd::estop::key_of(keys, &req.arm, req.action);
     let publisher = match publishers.entry(key.clone()) {
         std::collections::btree_map::Entry::Occupied(p) => p.into_mut(),
         std::collections::btree_map::Entry::Vacant(v) => {
@@ -403,7 +404,7 @@ async fn send_estop(
             },
         )
         .await?;
-    let done = |mode| super::estop::shown_by(req.action, mode);
+    let done = |mode| crate::cmd::estop::shown_by(req.action, mode);
     let sent = Instant::now();
     while sent.elapsed() < CONFIRM_WITHIN {
         if live.with(|m, _| m.arm_mode(&req.arm).is_some_and(done)) {

@@ -1,6 +1,5 @@
 //! `hrc predict`: run the goal predictor over a recorded hand track.
 
-use super::load_scene;
 use anyhow::Context as _;
 use hrc_core::predict::{GoalPredictor, PredictorConfig};
 use hrc_sim::track;
@@ -9,9 +8,8 @@ use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
-    /// Scene file (TOML) with the goals; the built-in gift-wrapping cell if absent.
-    #[arg(long)]
-    scene: Option<PathBuf>,
+    #[command(flatten)]
+    scene: crate::cmd::SceneArg,
     /// Hand track: CSV with a `t,x,y,z` header (seconds, metres), or JSON Lines (.jsonl).
     #[arg(long)]
     track: PathBuf,
@@ -21,7 +19,7 @@ pub struct Args {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let scene = load_scene(args.scene.as_deref())?;
+    let scene = args.scene.load()?;
     let samples = track::load(&args.track)?;
     let config = PredictorConfig {
         beta: args.beta.unwrap_or(scene.predictor.beta),

@@ -2,7 +2,7 @@
 //! and write the scene with what the evidence favours. `hrc tracks`: labelled tracks of a
 //! noisy-rational reacher with a known β, to check calibration on.
 
-use super::load_scene;
+use crate::cmd::load_scene;
 use anyhow::{Context as _, bail};
 use hrc_core::calibrate::{self, CrossValidation, LabelledSample, Params, Reach, ReachError};
 use hrc_core::predict::{HandSample, PredictorConfig, PredictorModel};
@@ -442,7 +442,7 @@ pub fn run_tracks(args: TracksArgs) -> anyhow::Result<()> {
             );
         }
         samples += track.len();
-        super::write_file(&args.out, &format!("rational-{f:03}.csv"), &csv)?;
+        crate::cmd::write_file(&args.out, &format!("rational-{f:03}.csv"), &csv)?;
     }
     outln!(
         "wrote {} tracks of {} reaches ({samples} samples) to {}",

@@ -7,7 +7,7 @@ use std::time::Duration;
 #[derive(clap::Args, Debug)]
 pub struct Args {
     #[command(flatten)]
-    bus: super::ClientArgs,
+    bus: crate::cmd::ClientArgs,
     /// Simulated seconds per wall second.
     #[arg(long, default_value_t = 10.0, env = "HRC_SPEED")]
     speed: f64,
@@ -18,10 +18,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.speed > 0.0 && args.speed.is_finite(),
         "--speed must be positive"
     );
-    let runtime = super::runtime()?;
+    let runtime = crate::cmd::runtime()?;
     runtime.block_on(async {
         hrc_node::log::init();
-        let session = super::bus_client(&args.bus, None).await?;
+        let session = crate::cmd::bus_client(&args.bus, None).await?;
         let source = ClockSource::new(
             &session,
             &Keys::new(&args.bus.cell),
