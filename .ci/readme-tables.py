@@ -1,9 +1,10 @@
 #!/usr/bin/env python3
-"""Every README table marked `<!-- from: COMMAND -->` is what COMMAND prints now.
+"""Every table of README.md and docs/*.md marked `<!-- from: COMMAND -->` is what COMMAND prints now.
 
-For each marker, runs COMMAND from the repository's root and compares the markdown table (the run of
-lines starting with `|`) that follows the marker with the first such table in the command's output.
-With --write, puts the fresh tables into the README instead. Exits 1 on a difference.
+For each marker, in README.md and then in every docs/*.md (sorted), runs COMMAND from the
+repository's root and compares the markdown table (the run of lines starting with `|`) that follows
+the marker with the first such table in the command's output. With --write, puts the fresh tables
+into each file instead. Exits 1 on a difference.
 """
 import re
 import subprocess
@@ -24,17 +25,14 @@ def table(lines, start=0):
     return i, lines[i:j]
 
 
-def main():
-    root = Path(__file__).resolve().parent.parent
-    readme = root / "README.md"
-    lines = readme.read_text().splitlines()
-    write = "--write" in sys.argv[1:]
+def check(root, path, write):
+    """Checks (or with `write`, rewrites) one file's marked tables: (markers, differences)."""
+    name = path.relative_to(root).as_posix()
+    lines = path.read_text().splitlines()
     failed = 0
     out = list(lines)
     # Walk backwards so replacements do not shift the markers still to come.
     markers = [(i, m.group(1)) for i, l in enumerate(lines) if (m := MARKER.match(l.strip()))]
-    if not markers:
-        sys.exit("README.md has no `<!-- from: COMMAND -->` markers")
     for i, command in reversed(markers):
         printed = subprocess.run(
             command, shell=True, cwd=root, check=True, capture_output=True, text=True
@@ -42,16 +40,30 @@ def main():
         _, fresh = table(printed)
         at, old = table(lines, i + 1)
         if not fresh:
-            print(f"`{command}` printed no table", file=sys.stderr)
+            print(f"{name} line {i + 1}: `{command}` printed no table", file=sys.stderr)
             failed += 1
         elif fresh != old:
             failed += not write
-            print(f"README.md line {i + 1}: the table differs from what `{command}` prints", file=sys.stderr)
+            print(f"{name} line {i + 1}: the table differs from what `{command}` prints", file=sys.stderr)
             out[at : at + len(old)] = fresh
         else:
-            print(f"README.md line {i + 1}: `{command}`: same table")
-    if write:
-        readme.write_text("\n".join(out) + "\n")
+            print(f"{name} line {i + 1}: `{command}`: same table")
+    if write and out != lines:
+        path.write_text("\n".join(out) + "\n")
+    return len(markers), failed
+
+
+def main():
+    root = Path(__file__).resolve().parent.parent
+    write = "--write" in sys.argv[1:]
+    files = [root / "README.md"] + sorted((root / "docs").glob("*.md"))
+    markers = failed = 0
+    for path in files:
+        m, f = check(root, path, write)
+        markers += m
+        failed += f
+    if not markers:
+        sys.exit("neither README.md nor docs/*.md has a `<!-- from: COMMAND -->` marker")
     sys.exit(1 if failed else 0)
 
 

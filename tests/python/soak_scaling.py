@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""`hrc soak` over a grid of people × goals: BENCHMARKS.md's scaling table.
+"""`hrc soak` over a grid of people × goals: docs/benchmarks.md's scaling table.
 
 Runs `hrc soak --json --humans H --goals G --seconds S --history 1` for every pair and prints one
 markdown table: tick → command p99, hand → belief p99, belief age p99, ticks answered by no

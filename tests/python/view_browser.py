@@ -2,7 +2,7 @@
 
 Each subcommand opens a running view headless, checks what the page shows, saves screenshots into
 --shots, and prints one JSON object of what it measured. It exits non-zero, saying why, when a check
-fails. tests/view.rs starts the cell and the views and calls it; BENCHMARKS.md's view cost comes from
+fails. tests/view.rs starts the cell and the views and calls it; docs/benchmarks.md's view cost comes from
 `cost` under `hrc soak`.
 
   live URL --goals N --hrc HRC --connect EP   boxes, belief bars, malformed samples, `hrc estop`
