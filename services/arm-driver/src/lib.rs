@@ -13,8 +13,13 @@
 //! The e-stop's latch is kept in a [`latch::LatchFile`]: an engage stops the arm at the next tick
 //! and is written and synced right after it, before the state that confirms it goes out; a reset
 //! or a resume is written before it takes effect, and refused if it cannot be.
+//!
+//! With `--backend ros2` the arm is a ros2_control arm on the ROS 2 wire ([`ros2::Ros2Arm`], over
+//! [`hrc_rmw`]); [`plausible`] says whether a joint state is one that arm could have sent.
 
 pub mod latch;
+pub mod plausible;
+pub mod ros2;
 
 use hrc_arm::Driver;
 use hrc_arm::backend::ArmBackend;

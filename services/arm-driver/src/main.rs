@@ -112,8 +112,8 @@ async fn main() -> anyhow::Result<()> {
         Some(_) => anyhow::bail!("--home takes three numbers, x,y,z"),
     };
     let ros2 = match &args.ros2_config {
-        Some(p) => hrc_ros2::Ros2Config::load(p)?,
-        None => hrc_ros2::Ros2Config::default(),
+        Some(p) => hrc_rmw::Ros2Config::load(p)?,
+        None => hrc_rmw::Ros2Config::default(),
     };
     let sim = match args.backend {
         Backend::Sim => Some(
@@ -152,10 +152,11 @@ async fn main() -> anyhow::Result<()> {
             run(&node, &args.arm, driver, clock, counters, Some(latch), stop).await?;
         }
         None => {
-            let arm_counters = Arc::new(hrc_ros2::arm::ArmCounters::default());
-            let (backend, _link) = hrc_ros2::arm::connect(&node.session, &ros2, arm_counters)
-                .await
-                .context("the ROS 2 arm")?;
+            let arm_counters = Arc::new(hrc_arm_driver::ros2::ArmCounters::default());
+            let (backend, _link) =
+                hrc_arm_driver::ros2::connect(&node.session, &ros2, arm_counters)
+                    .await
+                    .context("the ROS 2 arm")?;
             tracing::info!(backend = backend.name(), "arm connected");
             let driver = Driver::new(backend, scene.robot.arm.clone(), config).with_latch(start);
             run(&node, &args.arm, driver, clock, counters, Some(latch), stop).await?;

@@ -3,7 +3,9 @@
 //! What `hrc bench latency`, `hrc soak` and the end-to-end tests share when they start the router
 //! and the services as separate processes: where the binaries are, a child killed when it is
 //! dropped, a router of their own on a free loopback port (open, or with the shipped access
-//! control and fresh credentials), waiting for a condition with a bound, percentiles.
+//! control and fresh credentials), waiting for a condition with a bound, percentiles. With the
+//! `testing` feature (tests only, never the shipping binary): building the service binaries with
+//! cargo, and a Python venv for checks with libraries we did not write.
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -42,6 +44,7 @@ pub fn beside(exe: &Path, names: &[&str]) -> anyhow::Result<PathBuf> {
     Ok(dir)
 }
 
+#[cfg(feature = "testing")]
 /// For tests: the directory of `exe`, with the binaries of `packages` built there by cargo (the
 /// same profile as the test) if any of `names` is missing.
 pub fn built_beside(exe: &Path, packages: &[&str], names: &[&str]) -> anyhow::Result<PathBuf> {
@@ -384,6 +387,7 @@ impl Drop for RunBus {
     }
 }
 
+#[cfg(feature = "testing")]
 /// For tests that check our output with libraries we did not write: a Python virtual environment
 /// in `dir` with `packages` (pinned PyPI requirements) installed, made once; its interpreter.
 ///
@@ -444,6 +448,7 @@ mod tests {
         assert!(percentile(&[], 0.5).is_nan());
     }
 
+    #[cfg(feature = "testing")]
     #[test]
     fn tests_that_want_one_venv_at_once_share_it() {
         let Ok(true) = Command::new("python3")

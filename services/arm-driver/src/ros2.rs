@@ -16,13 +16,13 @@
 //! past the velocity limits: [`crate::plausible`]) is not followed: it latches a fault until the
 //! driver restarts.
 
-use crate::config::Ros2Config;
-use crate::msgs::{Float64MultiArray, JointState, MultiArrayDimension, MultiArrayLayout};
 use crate::plausible::Plausible;
-use crate::rmw::{self, RawSample, RmwError, RosNode};
 use hrc_arm::backend::ArmBackend;
 use hrc_arm::wam::{Joints, VELOCITY_LIMITS};
 use hrc_node::Rejects;
+use hrc_rmw::Ros2Config;
+use hrc_rmw::msgs::{Float64MultiArray, JointState, MultiArrayDimension, MultiArrayLayout};
+use hrc_rmw::rmw::{self, RawSample, RmwError, RosNode};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};

@@ -5,11 +5,11 @@
 
 use hrc_arm::backend::ArmBackend;
 use hrc_arm::wam::{DOF, Joints, VELOCITY_LIMITS};
+use hrc_arm_driver::ros2::{ArmCounters, ArmLink, Ros2Arm, connect};
 use hrc_node::CommonArgs;
-use hrc_ros2::Ros2Config;
-use hrc_ros2::arm::{ArmCounters, ArmLink, Ros2Arm, connect};
-use hrc_ros2::msgs::{Header, JointState, Time};
-use hrc_ros2::rmw::{RosNode, RosPublisher};
+use hrc_rmw::Ros2Config;
+use hrc_rmw::msgs::{Header, JointState, Time};
+use hrc_rmw::rmw::{RosNode, RosPublisher};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
