@@ -2,7 +2,7 @@
 //! (`fuzz/seeds/<target>/`) and every input that once crashed a target (`fuzz/regressions/<target>/`).
 //! `fuzz/run.sh` does the fuzzing itself (nightly, libFuzzer); this keeps what it found fixed.
 
-#[path = "../fuzz/src/checks.rs"]
+#[path = "../../fuzz/src/checks.rs"]
 mod checks;
 
 use hrc_msgs::msg::{

@@ -3,6 +3,8 @@
 //! receives what `hrc replay` puts, and a fresh intent service fed a replayed trial publishes the
 //! recorded beliefs, bit for bit.
 
+use crate::support::{HRC, hrc, ok, tmp};
+
 use hrc_harness::{Proc, RunBus};
 use hrc_record::Recording;
 use serde_json::Value;
@@ -13,36 +15,14 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-const HRC: &str = env!("CARGO_BIN_EXE_hrc");
 const PYTHON_PACKAGES: [&str; 3] = ["eclipse-zenoh==1.10.2", "mcap==1.6.0", "jsonschema==4.26.0"];
 
 fn python() -> PathBuf {
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pyvenv-recording");
-    hrc_harness::python_venv(&venv, &PYTHON_PACKAGES).unwrap()
+    crate::support::python("pyvenv-recording", &PYTHON_PACKAGES)
 }
 
 fn script() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/recording.py")
-}
-
-fn hrc(args: &[&str]) -> Output {
-    Command::new(HRC).args(args).output().expect("hrc runs")
-}
-
-fn ok(out: Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).unwrap()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hrc-record-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
 }
 
 /// One hindsight trial of `hrc run --record`, shared by the tests: its file and what it printed. At

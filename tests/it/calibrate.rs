@@ -1,41 +1,10 @@
 //! `hrc calibrate` and `hrc tracks` as a user runs them: a known β recovered from tracks simulated
 //! with it, and bad tracks named by file and line.
 
+use crate::support::{fails, hrc, ok, tmp};
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
-
-fn hrc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hrc"))
-        .args(args)
-        .output()
-        .expect("hrc runs")
-}
-
-fn ok(out: Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).expect("utf-8 output")
-}
-
-/// The stderr of a run that must fail.
-fn fails(out: Output) -> String {
-    assert!(
-        !out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    String::from_utf8_lossy(&out.stderr).into_owned()
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hrc-calibrate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::process::Command;
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()

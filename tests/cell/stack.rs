@@ -6,7 +6,7 @@
 //! completes; the planner killed lets the arm driver's watchdog stop the arm.
 
 use hrc_core::Vec3;
-use hrc_harness::{Proc, SERVICES, built_beside};
+use hrc_harness::{Proc, SERVICES};
 use hrc_msgs::Keys;
 use hrc_msgs::msg::{ArmMode, BeliefMsg, Fault, HandSample, RobotState, TaskEvent, TaskEventMsg};
 use hrc_node::CommonArgs;
@@ -16,9 +16,6 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The two tests here load the machine; they run one at a time.
-static ALONE: std::sync::Mutex<()> = std::sync::Mutex::new(());
-
 /// The service binaries live beside `hrc` in the target directory; built if they are not there.
 fn service_bin(name: &str) -> PathBuf {
     all_services_built().join(name)
@@ -26,8 +23,7 @@ fn service_bin(name: &str) -> PathBuf {
 
 /// Every service binary beside `hrc` (for the commands that start them themselves): their folder.
 fn all_services_built() -> PathBuf {
-    built_beside(Path::new(env!("CARGO_BIN_EXE_hrc")), &SERVICES, &SERVICES)
-        .expect("the service binaries")
+    crate::support::bins(&SERVICES)
 }
 
 /// `hrc ARGS`, which must succeed; the JSON object it prints.
@@ -63,7 +59,7 @@ fn spawn(program: PathBuf, args: &[&str], log: &str) -> Proc {
 // The guard only keeps the other test out; nothing else takes it, so holding it across awaits is fine.
 #[allow(clippy::await_holding_lock)]
 async fn separate_processes_through_a_router_with_faults() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     let port = 30_000 + std::process::id() % 10_000;
     let ep = format!("tcp/127.0.0.1:{port}");
     let cell = "stack";
@@ -257,7 +253,7 @@ async fn separate_processes_through_a_router_with_faults() {
 /// that names it, through both chains, and the JSON has the documented keys.
 #[test]
 fn bench_latency_measures_both_chains_and_loses_little() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     all_services_built();
     let v = hrc_json(&[
         "bench",
@@ -306,7 +302,7 @@ fn bench_latency_measures_both_chains_and_loses_little() {
 /// router, every sample answered by a belief, every tick by a command, and the JSON keys documented.
 #[test]
 fn soak_runs_several_people_through_the_secure_stack_and_reports() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     all_services_built();
     let v = hrc_json(&[
         "soak",
@@ -353,7 +349,7 @@ fn soak_runs_several_people_through_the_secure_stack_and_reports() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[allow(clippy::await_holding_lock)]
 async fn the_completion_detector_ends_a_trial_in_place_of_the_simulated_ties() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     let bus = hrc_harness::RunBus::open(
         Path::new(env!("CARGO_BIN_EXE_hrc")),
         "ties".parse().unwrap(),

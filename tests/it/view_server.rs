@@ -3,21 +3,13 @@
 //! someone else's name, and it closes a half-sent request within its default bound (< 30 s).
 //! No browser: raw TCP clients on loopback, every wait bounded.
 
+use crate::support::{HRC, free_port};
+
 use hrc_harness::Proc;
 use std::io::{Read as _, Write as _};
-use std::net::{TcpListener, TcpStream};
+use std::net::TcpStream;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
-
-const HRC: &str = env!("CARGO_BIN_EXE_hrc");
-
-fn free_port() -> u16 {
-    TcpListener::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 /// `hrc view` live, a client of a router at a port nobody listens on, once it serves: the
 /// process and the address it serves at.

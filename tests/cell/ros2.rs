@@ -4,7 +4,7 @@
 //! computed from the ROS 2 Jazzy message definitions, not from ours.
 
 use hrc_core::Vec3;
-use hrc_harness::{Proc, RunBus, built_beside};
+use hrc_harness::{Proc, RunBus};
 use hrc_msgs::Keys;
 use hrc_msgs::msg::{
     ArmMode, BeliefMsg, EStopAction, EStopMsg, Fault, RobotState, TaskEvent, TaskEventMsg,
@@ -14,20 +14,15 @@ use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-const HRC: &str = env!("CARGO_BIN_EXE_hrc");
+use crate::support::HRC;
 const PYTHON_PACKAGES: [&str; 3] = ["rosbags==0.11.0", "eclipse-zenoh==1.10.2", "xxhash==3.6.0"];
 const PEER: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/python/ros2_peer.py");
 const SCENE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/gift-wrapping.toml");
 
-/// The tests here start whole cells: one at a time.
-static ALONE: Mutex<()> = Mutex::new(());
-
 fn python() -> PathBuf {
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("pyvenv-ros2");
-    hrc_harness::python_venv(&venv, &PYTHON_PACKAGES).unwrap()
+    crate::support::python("pyvenv-ros2", &PYTHON_PACKAGES)
 }
 
 /// The binaries of the cell beside `hrc`, built if missing.
@@ -39,7 +34,7 @@ fn bins() -> PathBuf {
         "hrc-arm-driver",
         "hrc-ros2",
     ];
-    built_beside(Path::new(HRC), &all, &all).unwrap()
+    crate::support::bins(&all)
 }
 
 fn log(name: &str) -> std::fs::File {
@@ -98,7 +93,7 @@ fn json_out(out: std::process::Output) -> serde_json::Value {
 /// sample; every attachment is rmw_zenoh's, with the GID of its token and rising numbers.
 #[test]
 fn the_bridge_is_a_ros2_node_whose_topics_rosbags_reads() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     let py = python();
     let port = hrc_harness::free_port().unwrap();
     let ep = format!("tcp/127.0.0.1:{port}");
@@ -221,7 +216,7 @@ fn the_bridge_is_a_ros2_node_whose_topics_rosbags_reads() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[allow(clippy::await_holding_lock)]
 async fn a_ros2_tracker_gives_the_beliefs_of_the_same_track_replayed() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     let py = python();
     let bins = bins();
     let bus = RunBus::open(Path::new(HRC), "ros2track".parse().unwrap()).unwrap();
@@ -337,7 +332,7 @@ async fn a_ros2_tracker_gives_the_beliefs_of_the_same_track_replayed() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 #[allow(clippy::await_holding_lock)]
 async fn a_whole_trial_drives_a_standin_ros2_control_arm() {
-    let _alone = ALONE.lock().unwrap_or_else(|e| e.into_inner());
+    let _alone = crate::support::alone();
     let py = python();
     let bins = bins();
     let bus = RunBus::open(Path::new(HRC), "ros2arm".parse().unwrap()).unwrap();

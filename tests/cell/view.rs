@@ -10,15 +10,11 @@ use hrc_harness::{Proc, RunBus, built_beside};
 use std::net::TcpListener;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
-use std::sync::Mutex;
 
-const HRC: &str = env!("CARGO_BIN_EXE_hrc");
+use crate::support::HRC;
 const PYTHON_PACKAGES: [&str; 2] = ["selenium==4.51.0", "eclipse-zenoh==1.10.2"];
 const CHROMIUM: &str = "/usr/bin/chromium";
 const CHROMEDRIVER: &str = "/usr/bin/chromedriver";
-
-/// One browser at a time: two cores, and each test's timings are its own.
-static ONE_BROWSER: Mutex<()> = Mutex::new(());
 
 /// The venv's interpreter, or `None` (the test then passes, saying why) without a browser.
 fn python() -> Option<PathBuf> {
@@ -109,7 +105,7 @@ fn live_trial(endpoint: &str, speed: &str, scene: &Path) -> Proc {
 fn the_page_draws_a_live_trial_of_two_people_refuses_bad_samples_and_shows_the_estop_within_a_second()
  {
     let Some(py) = python() else { return };
-    let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::alone();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/two-people.toml");
     let _run = live_trial(&ep, "4", &scene);
@@ -139,7 +135,7 @@ fn the_page_draws_a_live_trial_of_two_people_refuses_bad_samples_and_shows_the_e
 #[test]
 fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
     let Some(py) = python() else { return };
-    let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::alone();
     // Without credentials there is no e-stop.
     let out = Command::new(HRC)
         .args(["view", "--connect", "tcp/127.0.0.1:1", "--allow-estop"])
@@ -184,7 +180,7 @@ fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
 #[test]
 fn a_recording_scrubs_and_plays() {
     let Some(py) = python() else { return };
-    let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::alone();
     let dir = std::env::temp_dir().join(format!("hrc-view-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
@@ -211,7 +207,7 @@ fn a_recording_scrubs_and_plays() {
 #[test]
 fn the_page_says_when_the_router_is_gone_and_recovers_when_it_returns() {
     let Some(py) = python() else { return };
-    let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::alone();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let router = Proc::spawn(Path::new(HRC), &["router", "--listen", &ep]).unwrap();
     // A publisher that, like every service, reconnects by itself.
@@ -238,7 +234,7 @@ fn the_page_says_when_the_router_is_gone_and_recovers_when_it_returns() {
 #[test]
 fn a_page_past_the_views_stream_cap_says_the_view_is_full_and_connects_when_a_place_frees() {
     let Some(py) = python() else { return };
-    let _one = ONE_BROWSER.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::alone();
     // No router: the page still gets frames (the bus shown as lost), which is all this needs.
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let (_view, url) = view(&["--connect", &ep]);

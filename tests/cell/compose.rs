@@ -31,7 +31,7 @@ use std::process::{Command, Output};
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+use crate::support::ROOT;
 /// 2×: the 50 ms (cell) watchdog is 25 ms of wall time, which a loaded 2-core machine running seven
 /// containers keeps; at 5× (10 ms) the driver stopped now and then for want of a command.
 const SPEED: f64 = 2.0;
@@ -39,8 +39,6 @@ const SPEED: f64 = 2.0;
 const TRIAL_LIMIT: Duration = Duration::from_secs(150);
 /// Still means still for this long: a single still state can be a momentary hold.
 const HELD_FOR: Duration = Duration::from_millis(500);
-
-static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
 
 /// Every service of the compose file but the clock.
 const SERVICES: [&str; 5] = ["router", "arm-driver", "perception", "intent", "planner"];
@@ -618,7 +616,7 @@ fn in_runtime(f: impl std::future::Future<Output = ()>) {
 /// With `record`, the recorder container records the scenario from before the clock starts, and
 /// its file is checked afterwards.
 fn scenario(name: &str, record: bool, body: impl AsyncFnOnce(&Stack, &Observer)) {
-    let _one = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
+    let _one = crate::support::alone();
     if !docker_available() {
         return;
     }

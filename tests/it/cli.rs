@@ -1,31 +1,9 @@
 //! The `hrc` binary as a user runs it.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use crate::support::{fails, hrc, ok, tmp};
 
-fn hrc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_hrc"))
-        .args(args)
-        .output()
-        .expect("hrc runs")
-}
-
-/// Stdout of a run that must succeed.
-fn ok(out: Output) -> String {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8(out.stdout).expect("utf-8 output")
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("hrc-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use std::path::Path;
+use std::process::Command;
 
 fn read(p: &Path) -> String {
     std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
@@ -445,4 +423,25 @@ fn study_over_seeds_with_effect_sizes() {
         );
         assert!(lo < d && d < hi, "{t}");
     }
+}
+
+/// `hrc --help` is a dozen entries at most: the operator's commands and five groups. A command of
+/// the old flat tree still runs, as its group's.
+#[test]
+fn the_help_lists_a_dozen_commands_and_the_old_names_still_run() {
+    let help = ok(hrc(&["--help"]));
+    let commands: Vec<&str> = help
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next())
+        .collect();
+    assert!(commands.len() <= 12, "{commands:?}");
+    for group in ["sim", "predictor", "cell", "data", "bench"] {
+        assert!(commands.contains(&group), "{group} in {commands:?}");
+    }
+    let grouped = ok(hrc(&["sim", "trial", "--participant", "1"]));
+    assert_eq!(ok(hrc(&["trial", "--participant", "1"])), grouped);
+    assert!(fails(hrc(&["stduy"])).contains("unrecognized subcommand"));
 }

@@ -13,12 +13,12 @@
 //! with access control on) are tested in each service's `tests/bus.rs`, across the same
 //! configuration.
 
+use crate::support::{ROOT, free_port};
+
 use hrc_harness::{Proc, built_beside};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
-
-const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 
 fn hrc() -> Command {
     Command::new(env!("CARGO_BIN_EXE_hrc"))
@@ -48,10 +48,6 @@ fn driver_bin() -> PathBuf {
 fn make_credentials(dir: &Path) {
     let made = output(hrc().arg("credentials").arg("--dir").arg(dir));
     assert!(made.status.success(), "{}", text(&made));
-}
-
-fn free_port() -> u16 {
-    hrc_harness::free_port().expect("a free loopback port")
 }
 
 /// `hrc router` with the shipped configuration on `listen`, the dictionary of `secrets`, and mutual

@@ -1,0 +1,14 @@
+//! The `hrc` binary and the cell's programs as a user runs them, one test binary (link time is
+//! most of a test binary's cost): the commands, calibration, precedence, recording, security, the
+//! view's server, and the fuzzers' seeds replayed.
+
+#[path = "../support/mod.rs"]
+mod support;
+
+mod calibrate;
+mod cli;
+mod fuzz;
+mod precedence;
+mod record;
+mod security;
+mod view_server;
