@@ -435,6 +435,8 @@ fn the_help_lists_a_dozen_commands_and_the_old_names_still_run() {
         .skip_while(|l| !l.starts_with("Commands:"))
         .skip(1)
         .take_while(|l| l.starts_with("  "))
+        // A long description wraps onto lines indented further.
+        .filter(|l| !l.starts_with("   "))
         .filter_map(|l| l.split_whitespace().next())
         .collect();
     assert!(commands.len() <= 12, "{commands:?}");
