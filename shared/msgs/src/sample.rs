@@ -81,22 +81,6 @@ impl Sample {
             Self::TaskInput(m) => serde_json::to_string(m).unwrap_or_default(),
         }
     }
-
-    /// The cell time the sample is stamped with, if it carries one.
-    pub fn stamp(&self) -> Option<f64> {
-        Some(match self {
-            Self::Hand(_, e) => e.stamp,
-            Self::Goals(e) => e.stamp,
-            Self::Belief(_, e) => e.stamp,
-            Self::RobotState(_, e) => e.stamp,
-            Self::RobotCmd(_, e) => e.stamp,
-            Self::EStop(_, e) | Self::Operator(_, e) => e.stamp,
-            Self::TaskEvent(e) => e.stamp,
-            Self::Clock(e) => e.body.time,
-            Self::SimTruth(e) => e.stamp,
-            Self::Tracker(..) | Self::TaskInput(_) => return None,
-        })
-    }
 }
 
 #[cfg(test)]
