@@ -25,6 +25,7 @@ mod estop;
 mod predictor;
 mod run;
 mod sim;
+mod survey;
 mod task;
 
 use anyhow::Context as _;
@@ -70,6 +71,9 @@ enum Command {
     /// Recordings: record the bus, replay, analyse, and the view in a browser.
     #[command(subcommand)]
     Data(data::Data),
+    /// The participant's questionnaire and the paper's subjective analysis (H3) on a CSV of ratings.
+    #[command(subcommand)]
+    Survey(survey::Survey),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -86,6 +90,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Predictor(c)) => predictor::run(c),
         Some(Command::Cell(c)) => cell::run(c),
         Some(Command::Data(c)) => data::run(c),
+        Some(Command::Survey(c)) => survey::run(c),
         Some(Command::Bench(c)) => bench::run(c),
         None => run::run(run::Args::default()),
     }

@@ -11,4 +11,5 @@ mod fuzz;
 mod precedence;
 mod record;
 mod security;
+mod survey;
 mod view_server;

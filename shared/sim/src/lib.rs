@@ -10,7 +10,7 @@
 //! | [`trial`] | one trial of one algorithm: the simulated source, the shipped intent and planner ([`hrc_cell`]) and the deployed arm driver |
 //! | [`study`] | the within-subjects study of the paper, its statistics and outputs |
 //! | [`compare`] | studies side by side: the ablation of every rule beyond the paper, other people, other trackers |
-//! | [`stats`] | repeated-measures ANOVA, paired t-tests, the distributions they need |
+//! | [`stats`] | [`hrc_stats`], re-exported: repeated-measures ANOVA, paired t-tests, the distributions they need |
 //! | [`plot`] | SVG figures in the spirit of the paper's Figs. 5-7 |
 //! | [`track`] | hand-track files (CSV `t,x,y,z`, JSON Lines), optionally labelled with a `goal` |
 //! | [`rational`] | a noisy-rational reacher with a known β: labelled tracks to check calibration on |
@@ -25,7 +25,7 @@ pub mod people;
 pub mod plot;
 pub mod rational;
 pub mod source;
-pub mod stats;
+pub use hrc_stats as stats;
 pub mod study;
 pub mod tap;
 pub mod track;

@@ -1,6 +1,17 @@
-//! The statistics of a within-subjects study: one-way repeated-measures ANOVA (the paper's test) and
-//! post-hoc paired t-tests with a Bonferroni correction, with the F and t distributions computed from
-//! the regularised incomplete beta function (Lentz's continued fraction).
+//! # hrc-stats: the statistics of hrc's studies
+//!
+//! Pure functions on slices, each checked in tests against printed tables or closed forms, and in
+//! the workspace's tests against libraries we did not write (statsmodels, SciPy).
+//!
+//! | item | what |
+//! |---|---|
+//! | [`rm_anova`], [`paired_t`], [`interval`] | the within-subjects study: one-way repeated-measures ANOVA (the paper's test), post-hoc paired t-tests with a Bonferroni correction, 95 % intervals |
+//! | [`reliability`] | Cronbach's α over a questionnaire's items |
+//! | [`mixed`] | the linear mixed model with a random intercept per group, fitted by REML (the paper's H3) |
+//! | [`f_sf`], [`t_two_sided`], [`normal_two_sided`] | the F, t and normal distributions, from the regularised incomplete beta and gamma functions |
+
+pub mod mixed;
+pub mod reliability;
 
 use serde::Serialize;
 
@@ -166,6 +177,57 @@ pub fn t_two_sided(t: f64, df: f64) -> f64 {
     reg_inc_beta(df / 2.0, 0.5, df / (df + t * t))
 }
 
+/// Two-sided p of a standard normal z: `P(|Z| > |z|) = Q(1/2, z²/2)`, the regularised upper
+/// incomplete gamma function, accurate to about 1e-15 (a rational approximation of erfc is not).
+pub fn normal_two_sided(z: f64) -> f64 {
+    if z.is_nan() {
+        return f64::NAN;
+    }
+    gamma_q(0.5, 0.5 * z * z)
+}
+
+/// The regularised upper incomplete gamma function `Q(a, x) = Γ(a, x) / Γ(a)`, by its series
+/// below `a + 1` and Lentz's continued fraction above.
+pub fn gamma_q(a: f64, x: f64) -> f64 {
+    const EPS: f64 = 1e-16;
+    const TINY: f64 = 1e-300;
+    if x <= 0.0 {
+        return 1.0;
+    }
+    let front = (-x + a * x.ln() - ln_gamma(a)).exp();
+    if x < a + 1.0 {
+        let (mut term, mut sum, mut n) = (1.0 / a, 1.0 / a, a);
+        for _ in 0..10_000 {
+            n += 1.0;
+            term *= x / n;
+            sum += term;
+            if term.abs() < sum.abs() * EPS {
+                break;
+            }
+        }
+        return (1.0 - sum * front).max(0.0);
+    }
+    let mut b = x + 1.0 - a;
+    let mut c = 1.0 / TINY;
+    let mut d = 1.0 / b;
+    let mut h = d;
+    for i in 1..10_000 {
+        let an = -(i as f64) * (i as f64 - a);
+        b += 2.0;
+        d = an * d + b;
+        d = if d.abs() < TINY { TINY } else { d };
+        c = b + an / c;
+        c = if c.abs() < TINY { TINY } else { c };
+        d = 1.0 / d;
+        let del = d * c;
+        h *= del;
+        if (del - 1.0).abs() < EPS {
+            break;
+        }
+    }
+    front * h
+}
+
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9).
 pub fn ln_gamma(x: f64) -> f64 {
     const C: [f64; 9] = [
@@ -291,6 +353,18 @@ mod tests {
         assert!((t_two_sided(0.0, 8.0) - 1.0).abs() < 1e-12);
         assert!((ln_gamma(5.0) - 24f64.ln()).abs() < 1e-12);
         assert!((ln_gamma(0.5) - std::f64::consts::PI.sqrt().ln()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn normal_and_chi_square_known_values() {
+        // P(|Z| > 1.959964) = 0.05, P(|Z| > 2.575829) = 0.01, P(|Z| > 0) = 1; Q(1, x) = e^-x.
+        assert!((normal_two_sided(Z_975) - 0.05).abs() < 1e-12);
+        assert!((normal_two_sided(-2.575_829_303_549) - 0.01).abs() < 1e-11);
+        assert_eq!(normal_two_sided(0.0), 1.0);
+        assert!(normal_two_sided(40.0) < 1e-300);
+        for x in [0.1, 1.0, 2.5, 10.0] {
+            assert!((gamma_q(1.0, x) - (-x).exp()).abs() < 1e-14, "{x}");
+        }
     }
 
     #[test]
