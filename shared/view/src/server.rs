@@ -195,11 +195,9 @@ pub struct Server {
     pub limits: Limits,
 }
 
-/// The server as its routes see it: what it was given, the port its `Host` must name, and the
-/// event streams' places.
+/// The server as its routes see it: what it was given, and the event streams' places.
 struct App {
     server: Server,
-    port: u16,
     streams: Arc<Semaphore>,
 }
 
@@ -218,7 +216,18 @@ pub async fn serve(listener: TcpListener, server: Server) -> std::io::Result<()>
     let limits = server.limits;
     let port = listener.local_addr()?.port();
     let stats = server.stats.clone();
-    let app = router(server, port);
+    serve_router(listener, router(server, port), limits, stats).await
+}
+
+/// Serve any `app` as [`serve`] serves the view: each connection driven here within `limits`
+/// (another page of the lab's, such as the session console, gets the same bounds). Wrap `app` in
+/// [`guarded`] first.
+pub async fn serve_router(
+    listener: TcpListener,
+    app: Router,
+    limits: Limits,
+    stats: Arc<Stats>,
+) -> std::io::Result<()> {
     let places = Arc::new(Semaphore::new(limits.connections.max(1)));
     let mut http = hyper::server::conn::http1::Builder::new();
     http.timer(TokioTimer::new())
@@ -274,12 +283,8 @@ fn gone_before_accepted(e: &std::io::Error) -> bool {
 /// Every route, over `server` listening on `port`, each behind [`guard`].
 fn router(server: Server, port: u16) -> Router {
     let streams = Arc::new(Semaphore::new(server.limits.streams));
-    let app = Arc::new(App {
-        server,
-        port,
-        streams,
-    });
-    Router::new()
+    let app = Arc::new(App { server, streams });
+    let routes = Router::new()
         .route("/", get(page))
         .route("/app.js", get(script))
         .route("/info", get(info))
@@ -287,14 +292,32 @@ fn router(server: Server, port: u16) -> Router {
         .route("/api/frame", get(frame))
         .route("/api/stats", get(stats))
         .route("/api/estop", post(estop))
-        .route("/api/playback", post(playback))
-        .layer(axum::middleware::from_fn_with_state(app.clone(), guard))
-        .with_state(app)
+        .route("/api/playback", post(playback));
+    let (limits, stats) = (app.limits, app.stats.clone());
+    guarded(routes.with_state(app), port, limits, stats)
+}
+
+/// What [`guard`] checks against.
+struct Guard {
+    port: u16,
+    limits: Limits,
+    stats: Arc<Stats>,
+}
+
+/// `app` behind [`guard`]: only requests that name this server (on `port`) by address, each
+/// answered within `limits.request_timeout`, none framed or sniffed.
+pub fn guarded(app: Router, port: u16, limits: Limits, stats: Arc<Stats>) -> Router {
+    let state = Arc::new(Guard {
+        port,
+        limits,
+        stats,
+    });
+    app.layer(axum::middleware::from_fn_with_state(state, guard))
 }
 
 /// Before every route (and the 404 of none): the `Host` must name this server by address; the
 /// answer must come within the bound; and whatever the answer, it may not be framed or sniffed.
-async fn guard(State(app): Shared, request: Request, next: Next) -> Response {
+async fn guard(State(app): State<Arc<Guard>>, request: Request, next: Next) -> Response {
     let mut response = match by_address(request.headers(), request.uri(), app.port) {
         Err(why) => {
             app.stats.refused_host.fetch_add(1, Ordering::Relaxed);
@@ -481,13 +504,13 @@ async fn events(State(s): Shared) -> Response {
         .into_response()
 }
 
-fn refuse(status: StatusCode, why: impl Into<String>) -> Response {
+pub fn refuse(status: StatusCode, why: impl Into<String>) -> Response {
     (status, why.into()).into_response()
 }
 
 /// A request that changes something must come from a page of this server if it says where it
 /// comes from (its `Host` was checked already, by [`guard`]).
-fn same_origin(headers: &HeaderMap) -> Result<(), Response> {
+pub fn same_origin(headers: &HeaderMap) -> Result<(), Response> {
     let text = |name| headers.get(name).and_then(|v| v.to_str().ok());
     let host = text(header::HOST).unwrap_or_default();
     match text(header::ORIGIN) {
