@@ -24,6 +24,7 @@
 pub mod analyze;
 pub mod labels;
 pub mod mirror;
+pub mod quality;
 pub mod read;
 pub mod schema;
 pub mod tap;
