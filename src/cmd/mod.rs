@@ -24,6 +24,7 @@ mod data;
 mod estop;
 mod predictor;
 mod run;
+mod session;
 mod sim;
 mod survey;
 mod task;
@@ -59,6 +60,9 @@ enum Command {
     Task(task::Task),
     /// The current belief over a person's goals, from the bus.
     Belief(belief::Args),
+    /// The study with people: the experimenter's console and the participant's survey in the
+    /// browser, over a crash-safe study database, each trial run on the cell and recorded.
+    Session(session::Args),
     /// The simulated cell: the paper's study, its ablation, other scenes, one trial.
     #[command(subcommand)]
     Sim(sim::Sim),
@@ -86,6 +90,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Resume(args)) => estop::run_resume(args),
         Some(Command::Task(t)) => task::run(t),
         Some(Command::Belief(args)) => belief::run(args),
+        Some(Command::Session(args)) => session::run(args),
         Some(Command::Sim(c)) => sim::run(c),
         Some(Command::Predictor(c)) => predictor::run(c),
         Some(Command::Cell(c)) => cell::run(c),

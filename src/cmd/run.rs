@@ -20,7 +20,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-#[derive(clap::Args, Debug)]
+#[derive(clap::Args, Clone, Debug)]
 pub struct Args {
     /// One algorithm (hindsight, predict_then_act, control); all three if absent.
     #[arg(long)]
@@ -48,6 +48,12 @@ pub struct Args {
     /// `hrc record` would from outside.
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
+    /// The session's: record into this file rather than one named in `record`.
+    #[arg(skip)]
+    pub(crate) record_file: Option<PathBuf>,
+    /// The session's: end the trial early when this turns true (the experimenter's stop).
+    #[arg(skip)]
+    pub(crate) stop: Option<tokio::sync::watch::Receiver<bool>>,
 }
 
 impl Default for Args {
@@ -62,8 +68,41 @@ impl Default for Args {
             listen: vec![],
             no_ssm: false,
             record: None,
+            record_file: None,
+            stop: None,
         }
     }
+}
+
+impl Args {
+    /// One trial of the session's: participant `number` of the simulated study at `seed`, recorded
+    /// into `file`, ended early by `stop`.
+    pub(crate) fn session_trial(
+        base: &SessionCell,
+        number: usize,
+        file: PathBuf,
+        stop: tokio::sync::watch::Receiver<bool>,
+    ) -> Self {
+        Self {
+            participant: number,
+            seed: base.seed,
+            scene: base.scene.clone(),
+            speed: base.speed,
+            cell: base.cell.clone(),
+            record_file: Some(file),
+            stop: Some(stop),
+            ..Self::default()
+        }
+    }
+}
+
+/// What every trial of a session on the embedded cell shares.
+#[derive(Clone, Debug)]
+pub(crate) struct SessionCell {
+    pub seed: u64,
+    pub scene: crate::cmd::SceneArg,
+    pub speed: f64,
+    pub cell: CellId,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -140,7 +179,7 @@ async fn run_all(args: Args, scene: Scene) -> anyhow::Result<()> {
 }
 
 /// One trial: fresh services on the shared session, a fresh clock from 0.
-async fn trial(
+pub(crate) async fn trial(
     session: &zenoh::Session,
     common: &CommonArgs,
     scene: &Scene,
@@ -154,9 +193,18 @@ async fn trial(
         let _ = rx.wait_for(|s| *s).await;
     };
     // Before any service: perception steps once as it starts.
-    let recorder = match &args.record {
-        Some(dir) => Some(start_recorder(session, scene, args, algorithm, dir).await?),
-        None => None,
+    let recorder = match (&args.record_file, &args.record) {
+        (Some(file), _) => Some(start_recorder(session, scene, args, algorithm, file).await?),
+        (None, Some(dir)) => {
+            let file = dir.join(format!(
+                "{}-p{}-{}.mcap",
+                args.cell,
+                args.participant,
+                algorithm.name()
+            ));
+            Some(start_recorder(session, scene, args, algorithm, &file).await?)
+        }
+        (None, None) => None,
     };
     let clock_rejects = Arc::new(Rejects::new("clock tick"));
     let follow = || Clock::follow(session, &keys, clock_rejects.clone());
@@ -258,7 +306,8 @@ async fn trial(
     let goals = scene.goals.len();
     let (mut tied, mut robot_done) = (0, false);
     let limit = scene.sim.max_trial_time;
-    while !(robot_done && tied >= goals) && now.now() < limit {
+    let stop_asked = || args.stop.as_ref().is_some_and(|s| *s.borrow());
+    while !(robot_done && tied >= goals) && now.now() < limit && !stop_asked() {
         let Ok(sample) =
             tokio::time::timeout(Duration::from_millis(200), events.recv_async()).await
         else {
@@ -340,14 +389,8 @@ async fn start_recorder(
     scene: &Scene,
     args: &Args,
     algorithm: PolicyKind,
-    dir: &std::path::Path,
+    path: &std::path::Path,
 ) -> anyhow::Result<super::data::record::LiveRecorder> {
-    let path = dir.join(format!(
-        "{}-p{}-{}.mcap",
-        args.cell,
-        args.participant,
-        algorithm.name()
-    ));
     let mut meta =
         hrc_record::Meta::new(args.cell.clone(), "hrc run", super::data::record::now_ns());
     meta.algorithm = Some(algorithm.name().to_owned());
@@ -359,5 +402,5 @@ async fn start_recorder(
     });
     meta.extra.insert("speed".into(), args.speed.to_string());
     let queue = super::data::record::QUEUE;
-    super::data::record::LiveRecorder::start(session, &args.cell, vec![], &path, &meta, queue).await
+    super::data::record::LiveRecorder::start(session, &args.cell, vec![], path, &meta, queue).await
 }

@@ -6,5 +6,6 @@ mod support;
 
 mod compose;
 mod ros2;
+mod session;
 mod stack;
 mod view;

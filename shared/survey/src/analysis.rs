@@ -161,6 +161,9 @@ fn columns(ratings: &[Rating]) -> Vec<(String, Vec<f64>)> {
 }
 
 fn model(ratings: &[Rating], y: &[f64]) -> Result<Model, String> {
+    if ratings.is_empty() {
+        return Err("no ratings yet".into());
+    }
     // Keep a column only if it adds a direction the ones before it do not span (Gram–Schmidt):
     // what is left is the part of the formula these data estimate.
     let mut kept: Vec<(String, Vec<f64>)> = vec![];

@@ -24,9 +24,19 @@ pub struct Args {
     /// study's summary.json, trials.csv, stats.json and figures into --out.
     #[arg(long, value_name = "MANIFEST", conflicts_with = "files")]
     study: Option<PathBuf>,
-    /// Where --study writes.
-    #[arg(long, default_value = "out/analysis")]
-    out: PathBuf,
+    /// A session's study database (`hrc session`): H1 and H2 on its trials, H3 on its surveys,
+    /// and who and what was left out; with --out, also its ratings as CSV.
+    #[arg(long, value_name = "DB", conflicts_with_all = ["files", "study"])]
+    session: Option<PathBuf>,
+    /// With --session: a trial whose tracking lost more than this leaves the fluency measures, s.
+    #[arg(long, default_value_t = hrc_session::analysis::TrackingRule::default().max_dropout_s)]
+    max_dropout: f64,
+    /// With --session: a trial tracked slower than this leaves the fluency measures, Hz.
+    #[arg(long, default_value_t = hrc_session::analysis::TrackingRule::default().min_rate_hz)]
+    min_rate: f64,
+    /// Where --study writes (out/analysis if absent), and --session its ratings and report.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
     /// Score with this scene instead of the one each recording attaches (the built-in
     /// gift-wrapping scene when a recording has none and this is absent).
     #[arg(long)]
@@ -64,10 +74,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ground_truth: !args.tracked,
         idle_speed: args.idle_speed,
     };
+    if let Some(db) = &args.session {
+        return session(db, &args);
+    }
     let fallback = crate::cmd::load_scene(args.scene.as_deref())?;
     let forced = args.scene.is_some();
     if let Some(manifest) = &args.study {
-        return study(manifest, &args.out, &fallback, forced, options);
+        let out = args.out.clone().unwrap_or_else(|| "out/analysis".into());
+        return study(manifest, &out, &fallback, forced, options);
     }
     anyhow::ensure!(
         !args.files.is_empty(),
@@ -188,6 +202,55 @@ fn table(scored: &[Scored]) -> String {
         out.push('\n');
     }
     out
+}
+
+/// `hrc analyze --session`: the study database's analysis; with `--out` (given), its files too.
+fn session(db: &Path, args: &Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        db.exists(),
+        "{}: no study database there (hrc session creates one)",
+        db.display()
+    );
+    let rule = hrc_session::analysis::TrackingRule {
+        max_dropout_s: args.max_dropout,
+        min_rate_hz: args.min_rate,
+    };
+    let db = hrc_session::db::Db::open(db)?;
+    let q = db.questionnaire()?;
+    let ratings = db.ratings()?;
+    let report = hrc_session::analysis::analyze(&db.participants()?, &ratings, &q, rule);
+    let mut stdout = std::io::stdout().lock();
+    if args.json {
+        writeln!(stdout, "{}", serde_json::to_string_pretty(&report)?)?;
+    } else {
+        write!(stdout, "{}", hrc_session::analysis::text(&report))?;
+    }
+    if let Some(out) = &args.out {
+        std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+        let csv = out.join("ratings.csv");
+        let json = out.join("session.json");
+        write_whole(
+            &csv,
+            hrc_session::analysis::ratings_csv(&ratings, &q).as_bytes(),
+        )?;
+        write_whole(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
+        if !args.json {
+            writeln!(stdout, "Wrote {} and {}.", csv.display(), json.display())?;
+        }
+    }
+    Ok(())
+}
+
+/// Write `path` whole or not at all: a temporary file beside it, synced, then renamed.
+fn write_whole(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    let tmp = path.with_extension("partial");
+    let mut f =
+        std::fs::File::create(&tmp).with_context(|| format!("cannot write {}", tmp.display()))?;
+    f.write_all(bytes)
+        .and_then(|()| f.sync_all())
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    std::fs::rename(&tmp, path).with_context(|| format!("renaming to {}", path.display()))?;
+    Ok(())
 }
 
 /// `hrc analyze --study`: the manifest's trials scored, then the study's files.

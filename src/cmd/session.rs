@@ -1,0 +1,205 @@
+//! `hrc session`: the experimenter's console and the participant's survey page over a study
+//! database, running each trial on the cell.
+//!
+//! **How a trial gets its algorithm.** The session starts a fresh planner (and fresh intent, arm
+//! driver and perception) for every trial, with the trial's algorithm, on its embedded cell: the
+//! way `hrc run` runs one. A planner never changes algorithm mid-run, and none carries a belief, a
+//! commitment or a counter from one participant's trial into the next. No key of the bus can
+//! switch a running planner, so the ACL has nothing new to guard.
+
+use super::run::{Args as RunArgs, SessionCell};
+use anyhow::Context as _;
+use hrc_msgs::CellId;
+use hrc_node::CommonArgs;
+use hrc_node::session::zenoh_config;
+use hrc_scene::Scene;
+use hrc_session::db::{Db, Start, Study};
+use hrc_session::server::{Cell, Ran, Running, Session};
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+use tokio::sync::watch;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    /// The study database (SQLite), created and set up on first use.
+    #[arg(long, default_value = "out/session/study.sqlite")]
+    db: PathBuf,
+    #[command(flatten)]
+    scene: super::SceneArg,
+    /// The questionnaire (TOML) for a new study; the paper's eight items if absent.
+    #[arg(long, value_name = "Q.toml")]
+    questionnaire: Option<PathBuf>,
+    /// A new study's name.
+    #[arg(long, default_value = "hrc study")]
+    name: String,
+    /// Where the console (/) and the survey page (/survey) are served.
+    #[arg(long, default_value = "127.0.0.1:8095")]
+    listen: SocketAddr,
+    /// Where recordings go; `recordings/` beside the database if absent.
+    #[arg(long, value_name = "DIR")]
+    recordings: Option<PathBuf>,
+    /// The simulated people's study seed (participant n of the session is the study's n).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Simulated seconds per wall second on the embedded cell.
+    #[arg(long, default_value_t = 1.0)]
+    speed: f64,
+    /// The cell's id on the bus.
+    #[arg(long, default_value = "cell1")]
+    cell: CellId,
+    /// The embedded cell also listens here (e.g. tcp/127.0.0.1:7447), for `hrc data view` and
+    /// other clients.
+    #[arg(long, value_name = "ENDPOINT")]
+    bus_listen: Vec<String>,
+    /// Also serve the live view here (`hrc data view` on the cell, as a child process); needs
+    /// --bus-listen. The console links to it.
+    #[arg(long, value_name = "ADDR", requires = "bus_listen")]
+    view: Option<SocketAddr>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        args.speed > 0.0 && args.speed.is_finite(),
+        "--speed must be positive"
+    );
+    let scene = args.scene.load()?;
+    let questionnaire = super::survey::load_questionnaire(args.questionnaire.as_deref())?;
+    if let Some(dir) = args.db.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    }
+    let db = Db::open(&args.db)?;
+    let study = db.set_up(&Study {
+        name: args.name.clone(),
+        scene_name: args.scene.name(),
+        scene_toml: scene.to_toml(),
+        questionnaire_toml: match &args.questionnaire {
+            Some(p) => std::fs::read_to_string(p)?,
+            None => hrc_survey::Questionnaire::paper_toml().to_owned(),
+        },
+        design: "Williams design, 3 algorithms, 6 orders".into(),
+    })?;
+    drop(questionnaire);
+    let recordings = args.recordings.clone().unwrap_or_else(|| {
+        args.db
+            .parent()
+            .unwrap_or(std::path::Path::new("."))
+            .join("recordings")
+    });
+    std::fs::create_dir_all(&recordings)
+        .with_context(|| format!("cannot create {}", recordings.display()))?;
+    let runtime = super::runtime()?;
+    runtime.block_on(async move {
+        hrc_node::log::init_with_default("warn");
+        let mut common = CommonArgs::local(args.cell.clone());
+        if !args.bus_listen.is_empty() {
+            common.listen = args.bus_listen.clone();
+            common.cfg.clear();
+        }
+        let session = zenoh::open(zenoh_config(&common)?)
+            .await
+            .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+        let _view = match args.view {
+            Some(addr) => Some(spawn_view(&args.bus_listen[0], &args.cell, addr)?),
+            None => None,
+        };
+        let cell = Embedded {
+            session,
+            common,
+            scene,
+            base: SessionCell {
+                seed: args.seed,
+                scene: args.scene.clone(),
+                speed: args.speed,
+                cell: args.cell.clone(),
+            },
+        };
+        let listener = tokio::net::TcpListener::bind(args.listen)
+            .await
+            .with_context(|| format!("cannot listen on {}", args.listen))?;
+        let at = listener.local_addr()?;
+        eprintln!(
+            "hrc session: study {:?} in {}, the console on http://{at}/ and the survey on http://{at}/survey",
+            study.name,
+            args.db.display()
+        );
+        let serving = hrc_session::server::serve(
+            listener,
+            Session {
+                db,
+                cell: Arc::new(cell),
+                recordings,
+                view_url: args.view.map(|a| format!("http://{a}/")),
+                limits: hrc_view::server::Limits::default(),
+            },
+        );
+        tokio::select! {
+            r = serving => r.context("the session's server"),
+            _ = tokio::signal::ctrl_c() => Ok(()),
+        }
+    })
+}
+
+/// `hrc data view` on the cell's bus, as a child that dies with the session.
+fn spawn_view(endpoint: &str, cell: &CellId, addr: SocketAddr) -> anyhow::Result<ChildGuard> {
+    let exe = std::env::current_exe().context("finding the hrc binary")?;
+    let connect = endpoint.replace("/0.0.0.0:", "/127.0.0.1:");
+    let child = std::process::Command::new(exe)
+        .args([
+            "data",
+            "view",
+            "--connect",
+            &connect,
+            "--cell",
+            cell.as_str(),
+        ])
+        .args(["--listen", &addr.to_string()])
+        .spawn()
+        .context("starting the live view")?;
+    Ok(ChildGuard(child))
+}
+
+struct ChildGuard(std::process::Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+/// The embedded cell: simulated people, and the services as `hrc run` starts them.
+struct Embedded {
+    session: zenoh::Session,
+    common: CommonArgs,
+    scene: Scene,
+    base: SessionCell,
+}
+
+impl Cell for Embedded {
+    fn run(&self, start: Start, recording: PathBuf, stop: watch::Receiver<bool>) -> Running {
+        let (session, common, scene) = (
+            self.session.clone(),
+            self.common.clone(),
+            self.scene.clone(),
+        );
+        let args =
+            RunArgs::session_trial(&self.base, start.number, recording.clone(), stop.clone());
+        let cell = self.base.cell.clone();
+        Box::pin(async move {
+            let (metrics, completed, _wall) =
+                super::run::trial(&session, &common, &scene, &args, start.algorithm)
+                    .await
+                    .map_err(|e| format!("{e:#}"))?;
+            let tracking = hrc_record::Recording::open(&recording)
+                .map(|rec| hrc_record::quality::tracking(&rec, &cell))
+                .map_err(|e| format!("reading the trial's recording: {e}"))?;
+            Ok(Ran {
+                completed,
+                stopped: *stop.borrow(),
+                metrics: serde_json::to_value(metrics).ok(),
+                tracking: serde_json::to_value(tracking).ok(),
+            })
+        })
+    }
+}
