@@ -22,11 +22,10 @@ mod bench;
 mod cell;
 mod data;
 mod estop;
+mod people;
 mod predictor;
 mod run;
-mod session;
 mod sim;
-mod survey;
 mod task;
 
 use anyhow::Context as _;
@@ -46,7 +45,7 @@ pub struct Cli {
     command: Option<Command>,
 }
 
-/// The operator's commands at the top; everything else in five groups.
+/// The operator's commands at the top; everything else in seven groups.
 #[derive(Subcommand, Debug)]
 enum Command {
     /// The whole stack in one process on the simulated cell (the default): one trial per algorithm.
@@ -60,9 +59,6 @@ enum Command {
     Task(task::Task),
     /// The current belief over a person's goals, from the bus.
     Belief(belief::Args),
-    /// The study with people: the experimenter's console and the participant's survey in the
-    /// browser, over a crash-safe study database, each trial run on the cell and recorded.
-    Session(session::Args),
     /// The simulated cell: the paper's study, its ablation, other scenes, one trial.
     #[command(subcommand)]
     Sim(sim::Sim),
@@ -75,9 +71,9 @@ enum Command {
     /// Recordings: record the bus, replay, analyse, and the view in a browser.
     #[command(subcommand)]
     Data(data::Data),
-    /// The participant's questionnaire and the paper's subjective analysis (H3) on a CSV of ratings.
+    /// The study with people: the session's console and survey pages, the survey's analysis.
     #[command(subcommand)]
-    Survey(survey::Survey),
+    People(people::People),
     /// The project's own benchmarks.
     #[command(subcommand)]
     Bench(bench::Bench),
@@ -90,12 +86,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Some(Command::Resume(args)) => estop::run_resume(args),
         Some(Command::Task(t)) => task::run(t),
         Some(Command::Belief(args)) => belief::run(args),
-        Some(Command::Session(args)) => session::run(args),
         Some(Command::Sim(c)) => sim::run(c),
         Some(Command::Predictor(c)) => predictor::run(c),
         Some(Command::Cell(c)) => cell::run(c),
         Some(Command::Data(c)) => data::run(c),
-        Some(Command::Survey(c)) => survey::run(c),
+        Some(Command::People(c)) => people::run(c),
         Some(Command::Bench(c)) => bench::run(c),
         None => run::run(run::Args::default()),
     }
@@ -103,12 +98,15 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
 
 /// The commands that were top level before the groups, and their group: `hrc study` still runs
 /// `hrc sim study`, so scripts and muscle memory keep working.
-const MOVED: [(&str, &str); 17] = [
+const MOVED: [(&str, &str); 20] = [
     ("study", "sim"),
     ("ablation", "sim"),
     ("compare", "sim"),
     ("trial", "sim"),
     ("completion", "sim"),
+    ("power", "sim"),
+    ("session", "people"),
+    ("survey", "people"),
     ("predict", "predictor"),
     ("calibrate", "predictor"),
     ("tracks", "predictor"),

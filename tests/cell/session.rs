@@ -62,7 +62,7 @@ fn a_session_of_two_participants_survives_two_kills_and_analyses_as_statsmodels(
     );
     assert_eq!(
         report["orders"]["P02"],
-        serde_json::json!(["predict_then_act", "control", "hindsight"])
+        serde_json::json!(["hindsight", "control", "predict_then_act"])
     );
     // Every recording is on disk, with the checksum the database holds.
     let recordings: Vec<_> = std::fs::read_dir(dir.join("recordings"))

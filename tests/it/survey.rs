@@ -69,6 +69,24 @@ fn bad_ratings_are_refused_with_their_line_and_field() {
     ]));
     assert!(err.contains("no column \"q5\""), "{err}");
     // The default questionnaire prints, and reads back.
-    let q = ok(hrc(&["survey", "questionnaire"]));
+    let q = ok(hrc(&["people", "survey", "questionnaire"]));
     assert!(q.contains("I'm dissatisfied with how HERB and I worked together"));
+    let (qf, rf) = (dir.join("q.toml"), dir.join("good.csv"));
+    std::fs::write(&qf, q).unwrap();
+    std::fs::write(&rf, format!("{head}{good}")).unwrap();
+    let report = ok(hrc(&[
+        "survey",
+        "analyze",
+        "--ratings",
+        rf.to_str().unwrap(),
+        "--questionnaire",
+        qf.to_str().unwrap(),
+        "--json",
+    ]));
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    assert_eq!(
+        report["reverse_coded"],
+        serde_json::json!(["q2", "q4", "q6", "q8"])
+    );
+    assert_eq!(report["n_ratings"], 1);
 }

@@ -50,7 +50,7 @@ def questionnaire(path, scale, reverse):
 def check(name, frame, scale, reverse, q_path):
     csv = SCRATCH / f"{name}.csv"
     frame.to_csv(csv, index=False)
-    args = [HRC, "survey", "analyze", "--ratings", str(csv), "--json"]
+    args = [HRC, "people", "survey", "analyze", "--ratings", str(csv), "--json"]
     if q_path:
         args += ["--questionnaire", str(q_path)]
     got = json.loads(subprocess.run(args, check=True, capture_output=True, text=True).stdout)

@@ -72,7 +72,7 @@ class Server:
         self.url = f"http://127.0.0.1:{args.port}"
 
     def start(self):
-        cmd = [self.args.hrc, "session", "--db", self.args.db, "--listen", f"127.0.0.1:{self.args.port}",
+        cmd = [self.args.hrc, "people", "session", "--db", self.args.db, "--listen", f"127.0.0.1:{self.args.port}",
                "--speed", self.args.speed, "--seed", "3"]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                      start_new_session=True)
@@ -154,10 +154,10 @@ def main():
     ap.add_argument("--db", required=True)
     ap.add_argument("--port", required=True)
     ap.add_argument("--shots", required=True)
-    ap.add_argument("--speed", default="40")
+    ap.add_argument("--speed", default="15")
     args = ap.parse_args()
     os.makedirs(args.shots, exist_ok=True)
-    rng = random.Random(11)
+    rng = random.Random(5)
     server = Server(args)
     server.start()
     console, survey = browser(), browser()
@@ -254,6 +254,13 @@ def main():
     # Two participants make a flat likelihood, where statsmodels' default optimiser (BFGS) can stop
     # short (here by 8e-4 in the participants' variance): compare with the best of its optimisers,
     # by its own REML likelihood.
+    # Two participants and three algorithms leave the residual two degrees of freedom: answers
+    # that happen to fit exactly must be refused, not given a zero variance.
+    ols = smf.ols(formula.replace("rating ~", "rating ~ C(participant) +"), d).fit()
+    if ols.ssr < 1e-12:
+        if "residuals have no variance" not in h3["mixed_model"].get("error", ""):
+            raise Failed(f"an exact fit was not refused: {h3['mixed_model']}")
+        raise Failed("the entered answers fit exactly: choose another seed for them")
     model = smf.mixedlm(formula, d, groups="participant")
     fits = {}
     for method in ["bfgs", "powell", "nm"]:

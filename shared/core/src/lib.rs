@@ -21,6 +21,7 @@
 pub mod calibrate;
 pub mod completion;
 pub mod cost;
+pub mod design;
 pub mod metrics;
 pub mod policy;
 pub mod precedence;

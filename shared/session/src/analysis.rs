@@ -3,9 +3,9 @@
 //! ([`hrc_survey::analyze`]), and who and what was left out, and why.
 //!
 //! - A participant excluded for non-compliance leaves every analysis.
-//! - A trial with tracking errors leaves the fluency measures only (the paper's rule), so its
-//!   participant leaves those measures' within-subjects tests; its collision measures and its
-//!   survey stay.
+//! - A trial with tracking errors leaves the fluency measures only (the paper's rule): the
+//!   distances and collisions (§IV-B), which a lost hand corrupts. Its participant leaves those
+//!   measures' within-subjects tests; the durations (efficiency) and the survey stay.
 //! - A trial not finished (interrupted, failed, still pending) leaves its participant out of the
 //!   within-subjects tests.
 
@@ -15,16 +15,11 @@ use hrc_stats::Anova;
 use hrc_survey::Questionnaire;
 use serde::{Deserialize, Serialize};
 
-/// The fluency measures: left out for a trial with tracking errors.
-pub const FLUENCY: [&str; 5] = [
-    "robot_time_s",
-    "human_time_s",
-    "total_time_s",
-    "idle_time_s",
-    "idle_pct",
-];
+/// The fluency measures (H1, §IV-B: the hands' distance, time in collision; and ours, contact
+/// with the arm): left out for a trial with tracking errors.
+pub const FLUENCY: [&str; 3] = ["collision_time_pct", "contact_s", "min_distance_m"];
 
-/// The paper's measures, in its order: safety (H2), then fluency (H1).
+/// The paper's measures, in its order: fluency (H1), then efficiency (H2).
 pub const MEASURES: [&str; 8] = [
     "collision_time_pct",
     "contact_s",
@@ -68,6 +63,8 @@ pub struct Left {
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Measure {
     pub metric: &'static str,
+    /// H1 (fluency) or H2 (efficiency).
+    pub hypothesis: &'static str,
     pub fluency: bool,
     /// Participants in the test: every one of their three trials counts for this measure.
     pub n: usize,
@@ -179,6 +176,7 @@ pub fn analyze(
             }
             Measure {
                 metric: m,
+                hypothesis: if fluency { "H1" } else { "H2" },
                 fluency,
                 n: data[0].len(),
                 means: PolicyKind::ALL
@@ -249,11 +247,11 @@ pub fn text(r: &SessionReport) -> String {
         );
     }
     out += &format!(
-        "\n{:<20} {:>3} {:>17} {:>17} {:>17}   RM-ANOVA\n",
+        "\n{:<23} {:>3} {:>17} {:>17} {:>17}   RM-ANOVA\n",
         "measure", "n", "hindsight", "predict_then_act", "control"
     );
     for m in &r.measures {
-        out += &format!("{:<20} {:>3}", m.metric, m.n);
+        out += &format!("{} {:<20} {:>3}", m.hypothesis, m.metric, m.n);
         for (_, v) in &m.means {
             out += &if v.is_finite() {
                 format!(" {v:>17.3}")
@@ -272,4 +270,86 @@ pub fn text(r: &SessionReport) -> String {
     out += "\nH3, the surveys:\n";
     out += &hrc_survey::analysis::text(&r.h3);
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::db::Trial;
+
+    fn trial(position: usize, algorithm: PolicyKind, dropout_s: f64, robot: f64) -> Trial {
+        Trial {
+            position,
+            algorithm,
+            status: "done".into(),
+            attempts: 1,
+            completed: Some(true),
+            recording: None,
+            checksum: None,
+            metrics: Some(serde_json::json!({
+                "collision_time_pct": 0.1 * position as f64,
+                "contact_s": 0.0,
+                "min_distance_m": 0.2 + 0.01 * robot,
+                "robot_time_s": robot + position as f64,
+                "human_time_s": 60.0,
+                "total_time_s": robot + 2.0 * position as f64,
+                "idle_time_s": 0.5 * position as f64,
+                "idle_pct": 1.0,
+            })),
+            tracking: Some(serde_json::json!({"dropout_s": dropout_s, "rate_hz": 30.0})),
+            error: None,
+            surveyed: false,
+        }
+    }
+
+    fn participant(id: i64, dropout_s: f64, excluded: Option<&str>) -> Participant {
+        Participant {
+            id,
+            code: format!("P{id}"),
+            number: id as usize,
+            consent_at: 0.0,
+            excluded: excluded.map(str::to_owned),
+            trials: PolicyKind::ALL
+                .iter()
+                .enumerate()
+                .map(|(i, &k)| trial(i, k, if i == 1 { dropout_s } else { 0.0 }, 50.0 + id as f64))
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn tracking_errors_leave_the_fluency_measures_only_and_exclusions_leave_everything() {
+        let people = vec![
+            participant(1, 0.0, None),
+            participant(2, 2.5, None),
+            participant(3, 0.0, None),
+            participant(4, 0.0, Some("did not follow the instructions")),
+        ];
+        let r = analyze(
+            &people,
+            &[],
+            &Questionnaire::paper(),
+            TrackingRule::default(),
+        );
+        assert_eq!(r.participants, 3);
+        let n = |m: &str| r.measures.iter().find(|x| x.metric == m).unwrap().n;
+        // P2's second trial lost 2.5 s of tracking: out of the fluency measures, in the others.
+        assert_eq!(n("min_distance_m"), 2);
+        assert_eq!(n("collision_time_pct"), 2);
+        assert_eq!(n("robot_time_s"), 3);
+        assert_eq!(n("idle_time_s"), 3);
+        let leaves: Vec<(&str, &str)> = r
+            .left_out
+            .iter()
+            .map(|l| (l.participant.as_str(), l.leaves))
+            .collect();
+        assert_eq!(leaves, [("P2", "fluency"), ("P4", "all")]);
+        // With a looser rule nothing leaves for tracking.
+        let loose = TrackingRule {
+            max_dropout_s: 3.0,
+            ..TrackingRule::default()
+        };
+        let r = analyze(&people, &[], &Questionnaire::paper(), loose);
+        assert_eq!(r.left_out.len(), 1);
+    }
 }

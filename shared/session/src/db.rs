@@ -9,7 +9,7 @@
 //! **Versioned.** `PRAGMA user_version` is the schema's version; [`MIGRATIONS`] take any older
 //! file to the current one in a transaction each, and a file from a newer hrc is refused.
 
-use crate::design;
+use hrc_core::design;
 use hrc_core::policy::PolicyKind;
 use hrc_survey::{Questionnaire, Rating};
 use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};

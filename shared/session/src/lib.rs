@@ -4,10 +4,8 @@
 //! |---|---|
 //! | [`analysis`] | H1 and H2 on the trials' metrics, H3 on the surveys, and who and what was left out and why |
 //! | [`db`] | the study database (SQLite, WAL, versioned): study, participants and consent, schedule, trials and their recordings, answers |
-//! | [`design`] | the counterbalanced schedule: a Williams design (two 3 × 3 Latin squares) |
 //! | [`server`] | the experimenter's console and the participant's survey page, on the view's server |
 
 pub mod analysis;
 pub mod db;
-pub mod design;
 pub mod server;

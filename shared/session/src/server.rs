@@ -192,7 +192,7 @@ async fn state(State(app): Shared) -> Response {
         log.drain(..keep);
         Ok(StateView {
             study: db.study()?,
-            next_order: crate::design::order(participants.len() + 1)
+            next_order: hrc_core::design::order(participants.len() + 1)
                 .iter()
                 .map(|k| k.name().to_owned())
                 .collect(),

@@ -10,6 +10,7 @@
 //! | [`trial`] | one trial of one algorithm: the simulated source, the shipped intent and planner ([`hrc_cell`]) and the deployed arm driver |
 //! | [`study`] | the within-subjects study of the paper, its statistics and outputs |
 //! | [`compare`] | studies side by side: the ablation of every rule beyond the paper, other people, other trackers |
+//! | [`power`] | power before a study: how often each hypothesis is significant over simulated studies |
 //! | [`stats`] | [`hrc_stats`], re-exported: repeated-measures ANOVA, paired t-tests, the distributions they need |
 //! | [`plot`] | SVG figures in the spirit of the paper's Figs. 5-7 |
 //! | [`track`] | hand-track files (CSV `t,x,y,z`, JSON Lines), optionally labelled with a `goal` |
@@ -23,6 +24,7 @@ pub mod completion;
 pub mod human;
 pub mod people;
 pub mod plot;
+pub mod power;
 pub mod rational;
 pub mod source;
 pub use hrc_stats as stats;

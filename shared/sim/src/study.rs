@@ -20,18 +20,7 @@ use std::fmt::Write as _;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// The six orders of the three algorithms; participant `i` gets `ORDERS[i % 6]`.
-pub const ORDERS: [[PolicyKind; 3]; 6] = {
-    use PolicyKind::{Control as C, Hindsight as H, PredictThenAct as P};
-    [
-        [H, P, C],
-        [H, C, P],
-        [P, H, C],
-        [P, C, H],
-        [C, H, P],
-        [C, P, H],
-    ]
-};
+pub use hrc_core::design::ORDERS;
 
 #[derive(Clone, Debug)]
 pub struct StudyConfig {
@@ -628,15 +617,6 @@ impl SeedSpread {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn orders_counterbalance() {
-        for k in PolicyKind::ALL {
-            for pos in 0..3 {
-                assert_eq!(ORDERS.iter().filter(|o| o[pos] == k).count(), 2);
-            }
-        }
-    }
 
     #[test]
     fn same_seed_same_bytes_whatever_the_thread_count() {

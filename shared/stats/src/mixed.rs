@@ -63,7 +63,9 @@ pub enum MixedError {
     Singular,
     #[error("an outcome or a design value is not finite")]
     NotFinite,
-    #[error("the residuals have no variance: every outcome is fitted exactly")]
+    #[error(
+        "the residuals have no variance: the fixed effects and one shift per group fit every outcome exactly"
+    )]
     NoResidual,
 }
 
@@ -259,6 +261,13 @@ pub fn random_intercept_reml<G: Ord + Clone>(
         })
         .collect();
     let scale = at.rvir / problem.fac;
+    // Residuals that vanish against the outcome's own spread: the fixed effects and one shift per
+    // group fit every outcome exactly, and the variances are not estimable.
+    let mean = y.mean();
+    let spread = y.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64;
+    if scale <= 1e-12 * spread.max(f64::MIN_POSITIVE) {
+        return Err(MixedError::NoResidual);
+    }
     Ok(Fit {
         fixed,
         group_variance: psi * scale,
@@ -296,6 +305,10 @@ fn maximise(problem: &Problem) -> Option<f64> {
     // The likelihood still rising towards ψ → 0: the bound.
     if best == 0 || at_zero >= top {
         return Some(0.0);
+    }
+    // Still rising as ψ → ∞: the residual variance goes to 0 (an exact fit within groups).
+    if best == grid.len() - 1 {
+        return None;
     }
     // The likelihood is largest between the best point's neighbours: where its derivative in ψ
     // changes sign. A root is found to the last bits, where a search on values alone stops at
@@ -368,6 +381,22 @@ mod tests {
         let fit = random_intercept_reml(&y, &x, &groups).unwrap();
         assert!(fit.at_boundary && fit.group_variance == 0.0, "{fit:?}");
         assert!((fit.residual_variance - 4.0 / 5.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_exact_fit_is_refused_not_given_a_zero_variance() {
+        // Group 1 is group 0 plus 2, at every level of x: nothing is left for the residual.
+        let y = [1.0, 2.0, 4.0, 3.0, 4.0, 6.0];
+        let groups = [0, 0, 0, 1, 1, 1];
+        let x = DMatrix::from_row_slice(
+            6,
+            2,
+            &[1.0, 0.0, 1.0, 1.0, 1.0, 3.0, 1.0, 0.0, 1.0, 1.0, 1.0, 3.0],
+        );
+        assert_eq!(
+            random_intercept_reml(&y, &x, &groups),
+            Err(MixedError::NoResidual)
+        );
     }
 
     #[test]

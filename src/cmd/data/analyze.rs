@@ -61,6 +61,8 @@ struct Scored {
     truncated: Option<String>,
     /// Where the scene came from.
     scene: String,
+    /// How well the hands were tracked: rate, dropouts, hands lost.
+    tracking: hrc_record::quality::Tracking,
     #[serde(flatten)]
     score: Score,
 }
@@ -131,6 +133,7 @@ fn scored(path: &Path, fallback: &Scene, forced: bool, options: Options) -> anyh
         population: rec.meta("population").map(str::to_owned),
         truncated: rec.truncated.clone(),
         scene: origin,
+        tracking: hrc_record::quality::tracking(&rec, &cell),
         score: score(&rec, &cell, &scene, options),
     })
 }
@@ -173,6 +176,14 @@ fn table(scored: &[Scored]) -> String {
                 ScoredFrom::Tracked => "the tracked hands",
             },
             s.scene
+        );
+        out += &format!(
+            "\n  tracking: {} hand samples at {:.1} Hz, {} lost for {:.2} s in all, longest gap {:.2} s",
+            s.tracking.samples,
+            s.tracking.rate_hz,
+            s.tracking.hands_lost,
+            s.tracking.dropout_s,
+            s.tracking.longest_gap_s
         );
         if let Some(why) = &s.truncated {
             out += &format!(

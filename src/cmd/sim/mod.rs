@@ -2,6 +2,7 @@
 
 pub mod compare;
 pub mod completion;
+pub mod power;
 pub mod study;
 pub mod trial;
 
@@ -15,6 +16,9 @@ pub enum Sim {
     Compare(compare::CompareArgs),
     /// One simulated trial: its task events and metrics, optionally a per-tick trace.
     Trial(trial::Args),
+    /// Power before a study: over simulated studies of N participants, how often each hypothesis
+    /// (H1 fluency, H2 efficiency, H3 ratings from a model of the paper's) comes out significant.
+    Power(power::Args),
     /// The completion detector against the simulated people's true ties: precision, recall, delay.
     Completion(completion::Args),
 }
@@ -25,6 +29,7 @@ pub fn run(command: Sim) -> anyhow::Result<()> {
         Sim::Ablation(args) => compare::run_ablation(args),
         Sim::Compare(args) => compare::run_compare(args),
         Sim::Trial(args) => trial::run(args),
+        Sim::Power(args) => power::run(args),
         Sim::Completion(args) => completion::run(args),
     }
 }

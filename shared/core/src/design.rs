@@ -1,32 +1,32 @@
-//! The counterbalanced schedule: a Williams design for the three algorithms.
+//! The within-subjects schedule: which order of the three algorithms each participant gets, the
+//! simulated study's and the session's with people alike.
 //!
-//! With an odd number of conditions one Latin square cannot balance carry-over, so the design is
-//! two: the square `H P C / P C H / C H P` and its mirror `C P H / H C P / P H C`. Over any six
-//! consecutive participants every algorithm comes first, second and third twice, and every
-//! algorithm follows every other twice, so neither practice nor what came just before favours
-//! one of them. Participants are best a multiple of six.
+//! The six orders are every permutation of the three algorithms. Over any six consecutive
+//! participants every algorithm comes first, second and third twice, and follows every other
+//! algorithm twice: for three conditions this is the Williams design (two 3 × 3 Latin squares),
+//! so neither practice nor what came just before favours one of them. Participants are best a
+//! multiple of six; with fewer, the last block is unbalanced and the report should say so.
 
-use hrc_core::policy::PolicyKind;
+use crate::policy::PolicyKind;
 
 const H: PolicyKind = PolicyKind::Hindsight;
 const P: PolicyKind = PolicyKind::PredictThenAct;
 const C: PolicyKind = PolicyKind::Control;
 
-/// The six orders, participant 1 taking the first.
+/// The six orders; participant `i` (0-based) gets `ORDERS[i % 6]`.
 pub const ORDERS: [[PolicyKind; 3]; 6] = [
     [H, P, C],
+    [H, C, P],
+    [P, H, C],
     [P, C, H],
     [C, H, P],
     [C, P, H],
-    [H, C, P],
-    [P, H, C],
 ];
 
 /// The order of participant `n` (1-based, in the order they were registered).
 pub fn order(n: usize) -> [PolicyKind; 3] {
     ORDERS[(n.max(1) - 1) % ORDERS.len()]
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;

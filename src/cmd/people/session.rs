@@ -7,7 +7,7 @@
 //! commitment or a counter from one participant's trial into the next. No key of the bus can
 //! switch a running planner, so the ACL has nothing new to guard.
 
-use super::run::{Args as RunArgs, SessionCell};
+use crate::cmd::run::{Args as RunArgs, SessionCell};
 use anyhow::Context as _;
 use hrc_msgs::CellId;
 use hrc_node::CommonArgs;
@@ -26,7 +26,7 @@ pub struct Args {
     #[arg(long, default_value = "out/session/study.sqlite")]
     db: PathBuf,
     #[command(flatten)]
-    scene: super::SceneArg,
+    scene: crate::cmd::SceneArg,
     /// The questionnaire (TOML) for a new study; the paper's eight items if absent.
     #[arg(long, value_name = "Q.toml")]
     questionnaire: Option<PathBuf>,
@@ -77,7 +77,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             Some(p) => std::fs::read_to_string(p)?,
             None => hrc_survey::Questionnaire::paper_toml().to_owned(),
         },
-        design: "Williams design, 3 algorithms, 6 orders".into(),
+        design: "every order of the 3 algorithms, one per participant in turn (hrc_core::design)"
+            .into(),
     })?;
     drop(questionnaire);
     let recordings = args.recordings.clone().unwrap_or_else(|| {
@@ -88,7 +89,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     });
     std::fs::create_dir_all(&recordings)
         .with_context(|| format!("cannot create {}", recordings.display()))?;
-    let runtime = super::runtime()?;
+    let runtime = crate::cmd::runtime()?;
     runtime.block_on(async move {
         hrc_node::log::init_with_default("warn");
         let mut common = CommonArgs::local(args.cell.clone());
@@ -188,7 +189,7 @@ impl Cell for Embedded {
         let cell = self.base.cell.clone();
         Box::pin(async move {
             let (metrics, completed, _wall) =
-                super::run::trial(&session, &common, &scene, &args, start.algorithm)
+                crate::cmd::run::trial(&session, &common, &scene, &args, start.algorithm)
                     .await
                     .map_err(|e| format!("{e:#}"))?;
             let tracking = hrc_record::Recording::open(&recording)
