@@ -6,8 +6,9 @@
 //! - A trial with tracking errors leaves the fluency measures only (the paper's rule): the
 //!   distances and collisions (§IV-B), which a lost hand corrupts. Its participant leaves those
 //!   measures' within-subjects tests; the durations (efficiency) and the survey stay.
-//! - A trial not finished (interrupted, failed, still pending) leaves its participant out of the
-//!   within-subjects tests.
+//! - A trial not finished (interrupted, failed, still pending), or stopped by the experimenter
+//!   (its durations cut short), leaves its participant out of the within-subjects tests; a
+//!   stopped trial's survey stays in H3.
 
 use crate::db::{Participant, Rated};
 use hrc_core::policy::PolicyKind;
@@ -128,14 +129,18 @@ pub fn analyze(
         }
         kept.push(p);
         for t in &p.trials {
-            let finished = matches!(t.status.as_str(), "done" | "stopped") && t.metrics.is_some();
+            let finished = t.status == "done" && t.metrics.is_some();
             if !finished {
                 left.push(Left {
                     participant: p.code.clone(),
                     trial: Some(t.position + 1),
                     algorithm: Some(t.algorithm),
                     leaves: "within-subjects",
-                    why: format!("the trial is {}", t.status),
+                    why: if t.status == "stopped" {
+                        "stopped by the experimenter, its durations cut short".into()
+                    } else {
+                        format!("the trial is {}", t.status)
+                    },
                 });
             } else if let Some(why) = tracking_error(t, &rule) {
                 left.push(Left {
@@ -159,7 +164,7 @@ pub fn analyze(
                     .iter()
                     .map(|&k| {
                         let t = p.trials.iter().find(|t| t.algorithm == k)?;
-                        if !matches!(t.status.as_str(), "done" | "stopped") {
+                        if t.status != "done" {
                             return None;
                         }
                         if fluency && tracking_error(t, &rule).is_some() {

@@ -12,8 +12,11 @@
 use hrc_core::design;
 use hrc_core::policy::PolicyKind;
 use hrc_survey::{Questionnaire, Rating};
-use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
+use rusqlite::{
+    Connection, OpenFlags, OptionalExtension, Transaction, TransactionBehavior, params,
+};
 use serde::Serialize;
+use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::time::{SystemTime, UNIX_EPOCH};
 
@@ -92,6 +95,20 @@ pub enum DbError {
         found: i64,
         known: usize,
     },
+    #[error(
+        "{path} is open in another hrc session (its lock {lock} is held): one session writes a study at a time"
+    )]
+    Locked { path: PathBuf, lock: PathBuf },
+    #[error("{path}: {why}")]
+    Io { path: PathBuf, why: String },
+    #[error(
+        "{path} has schema version {found}, older than this hrc's {known}: open it once with `hrc people session` to migrate it"
+    )]
+    Older {
+        path: PathBuf,
+        found: i64,
+        known: usize,
+    },
     #[error("{0}")]
     Refused(String),
     #[error("the stored {what} is not valid: {why}")]
@@ -100,8 +117,37 @@ pub enum DbError {
 
 pub type Result<T> = std::result::Result<T, DbError>;
 
+/// The database at `path`'s error, with the path.
+fn sqlite(path: &Path) -> impl Fn(rusqlite::Error) -> DbError + Copy + '_ {
+    move |source| DbError::Sqlite {
+        path: path.to_owned(),
+        source,
+    }
+}
+
 fn refused<T>(why: impl Into<String>) -> Result<T> {
     Err(DbError::Refused(why.into()))
+}
+
+fn log_to(conn: &Connection, what: &str) -> rusqlite::Result<()> {
+    conn.execute(
+        "INSERT INTO log (at, what) VALUES (?1, ?2)",
+        params![now(), what],
+    )
+    .map(|_| ())
+}
+
+/// A participant's code as part of a file name.
+fn file_safe(code: &str) -> String {
+    code.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
 }
 
 fn now() -> f64 {
@@ -158,6 +204,8 @@ pub struct Start {
     pub position: usize,
     pub algorithm: PolicyKind,
     pub attempt: u32,
+    /// Where the trial records: unique to the participant, trial and attempt.
+    pub recording: PathBuf,
 }
 
 /// How a trial ended.
@@ -194,16 +242,26 @@ pub struct Rated {
 pub struct Db {
     conn: Connection,
     path: PathBuf,
+    /// The writer's lock (`<db>.lock`), held while this is open; `None` read-only.
+    _lock: Option<File>,
 }
 
 impl Db {
     /// Open (or create) the database at `path`, migrate it, and mark trials left running by a
     /// process that died as interrupted.
     pub fn open(path: &Path) -> Result<Self> {
-        let sql = |source| DbError::Sqlite {
-            path: path.to_owned(),
-            source,
-        };
+        let lock_path = path.with_extension("lock");
+        let lock = File::create(&lock_path).map_err(|e| DbError::Io {
+            path: lock_path.clone(),
+            why: e.to_string(),
+        })?;
+        if lock.try_lock().is_err() {
+            return Err(DbError::Locked {
+                path: path.to_owned(),
+                lock: lock_path,
+            });
+        }
+        let sql = sqlite(path);
         let conn = Connection::open(path).map_err(sql)?;
         conn.pragma_update(None, "journal_mode", "WAL")
             .map_err(sql)?;
@@ -216,10 +274,59 @@ impl Db {
         let mut db = Self {
             conn,
             path: path.to_owned(),
+            _lock: Some(lock),
         };
         db.migrate()?;
         db.recover()?;
         Ok(db)
+    }
+
+    /// Open the database to read, beside a session that may be writing it: no migration, no
+    /// recovery, no lock.
+    pub fn open_read_only(path: &Path) -> Result<Self> {
+        let sql = sqlite(path);
+        let conn = Connection::open_with_flags(
+            path,
+            OpenFlags::SQLITE_OPEN_READ_ONLY | OpenFlags::SQLITE_OPEN_NO_MUTEX,
+        )
+        .map_err(sql)?;
+        conn.busy_timeout(std::time::Duration::from_secs(5))
+            .map_err(sqlite(path))?;
+        let db = Self {
+            conn,
+            path: path.to_owned(),
+            _lock: None,
+        };
+        let found = db.version()?;
+        let known = MIGRATIONS.len();
+        if found > known as i64 {
+            return Err(DbError::Newer {
+                path: path.to_owned(),
+                found,
+                known,
+            });
+        }
+        if found < known as i64 {
+            return Err(DbError::Older {
+                path: path.to_owned(),
+                found,
+                known,
+            });
+        }
+        Ok(db)
+    }
+
+    /// One transaction, taken at once (no other writer can come between its reads and writes),
+    /// committed if `f` succeeds and rolled back if not.
+    fn write<T>(&mut self, f: impl FnOnce(&Transaction) -> Result<T>) -> Result<T> {
+        let sql = sqlite(&self.path);
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)
+            .map_err(&sql)?;
+        let out = f(&tx)?;
+        tx.commit().map_err(sql)?;
+        Ok(out)
     }
 
     pub fn path(&self) -> &Path {
@@ -227,10 +334,7 @@ impl Db {
     }
 
     fn sql(&self, source: rusqlite::Error) -> DbError {
-        DbError::Sqlite {
-            path: self.path.clone(),
-            source,
-        }
+        sqlite(&self.path)(source)
     }
 
     /// The schema version of the file.
@@ -250,11 +354,7 @@ impl Db {
             });
         }
         for (v, step) in MIGRATIONS.iter().enumerate().skip(found as usize) {
-            let path = self.path.clone();
-            let sql = |source| DbError::Sqlite {
-                path: path.clone(),
-                source,
-            };
+            let sql = sqlite(&self.path);
             let tx = self
                 .conn
                 .transaction_with_behavior(TransactionBehavior::Exclusive)
@@ -268,12 +368,11 @@ impl Db {
     }
 
     fn recover(&mut self) -> Result<()> {
-        let path = self.path.clone();
-        let sql = |source| DbError::Sqlite {
-            path: path.clone(),
-            source,
-        };
-        let tx = self.conn.transaction().map_err(sql)?;
+        let sql = sqlite(&self.path);
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)
+            .map_err(sql)?;
         let left: Vec<(i64, i64, Option<String>)> = {
             let mut q = tx
                 .prepare(
@@ -382,17 +481,13 @@ impl Db {
     /// Register a participant who has consented, with their schedule (the design's next order).
     pub fn register(&mut self, code: &str, consent: bool) -> Result<Participant> {
         let code = code.trim();
-        if code.is_empty() || code.len() > 64 || code.chars().any(char::is_control) {
+        if code.is_empty() || code.chars().count() > 64 || code.chars().any(char::is_control) {
             return refused("a participant's code is 1 to 64 printable characters");
         }
         if !consent {
             return refused("consent must be recorded before a participant is registered");
         }
-        let path = self.path.clone();
-        let sql = |source| DbError::Sqlite {
-            path: path.clone(),
-            source,
-        };
+        let sql = sqlite(&self.path);
         let tx = self
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)
@@ -443,27 +538,20 @@ impl Db {
         if reason.is_empty() {
             return refused("an exclusion needs its reason");
         }
-        let n = self
-            .conn
-            .execute(
-                "UPDATE participant SET excluded_reason = ?2, excluded_at = ?3 WHERE id = ?1",
-                params![id, reason, now()],
-            )
-            .map_err(|e| self.sql(e))?;
-        if n == 0 {
-            return refused(format!("no participant {id}"));
-        }
-        self.log(&format!("participant {id} excluded: {reason}"))
-    }
-
-    fn log(&self, what: &str) -> Result<()> {
-        self.conn
-            .execute(
-                "INSERT INTO log (at, what) VALUES (?1, ?2)",
-                params![now(), what],
-            )
-            .map(|_| ())
-            .map_err(|e| self.sql(e))
+        let path = self.path.clone();
+        let sql = sqlite(&path);
+        self.write(|tx| {
+            let n = tx
+                .execute(
+                    "UPDATE participant SET excluded_reason = ?2, excluded_at = ?3 WHERE id = ?1",
+                    params![id, reason, now()],
+                )
+                .map_err(sql)?;
+            if n == 0 {
+                return refused(format!("no participant {id}"));
+            }
+            log_to(tx, &format!("participant {id} excluded: {reason}")).map_err(sql)
+        })
     }
 
     /// The log, oldest first.
@@ -569,10 +657,22 @@ impl Db {
         Ok(out)
     }
 
-    /// Start participant `id`'s trial at `position`: it must be the next one, every earlier trial
-    /// finished and surveyed, no trial running anywhere, and the participant not excluded.
-    pub fn start(&mut self, id: i64, position: usize) -> Result<Start> {
+    /// Start participant `id`'s trial at `position`, recording into `recordings`: it must be the
+    /// next one, every earlier trial finished and surveyed, no trial running and no survey open
+    /// anywhere (the survey page shows one participant's at a time), and the participant not
+    /// excluded.
+    pub fn start(&mut self, id: i64, position: usize, recordings: &Path) -> Result<Start> {
         let all = self.participants()?;
+        if let Some(open) = self.pending_survey()? {
+            let code = all
+                .iter()
+                .find(|p| p.id == open.participant)
+                .map_or("?", |p| p.code.as_str());
+            return refused(format!(
+                "participant {code}'s survey of trial {} is open: it comes before any other trial",
+                open.position.saturating_add(1)
+            ));
+        }
         if let Some((p, t)) = all.iter().find_map(|p| {
             p.trials
                 .iter()
@@ -582,7 +682,7 @@ impl Db {
             return refused(format!(
                 "participant {}'s trial {} is running: stop it first",
                 p.code,
-                t.position + 1
+                t.position.saturating_add(1)
             ));
         }
         let p = all
@@ -596,7 +696,7 @@ impl Db {
             DbError::Refused(format!(
                 "participant {} has no trial {}",
                 p.code,
-                position + 1
+                position.saturating_add(1)
             ))
         })?;
         if let Some(before) = p.trials[..position]
@@ -606,7 +706,7 @@ impl Db {
             return refused(format!(
                 "participant {}'s trial {} comes first, and its survey ({}{})",
                 p.code,
-                before.position + 1,
+                before.position.saturating_add(1),
                 before.status,
                 if before.surveyed {
                     ", surveyed"
@@ -619,50 +719,64 @@ impl Db {
             return refused(format!(
                 "participant {}'s trial {} is {} already",
                 p.code,
-                position + 1,
+                position.saturating_add(1),
                 t.status
             ));
         }
         let attempt = t.attempts + 1;
-        self.conn
-            .execute(
-                "UPDATE trial SET status = 'running', attempts = ?3, started = ?4, ended = NULL, \
-                 error = NULL WHERE participant = ?1 AND position = ?2",
-                params![id, position as i64, attempt, now()],
-            )
-            .map_err(|e| self.sql(e))?;
-        self.log(&format!(
-            "participant {} trial {} ({}) started, attempt {attempt}",
-            p.code,
-            position + 1,
+        // The participant's id makes the name unique whatever two codes become in a file name.
+        let recording = recordings.join(format!(
+            "p{id}-{}-t{}-{}-a{attempt}.mcap",
+            file_safe(&p.code),
+            position.saturating_add(1),
             t.algorithm
-        ))?;
-        Ok(Start {
+        ));
+        let start = Start {
             participant: id,
             code: p.code.clone(),
             number: p.number,
             position,
             algorithm: t.algorithm,
             attempt,
-        })
-    }
-
-    /// Name the running trial's recording as soon as it is known, so that a crash keeps it.
-    pub fn recording(&self, id: i64, position: usize, path: &str) -> Result<()> {
-        self.conn
-            .execute(
-                "UPDATE trial SET recording = ?3 WHERE participant = ?1 AND position = ?2 AND status = 'running'",
-                params![id, position as i64, path],
+            recording,
+        };
+        let path = self.path.clone();
+        let sql = sqlite(&path);
+        self.write(|tx| {
+            tx.execute(
+                "UPDATE trial SET status = 'running', attempts = ?3, started = ?4, ended = NULL, \
+                 error = NULL, recording = ?5 WHERE participant = ?1 AND position = ?2",
+                params![
+                    id,
+                    position as i64,
+                    attempt,
+                    now(),
+                    start.recording.display().to_string()
+                ],
             )
-            .map(|_| ())
-            .map_err(|e| self.sql(e))
+            .map_err(sql)?;
+            log_to(
+                tx,
+                &format!(
+                    "participant {} trial {} ({}) started, attempt {attempt}, recording {}",
+                    start.code,
+                    position.saturating_add(1),
+                    start.algorithm,
+                    start.recording.display()
+                ),
+            )
+            .map_err(sql)
+        })?;
+        Ok(start)
     }
 
     /// Record how the running trial ended.
     pub fn finish(&mut self, id: i64, position: usize, f: &Finish) -> Result<()> {
         let js = |v: &Option<serde_json::Value>| v.as_ref().map(|v| v.to_string());
-        let n = self
-            .conn
+        let path = self.path.clone();
+        let sql = sqlite(&path);
+        self.write(|tx| {
+        let n = tx
             .execute(
                 "UPDATE trial SET status = ?3, ended = ?4, completed = ?5, recording = COALESCE(?6, recording), \
                  checksum = ?7, metrics = ?8, tracking = ?9, error = ?10 \
@@ -680,21 +794,22 @@ impl Db {
                     f.error
                 ],
             )
-            .map_err(|e| self.sql(e))?;
+            .map_err(sql)?;
         if n == 0 {
             return refused(format!(
                 "participant {id}'s trial {} is not running",
-                position + 1
+                position.saturating_add(1)
             ));
         }
-        self.log(&format!(
+        log_to(tx, &format!(
             "participant {id} trial {} {}{}",
-            position + 1,
+            position.saturating_add(1),
             f.status,
             f.error
                 .as_deref()
                 .map_or(String::new(), |e| format!(": {e}"))
-        ))
+        )).map_err(sql)
+        })
     }
 
     /// The survey to show now, if any.
@@ -748,7 +863,7 @@ impl Db {
             _ => {
                 return refused(format!(
                     "participant {id}'s trial {} has no survey open",
-                    position + 1
+                    position.saturating_add(1)
                 ));
             }
         }
@@ -770,7 +885,7 @@ impl Db {
             _ => {
                 return refused(format!(
                     "participant {id}'s trial {} has no survey open",
-                    position + 1
+                    position.saturating_add(1)
                 ));
             }
         };
@@ -783,16 +898,23 @@ impl Db {
         if !missing.is_empty() {
             return refused(format!("not answered yet: {}", missing.join(", ")));
         }
-        self.conn
-            .execute(
+        let path = self.path.clone();
+        let sql = sqlite(&path);
+        self.write(|tx| {
+            tx.execute(
                 "INSERT INTO survey (participant, position, submitted) VALUES (?1, ?2, ?3)",
                 params![id, position as i64, now()],
             )
-            .map_err(|e| self.sql(e))?;
-        self.log(&format!(
-            "participant {id} survey {} submitted",
-            position + 1
-        ))
+            .map_err(sql)?;
+            log_to(
+                tx,
+                &format!(
+                    "participant {id} survey {} submitted",
+                    position.saturating_add(1)
+                ),
+            )
+            .map_err(sql)
+        })
     }
 
     /// Every submitted survey of participants still in the study, with whether its trial had a
@@ -828,7 +950,7 @@ impl Db {
                                 why: format!(
                                     "participant {} trial {} lacks {}",
                                     p.code,
-                                    t.position + 1,
+                                    t.position.saturating_add(1),
                                     i.id
                                 ),
                             },
@@ -884,7 +1006,7 @@ mod tests {
     }
 
     fn done(db: &mut Db, id: i64, pos: usize) {
-        db.start(id, pos).unwrap();
+        db.start(id, pos, Path::new("rec")).unwrap();
         db.finish(
             id,
             pos,
@@ -918,10 +1040,17 @@ mod tests {
             design::order(1)
         );
         assert!(db.register("p1", true).is_err(), "codes are unique");
-        assert!(db.start(p.id, 1).is_err(), "the first trial comes first");
+        assert!(
+            db.start(p.id, 1, Path::new("rec")).is_err(),
+            "the first trial comes first"
+        );
         done(&mut db, p.id, 0);
-        let err = db.start(p.id, 1).unwrap_err().to_string();
-        assert!(err.contains("not surveyed"), "{err}");
+        let err = db.start(p.id, 1, Path::new("rec")).unwrap_err().to_string();
+        assert!(err.contains("survey of trial 1 is open"), "{err}");
+        // Nor may another participant's trial come before the open survey.
+        let q = db.register("p2", true).unwrap();
+        let err = db.start(q.id, 0, Path::new("rec")).unwrap_err().to_string();
+        assert!(err.contains("p1's survey of trial 1 is open"), "{err}");
         for (j, item) in ["q1", "q2", "q3", "q4", "q5", "q6", "q7"]
             .iter()
             .enumerate()
@@ -938,8 +1067,18 @@ mod tests {
         assert_eq!(r.len(), 1);
         assert_eq!(r[0].rating.answers, [1, 2, 3, 4, 5, 6, 7, 5]);
         assert!(r[0].rating.collision);
-        db.start(p.id, 1).unwrap();
-        assert!(db.start(p.id, 2).is_err(), "one trial at a time");
+        db.start(p.id, 1, Path::new("rec")).unwrap();
+        assert!(
+            db.start(p.id, 2, Path::new("rec")).is_err(),
+            "one trial at a time"
+        );
+        // A second writer is refused while this one has the study; a reader is not.
+        assert!(matches!(Db::open(&path), Err(DbError::Locked { .. })));
+        let reader = Db::open_read_only(&path).unwrap();
+        assert_eq!(
+            reader.participant(p.id).unwrap().trials[1].status,
+            "running"
+        );
     }
 
     #[test]
@@ -949,22 +1088,26 @@ mod tests {
             let mut db = Db::open(&path).unwrap();
             db.set_up(&study()).unwrap();
             let p = db.register("p1", true).unwrap();
-            db.start(p.id, 0).unwrap();
-            db.recording(p.id, 0, "p1-1.mcap").unwrap();
+            db.start(p.id, 0, Path::new("rec")).unwrap();
             p.id
             // Dropped without finishing: as a killed process leaves it.
         };
         let mut db = Db::open(&path).unwrap();
         let t = &db.participant(id).unwrap().trials[0];
         assert_eq!(t.status, "interrupted");
-        assert_eq!(t.recording.as_deref(), Some("p1-1.mcap"));
+        assert_eq!(
+            t.recording.as_deref(),
+            Some("rec/p1-p1-t1-hindsight-a1.mcap")
+        );
         assert!(
             db.log_lines()
                 .unwrap()
                 .iter()
                 .any(|(_, l)| l.contains("interrupted"))
         );
-        assert_eq!(db.start(id, 0).unwrap().attempt, 2);
+        let again = db.start(id, 0, Path::new("rec")).unwrap();
+        assert_eq!(again.attempt, 2);
+        assert_eq!(again.recording, Path::new("rec/p1-p1-t1-hindsight-a2.mcap"));
         // Another set-up is refused.
         let mut other = study();
         other.scene_toml = "another".into();

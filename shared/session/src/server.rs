@@ -2,6 +2,10 @@
 //! the view's server ([`hrc_view::server::guarded`] and [`hrc_view::server::serve_router`]: the
 //! same `Host` check, origin check, connection and time bounds, and headers).
 //!
+//! With a survey listener of its own (`--survey-listen`), that one serves only the survey's rows
+//! (`/survey`, `/api/survey`, `/api/answer`, `/api/submit`): a tablet on the lab's network reaches
+//! the questionnaire and nothing else, not the schedule, while the console stays on loopback.
+//!
 //! | route | what |
 //! |---|---|
 //! | `GET /` | the console: register and consent, the schedule, start and stop trials, exclude |
@@ -61,6 +65,9 @@ pub trait Cell: Send + Sync + 'static {
 }
 
 pub struct Session {
+    /// A listener for the survey page alone (a tablet on the lab's network), so that the console
+    /// can stay on loopback; the console serves the survey too.
+    pub survey: Option<TcpListener>,
     pub db: Db,
     pub cell: Arc<dyn Cell>,
     /// Where recordings go.
@@ -99,7 +106,22 @@ pub async fn serve(listener: TcpListener, session: Session) -> std::io::Result<(
         questionnaire,
         stop: Mutex::new(None),
     });
-    let routes = Router::new()
+    // The participant's page and what it calls: all a survey listener serves.
+    let survey = || {
+        Router::new()
+            .route(
+                "/survey",
+                get(|| async { page(SURVEY, "text/html; charset=utf-8") }),
+            )
+            .route(
+                "/survey.js",
+                get(|| async { page(SURVEY_JS, "text/javascript; charset=utf-8") }),
+            )
+            .route("/api/survey", get(survey))
+            .route("/api/answer", post(answer))
+            .route("/api/submit", post(submit))
+    };
+    let console = survey()
         .route(
             "/",
             get(|| async { page(CONSOLE, "text/html; charset=utf-8") }),
@@ -108,30 +130,31 @@ pub async fn serve(listener: TcpListener, session: Session) -> std::io::Result<(
             "/console.js",
             get(|| async { page(CONSOLE_JS, "text/javascript; charset=utf-8") }),
         )
-        .route(
-            "/survey",
-            get(|| async { page(SURVEY, "text/html; charset=utf-8") }),
-        )
-        .route(
-            "/survey.js",
-            get(|| async { page(SURVEY_JS, "text/javascript; charset=utf-8") }),
-        )
         .route("/api/state", get(state))
         .route("/api/participants", post(register))
         .route("/api/exclude", post(exclude))
         .route("/api/start", post(start))
         .route("/api/stop", post(stop))
-        .route("/api/survey", get(survey))
-        .route("/api/answer", post(answer))
-        .route("/api/submit", post(submit))
-        .with_state(app);
-    serve_router(
+        .with_state(app.clone());
+    let console = serve_router(
         listener,
-        guarded(routes, port, limits, stats.clone()),
+        guarded(console, port, limits, stats.clone()),
         limits,
-        stats,
-    )
-    .await
+        stats.clone(),
+    );
+    match session.survey {
+        None => console.await,
+        Some(listener) => {
+            let port = listener.local_addr()?.port();
+            let survey = serve_router(
+                listener,
+                guarded(survey().with_state(app), port, limits, stats.clone()),
+                limits,
+                stats,
+            );
+            tokio::try_join!(console, survey).map(|_| ())
+        }
+    }
 }
 
 fn page(body: &'static str, kind: &'static str) -> Response {
@@ -245,50 +268,43 @@ async fn start(State(app): Shared, headers: HeaderMap, body: Json<TrialBody>) ->
     if let Err(refused) = same_origin(&headers) {
         return refused;
     }
-    let started = {
-        let mut db = app.db();
-        db.start(body.participant, body.position).and_then(|s| {
-            let file = app.recordings.join(format!(
-                "{}-t{}-{}-a{}.mcap",
-                sanitized(&s.code),
-                s.position + 1,
-                s.algorithm,
-                s.attempt
-            ));
-            db.recording(s.participant, s.position, &file.display().to_string())?;
-            Ok((s, file))
-        })
-    };
-    let (s, file) = match started {
-        Ok(v) => v,
+    // The trial is running (and its recording named) in the database before the cell starts it.
+    let started = app
+        .db()
+        .start(body.participant, body.position, &app.recordings);
+    let s = match started {
+        Ok(s) => s,
         Err(e) => return answer_of::<()>(Err(e)),
     };
     let (tx, rx) = watch::channel(false);
     *app.stop.lock().unwrap_or_else(|e| e.into_inner()) = Some(tx);
-    let running = app.cell.run(s.clone(), file.clone(), rx);
+    let file = s.recording.clone();
+    // Its own task: a trial that panics ends `failed` here rather than leave the study running.
+    let running = tokio::spawn(app.cell.run(s.clone(), file.clone(), rx));
     let app2 = app.clone();
     let view = s.clone();
     tokio::spawn(async move {
-        let ran = running.await;
-        let finish = match ran {
-            Ok(ran) => Finish {
-                status: if ran.stopped { "stopped" } else { "done" },
-                completed: ran.completed,
-                recording: Some(file.display().to_string()),
-                checksum: checksum(&file),
-                metrics: ran.metrics,
-                tracking: ran.tracking,
-                error: None,
-            },
-            Err(why) => Finish {
-                status: "failed",
-                completed: false,
-                recording: Some(file.display().to_string()),
-                checksum: checksum(&file),
-                metrics: None,
-                tracking: None,
-                error: Some(why),
-            },
+        let ran = running
+            .await
+            .unwrap_or_else(|e| Err(format!("the trial's task ended abnormally: {e}")));
+        let (status, completed, metrics, tracking, error) = match ran {
+            Ok(ran) => (
+                if ran.stopped { "stopped" } else { "done" },
+                ran.completed,
+                ran.metrics,
+                ran.tracking,
+                None,
+            ),
+            Err(why) => ("failed", false, None, None, Some(why)),
+        };
+        let finish = Finish {
+            status,
+            completed,
+            recording: Some(file.display().to_string()),
+            checksum: checksum(&file),
+            metrics,
+            tracking,
+            error,
         };
         *app2.stop.lock().unwrap_or_else(|e| e.into_inner()) = None;
         if let Err(e) = app2.db().finish(s.participant, s.position, &finish) {
@@ -296,19 +312,6 @@ async fn start(State(app): Shared, headers: HeaderMap, body: Json<TrialBody>) ->
         }
     });
     answer_of::<Start>(Ok(view))
-}
-
-/// A participant's code as part of a file name.
-fn sanitized(code: &str) -> String {
-    code.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
 }
 
 /// The file's checksum (xxh3-64, hex), so that a recording later found changed is noticed.

@@ -61,6 +61,10 @@ pub enum MixedError {
     OneEach,
     #[error("the design's columns are linearly dependent: a fixed effect is not estimable")]
     Singular,
+    #[error(
+        "the likelihood's curvature at its maximum is not that of a maximum (a variance of a fixed effect is not positive): no standard errors"
+    )]
+    NotDefinite,
     #[error("an outcome or a design value is not finite")]
     NotFinite,
     #[error(
@@ -248,9 +252,12 @@ pub fn random_intercept_reml<G: Ord + Clone>(
     let at = problem.at(psi).ok_or(MixedError::NoResidual)?;
     let h = problem.hessian(psi, &at).ok_or(MixedError::Singular)?;
     let cov = (-h).try_inverse().ok_or(MixedError::Singular)?;
+    if (0..p).any(|j| cov[(j, j)].partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater)) {
+        return Err(MixedError::NotDefinite);
+    }
     let fixed = (0..p)
         .map(|j| {
-            let se = cov[(j, j)].max(0.0).sqrt();
+            let se = cov[(j, j)].sqrt();
             let z = at.beta[j] / se;
             Coef {
                 estimate: at.beta[j],

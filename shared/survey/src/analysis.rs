@@ -169,7 +169,14 @@ fn model(ratings: &[Rating], y: &[f64]) -> Result<Model, String> {
     let mut kept: Vec<(String, Vec<f64>)> = vec![];
     let mut basis: Vec<Vec<f64>> = vec![];
     let mut not_estimable = vec![];
+    // Without a rating at the reference level the algorithm's terms are not contrasts with
+    // control, whatever the algebra leaves: none of them is estimated (patsy would refuse).
+    let no_reference = !ratings.iter().any(|r| r.algorithm == REFERENCE);
     for (name, col) in columns(ratings) {
+        if no_reference && name.starts_with("C(algorithm") {
+            not_estimable.push(name);
+            continue;
+        }
         let mut v = col.clone();
         for b in &basis {
             let dot: f64 = v.iter().zip(b).map(|(x, y)| x * y).sum();

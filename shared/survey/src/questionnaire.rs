@@ -35,12 +35,14 @@ pub struct Item {
 pub enum QuestionnaireError {
     #[error("{0}")]
     Toml(#[from] toml::de::Error),
-    #[error("scale [{0}, {1}]: the lowest answer must be below the highest")]
+    #[error(
+        "scale [{0}, {1}]: the lowest answer must be below the highest, at most 100 apart, within ±1000"
+    )]
     Scale(i64, i64),
     #[error("{0} items: Cronbach's α needs at least two")]
     TooFewItems(usize),
     #[error(
-        "item {0:?}: an id is a column name (letters, digits, _; not participant, algorithm or collision)"
+        "item {0:?}: an id is a column name (letters, digits, _; not participant, algorithm, collision or trial)"
     )]
     BadId(String),
     #[error("item {0:?} is listed twice")]
@@ -68,7 +70,7 @@ impl Questionnaire {
 
     fn validate(&self) -> Result<(), QuestionnaireError> {
         let [lo, hi] = self.scale;
-        if lo >= hi {
+        if lo >= hi || hi - lo > 100 || lo < -1000 || hi > 1000 {
             return Err(QuestionnaireError::Scale(lo, hi));
         }
         if self.items.len() < 2 {
@@ -78,7 +80,7 @@ impl Questionnaire {
             let id = &item.id;
             let word = !id.is_empty()
                 && id.chars().all(|c| c.is_ascii_alphanumeric() || c == '_')
-                && !["participant", "algorithm", "collision"].contains(&id.as_str());
+                && !["participant", "algorithm", "collision", "trial"].contains(&id.as_str());
             if !word {
                 return Err(QuestionnaireError::BadId(id.clone()));
             }

@@ -226,7 +226,7 @@ fn session(db: &Path, args: &Args) -> anyhow::Result<()> {
         max_dropout_s: args.max_dropout,
         min_rate_hz: args.min_rate,
     };
-    let db = hrc_session::db::Db::open(db)?;
+    let db = hrc_session::db::Db::open_read_only(db)?;
     let q = db.questionnaire()?;
     let ratings = db.ratings()?;
     let report = hrc_session::analysis::analyze(&db.participants()?, &ratings, &q, rule);

@@ -8,7 +8,7 @@ pub mod survey;
 pub enum People {
     /// The experimenter's console and the participant's survey in the browser, over a crash-safe
     /// study database, each trial run on the cell and recorded.
-    Session(session::Args),
+    Session(Box<session::Args>),
     /// The participant's questionnaire, and the paper's subjective analysis (H3) on a CSV of
     /// ratings.
     #[command(subcommand)]
@@ -17,7 +17,7 @@ pub enum People {
 
 pub fn run(command: People) -> anyhow::Result<()> {
     match command {
-        People::Session(args) => session::run(args),
+        People::Session(args) => session::run(*args),
         People::Survey(c) => survey::run(c),
     }
 }

@@ -36,6 +36,10 @@ pub struct Args {
     /// Where the console (/) and the survey page (/survey) are served.
     #[arg(long, default_value = "127.0.0.1:8095")]
     listen: SocketAddr,
+    /// Also serve the survey page alone here (e.g. 0.0.0.0:8096 for a tablet on the lab's
+    /// network): it reaches the questionnaire and nothing else, and the console stays on --listen.
+    #[arg(long, value_name = "ADDR")]
+    survey_listen: Option<SocketAddr>,
     /// Where recordings go; `recordings/` beside the database if absent.
     #[arg(long, value_name = "DIR")]
     recordings: Option<PathBuf>,
@@ -63,24 +67,39 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.speed > 0.0 && args.speed.is_finite(),
         "--speed must be positive"
     );
-    let scene = args.scene.load()?;
-    let questionnaire = super::survey::load_questionnaire(args.questionnaire.as_deref())?;
     if let Some(dir) = args.db.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     }
     let db = Db::open(&args.db)?;
+    // A study keeps its scene and questionnaire: given again they must be the same; absent, the
+    // stored ones are used.
+    let stored = db.study()?;
+    let scene_toml = match (&args.scene.path, &stored) {
+        (None, Some(s)) => s.scene_toml.clone(),
+        _ => args.scene.load()?.to_toml(),
+    };
+    let questionnaire_toml = match (&args.questionnaire, &stored) {
+        (None, Some(s)) => s.questionnaire_toml.clone(),
+        (None, None) => hrc_survey::Questionnaire::paper_toml().to_owned(),
+        (Some(p), _) => {
+            super::survey::load_questionnaire(Some(p))?;
+            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?
+        }
+    };
     let study = db.set_up(&Study {
-        name: args.name.clone(),
-        scene_name: args.scene.name(),
-        scene_toml: scene.to_toml(),
-        questionnaire_toml: match &args.questionnaire {
-            Some(p) => std::fs::read_to_string(p)?,
-            None => hrc_survey::Questionnaire::paper_toml().to_owned(),
-        },
+        name: stored
+            .as_ref()
+            .map_or(args.name.clone(), |s| s.name.clone()),
+        scene_name: stored
+            .as_ref()
+            .map_or_else(|| args.scene.name(), |s| s.scene_name.clone()),
+        scene_toml,
+        questionnaire_toml,
         design: "every order of the 3 algorithms, one per participant in turn (hrc_core::design)"
             .into(),
     })?;
-    drop(questionnaire);
+    let scene = Scene::from_toml(&study.scene_toml, &study.scene_name)
+        .with_context(|| format!("{}: the study's scene", args.db.display()))?;
     let recordings = args.recordings.clone().unwrap_or_else(|| {
         args.db
             .parent()
@@ -119,6 +138,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .await
             .with_context(|| format!("cannot listen on {}", args.listen))?;
         let at = listener.local_addr()?;
+        let survey = match args.survey_listen {
+            Some(addr) => Some(
+                tokio::net::TcpListener::bind(addr)
+                    .await
+                    .with_context(|| format!("cannot listen on {addr}"))?,
+            ),
+            None => None,
+        };
         eprintln!(
             "hrc session: study {:?} in {}, the console on http://{at}/ and the survey on http://{at}/survey",
             study.name,
@@ -127,6 +154,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let serving = hrc_session::server::serve(
             listener,
             Session {
+                survey,
                 db,
                 cell: Arc::new(cell),
                 recordings,
@@ -136,7 +164,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         tokio::select! {
             r = serving => r.context("the session's server"),
-            _ = tokio::signal::ctrl_c() => Ok(()),
+            () = hrc_node::shutdown::signal() => Ok(()),
         }
     })
 }
