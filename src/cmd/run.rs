@@ -120,17 +120,27 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     runtime.block_on(run_all(args, scene))
 }
 
-async fn run_all(args: Args, scene: Scene) -> anyhow::Result<()> {
-    // The terminal shows the trial; the services' own logs only when something is wrong (or RUST_LOG).
-    hrc_node::log::init_with_default("warn");
-    let mut common = CommonArgs::local(args.cell.clone());
-    if !args.listen.is_empty() {
-        common.listen = args.listen.clone();
+/// The embedded stack's one zenoh session for `cell`, also listening on `listen` if any (for
+/// outside clients), and the services' arguments on it: for `hrc run` and `hrc people session`.
+pub(crate) async fn embedded_bus(
+    cell: &CellId,
+    listen: &[String],
+) -> anyhow::Result<(zenoh::Session, CommonArgs)> {
+    let mut common = CommonArgs::local(cell.clone());
+    if !listen.is_empty() {
+        common.listen = listen.to_vec();
         common.cfg.clear();
     }
     let session = zenoh::open(zenoh_config(&common)?)
         .await
         .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+    Ok((session, common))
+}
+
+async fn run_all(args: Args, scene: Scene) -> anyhow::Result<()> {
+    // The terminal shows the trial; the services' own logs only when something is wrong (or RUST_LOG).
+    hrc_node::log::init_with_default("warn");
+    let (session, common) = embedded_bus(&args.cell, &args.listen).await?;
     let algorithms = args.algorithm.map_or(PolicyKind::ALL.to_vec(), |a| vec![a]);
     println!(
         "hrc run: perception, intent, planner and arm driver on one zenoh session, cell {}, participant {} (seed {}), {}× real time{}",

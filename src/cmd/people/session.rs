@@ -11,7 +11,6 @@ use crate::cmd::run::{Args as RunArgs, SessionCell};
 use anyhow::Context as _;
 use hrc_msgs::CellId;
 use hrc_node::CommonArgs;
-use hrc_node::session::zenoh_config;
 use hrc_scene::Scene;
 use hrc_session::db::{Db, Start, Study};
 use hrc_session::server::{Cell, Ran, Running, Session};
@@ -111,14 +110,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let runtime = crate::cmd::runtime()?;
     runtime.block_on(async move {
         hrc_node::log::init_with_default("warn");
-        let mut common = CommonArgs::local(args.cell.clone());
-        if !args.bus_listen.is_empty() {
-            common.listen = args.bus_listen.clone();
-            common.cfg.clear();
-        }
-        let session = zenoh::open(zenoh_config(&common)?)
-            .await
-            .map_err(|e| anyhow::anyhow!("cannot open the zenoh session: {e}"))?;
+        let (session, common) = crate::cmd::run::embedded_bus(&args.cell, &args.bus_listen).await?;
         let _view = match args.view {
             Some(addr) => Some(spawn_view(&args.bus_listen[0], &args.cell, addr)?),
             None => None,
