@@ -112,13 +112,13 @@ fn metric_index(name: &str) -> usize {
 /// draws the simulated answers.
 pub fn power(studies: &[StudyResult], model: &RatingModel, seed: u64) -> Power {
     let k = studies.len().max(1) as f64;
+    let analyses: Vec<_> = studies.iter().map(StudyResult::analysis).collect();
     let measures = MEASURES
         .iter()
         .map(|&(metric, hypothesis, more_is_better)| {
             let (mut anova, mut better, mut untestable) = (0.0, 0.0, 0.0);
             let m = metric_index(metric);
-            for s in studies {
-                let analysis = s.analysis();
+            for (s, analysis) in studies.iter().zip(&analyses) {
                 let tests = &analysis.metrics[m];
                 let Some(a) = tests.anova else {
                     untestable += 1.0;

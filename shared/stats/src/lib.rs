@@ -190,7 +190,6 @@ pub fn normal_two_sided(z: f64) -> f64 {
 /// below `a + 1` and Lentz's continued fraction above.
 pub fn gamma_q(a: f64, x: f64) -> f64 {
     const EPS: f64 = 1e-16;
-    const TINY: f64 = 1e-300;
     if x <= 0.0 {
         return 1.0;
     }
@@ -215,9 +214,9 @@ pub fn gamma_q(a: f64, x: f64) -> f64 {
         let an = -(i as f64) * (i as f64 - a);
         b += 2.0;
         d = an * d + b;
-        d = if d.abs() < TINY { TINY } else { d };
+        d = away_from_zero(d);
         c = b + an / c;
-        c = if c.abs() < TINY { TINY } else { c };
+        c = away_from_zero(c);
         d = 1.0 / d;
         let del = d * c;
         h *= del;
@@ -226,6 +225,14 @@ pub fn gamma_q(a: f64, x: f64) -> f64 {
         }
     }
     front * h
+}
+
+/// How close to 0 a denominator of Lentz's method may come before it is moved away.
+const TINY: f64 = 1e-300;
+
+/// `x`, or [`TINY`] if `x` is closer to 0 than that (Lentz's guard against dividing by zero).
+fn away_from_zero(x: f64) -> f64 {
+    if x.abs() < TINY { TINY } else { x }
 }
 
 /// ln Γ(x) for x > 0 (Lanczos, g = 7, n = 9).
@@ -273,31 +280,27 @@ pub fn reg_inc_beta(a: f64, b: f64, x: f64) -> f64 {
 
 /// The continued fraction of the incomplete beta function, by the modified Lentz method.
 fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
-    const TINY: f64 = 1e-300;
     const EPS: f64 = 1e-15;
     let (qab, qap, qam) = (a + b, a + 1.0, a - 1.0);
     let mut c = 1.0;
     let mut d = 1.0 - qab * x / qap;
-    if d.abs() < TINY {
-        d = TINY;
-    }
-    d = 1.0 / d;
+    d = 1.0 / away_from_zero(d);
     let mut h = d;
     for m in 1..=500 {
         let m = f64::from(m);
         let m2 = 2.0 * m;
         let aa = m * (b - m) * x / ((qam + m2) * (a + m2));
         d = 1.0 + aa * d;
-        d = if d.abs() < TINY { TINY } else { d };
+        d = away_from_zero(d);
         c = 1.0 + aa / c;
-        c = if c.abs() < TINY { TINY } else { c };
+        c = away_from_zero(c);
         d = 1.0 / d;
         h *= d * c;
         let aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2));
         d = 1.0 + aa * d;
-        d = if d.abs() < TINY { TINY } else { d };
+        d = away_from_zero(d);
         c = 1.0 + aa / c;
-        c = if c.abs() < TINY { TINY } else { c };
+        c = away_from_zero(c);
         d = 1.0 / d;
         let del = d * c;
         h *= del;

@@ -81,8 +81,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, Some(s)) => s.questionnaire_toml.clone(),
         (None, None) => hrc_survey::Questionnaire::paper_toml().to_owned(),
         (Some(p), _) => {
-            super::survey::load_questionnaire(Some(p))?;
-            std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            hrc_survey::Questionnaire::from_toml(&text)
+                .with_context(|| format!("{}", p.display()))?;
+            text
         }
     };
     let study = db.set_up(&Study {
