@@ -9,6 +9,7 @@
 #   cargo run --release -- belief
 #   docker compose up -d recorder    # record the cell into the `recordings` volume (profile record)
 #   docker compose stop recorder     # finishes the file (SIGTERM); docker cp gets it out
+#   docker compose up -d ros2        # the ROS 2 bridge (profile ros2): docs/ros2.md
 #   docker compose down -v
 #
 # Every client authenticates to the router (user and password, deploy/secrets/, made by
@@ -173,6 +174,26 @@ services:
     networks: [cell]
     stop_grace_period: 30s
 
+  # The ROS 2 bridge (hrc-ros2): the cell as ROS 2 topics on rmw_zenoh's keys, and hands in from a
+  # ROS 2 tracker, as the `ros2` user. Not part of a plain `up`: name it, or `--profile ros2`. A ROS 2
+  # node joins the same router with deploy/ros2/rmw_zenoh_session.json5 (docs/ros2.md).
+  ros2:
+    <<: *client
+    image: hrc-ros2:local
+    profiles: [ros2]
+    hostname: ros2
+    command: ["--ros2-config", "/etc/hrc/ros2.toml"]
+    environment:
+      <<: *env
+      HRC_USER: ros2
+    volumes:
+      - ./deploy/zenoh/client.json5:/etc/hrc/zenoh.json5:ro
+      - ./deploy/ros2/ros2.toml:/etc/hrc/ros2.toml:ro
+    secrets:
+      - source: ros2-password
+        target: hrc-password
+    networks: [cell]
+
 networks:
   cell: {}
   compute: {}
@@ -190,3 +211,4 @@ secrets:
   perception-password: { file: ./deploy/secrets/perception.password }
   intent-password: { file: ./deploy/secrets/intent.password }
   planner-password: { file: ./deploy/secrets/planner.password }
+  ros2-password: { file: ./deploy/secrets/ros2.password }

@@ -3,7 +3,7 @@
 # linked (glibc, crt-static), and copied into images FROM scratch (deploy/docker/*.Dockerfile with
 # BASE=scratch). Nothing is pulled.
 #
-#   deploy/build-images.sh            # hrc:local, hrc-perception:local, ... hrc-arm-driver:local
+#   deploy/build-images.sh            # hrc:local, hrc-perception:local, ... hrc-arm-driver:local, hrc-ros2:local
 #   TAG=v1 BASE=debian:bookworm-slim deploy/build-images.sh   # another tag or base (needs the base)
 #
 # Prints one line per image with its size, and the time the build took.
@@ -26,7 +26,7 @@ compiled=$(date +%s.%N)
 bins="$target_dir/$host/release"
 ctx="$target_dir/deploy"
 rm -rf "$ctx"
-for image in hrc perception intent planner arm-driver; do
+for image in hrc perception intent planner arm-driver ros2; do
   if [ "$image" = hrc ]; then bin=hrc; else bin=hrc-$image; fi
   dir="$ctx/$image"
   mkdir -p "$dir/rootfs/etc" "$dir/rootfs/tmp"
@@ -35,6 +35,8 @@ for image in hrc perception intent planner arm-driver; do
   if [ "$image" = hrc ]; then mkdir -p "$dir/rootfs/recordings" && chmod 1777 "$dir/rootfs/recordings"; fi
   # Where the arm driver keeps its e-stop latch (a named volume in the compose stack).
   if [ "$image" = arm-driver ]; then mkdir -p "$dir/rootfs/var/lib/hrc" && chmod 1777 "$dir/rootfs/var/lib/hrc"; fi
+  # The bridge's names on the ROS 2 side, the defaults (a lab mounts its own over it).
+  if [ "$image" = ros2 ]; then cp deploy/ros2/ros2.toml "$dir/"; fi
   # Static glibc resolves names itself (files, dns); say so, so /etc/hosts is read first.
   printf 'hosts: files dns\n' > "$dir/rootfs/etc/nsswitch.conf"
   cp "$bins/$bin" "$dir/"

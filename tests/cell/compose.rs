@@ -777,6 +777,18 @@ fn a_trial_completes_the_host_reads_the_belief_and_an_estop_latches_across_a_dri
             started.elapsed().as_secs_f64()
         );
         obs.check_trial("trial");
+        // The ROS 2 bridge (profile ros2) joins the running stack as the `ros2` user: healthy
+        // (its own health check, on the bus through the router) and alive to the host.
+        let ros2 = Instant::now();
+        stack.compose(&["up", "-d", "ros2"]);
+        // The five services, the clock, the recorder and the bridge.
+        stack.wait_healthy(SERVICES.len() + 3, Duration::from_secs(90));
+        let alive = obs.alive().await;
+        assert!(alive.contains(&Service::Ros2), "{alive:?}");
+        eprintln!(
+            "trial: the ros2 profile's bridge healthy and on the bus in {:.1} s",
+            ros2.elapsed().as_secs_f64()
+        );
     });
 }
 

@@ -544,3 +544,99 @@ async fn a_whole_trial_drives_a_standin_ros2_control_arm() {
         last_after * 1e3
     );
 }
+
+/// A stock ROS 2 node on the cell's router: a zenoh session built from rmw_zenoh's default session
+/// settings (`deploy/ros2/rmw_zenoh_session.json5`) with the `ros2` user's password, as
+/// `ZENOH_CONFIG_OVERRIDE` would give it, through the shipped router and its access control. It
+/// sees the bridge's node and publishers by their `@ros2_lv` tokens, the bridge's subscription to
+/// the tracker's topic of every configured person before any hand was sent there, and receives and
+/// decodes the bridge's samples. The same session without the password reaches no router and sees
+/// and hears nothing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+#[allow(clippy::await_holding_lock)]
+async fn a_stock_ros2_node_logs_in_to_the_cells_router_and_sees_the_bridge() {
+    let _alone = crate::support::alone();
+    let py = python();
+    let bus = RunBus::secure(Path::new(HRC), "cell1".parse().unwrap()).unwrap();
+    let out = std::env::temp_dir().join(format!("hrc-ros2-{}-node.json", std::process::id()));
+    let mut b = Proc::start(
+        Command::new(bins().join("hrc-ros2"))
+            .args(bus.service_args("ros2"))
+            .env("RUST_LOG", "warn")
+            .stdout(std::fs::File::create(&out).unwrap())
+            .stderr(log("bridge-node")),
+    )
+    .unwrap();
+    // Perception's hands, which the bridge publishes as /hrc/h1/hand.
+    let perception = {
+        let mut me = CommonArgs::local(bus.cell.clone());
+        me.mode = Some("client".into());
+        me.connect = vec![bus.endpoint.clone()];
+        me.cfg = vec!["connect/timeout_ms:-1".into()];
+        let (user, file) = bus.credentials("perception").unwrap();
+        me.credentials.user = Some(user);
+        me.credentials.password_file = Some(file);
+        zenoh::open(zenoh_config(&me).unwrap()).await.unwrap()
+    };
+    let keys = Keys::new(&bus.cell);
+    let hand_key = keys.hand(&hrc_msgs::HumanId::numbered(1));
+    let feeding = tokio::spawn(async move {
+        for seq in 1..=1500u64 {
+            let env = hrc_msgs::Envelope {
+                seq,
+                stamp: hrc_node::clock::unix_now(),
+                body: hrc_msgs::msg::HandSample {
+                    position: [0.5, 0.1, 0.05],
+                    confidence: 1.0,
+                },
+            };
+            let bytes = hrc_msgs::encode(&env).unwrap();
+            perception.put(&hand_key, bytes).await.unwrap();
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    });
+    let config = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/ros2/rmw_zenoh_session.json5");
+    let node = |password: Option<&Path>, seconds: &str| {
+        let mut cmd = Command::new(&py);
+        cmd.args([PEER, "node", &bus.endpoint, "--seconds", seconds])
+            .args(["--expect-publisher", "/hrc/h1/hand"])
+            .args(["--expect-subscription", "/hrc/tracker/h1/hand"])
+            .arg("--config")
+            .arg(&config);
+        if let Some(p) = password {
+            cmd.arg("--password-file").arg(p);
+        }
+        json_out(cmd.output().unwrap())
+    };
+    let (_, password) = bus.credentials("ros2").unwrap();
+    let seen = node(Some(&password), "15");
+    let refused = node(None, "4");
+    feeding.abort();
+    b.interrupt(Duration::from_secs(5)).unwrap();
+    eprintln!("a ROS 2 node with the password: {seen}\nwithout: {refused}");
+    assert_eq!(seen["routers"].as_array().unwrap().len(), 1, "{seen}");
+    assert!(
+        seen["nodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|n| n == "/hrc/hrc_bridge"),
+        "{seen}"
+    );
+    let has = |what: &str, topic: &str| {
+        seen[what]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|p| p["topic"] == topic)
+    };
+    assert!(has("subscriptions", "/hrc/tracker/h1/hand"), "{seen}");
+    assert!(has("publishers", "/hrc/h1/hand"), "{seen}");
+    let hand = &seen["topics"]["/hrc/h1/hand"];
+    assert!(hand["count"].as_u64().unwrap_or(0) > 10, "{hand}");
+    assert_eq!(hand["decoded"], hand["count"], "{hand}");
+    assert_eq!(hand["attachments_ok"], true, "{hand}");
+    assert_eq!(refused["routers"], serde_json::json!([]), "{refused}");
+    assert_eq!(refused["nodes"], serde_json::json!([]), "{refused}");
+    assert_eq!(refused["topics"], serde_json::json!({}), "{refused}");
+}

@@ -8,6 +8,12 @@ types). Driven by tests/ros2.rs.
                               /hrc/tracker/{human}/hand, stamped with the track's times; --bad
                               first sends one sample of every kind of bad input (and one good
                               one) on --bad-human's topic
+  node EP --config FILE [--user ros2 --password-file F] --seconds S
+                              a ROS 2 node's session from FILE (rmw_zenoh's session config, as
+                              ZENOH_SESSION_CONFIG_URI names it), connected to EP and logged in as
+                              the user with F's password, as ZENOH_CONFIG_OVERRIDE would: the routers it reached,
+                              the graph (nodes, publishers, subscriptions) and the samples of every
+                              publisher it heard, decoded by rosbags: JSON out
   arm EP --initial q1,..,q7   a stand-in ros2_control arm: JointState on /joint_states, positions
                               taken from /forward_position_controller/commands (it goes where it is
                               told, as a position controller does); SIGUSR1 stops its joint
@@ -176,6 +182,57 @@ def graph(args):
     time.sleep(args.seconds)
     with lock:
         out = {"nodes": nodes, "publishers": publishers, "topics": topics}
+        print(json.dumps(out))
+    z.close()
+
+
+def node(args):
+    """A ROS 2 node's session, from rmw_zenoh's config: what it reaches, sees and hears."""
+    conf = zenoh.Config.from_file(args.config)
+    # As ZENOH_CONFIG_OVERRIDE='connect/endpoints=[...];transport/auth/usrpwd/user="ros2";...'.
+    conf.insert_json5("connect/endpoints", json.dumps([args.endpoint]))
+    if args.password_file:
+        with open(args.password_file) as f:
+            conf.insert_json5("transport/auth/usrpwd/user", json.dumps(args.user))
+            conf.insert_json5("transport/auth/usrpwd/password", json.dumps(f.read().strip()))
+    z = zenoh.open(conf)
+    out = {"routers": [], "nodes": [], "publishers": [], "subscriptions": [], "topics": {}}
+    deadline = time.time() + args.seconds
+    tokens = []
+    def names(kind):
+        return {t.split("/")[9].replace("%", "/") for t in tokens if t.split("/")[5] == kind}
+    while time.time() < deadline:
+        out["routers"] = [str(r) for r in z.info.routers_zid()]
+        tokens = [str(r.ok.key_expr) for r in z.liveliness().get(f"@ros2_lv/{args.domain}/**", timeout=1.0) if r.ok]
+        # Until everything asked for is in the graph (the bridge makes a publisher on first use).
+        if set(args.expect_publisher) <= names("MP") and set(args.expect_subscription) <= names("MS") \
+                and (args.expect_publisher or args.expect_subscription or tokens):
+            break
+        time.sleep(0.3)
+    for t in tokens:
+        f = t.split("/")
+        if f[5] == "NN":
+            out["nodes"].append(f"{f[7].replace('%', '/')}/{f[8]}".replace("//", "/"))
+        elif f[5] in ("MP", "MS"):
+            entry = {"topic": f[9].replace("%", "/"), "type": undds(f[10]), "hash": f[11]}
+            out["publishers" if f[5] == "MP" else "subscriptions"].append(entry)
+    lock = threading.Lock()
+    subs = []
+    for p in out["publishers"]:
+        if p["hash"] != TS.hash_rihs01(p["type"]):
+            continue
+        st = out["topics"].setdefault(p["topic"], {"count": 0, "decoded": 0, "attachments_ok": True})
+
+        def on(sample, st=st, p=p):
+            with lock:
+                st["count"] += 1
+                if parse_attachment(sample.attachment.to_bytes() if sample.attachment else None) is None:
+                    st["attachments_ok"] = False
+                TS.deserialize_cdr(sample.payload.to_bytes(), p["type"])
+                st["decoded"] += 1
+        subs.append(z.declare_subscriber(key(args.domain, p["topic"], p["type"]), on))
+    time.sleep(max(0.0, min(3.0, deadline - time.time())) if subs else 0)
+    with lock:
         print(json.dumps(out))
     z.close()
 
@@ -365,6 +422,15 @@ def main():
     t.add_argument("--settle", type=float, default=1.0)
     t.add_argument("--bad", action="store_true")
     t.add_argument("--bad-human", default="h9")
+    n = sub.add_parser("node")
+    n.add_argument("endpoint")
+    n.add_argument("--domain", type=int, default=0)
+    n.add_argument("--config", required=True)
+    n.add_argument("--password-file")
+    n.add_argument("--user", default="ros2")
+    n.add_argument("--seconds", type=float, default=6.0)
+    n.add_argument("--expect-publisher", action="append", default=[])
+    n.add_argument("--expect-subscription", action="append", default=[])
     a = sub.add_parser("arm")
     a.add_argument("endpoint")
     a.add_argument("--domain", type=int, default=0)
@@ -374,7 +440,7 @@ def main():
     a.add_argument("--velocity-limits", default="0.75,0.75,2.0,2.0,2.5,2.5,2.5")
     a.add_argument("--bad", action="store_true")
     args = ap.parse_args()
-    {"graph": graph, "tracker": tracker, "arm": arm}[args.cmd](args)
+    {"graph": graph, "tracker": tracker, "node": node, "arm": arm}[args.cmd](args)
 
 
 if __name__ == "__main__":

@@ -36,6 +36,8 @@ pub enum BridgeError {
     Node(#[from] NodeError),
     #[error(transparent)]
     Rmw(#[from] RmwError),
+    #[error("people = [.. {0:?} ..] in the ROS 2 config: {1}")]
+    Person(String, String),
 }
 
 /// What the bridge refused, by stream.
@@ -250,8 +252,21 @@ pub async fn run(
     let _pose_in = ros
         .subscription::<PoseStamped>(&hands_in.pattern, tx, counters.hands_in_dropped.clone())
         .await?;
-    // The graph lists a subscription per person once their topic has carried a hand.
-    let mut announced: BTreeMap<HumanId, zenoh::liveliness::LivelinessToken> = BTreeMap::new();
+    // The graph lists a subscription for each configured person from the start, so a tracker that
+    // publishes only while someone subscribes starts at once; anyone else's, and a PoseStamped
+    // tracker's, once their topic has carried a hand.
+    let mut standing: BTreeMap<(HumanId, &'static str), zenoh::liveliness::LivelinessToken> =
+        BTreeMap::new();
+    for person in &config.people {
+        let human: HumanId = person
+            .parse()
+            .map_err(|e| BridgeError::Person(person.clone(), format!("{e}")))?;
+        let topic = config.resolve(&config.topics.hands_in, "", person);
+        let token = ros.subscription_token::<PointStamped>(&topic).await?;
+        standing.insert((human, PointStamped::NAME), token);
+    }
+    let mut announced: BTreeMap<(HumanId, &'static str), zenoh::liveliness::LivelinessToken> =
+        BTreeMap::new();
     let mut order = BTreeMap::new();
     let mut hands_to_cell: PerKey<HumanId, HandSample> = PerKey::new(Qos::Stream);
 
@@ -296,7 +311,7 @@ pub async fn run(
                 if let Ok(h) = id.parse::<HumanId>() {
                     hands.remove(&h);
                     beliefs.remove(&h);
-                    announced.remove(&h);
+                    announced.retain(|(who, _), _| *who != h);
                     hands_to_cell.remove(&h);
                 }
                 if let Ok(a) = id.parse::<ArmId>() {
@@ -399,14 +414,21 @@ pub async fn run(
                         counters.hands_in.reject(&raw.key, "too many people");
                         continue;
                     }
-                    if !announced.contains_key(&human) {
+                    let pose = raw.key.contains(&crate::msgs::dds_name(PoseStamped::NAME));
+                    let kind = if pose {
+                        PoseStamped::NAME
+                    } else {
+                        PointStamped::NAME
+                    };
+                    let id = (human.clone(), kind);
+                    if !standing.contains_key(&id) && !announced.contains_key(&id) {
                         let topic = config.resolve(&config.topics.hands_in, "", human.as_str());
-                        let token = if raw.key.contains(&crate::msgs::dds_name(PoseStamped::NAME)) {
+                        let token = if pose {
                             ros.subscription_token::<PoseStamped>(&topic).await?
                         } else {
                             ros.subscription_token::<PointStamped>(&topic).await?
                         };
-                        announced.insert(human.clone(), token);
+                        announced.insert(id, token);
                     }
                     hands_to_cell
                         .get(session, &human, |h| keys.hand(h))

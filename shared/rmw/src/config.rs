@@ -17,6 +17,10 @@ pub struct Ros2Config {
     /// The `frame_id` of what the bridge publishes (points are in the robot's base frame), and the
     /// only frame it takes hands in (`""` takes any).
     pub frame_id: String,
+    /// The people whose `hands_in` topics the bridge subscribes to by name from the start, so the
+    /// graph lists a subscriber before any hand is sent (a tracker that publishes only to
+    /// subscribers starts at once). Anyone else's hands are taken too, once they arrive.
+    pub people: Vec<String>,
     pub topics: Topics,
     pub arm: ArmTopics,
 }
@@ -65,6 +69,7 @@ impl Default for Ros2Config {
             namespace: "/hrc".into(),
             node: "hrc_bridge".into(),
             frame_id: "base_link".into(),
+            people: vec!["h1".into()],
             topics: Topics::default(),
             arm: ArmTopics::default(),
         }
@@ -190,6 +195,20 @@ impl Ros2Config {
                 "must name the person once, as {human}",
             ));
         }
+        for person in &self.people {
+            // Both a person's id in hrc and a chunk of a ROS 2 topic name.
+            let ok = person.starts_with(|c: char| c.is_ascii_lowercase())
+                && person
+                    .chars()
+                    .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
+            if !ok {
+                return Err(bad(
+                    "people",
+                    person,
+                    "a person's id is lowercase letters, digits and _, from a letter (h1, h2, ...)",
+                ));
+            }
+        }
         if self.arm.joints.len() != 7 {
             return Err(bad(
                 "arm.joints",
@@ -273,6 +292,8 @@ mod tests {
             "node = \"my-node\"",
             "[topics]\nhand = \"9lives/{human}\"",
             "[topics]\nhands_in = \"tracker/hand\"",
+            "people = [\"h-1\"]",
+            "people = [\"H1\"]",
             "[arm]\njoints = [\"a\"]",
             "[arm]\nstale_after = 0",
         ] {

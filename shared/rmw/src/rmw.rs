@@ -1,4 +1,4 @@
-//! rmw_zenoh's conventions, as its Jazzy (0.2.5 and later), Kilted and Rolling releases put them on
+//! rmw_zenoh's conventions, as its Jazzy (0.2.4 and later), Kilted and Rolling releases put them on
 //! the wire (<https://github.com/ros2/rmw_zenoh/blob/rolling/docs/design.md>, and
 //! `rmw_zenoh_cpp/src/detail/liveliness_utils.cpp` and `attachment_helpers.cpp` for the bytes):
 //!
