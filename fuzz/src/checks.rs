@@ -30,8 +30,37 @@ pub fn message<M: Message>(data: &[u8]) {
     );
 }
 
-/// Any bus message, by its kind byte: the decoder each key's subscriber would use.
+/// A message its subscriber on `key` takes has its recording mirror, in the shape the mirror's
+/// schema (the one Foxglove parses) says.
+fn mirrored(data: &[u8], key: impl FnOnce(&Keys) -> String) {
+    let keys = Keys::new(&"cell1".parse().expect("a valid cell"));
+    let key = keys.parse(&key(&keys)).expect("one of the cell's keys");
+    if hrc_msgs::Sample::decode(key.clone(), data).is_ok()
+        && let Err(e) = hrc_record::mirror::to_json(&key, data)
+    {
+        panic!("a valid message has no mirror: {e}");
+    }
+}
+
+/// Any bus message, by its kind byte: the decoder each key's subscriber would use, and the
+/// recording's mirror of what it takes.
 pub fn any_message(data: &[u8]) {
+    let (h1, wam) = (
+        hrc_msgs::HumanId::numbered(1),
+        "wam".parse().expect("a valid arm"),
+    );
+    match data.get(1) {
+        Some(1) => mirrored(data, |k| k.hand(&h1)),
+        Some(2) => mirrored(data, |k| k.goals()),
+        Some(3) => mirrored(data, |k| k.belief(&h1)),
+        Some(4) => mirrored(data, |k| k.robot_state(&wam)),
+        Some(5) => mirrored(data, |k| k.robot_cmd(&wam)),
+        Some(6) => mirrored(data, |k| k.task_events()),
+        Some(7) => mirrored(data, |k| k.clock()),
+        Some(8) => mirrored(data, |k| k.estop(&wam)),
+        Some(9) => mirrored(data, |k| k.sim_truth()),
+        _ => {}
+    }
     match data.get(1) {
         Some(1) => message::<HandSample>(data),
         Some(2) => message::<GoalSet>(data),

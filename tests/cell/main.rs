@@ -5,6 +5,7 @@
 mod support;
 
 mod compose;
+mod foxglove;
 mod ros2;
 mod session;
 mod stack;

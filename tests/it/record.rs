@@ -15,7 +15,15 @@ use std::process::{Command, Output, Stdio};
 use std::sync::OnceLock;
 use std::time::Duration;
 
-const PYTHON_PACKAGES: [&str; 3] = ["eclipse-zenoh==1.10.2", "mcap==1.6.0", "jsonschema==4.26.0"];
+const PYTHON_PACKAGES: [&str; 6] = [
+    "eclipse-zenoh==1.10.2",
+    "mcap==1.6.0",
+    "jsonschema==4.26.0",
+    // Foxglove's well-known schemas as Foxglove publishes them, and the file's own decoded.
+    "foxglove-schemas-protobuf==0.4.0",
+    "mcap-protobuf-support==0.6.0",
+    "protobuf==6.33.6",
+];
 
 fn python() -> PathBuf {
     crate::support::python("pyvenv-recording", &PYTHON_PACKAGES)
@@ -186,6 +194,134 @@ fn python_mcap_reads_every_channel_schema_and_the_metadata_and_jsonschema_accept
         .map(|c| c["messages"].as_u64().unwrap())
         .sum();
     assert_eq!(check["validated"], mirrored);
+    foxglove_parses_every_json_schema(&check);
+    foxglove_draws_the_cell(&check);
+}
+
+/// The recording's Foxglove channels, as PyPI foxglove-schemas-protobuf decodes them: every box,
+/// the arm's capsules and its protective separation distance, the hand with its trail; the frames;
+/// the task events; and the belief, plottable.
+fn foxglove_draws_the_cell(check: &Value) {
+    let fox = &check["foxglove"];
+    let scene = &fox["/hrc/scene"];
+    assert_eq!(scene["schema"], "foxglove.SceneUpdate", "{fox}");
+    assert!(scene["messages"].as_u64().unwrap() > 10, "{scene}");
+    assert_eq!(scene["deletes_all"], true, "{scene}");
+    assert_eq!(
+        scene["entities"],
+        serde_json::json!(["arm", "arm/separation", "goal", "hand"]),
+        "{scene}"
+    );
+    let p = &scene["primitives"];
+    for (kind, at_least) in [
+        ("cubes", 1),
+        ("cylinders", 4),
+        ("spheres", 8),
+        ("lines", 1),
+        ("texts", 1),
+    ] {
+        assert!(p[kind].as_u64().unwrap_or(0) >= at_least, "{kind}: {p}");
+    }
+    assert!(
+        scene["goal_colors"].as_array().unwrap().len() >= 2,
+        "the boxes change colour as they are done: {scene}"
+    );
+    let tf = &fox["/hrc/tf"];
+    assert_eq!(
+        tf["children"],
+        serde_json::json!(["h1_hand", "wam_tool"]),
+        "{tf}"
+    );
+    let events = fox["/hrc/events"]["lines"].as_array().unwrap();
+    assert!(
+        events
+            .iter()
+            .any(|l| l.as_str().unwrap().starts_with("trial started")),
+        "{events:?}"
+    );
+    let channels = check["channels"].as_array().unwrap();
+    let belief = channels
+        .iter()
+        .find(|c| c["topic"] == "/hrc/belief/h1")
+        .unwrap_or_else(|| panic!("no belief to plot: {channels:?}"));
+    assert_eq!(belief["schema"], "hrc.BeliefPlot");
+    assert!(belief["messages"].as_u64().unwrap() > 10, "{belief}");
+    foxglove_layout_names_what_the_recording_holds(channels);
+}
+
+/// docs/foxglove-layout.json: every panel of its layout is configured, and every topic a panel
+/// reads is a channel of the recording.
+fn foxglove_layout_names_what_the_recording_holds(channels: &[Value]) {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("docs/foxglove-layout.json");
+    let layout: Value = serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    let config = layout["configById"].as_object().unwrap();
+    fn leaves(v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::String(s) => out.push(s.clone()),
+            Value::Object(m) => {
+                for k in ["first", "second"] {
+                    leaves(&m[k], out);
+                }
+            }
+            _ => panic!("not a layout: {v}"),
+        }
+    }
+    let mut panels = vec![];
+    leaves(&layout["layout"], &mut panels);
+    assert_eq!(panels.len(), 3);
+    let mut topics: Vec<String> = vec![];
+    for p in &panels {
+        let c = &config[p.as_str()];
+        assert!(c.is_object(), "{p} has no configuration");
+        if let Some(t) = c["topics"].as_object() {
+            topics.extend(t.keys().cloned());
+        }
+        for path in c["paths"].as_array().into_iter().flatten() {
+            let v = path["value"].as_str().unwrap();
+            topics.push(v.split_once('.').unwrap().0.to_owned());
+        }
+        if let Some(t) = c["topicToRender"].as_str() {
+            topics.push(t.to_owned());
+        }
+    }
+    assert!(topics.len() >= 4, "{topics:?}");
+    for t in topics {
+        assert!(
+            channels.iter().any(|c| c["topic"] == t.as_str()),
+            "the layout reads {t}, which the recording lacks"
+        );
+    }
+}
+
+/// Every JSON channel's schema passes the port of Foxglove's parser rules in `recording.py`, and
+/// that port refuses the shapes Foxglove refuses (so a pass could have been a failure).
+fn foxglove_parses_every_json_schema(check: &Value) {
+    let json_schemas: std::collections::BTreeSet<&str> = check["channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["encoding"] == "json")
+        .map(|c| c["schema"].as_str().unwrap())
+        .collect();
+    let parsed: std::collections::BTreeSet<&str> = check["foxglove_parsed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
+    assert!(json_schemas.len() >= 8, "{json_schemas:?}");
+    assert_eq!(json_schemas, parsed);
+    let out = Command::new(python())
+        .arg(script())
+        .arg("foxglove-selftest")
+        .output()
+        .unwrap();
+    let selftest: Value = serde_json::from_str(&ok(out)).unwrap();
+    assert_eq!(
+        selftest["refused"].as_array().unwrap().len(),
+        5,
+        "{selftest}"
+    );
 }
 
 fn recorder(bus: &RunBus, out: &Path, extra: &[&str]) -> Proc {
@@ -415,6 +551,8 @@ fn the_study_from_its_recordings_is_the_study() {
         "{}",
         check["validated"]
     );
+    foxglove_parses_every_json_schema(&check);
+    foxglove_draws_the_cell(&check);
 
     // A manifest that misses a trial is refused, naming the participant.
     let short: String = text.lines().take(3).map(|l| format!("{l}\n")).collect();

@@ -6,6 +6,10 @@
 //! - its **JSON mirror**, topic `json/<key>`, encoding `json`, with a `jsonschema` schema: what
 //!   Foxglove and scripts read with no plugin.
 //!
+//! With a [`Derive`] (`hrc-foxglove`'s), the cell in Foxglove's own schemas too: a
+//! `foxglove.SceneUpdate`, `foxglove.FrameTransforms`, the beliefs as plottable numbers and the
+//! task events as `foxglove.Log`, drawn from the samples.
+//!
 //! Liveliness tokens appearing and going away are one JSON channel, `liveliness/hrc/<cell>/alive/**`.
 //! The `hrc` metadata record names the cell, the source, the algorithm, participant, seed, hrc's
 //! version and the wall-clock start; the scene is attached as TOML. The `hrc.recorder` metadata,
@@ -31,16 +35,19 @@ pub mod tap;
 pub mod write;
 
 pub use read::{ReadError, Recording};
-pub use write::{Counts, RecordWriter, Sample, WriteError};
+pub use write::{Counts, Derive, Derived, DerivedSchema, RecordWriter, Sample, WriteError};
 
 use hrc_msgs::{CellId, Keys};
 use std::collections::BTreeMap;
 
-/// Channel metadata naming what a channel holds: [`ROLE_RAW`], [`ROLE_JSON`] or [`ROLE_LIVELINESS`].
+/// Channel metadata naming what a channel holds: [`ROLE_RAW`], [`ROLE_JSON`], [`ROLE_LIVELINESS`]
+/// or [`ROLE_DERIVED`].
 pub const ROLE: &str = "hrc.role";
 pub const ROLE_RAW: &str = "raw";
 pub const ROLE_JSON: &str = "json";
 pub const ROLE_LIVELINESS: &str = "liveliness";
+/// A channel derived from the samples (the Foxglove scene): drawn from them, never replayed.
+pub const ROLE_DERIVED: &str = "derived";
 /// The metadata record of the run.
 pub const META_RUN: &str = "hrc";
 /// The metadata record of the recorder's counts, written on finish.

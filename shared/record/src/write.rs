@@ -12,6 +12,7 @@ use crate::{Meta, ROLE, ROLE_JSON, ROLE_RAW};
 use hrc_msgs::Keys;
 use std::collections::{BTreeMap, HashMap};
 use std::io::{Seek, Write};
+use std::sync::Arc;
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -56,6 +57,37 @@ pub struct Counts {
     pub not_mirrored: BTreeMap<String, u64>,
     /// Liveliness changes written.
     pub liveliness: u64,
+    /// Messages of the channels derived from the samples ([`Derive`]).
+    pub derived: u64,
+}
+
+/// The schema of a channel a recording derives from its samples, and its messages' encoding.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct DerivedSchema {
+    pub name: String,
+    /// `protobuf` (a FileDescriptorSet), `jsonschema`, …
+    pub encoding: String,
+    pub data: Vec<u8>,
+    /// `protobuf`, `json`, …
+    pub message_encoding: String,
+}
+
+/// A message of a derived channel.
+#[derive(Clone, Debug)]
+pub struct Derived {
+    pub topic: String,
+    pub schema: Arc<DerivedSchema>,
+    pub data: Vec<u8>,
+    pub log_time: u64,
+}
+
+/// Channels a recording derives from the samples it takes, written beside them: the cell in
+/// Foxglove's own schemas (`hrc-foxglove`), which draws what the samples say.
+pub trait Derive: Send {
+    /// A sample just written (whatever it holds: judging it is the deriver's).
+    fn sample(&mut self, key: &str, payload: &[u8], log_time: u64, out: &mut Vec<Derived>);
+    /// The recording ends: its last messages.
+    fn finish(&mut self, _out: &mut Vec<Derived>) {}
 }
 
 impl Counts {
@@ -78,9 +110,14 @@ pub struct RecordWriter<W: Write + Seek> {
     /// By key and Encoding: a key whose samples change Encoding gets a raw channel for each, so
     /// every sample replays with its own.
     channels: HashMap<(String, String), Channels>,
-    schemas: HashMap<&'static str, u16>,
+    /// By name and encoding.
+    schemas: HashMap<(String, String), u16>,
     liveliness: Option<(u16, u32)>,
     counts: Counts,
+    derive: Option<Box<dyn Derive>>,
+    /// By topic: channel id and the next sequence number.
+    derived: HashMap<String, (u16, u32)>,
+    pending: Vec<Derived>,
 }
 
 impl<W: Write + Seek> RecordWriter<W> {
@@ -113,7 +150,16 @@ impl<W: Write + Seek> RecordWriter<W> {
             schemas: HashMap::new(),
             liveliness: None,
             counts: Counts::default(),
+            derive: None,
+            derived: HashMap::new(),
+            pending: Vec::new(),
         })
+    }
+
+    /// Write `derive`'s channels beside the samples from now on.
+    pub fn with_derive(mut self, derive: Box<dyn Derive>) -> Self {
+        self.derive = Some(derive);
+        self
     }
 
     fn mcap(&mut self) -> &mut mcap::Writer<W> {
@@ -128,13 +174,53 @@ impl<W: Write + Seek> RecordWriter<W> {
         name: &'static str,
         schema: &serde_json::Value,
     ) -> Result<u16, WriteError> {
-        if let Some(&id) = self.schemas.get(name) {
+        let key = (name.to_owned(), "jsonschema".to_owned());
+        if let Some(&id) = self.schemas.get(&key) {
             return Ok(id);
         }
         let data = serde_json::to_vec(schema).unwrap_or_default();
         let id = self.mcap().add_schema(name, "jsonschema", &data)?;
-        self.schemas.insert(name, id);
+        self.schemas.insert(key, id);
         Ok(id)
+    }
+
+    fn write_derived(&mut self, d: &Derived) -> Result<(), WriteError> {
+        let (id, seq) = match self.derived.get(&d.topic) {
+            Some(&c) => c,
+            None => {
+                let key = (d.schema.name.clone(), d.schema.encoding.clone());
+                let schema = match self.schemas.get(&key) {
+                    Some(&id) => id,
+                    None => {
+                        let s = &d.schema;
+                        let id = self.mcap().add_schema(&s.name, &s.encoding, &s.data)?;
+                        self.schemas.insert(key, id);
+                        id
+                    }
+                };
+                let encoding = d.schema.message_encoding.clone();
+                let id = self.mcap().add_channel(
+                    schema,
+                    &d.topic,
+                    &encoding,
+                    &BTreeMap::from([(ROLE.into(), crate::ROLE_DERIVED.into())]),
+                )?;
+                (id, 0)
+            }
+        };
+        self.derived
+            .insert(d.topic.clone(), (id, seq.wrapping_add(1)));
+        self.mcap().write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: seq,
+                log_time: d.log_time,
+                publish_time: d.log_time,
+            },
+            &d.data,
+        )?;
+        self.counts.derived += 1;
+        Ok(())
     }
 
     fn channels(&mut self, key: &str, encoding: &str) -> Result<&mut Channels, WriteError> {
@@ -148,8 +234,8 @@ impl<W: Write + Seek> RecordWriter<W> {
                 &BTreeMap::from([(ROLE.into(), ROLE_RAW.into())]),
             )?;
             let json = match parsed.as_ref().and_then(schema::for_key) {
-                Some((name, schema)) => {
-                    let schema = self.schema(name, &schema)?;
+                Some(mirror) => {
+                    let schema = self.schema(mirror.name, &mirror.schema())?;
                     Some(self.mcap().add_channel(
                         schema,
                         &crate::json_topic(key),
@@ -215,6 +301,14 @@ impl<W: Write + Seek> RecordWriter<W> {
         }
         *self.counts.messages.entry(s.key.to_owned()).or_default() += 1;
         self.counts.bytes += s.payload.len() as u64;
+        if let Some(derive) = self.derive.as_mut() {
+            let mut out = std::mem::take(&mut self.pending);
+            derive.sample(s.key, s.payload, s.log_time, &mut out);
+            let written = out.iter().try_for_each(|d| self.write_derived(d));
+            out.clear();
+            self.pending = out;
+            written?;
+        }
         Ok(())
     }
 
@@ -269,6 +363,11 @@ impl<W: Write + Seek> RecordWriter<W> {
     /// Write the recorder's counts (and `dropped`: samples the recorder's queue had to drop, per
     /// key) as the `hrc.recorder` metadata, then the summary; give back the output.
     pub fn finish(mut self, dropped: &BTreeMap<String, u64>) -> Result<(Counts, W), WriteError> {
+        if let Some(mut derive) = self.derive.take() {
+            let mut out = vec![];
+            derive.finish(&mut out);
+            out.iter().try_for_each(|d| self.write_derived(d))?;
+        }
         let json = |m: &BTreeMap<String, u64>| serde_json::to_string(m).unwrap_or_default();
         let counts = std::mem::take(&mut self.counts);
         let metadata = BTreeMap::from([
@@ -279,6 +378,7 @@ impl<W: Write + Seek> RecordWriter<W> {
             ("messages_per_key".into(), json(&counts.messages)),
             ("not_mirrored_per_key".into(), json(&counts.not_mirrored)),
             ("liveliness_changes".into(), counts.liveliness.to_string()),
+            ("derived_messages".into(), counts.derived.to_string()),
         ]);
         let mut mcap = self.mcap.take().expect("a recording is open until finish");
         mcap.write_metadata(&mcap::records::Metadata {

@@ -182,6 +182,8 @@ struct StatsView {
     request_timeouts: u64,
     /// Event streams open now.
     streams: usize,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    foxglove: Option<serde_json::Value>,
 }
 
 /// The server's state.
@@ -193,7 +195,12 @@ pub struct Server {
     pub estop: Option<mpsc::Sender<EStopRequest>>,
     pub stats: Arc<Stats>,
     pub limits: Limits,
+    /// More counts for `/api/stats`, under `foxglove` (the live Foxglove server's, when it runs).
+    pub foxglove: Option<StatsHook>,
 }
+
+/// Counts of another server beside this one, read at each `/api/stats`.
+pub type StatsHook = Arc<dyn Fn() -> serde_json::Value + Send + Sync>;
 
 /// The server as its routes see it: what it was given, and the event streams' places.
 struct App {
@@ -449,6 +456,7 @@ async fn stats(State(s): Shared) -> Json<StatsView> {
         header_timeouts: get(&s.stats.header_timeouts),
         request_timeouts: get(&s.stats.request_timeouts),
         streams: s.limits.streams - s.streams.available_permits(),
+        foxglove: s.foxglove.as_ref().map(|f| f()),
     })
 }
 

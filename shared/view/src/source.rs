@@ -44,7 +44,8 @@ impl Live {
         f(&mut lock(&self.model), now)
     }
 
-    fn frame(&self) -> Frame {
+    /// The cell now, as the page draws it.
+    pub fn frame(&self) -> Frame {
         let now = self.now();
         lock(&self.model).frame(now)
     }

@@ -75,6 +75,7 @@ async fn start(limits: Limits) -> Running {
         estop: None,
         stats: stats.clone(),
         limits,
+        foxglove: None,
     };
     let task = tokio::spawn(serve(listener, server));
     Running {

@@ -25,6 +25,7 @@ use hrc_node::session::alive_services;
 use serde::Serialize;
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::Ordering;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
@@ -58,6 +59,10 @@ pub struct Args {
     /// report what it cost: CPU, memory, samples it dropped, frames its pages skipped.
     #[arg(long, value_name = "ADDR")]
     view: Option<String>,
+    /// With --view: the view also serves Foxglove at this address, e.g. 127.0.0.1:8765, with a
+    /// client connected that subscribes to every channel; report what it took and what was lost.
+    #[arg(long, value_name = "ADDR", requires = "view")]
+    foxglove: Option<String>,
 }
 
 /// Warm-up after the first command, on top of the history filling.
@@ -138,6 +143,25 @@ struct ViewReport {
     pages: u64,
     frames_sent: u64,
     frames_skipped: u64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    foxglove: Option<FoxgloveReport>,
+}
+
+/// What the view's Foxglove server sent its one client over the window.
+#[derive(Debug, Serialize)]
+struct FoxgloveReport {
+    /// Channels the client subscribed to.
+    channels: u64,
+    /// Messages the server gave the SDK, and the client received, over the window.
+    sent: u64,
+    received: u64,
+    /// Sent and not received (the SDK's queue dropped them, or they were still in flight).
+    lost: u64,
+    /// MB a second the client received.
+    mb_per_s: f64,
+    /// Clients the gate dropped (none should be: the one client reads all the time).
+    dropped_slow: u64,
+    dropped_garbage: u64,
 }
 
 /// What `hrc record` took during the window.
@@ -243,10 +267,18 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         true => Some(bus.recorder(&std::env::current_exe()?, &recording, &[])?),
         false => None,
     };
-    let mut viewer = match &args.view {
-        Some(addr) => Some(bus.viewer(&std::env::current_exe()?, addr, &[])?),
-        None => None,
+    let mut viewer = match (&args.view, &args.foxglove) {
+        (Some(addr), Some(fox)) => {
+            Some(bus.viewer(&std::env::current_exe()?, addr, &["--foxglove", fox])?)
+        }
+        (Some(addr), None) => Some(bus.viewer(&std::env::current_exe()?, addr, &[])?),
+        (None, _) => None,
     };
+    let taken = Arc::new(hrc_foxglove::client::Taken::default());
+    let fox_client = args.foxglove.as_ref().map(|fox| {
+        let (url, taken) = (format!("ws://{fox}"), taken.clone());
+        tokio::spawn(async move { hrc_foxglove::client::watch(&url, taken).await })
+    });
     let (rate, humans) = (args.rate.to_string(), args.humans.to_string());
     let perception = svc(
         "hrc-perception",
@@ -289,6 +321,10 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
     let from = unix_now();
     let cpu_start = recorder.as_ref().and_then(Proc::cpu_seconds);
     let view_cpu_start = viewer.as_ref().and_then(Proc::cpu_seconds);
+    let fox_start = match &args.view {
+        Some(addr) if args.foxglove.is_some() => Some(foxglove_counts(addr, &taken)?),
+        _ => None,
+    };
     let rss_start = rss_now(&mut bus, &services);
     tokio::time::sleep(Duration::from_secs_f64(args.seconds)).await;
     let to = unix_now();
@@ -301,10 +337,33 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
     };
     let recorder_use = recorder.as_ref().map(|p| used(p, cpu_start));
     let view_use = viewer.as_ref().map(|p| used(p, view_cpu_start));
-    let view_counts = match &args.view {
+    let mut view_counts = match &args.view {
         Some(addr) => Some(view_counts(addr)?),
         None => None,
     };
+    if let (Some(addr), Some(start), Some(v)) = (&args.view, fox_start, view_counts.as_mut()) {
+        // What is on its way when the window ends arrives within the grace.
+        tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
+        let end = foxglove_counts(addr, &taken)?;
+        let (sent, received) = (end.sent - start.sent, end.received - start.received);
+        v.foxglove = Some(FoxgloveReport {
+            channels: taken.channels.load(Ordering::Relaxed),
+            sent,
+            received,
+            lost: sent.saturating_sub(received),
+            mb_per_s: (end.bytes - start.bytes) as f64 / 1e6 / (to - from),
+            dropped_slow: end.dropped_slow,
+            dropped_garbage: end.dropped_garbage,
+        });
+    }
+    if let Some(task) = fox_client {
+        anyhow::ensure!(
+            !task.is_finished(),
+            "the Foxglove client stopped during the soak: {:?}",
+            task.await
+        );
+        task.abort();
+    }
     tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
     anyhow::ensure!(bus.router().running(), "the router exited during the soak");
     for (name, p) in &mut services {
@@ -553,6 +612,34 @@ fn view_counts(addr: &str) -> anyhow::Result<ViewReport> {
         pages: n(&stats, "pages"),
         frames_sent: n(&stats, "frames_sent"),
         frames_skipped: n(&stats, "frames_skipped"),
+        foxglove: None,
+    })
+}
+
+/// The Foxglove server's counts (through the view's API) and the client's, at one moment.
+#[derive(Clone, Copy)]
+struct FoxgloveCounts {
+    sent: u64,
+    received: u64,
+    bytes: u64,
+    dropped_slow: u64,
+    dropped_garbage: u64,
+}
+
+fn foxglove_counts(
+    addr: &str,
+    taken: &hrc_foxglove::client::Taken,
+) -> anyhow::Result<FoxgloveCounts> {
+    let stats = http_get_json(addr, "/api/stats")?;
+    let fox = &stats["foxglove"];
+    anyhow::ensure!(fox.is_object(), "the view at {addr} serves no Foxglove");
+    let n = |k: &str| fox[k].as_u64().unwrap_or(0);
+    Ok(FoxgloveCounts {
+        sent: n("messages"),
+        received: taken.messages.load(Ordering::Relaxed),
+        bytes: taken.bytes.load(Ordering::Relaxed),
+        dropped_slow: n("dropped_slow"),
+        dropped_garbage: n("dropped_garbage"),
     })
 }
 
@@ -700,6 +787,18 @@ fn print(args: &Args, r: &Report) {
             "  view           {:.0} % of a core, {:.0} MiB; {} samples dropped, {} refused; {} pages, {} frames sent, {} skipped",
             v.cpu_pct, v.rss_mib, v.dropped, v.refused, v.pages, v.frames_sent, v.frames_skipped
         );
+        if let Some(f) = &v.foxglove {
+            println!(
+                "  foxglove       1 client on {} channels: {} messages sent, {} received, {} lost; {:.2} MB/s; clients dropped: {} slow, {} garbage",
+                f.channels,
+                f.sent,
+                f.received,
+                f.lost,
+                f.mb_per_s,
+                f.dropped_slow,
+                f.dropped_garbage
+            );
+        }
     }
     println!("  resident memory, start → end of the window:");
     for (name, a, b) in &r.rss {

@@ -192,6 +192,19 @@ impl std::fmt::Display for Report {
     }
 }
 
+/// The cell in Foxglove's schemas beside the samples, drawn with the recording's scene (the
+/// built-in cell's when none is attached).
+pub fn foxglove_scene(meta: &Meta) -> Box<dyn hrc_record::Derive> {
+    let scene = match &meta.scene {
+        Some(f) => hrc_scene::Scene::from_toml(&f.text, &f.name).unwrap_or_else(|e| {
+            tracing::warn!("the recording's scene: {e}; Foxglove's scene draws the built-in cell");
+            hrc_scene::Scene::default()
+        }),
+        None => hrc_scene::Scene::default(),
+    };
+    hrc_foxglove::RecordScene::boxed(hrc_view::ViewConfig::new(meta.cell.clone(), &scene))
+}
+
 /// A recorder on a session: subscribers that only queue, and the thread that writes.
 pub struct LiveRecorder {
     path: PathBuf,
@@ -217,7 +230,9 @@ impl LiveRecorder {
     ) -> anyhow::Result<Self> {
         let file =
             File::create(path).with_context(|| format!("cannot create {}", path.display()))?;
-        let writer = RecordWriter::new(BufWriter::new(file), meta).map_err(|e| explain(e, path))?;
+        let writer = RecordWriter::new(BufWriter::new(file), meta)
+            .map_err(|e| explain(e, path))?
+            .with_derive(foxglove_scene(meta));
         let keys = Keys::new(cell);
         let (tx, rx) = std::sync::mpsc::sync_channel(queue);
         let dropped = Arc::new(Mutex::new(BTreeMap::new()));

@@ -54,6 +54,11 @@ pub struct Args {
     /// Samples queued between the bus and the model before the view drops (and counts) them.
     #[arg(long, default_value_t = QUEUE)]
     queue: usize,
+    /// Also serve the cell live to Foxglove (the Foxglove WebSocket protocol, read-only) at this
+    /// address, e.g. 127.0.0.1:8765 (port 0: any free port, printed). Open it in Foxglove with
+    /// "Open connection", ws://ADDR.
+    #[arg(long, value_name = "ADDR", conflicts_with = "recording")]
+    foxglove: Option<String>,
 }
 
 /// How long, once stopping, the view waits for work still on its threads: the bus session may be
@@ -139,6 +144,7 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 estop: None,
                 stats,
                 limits: Limits::default(),
+                foxglove: None,
             };
             (server, None)
         }
@@ -150,6 +156,10 @@ async fn view(args: Args) -> anyhow::Result<()> {
             ))));
             live.with(|m, now| m.set_bus(0, now));
             tokio::spawn(live_frames(live.clone(), tx, args.rate));
+            let foxglove = match &args.foxglove {
+                Some(addr) => Some(foxglove_frames(addr, live.clone(), args.rate).await?),
+                None => None,
+            };
             let (estop_tx, estop_rx) = mpsc::channel(4);
             let info = PageInfo {
                 cell,
@@ -175,6 +185,7 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 estop: args.allow_estop.then_some(estop_tx),
                 stats,
                 limits: Limits::default(),
+                foxglove,
             };
             (server, Some((live, estop_rx)))
         }
@@ -191,6 +202,33 @@ async fn view(args: Args) -> anyhow::Result<()> {
         r = bus_side => r?,
     }
     Ok(())
+}
+
+/// The live cell to Foxglove at `rate` frames a second, from the same model as the page; its counts
+/// for `/api/stats`.
+async fn foxglove_frames(
+    addr: &str,
+    live: Arc<Live>,
+    rate: f64,
+) -> anyhow::Result<hrc_view::server::StatsHook> {
+    let mut fox = hrc_foxglove::live::Live::start(addr).await?;
+    eprintln!("hrc view: Foxglove at ws://{} (read-only)", fox.addr());
+    let counters = fox.counters();
+    tokio::spawn(async move {
+        let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / rate));
+        tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+        loop {
+            tick.tick().await;
+            let frame = live.frame();
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64);
+            fox.draw(&frame, now);
+        }
+    });
+    Ok(Arc::new(move || {
+        serde_json::to_value(counters.read()).unwrap_or_default()
+    }))
 }
 
 /// A recording's samples and liveliness, on the recording's clock, and the scene to draw with.

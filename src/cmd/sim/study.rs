@@ -163,7 +163,11 @@ fn recorded_study(
             .with_context(|| format!("cannot create {}", path.display()))?;
         let cannot = || format!("cannot write the recording {}", path.display());
         let writer = hrc_record::RecordWriter::new(std::io::BufWriter::new(file), &meta)
-            .with_context(cannot)?;
+            .with_context(cannot)?
+            .with_derive(hrc_foxglove::RecordScene::boxed(hrc_view::ViewConfig::new(
+                cell.clone(),
+                scene,
+            )));
         let mut tap = hrc_record::tap::RecordTap::new(writer);
         let outcome = run_trial_tapped(scene, setup, &keys, &mut tap)?;
         let mut out = tap.finish().with_context(cannot)?;
