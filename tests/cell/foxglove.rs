@@ -20,22 +20,8 @@ fn a_foxglove_client_sees_the_live_cell_and_bad_clients_are_dropped_and_counted(
     let _one = crate::support::alone();
     let py = crate::support::python("pyvenv-foxglove", &PYTHON_PACKAGES);
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let _cell = Proc::start(
-        Command::new(HRC)
-            .args([
-                "run",
-                "--algorithm",
-                "hindsight",
-                "--speed",
-                "2",
-                "--listen",
-                &ep,
-            ])
-            .env("RUST_LOG", "warn")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null()),
-    )
-    .unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/gift-wrapping.toml");
+    let _cell = crate::view::live_trial(&ep, "2", &scene);
     let (page, fox) = (free_port(), free_port());
     let mut view = Proc::start(
         Command::new(HRC)

@@ -88,7 +88,7 @@ fn browser(py: &Path, args: &[&str]) -> serde_json::Value {
 }
 
 /// `hrc run --listen`, the stack on the simulated cell, for outside clients, once it listens.
-fn live_trial(endpoint: &str, speed: &str, scene: &Path) -> Proc {
+pub(crate) fn live_trial(endpoint: &str, speed: &str, scene: &Path) -> Proc {
     let mut cmd = Command::new(HRC);
     cmd.args(["run", "--algorithm", "hindsight", "--speed", speed])
         .arg("--scene")
