@@ -152,12 +152,13 @@ struct ViewReport {
 struct FoxgloveReport {
     /// Channels the client subscribed to.
     channels: u64,
-    /// Messages the server gave the SDK, and the client received, over the window.
+    /// Messages the server gave the SDK, and the client received, over the window and the grace
+    /// after it (both read at its end: what is still on its way then counts as lost).
     sent: u64,
     received: u64,
     /// Sent and not received (the SDK's queue dropped them, or they were still in flight).
     lost: u64,
-    /// MB a second the client received.
+    /// MB a second the client received, over the window and the grace.
     mb_per_s: f64,
     /// Clients the gate dropped (none should be: the one client reads all the time).
     dropped_slow: u64,
@@ -342,7 +343,7 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
         None => None,
     };
     if let (Some(addr), Some(start), Some(v)) = (&args.view, fox_start, view_counts.as_mut()) {
-        // What is on its way when the window ends arrives within the grace.
+        // The grace: the view publishes on, and what was on its way at the window's end arrives.
         tokio::time::sleep(Duration::from_secs_f64(GRACE)).await;
         let end = foxglove_counts(addr, &taken)?;
         let (sent, received) = (end.sent - start.sent, end.received - start.received);
@@ -351,7 +352,7 @@ async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> any
             sent,
             received,
             lost: sent.saturating_sub(received),
-            mb_per_s: (end.bytes - start.bytes) as f64 / 1e6 / (to - from),
+            mb_per_s: (end.bytes - start.bytes) as f64 / 1e6 / (to - from + GRACE),
             dropped_slow: end.dropped_slow,
             dropped_garbage: end.dropped_garbage,
         });
