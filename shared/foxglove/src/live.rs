@@ -160,6 +160,11 @@ impl Live {
         self.counters.clone()
     }
 
+    /// Whether any client is connected: with none, nothing need be drawn.
+    pub fn watched(&self) -> bool {
+        self.counters.connected.load(Ordering::Relaxed) > 0
+    }
+
     /// `frame`, drawn at `log_time` (ns since the UNIX epoch), to every subscribed client.
     pub fn draw(&mut self, frame: &Frame, log_time: u64) {
         let mut out = std::mem::take(&mut self.out);
@@ -198,18 +203,10 @@ impl Live {
             self.counters.messages.fetch_add(1, Ordering::Relaxed);
         }
     }
-
-    /// Stop serving: the gate, its clients and the SDK's server.
-    pub async fn stop(mut self) {
-        self.gate.abort();
-        if let Some(server) = self.server.take() {
-            server.stop().wait().await;
-        }
-    }
 }
 
 impl Drop for Live {
-    /// Dropped without [`Live::stop`]: the gate stops, and the SDK's server is told to.
+    /// Serving ends with the value: the gate stops, and the SDK's server is told to.
     fn drop(&mut self) {
         self.gate.abort();
         if let Some(server) = self.server.take() {

@@ -219,6 +219,10 @@ async fn foxglove_frames(
         tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
         loop {
             tick.tick().await;
+            // As for the page: no frame is built while nobody watches.
+            if !fox.watched() {
+                continue;
+            }
             let frame = live.frame();
             let now = std::time::SystemTime::now()
                 .duration_since(std::time::UNIX_EPOCH)
