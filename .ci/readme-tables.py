@@ -3,15 +3,38 @@
 
 For each marker, in README.md and then in every docs/*.md (sorted), runs COMMAND from the
 repository's root and compares the markdown table (the run of lines starting with `|`) that follows
-the marker with the first such table in the command's output. With --write, puts the fresh tables
-into each file instead. Exits 1 on a difference.
+the marker with the first such table in the command's output; `<!-- from: COMMAND (table N) -->`
+takes its N-th table instead. A command that marks several tables runs once. With --write, puts the
+fresh tables into each file instead. Exits 1 on a difference.
 """
 import re
 import subprocess
 import sys
+import time
 from pathlib import Path
 
-MARKER = re.compile(r"^<!-- from: (.+) -->$")
+MARKER = re.compile(r"^<!-- from: (.+?)(?: \(table (\d+)\))? -->$")
+OUTPUTS = {}
+
+
+def output(root, command):
+    """What `command` prints, run once however many tables it marks."""
+    if command not in OUTPUTS:
+        began = time.monotonic()
+        OUTPUTS[command] = subprocess.run(
+            command, shell=True, cwd=root, check=True, capture_output=True, text=True
+        ).stdout.splitlines()
+        print(f"`{command}` ran in {time.monotonic() - began:.0f} s")
+    return OUTPUTS[command]
+
+
+def nth_table(lines, n):
+    """The `n`-th (from 1) run of `|` lines."""
+    at = 0
+    for _ in range(n):
+        at, rows = table(lines, at)
+        at += len(rows)
+    return rows
 
 
 def table(lines, start=0):
@@ -32,12 +55,13 @@ def check(root, path, write):
     failed = 0
     out = list(lines)
     # Walk backwards so replacements do not shift the markers still to come.
-    markers = [(i, m.group(1)) for i, l in enumerate(lines) if (m := MARKER.match(l.strip()))]
-    for i, command in reversed(markers):
-        printed = subprocess.run(
-            command, shell=True, cwd=root, check=True, capture_output=True, text=True
-        ).stdout.splitlines()
-        _, fresh = table(printed)
+    markers = [
+        (i, m.group(1), int(m.group(2) or 1))
+        for i, l in enumerate(lines)
+        if (m := MARKER.match(l.strip()))
+    ]
+    for i, command, n in reversed(markers):
+        fresh = nth_table(output(root, command), n)
         at, old = table(lines, i + 1)
         if not fresh:
             print(f"{name} line {i + 1}: `{command}` printed no table", file=sys.stderr)

@@ -231,8 +231,8 @@ async fn observer(bus: &hrc_harness::RunBus) -> anyhow::Result<zenoh::Session> {
 /// them.
 #[derive(clap::Args, Clone, Debug)]
 struct StudyPick {
-    /// Simulated participants (the paper had 28).
-    #[arg(long, default_value_t = 28)]
+    /// Simulated participants (the paper had 28; a multiple of 6 balances the orders).
+    #[arg(long, default_value_t = 30)]
     participants: usize,
     /// Seed of everything random in the study.
     #[arg(long, default_value_t = 1)]
@@ -249,6 +249,26 @@ impl StudyPick {
             threads: threads
                 .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get())),
         })
+    }
+}
+
+/// `--seeds N`: a study repeated over seeds, reported across them.
+#[derive(clap::Args, Debug)]
+struct SeedsArg {
+    /// Run the study at this many seeds (SEED, SEED + 1, …) and report across them: each seed is
+    /// a new sample of simulated people. 1 runs one study, as the paper did.
+    #[arg(long, default_value_t = 10)]
+    seeds: u64,
+}
+
+impl SeedsArg {
+    /// The seeds from `first`.
+    fn list(&self, first: u64) -> anyhow::Result<Vec<u64>> {
+        anyhow::ensure!(self.seeds > 0, "--seeds must be at least 1");
+        let end = first.checked_add(self.seeds).ok_or_else(|| {
+            anyhow::anyhow!("--seed {first} plus --seeds {} overflows", self.seeds)
+        })?;
+        Ok((first..end).collect())
     }
 }
 

@@ -15,6 +15,8 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
     for (dir, seed, threads) in [(&a, "5", "1"), (&b, "5", "2"), (&c, "6", "2")] {
         let stdout = ok(hrc(&[
             "study",
+            "--seeds",
+            "1",
             "--participants",
             "6",
             "--seed",
@@ -47,7 +49,7 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
 
     let summary: serde_json::Value = serde_json::from_str(&read(&a.join("summary.json"))).unwrap();
     assert_eq!(summary["participants"], 6);
-    assert_eq!(summary["seed"], 5);
+    assert_eq!(summary["seeds"], serde_json::json!([5]));
     let algorithms = summary["algorithms"].as_object().unwrap();
     let mut names: Vec<&str> = algorithms.keys().map(String::as_str).collect();
     names.sort_unstable();
@@ -92,7 +94,7 @@ fn study_is_byte_identical_for_the_same_seed_and_has_the_documented_shape() {
     let mut lines = csv.lines();
     assert_eq!(
         lines.next().unwrap(),
-        "participant,population,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed,contact_s,contact_still_s,contact_moving_s,longest_contact_s,clamp_episodes,protective_stop_s"
+        "seed,participant,population,algorithm,order,completed,collision_time_pct,min_distance_m,arm_min_distance_m,robot_time_s,human_time_s,total_time_s,idle_time_s,idle_pct,boxes_completed,contact_s,contact_still_s,contact_moving_s,longest_contact_s,clamp_episodes,protective_stop_s"
     );
     assert_eq!(lines.count(), 18);
 }
@@ -252,25 +254,47 @@ fn the_embedded_stack_runs_a_hindsight_trial_over_the_bus() {
     panic!("control never collided:\n{}", runs.join("\n"));
 }
 
-/// `hrc ablation` and `hrc compare` print one row per variant, and reject what they cannot run.
+/// `hrc ablation` and `hrc compare` print one row per variant in each of their two tables, over
+/// their seeds, and reject what they cannot run.
 #[test]
 fn ablation_and_compare_print_a_row_per_variant() {
-    let stdout = ok(hrc(&["ablation", "--participants", "2", "--seed", "3"]));
+    let stdout = ok(hrc(&[
+        "ablation",
+        "--participants",
+        "2",
+        "--seed",
+        "3",
+        "--seeds",
+        "1",
+    ]));
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ")).collect();
-    // The header, the default, eleven rules, all off.
-    assert_eq!(rows.len(), 1 + 1 + 11 + 1, "{stdout}");
-    assert!(rows.last().unwrap().contains("paper-exact"), "{stdout}");
+    // Twice: the header, the default, eleven rules, all off.
+    assert_eq!(rows.len(), 2 * (1 + 1 + 11 + 1), "{stdout}");
+    assert!(rows[13].contains("paper-exact"), "{stdout}");
+    assert!(stdout.contains("seed 3:"), "{stdout}");
     let json = ok(hrc(&[
         "compare",
         "--participants",
+        "2",
+        "--seeds",
         "2",
         "--json",
         "scenes/gift-wrapping.toml",
         "scenes/careless.toml",
     ]));
-    let rows: serde_json::Value = serde_json::from_str(&json).unwrap();
-    assert_eq!(rows.as_array().unwrap().len(), 2);
-    assert!(rows[1]["collision_time_pct"]["control"].is_f64(), "{json}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let rows = v["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    assert_eq!(v["contacts"].as_array().unwrap().len(), 2);
+    assert_eq!(rows[1]["seeds"], serde_json::json!([1, 2]));
+    let control = &rows[1]["collision_time_pct"]["control"];
+    assert!(
+        control["mean"].is_f64() && control["half_width"].is_f64(),
+        "{json}"
+    );
+    let clearest = &rows[0]["hindsight_clearest"];
+    let decided = clearest["wins"].as_u64().unwrap() + clearest["ties"].as_u64().unwrap();
+    assert!(decided <= 2, "{json}");
     let missing = hrc(&["compare", "scenes/no-such.toml"]);
     assert!(!missing.status.success());
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no-such.toml"));
@@ -378,15 +402,17 @@ fn bench_study_reports_its_speed_as_json() {
     }
 }
 
-/// `--seeds K` writes the spread of every mean across K studies, `stats.json` gives each pairwise
-/// test its effect size, and `--no-ssm` says it turned the monitor off.
+/// `--seeds K` reports every mean across K studies with its interval and the range of the seeds'
+/// means, `stats.json` holds each seed's tests (effect sizes with intervals adjusted to their
+/// Bonferroni p) and counts the seeds where each is significant, and `--no-ssm` says it turned
+/// the monitor off.
 #[test]
 fn study_over_seeds_with_effect_sizes() {
     let dir = tmp("seeds");
     let out = hrc(&[
         "study",
         "--participants",
-        "4",
+        "6",
         "--seeds",
         "2",
         "--no-ssm",
@@ -395,34 +421,60 @@ fn study_over_seeds_with_effect_sizes() {
     ]);
     let stdout = ok(out.clone());
     assert!(String::from_utf8_lossy(&out.stderr).contains("monitoring off"));
-    assert!(stdout.contains("Across 2 seeds"), "{stdout}");
-    let seeds: serde_json::Value = serde_json::from_str(&read(&dir.join("seeds.json"))).unwrap();
-    assert_eq!(seeds["seeds"], serde_json::json!([1, 2]));
-    let robot = &seeds["algorithms"]["hindsight"]["robot_time_s"];
-    let (min, mean, max) = (
+    assert!(
+        stdout.contains("6 participants × 2 seeds (1–2)"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("Seeds (of 2) where each test"), "{stdout}");
+    assert!(!stdout.contains("not balanced"), "{stdout}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&read(&dir.join("summary.json"))).unwrap();
+    assert_eq!(summary["seeds"], serde_json::json!([1, 2]));
+    let robot = &summary["algorithms"]["hindsight"]["robot_time_s"];
+    let (min, mean, max, half) = (
         robot["min"].as_f64().unwrap(),
         robot["mean"].as_f64().unwrap(),
         robot["max"].as_f64().unwrap(),
+        robot["half_width"].as_f64().unwrap(),
     );
-    assert!(min <= mean && mean <= max && min < max, "{robot}");
+    assert!(
+        min <= mean && mean <= max && min < max && half > 0.0,
+        "{robot}"
+    );
+    let csv = read(&dir.join("trials.csv"));
+    assert_eq!(csv.lines().count(), 1 + 2 * 6 * 3);
     let stats: serde_json::Value = serde_json::from_str(&read(&dir.join("stats.json"))).unwrap();
-    let robot = stats["metrics"]
+    assert_eq!(stats["per_seed"].as_array().unwrap().len(), 2);
+    let robot = stats["per_seed"][0]["metrics"]
         .as_array()
         .unwrap()
         .iter()
         .find(|m| m["metric"] == "robot_time_s")
         .unwrap();
+    assert_eq!(robot["primary"], "rm_anova");
+    let eps = robot["anova"]["epsilon_gg"].as_f64().unwrap();
+    assert!((0.5..=1.0).contains(&eps), "{robot}");
     for pair in robot["pairwise"].as_array().unwrap() {
         let t = &pair["test"];
         let (d, [lo, hi]) = (
             t["d_z"].as_f64().unwrap(),
             [
-                t["d_z_ci95"][0].as_f64().unwrap(),
-                t["d_z_ci95"][1].as_f64().unwrap(),
+                t["d_z_ci"][0].as_f64().unwrap(),
+                t["d_z_ci"][1].as_f64().unwrap(),
             ],
         );
         assert!(lo < d && d < hi, "{t}");
+        assert!((t["confidence"].as_f64().unwrap() - (1.0 - 0.05 / 3.0)).abs() < 1e-12);
     }
+    let significance = stats["significance"].as_array().unwrap();
+    let collision = significance
+        .iter()
+        .find(|m| m["metric"] == "collision_time_pct")
+        .unwrap();
+    assert_eq!(collision["primary"], "friedman");
+    // --record writes one study.
+    let err = fails(hrc(&["study", "--record", dir.to_str().unwrap()]));
+    assert!(err.contains("--seeds 1"), "{err}");
 }
 
 /// `hrc --help` is a dozen entries at most: the operator's commands and five groups. A command of

@@ -31,6 +31,8 @@ fn study(scene: &str) -> (String, String) {
     let _ = std::fs::remove_dir_all(&dir);
     let args = [
         "study",
+        "--seeds",
+        "1",
         "--scene",
         scene,
         "--participants",

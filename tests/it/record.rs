@@ -486,6 +486,8 @@ fn the_study_from_its_recordings_is_the_study() {
     let (rec, study, analysis) = (tmp("study-rec"), tmp("study-out"), tmp("study-analysis"));
     ok(hrc(&[
         "study",
+        "--seeds",
+        "1",
         "--participants",
         "3",
         "--scene",

@@ -12,7 +12,7 @@ METRICS = ["collision_time_pct", "min_distance_m", "arm_min_distance_m", "robot_
 
 
 def rows(path):
-    return {(r["participant"], r["algorithm"]): r for r in csv.DictReader(open(path))}
+    return {(r.get("seed"), r["participant"], r["algorithm"]): r for r in csv.DictReader(open(path))}
 
 
 def main(truth_path, other_path):

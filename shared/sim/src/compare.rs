@@ -1,9 +1,9 @@
 //! Studies side by side: the ablation of every rule beyond the paper, and the same cell with other
-//! people or another tracker. Each variant is a whole study (same participants count and seed), so
-//! the rows differ only by what the variant changes.
+//! people or another tracker. Each variant is a whole study at the same seeds (same participants),
+//! so the rows differ only by what the variant changes, and each row is reported across its seeds.
 
-use crate::stats::{self, Interval, MeanSd};
-use crate::study::{PerAlgorithm, StudyConfig, StudyResult, run_study};
+use crate::stats::{self, Interval};
+use crate::study::{PerAlgorithm, Seeds, StudyConfig, StudyResult, metric_index};
 use crate::trial::TrialError;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
@@ -118,75 +118,121 @@ pub fn ablation(base: &Scene) -> Vec<Variant> {
     variants
 }
 
-/// One variant's study, as the comparison tables give it.
+/// In how many seeds hindsight's mean was strictly the lowest of the three, and in how many it
+/// tied for the lowest: a tie is not a win.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct Wins {
+    pub wins: usize,
+    pub ties: usize,
+}
+
+impl Wins {
+    fn count(seeds: impl Iterator<Item = [f64; 3]>) -> Self {
+        let mut w = Self::default();
+        for [h, p, c] in seeds {
+            let best = p.min(c);
+            if h < best {
+                w.wins += 1;
+            } else if h == best {
+                w.ties += 1;
+            }
+        }
+        w
+    }
+
+    fn text(self) -> String {
+        match self.ties {
+            0 => self.wins.to_string(),
+            t => format!("{} ({t} tied)", self.wins),
+        }
+    }
+}
+
+/// One variant's study over its seeds, as the comparison tables give it.
 #[derive(Clone, Debug, Serialize)]
 pub struct Row {
     pub variant: String,
-    /// Mean collision time, % (hand within 8 cm of the tool).
-    pub collision_time_pct: PerAlgorithm<f64>,
-    /// Mean robot time, s.
-    pub robot_time_s: PerAlgorithm<f64>,
-    /// Hindsight's mean robot time over control's.
-    pub robot_time_ratio_hindsight_to_control: f64,
-    /// Human idle time, mean and SD, s.
-    pub idle_time_s: PerAlgorithm<MeanSd>,
-    /// Arm within the collision distance of a hand at all, % of trials.
+    pub seeds: Vec<u64>,
+    /// Collision time, % (hand within 8 cm of the tool): the mean over seeds of each seed's mean,
+    /// with its 95 % interval across seeds; so are the others.
+    pub collision_time_pct: PerAlgorithm<Interval>,
+    /// Robot time, s.
+    pub robot_time_s: PerAlgorithm<Interval>,
+    /// Hindsight's mean robot time over control's, each seed's.
+    pub robot_time_ratio_hindsight_to_control: Interval,
+    /// Human idle time, s.
+    pub idle_time_s: PerAlgorithm<Interval>,
+    /// Trials with any collision time, % of every seed's trials.
     pub trials_with_collision_pct: PerAlgorithm<f64>,
+    /// Seeds where hindsight had the least collision time, and the least idle time.
+    pub hindsight_clearest: Wins,
+    pub hindsight_least_idle: Wins,
+    /// Seeds whose test across the three algorithms reached p < 0.05 (the Friedman test on
+    /// collision and idle time, the Greenhouse–Geisser-corrected ANOVA on robot time).
+    pub significant_collision: usize,
+    pub significant_robot_time: usize,
+    pub significant_idle: usize,
     pub incomplete_trials: usize,
 }
 
 impl Row {
-    fn of(variant: &str, result: &StudyResult) -> Self {
-        let metric = |name: &str| {
-            TrialMetrics::NAMES
-                .iter()
-                .position(|&n| n == name)
-                .unwrap_or(0)
-        };
+    pub fn of(variant: &str, study: &Seeds) -> Self {
         let (collision, robot, idle) = (
-            metric("collision_time_pct"),
-            metric("robot_time_s"),
-            metric("idle_time_s"),
+            metric_index("collision_time_pct"),
+            metric_index("robot_time_s"),
+            metric_index("idle_time_s"),
         );
-        let mean = |k, m| stats::mean_sd(&result.values(k, m)).mean;
-        let robot_time_s = PerAlgorithm::from_fn(|k| mean(k, robot));
+        let across = |m| PerAlgorithm::from_fn(|k| stats::interval(&study.seed_means(k, m)));
+        let analysis = study.analysis();
+        let significant = |m: usize| analysis.significance[m].omnibus;
+        let wins = |m: usize| {
+            Wins::count(
+                (0..study.results.len())
+                    .map(|s| PolicyKind::ALL.map(|k| study.seed_means(k, m)[s])),
+            )
+        };
+        let trials: Vec<&crate::study::TrialRow> =
+            study.results.iter().flat_map(|r| &r.rows).collect();
         Self {
             variant: variant.to_owned(),
-            collision_time_pct: PerAlgorithm::from_fn(|k| mean(k, collision)),
-            robot_time_ratio_hindsight_to_control: robot_time_s.hindsight / robot_time_s.control,
-            robot_time_s,
-            idle_time_s: PerAlgorithm::from_fn(|k| stats::mean_sd(&result.values(k, idle))),
+            seeds: study.seeds(),
+            collision_time_pct: across(collision),
+            robot_time_s: across(robot),
+            robot_time_ratio_hindsight_to_control: analysis.robot_time_ratio_hindsight_to_control,
+            idle_time_s: across(idle),
             trials_with_collision_pct: PerAlgorithm::from_fn(|k| {
-                let v = result.values(k, collision);
+                let v: Vec<f64> = study
+                    .results
+                    .iter()
+                    .flat_map(|r| r.values(k, collision))
+                    .collect();
                 100.0 * v.iter().filter(|&&x| x > 0.0).count() as f64 / v.len().max(1) as f64
             }),
-            incomplete_trials: result.rows.iter().filter(|r| !r.completed).count(),
+            hindsight_clearest: wins(collision),
+            hindsight_least_idle: wins(idle),
+            significant_collision: significant(collision),
+            significant_robot_time: significant(robot),
+            significant_idle: significant(idle),
+            incomplete_trials: trials.iter().filter(|r| !r.completed).count(),
         }
-    }
-
-    /// Hindsight keeps the hand clearest (least collision time) and idles the person least.
-    pub fn hindsight_wins(&self) -> (bool, bool) {
-        let c = &self.collision_time_pct;
-        let i = &self.idle_time_s;
-        (
-            c.hindsight <= c.predict_then_act && c.hindsight <= c.control,
-            i.hindsight.mean <= i.predict_then_act.mean && i.hindsight.mean <= i.control.mean,
-        )
     }
 }
 
-/// Run the study on every variant.
+/// Run the study on every variant at each of `seeds`: each variant's row and its contact row.
 pub fn compare(
     variants: &[Variant],
     config: &StudyConfig,
-    mut progress: impl FnMut(&str),
-) -> Result<Vec<Row>, TrialError> {
+    seeds: &[u64],
+    mut progress: impl FnMut(&str, u64),
+) -> Result<Vec<(Row, ContactRow)>, TrialError> {
     variants
         .iter()
         .map(|v| {
-            progress(&v.name);
-            let result = run_study(&v.scene, config, |_, _| {})?;
-            Ok(Row::of(&v.name, &result))
+            let study = Seeds::run(&v.scene, config, seeds, |seed| progress(&v.name, seed))?;
+            Ok((
+                Row::of(&v.name, &study),
+                ContactRow::of(&v.name, &study.results),
+            ))
         })
         .collect()
 }
@@ -204,6 +250,8 @@ pub struct ContactRow {
     /// Clamp episodes over every trial: a protective stop longer than 1 s with a hand within the
     /// collision distance of the arm.
     pub clamp_episodes: PerAlgorithm<usize>,
+    /// Trials with any contact (a hand within the collision distance of the tool) at all.
+    pub contact_trials: PerAlgorithm<usize>,
     /// Trials with more than [`LONG_CONTACT_S`] of contact.
     pub long_contact_trials: PerAlgorithm<usize>,
     /// Contact seconds per trial, the tool still and moving: the mean over seeds of each seed's
@@ -245,6 +293,9 @@ impl ContactRow {
             clamp_episodes: PerAlgorithm::from_fn(|k| {
                 every(k, clamps).iter().sum::<f64>() as usize
             }),
+            contact_trials: PerAlgorithm::from_fn(|k| {
+                every(k, contact).iter().filter(|&&s| s > 0.0).count()
+            }),
             long_contact_trials: PerAlgorithm::from_fn(|k| {
                 every(k, contact)
                     .iter()
@@ -272,40 +323,14 @@ impl ContactRow {
     }
 }
 
-/// Run the study on every variant at each of `seeds`.
-pub fn compare_seeds(
-    variants: &[Variant],
-    config: &StudyConfig,
-    seeds: &[u64],
-    mut progress: impl FnMut(&str, u64),
-) -> Result<Vec<ContactRow>, TrialError> {
-    variants
-        .iter()
-        .map(|v| {
-            let results = seeds
-                .iter()
-                .map(|&seed| {
-                    progress(&v.name, seed);
-                    let config = StudyConfig {
-                        seed,
-                        ..config.clone()
-                    };
-                    run_study(&v.scene, &config, |_, _| {})
-                })
-                .collect::<Result<Vec<_>, _>>()?;
-            Ok(ContactRow::of(&v.name, &results))
-        })
-        .collect()
-}
-
 /// The contact rows as a markdown table, per algorithm (H, P, C).
 pub fn contact_markdown(first_column: &str, rows: &[ContactRow]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| {first_column} | clamp episodes H / P / C | trials > {LONG_CONTACT_S:.0} s contact H / P / C | contact s per trial, tool still H / P / C | tool moving H / P / C | longest contact s H / P / C | robot s H / P / C |"
+        "| {first_column} | clamp episodes H / P / C | trials with contact H / P / C | trials > {LONG_CONTACT_S:.0} s contact H / P / C | contact s per trial, tool still H / P / C | tool moving H / P / C | longest contact s H / P / C | robot s H / P / C |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|");
     let ci = |i: &Interval| format!("{:.2} ± {:.2}", i.mean, i.half_width);
     let ci1 = |i: &Interval| format!("{:.1} ± {:.1}", i.mean, i.half_width);
     for r in rows {
@@ -317,9 +342,10 @@ pub fn contact_markdown(first_column: &str, rows: &[ContactRow]) -> String {
         let three = |f: &dyn Fn(PolicyKind) -> String| PolicyKind::ALL.map(f).join(" / ");
         let _ = writeln!(
             out,
-            "| {}{incomplete} | {} | {} | {} | {} | {} | {} |",
+            "| {}{incomplete} | {} | {} | {} | {} | {} | {} | {} |",
             r.variant,
             three(&|k| r.clamp_episodes.get(k).to_string()),
+            three(&|k| r.contact_trials.get(k).to_string()),
             three(&|k| r.long_contact_trials.get(k).to_string()),
             three(&|k| ci(r.contact_still_s.get(k))),
             three(&|k| ci(r.contact_moving_s.get(k))),
@@ -330,41 +356,46 @@ pub fn contact_markdown(first_column: &str, rows: &[ContactRow]) -> String {
     out
 }
 
-/// The rows as a markdown table: collision %, robot time, idle time per algorithm (H, P, C).
+/// The rows as a markdown table: collision %, robot time, idle time per algorithm (H, P, C) with
+/// their intervals across seeds, in how many seeds hindsight was best, and in how many the test
+/// across the algorithms was significant.
 pub fn markdown(first_column: &str, rows: &[Row]) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "| {first_column} | collision % H / P / C | robot s H / P / C | H ÷ C robot time | idle s H / P / C | hindsight clearest, least idle |"
+        "| {first_column} | collision % H / P / C | robot s H / P / C | H ÷ C robot time | idle s H / P / C | seeds hindsight clearest, least idle | seeds p < 0.05: collision, robot, idle |"
     );
-    let _ = writeln!(out, "|---|---|---|---|---|---|");
-    let yes = |b: bool| if b { "yes" } else { "**no**" };
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|");
+    let three = |x: &PerAlgorithm<Interval>, digits: usize| {
+        PolicyKind::ALL
+            .map(|k| {
+                let i = x.get(k);
+                format!("{:.digits$} ± {:.digits$}", i.mean, i.half_width)
+            })
+            .join(" / ")
+    };
     for r in rows {
-        let c = &r.collision_time_pct;
-        let t = &r.robot_time_s;
-        let i = &r.idle_time_s;
-        let (clear, idle) = r.hindsight_wins();
         let incomplete = if r.incomplete_trials > 0 {
             format!(" ({} trials incomplete)", r.incomplete_trials)
         } else {
             String::new()
         };
+        let ratio = &r.robot_time_ratio_hindsight_to_control;
         let _ = writeln!(
             out,
-            "| {}{incomplete} | {:.2} / {:.2} / {:.2} | {:.1} / {:.1} / {:.1} | {:.3} | {:.2} / {:.2} / {:.2} | {}, {} |",
+            "| {}{incomplete} | {} | {} | {:.3} ± {:.3} | {} | {}, {} of {} | {} / {} / {} |",
             r.variant,
-            c.hindsight,
-            c.predict_then_act,
-            c.control,
-            t.hindsight,
-            t.predict_then_act,
-            t.control,
-            r.robot_time_ratio_hindsight_to_control,
-            i.hindsight.mean,
-            i.predict_then_act.mean,
-            i.control.mean,
-            yes(clear),
-            yes(idle),
+            three(&r.collision_time_pct, 2),
+            three(&r.robot_time_s, 1),
+            ratio.mean,
+            ratio.half_width,
+            three(&r.idle_time_s, 2),
+            r.hindsight_clearest.text(),
+            r.hindsight_least_idle.text(),
+            r.seeds.len(),
+            r.significant_collision,
+            r.significant_robot_time,
+            r.significant_idle,
         );
     }
     out
@@ -374,6 +405,16 @@ pub fn markdown(first_column: &str, rows: &[Row]) -> String {
 mod tests {
     use super::*;
     use std::path::Path;
+
+    #[test]
+    fn a_tie_is_not_a_win() {
+        let none = Wins::count([[0.0, 0.0, 0.0]].into_iter());
+        assert_eq!(none, Wins { wins: 0, ties: 1 });
+        assert_eq!(none.text(), "0 (1 tied)");
+        let seeds = [[0.1, 0.2, 0.3], [0.2, 0.1, 0.3], [0.1, 0.1, 0.3]];
+        assert_eq!(Wins::count(seeds.into_iter()), Wins { wins: 1, ties: 1 });
+        assert_eq!(Wins { wins: 3, ties: 0 }.text(), "3");
+    }
 
     #[test]
     fn the_shipped_paper_exact_scene_is_every_rule_off() {

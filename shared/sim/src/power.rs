@@ -3,9 +3,10 @@
 //! at the floor (a measure with no variance cannot be tested at all).
 //!
 //! - **H1, fluency** (collision time, contact, minimum distance) and **H2, efficiency** (the
-//!   durations and idling): the study's own tests on the simulated trials, per measure. "Better"
-//!   is significant in the ANOVA and hindsight ahead of both others in the Bonferroni-corrected
-//!   post hoc tests, in the measure's good direction.
+//!   durations and idling): the study's own tests on the simulated trials, per measure (the
+//!   Greenhouse–Geisser-corrected ANOVA, or the Friedman test for a measure that is mostly zero).
+//!   "Better" is significant in that test and hindsight ahead of both others in the
+//!   Bonferroni-corrected post hoc tests (paired t, or Wilcoxon), in the measure's good direction.
 //! - **H3, the ratings**: the simulated people do not answer surveys, so their answers come from a
 //!   [`RatingModel`] fitted by eye to the paper's Table I: a participant's level, a drop after a
 //!   trial with a collision, item noise, on the paper's eight items. The model has *no* effect of
@@ -13,8 +14,7 @@
 //!   positive rate, and the collision's row is the power to see what the paper saw. The mixed
 //!   model is the session's ([`hrc_survey::analyze`]).
 
-use crate::study::StudyResult;
-use hrc_core::metrics::TrialMetrics;
+use crate::study::{StudyResult, metric_index};
 use hrc_core::policy::PolicyKind;
 use hrc_core::rng::Rng;
 use hrc_survey::{Questionnaire, Rating};
@@ -68,8 +68,9 @@ impl Default for RatingModel {
 pub struct MeasurePower {
     pub metric: &'static str,
     pub hypothesis: &'static str,
-    /// Share of studies whose ANOVA is significant.
-    pub anova: f64,
+    /// Share of studies whose test across the algorithms is significant: the
+    /// Greenhouse–Geisser-corrected ANOVA, or the Friedman test for a measure that is mostly zero.
+    pub omnibus: f64,
     /// Share where hindsight is also significantly ahead of both others.
     pub hindsight_better: f64,
     /// Share where the measure cannot be tested (no variance: the floor).
@@ -101,13 +102,6 @@ pub struct Power {
     pub h3: H3Power,
 }
 
-fn metric_index(name: &str) -> usize {
-    TrialMetrics::NAMES
-        .iter()
-        .position(|&n| n == name)
-        .expect("a metric of TrialMetrics")
-}
-
 /// The power of `studies` (each a simulated study of the same size, different seeds); `seed`
 /// draws the simulated answers.
 pub fn power(studies: &[StudyResult], model: &RatingModel, seed: u64) -> Power {
@@ -116,32 +110,36 @@ pub fn power(studies: &[StudyResult], model: &RatingModel, seed: u64) -> Power {
     let measures = MEASURES
         .iter()
         .map(|&(metric, hypothesis, more_is_better)| {
-            let (mut anova, mut better, mut untestable) = (0.0, 0.0, 0.0);
+            let (mut omnibus, mut better, mut untestable) = (0.0, 0.0, 0.0);
             let m = metric_index(metric);
-            for (s, analysis) in studies.iter().zip(&analyses) {
+            for analysis in &analyses {
                 let tests = &analysis.metrics[m];
-                let Some(a) = tests.anova else {
+                let Some(p) = tests.p() else {
                     untestable += 1.0;
                     continue;
                 };
-                if a.p >= ALPHA {
+                if p >= ALPHA {
                     continue;
                 }
-                anova += 1.0;
-                let mean = |kind| hrc_stats::mean_sd(&s.values(kind, m)).mean;
+                omnibus += 1.0;
                 let ahead = |other: PolicyKind| {
-                    let (h, o) = (mean(PolicyKind::Hindsight), mean(other));
-                    let direction = if more_is_better { h > o } else { h < o };
-                    let p = tests
-                        .pairwise
-                        .iter()
-                        .find(|t| {
-                            (t.a, t.b) == (PolicyKind::Hindsight, other)
-                                || (t.b, t.a) == (PolicyKind::Hindsight, other)
-                        })
-                        .and_then(|t| t.test)
-                        .map_or(1.0, |t| t.p_bonferroni);
-                    direction && p < ALPHA
+                    let Some(pair) = tests.pairwise.iter().find(|t| {
+                        (t.a, t.b) == (PolicyKind::Hindsight, other)
+                            || (t.b, t.a) == (PolicyKind::Hindsight, other)
+                    }) else {
+                        return false;
+                    };
+                    // Which way the pair's own test says hindsight lies.
+                    let Some(a_lower) = pair.a_lower(tests.primary) else {
+                        return false;
+                    };
+                    let hindsight_lower = if pair.a == PolicyKind::Hindsight {
+                        a_lower
+                    } else {
+                        !a_lower
+                    };
+                    let p = pair.p(tests.primary).unwrap_or(1.0);
+                    hindsight_lower != more_is_better && p < ALPHA
                 };
                 if ahead(PolicyKind::PredictThenAct) && ahead(PolicyKind::Control) {
                     better += 1.0;
@@ -150,7 +148,7 @@ pub fn power(studies: &[StudyResult], model: &RatingModel, seed: u64) -> Power {
             MeasurePower {
                 metric,
                 hypothesis,
-                anova: anova / k,
+                omnibus: omnibus / k,
                 hindsight_better: better / k,
                 untestable: untestable / k,
             }
@@ -242,15 +240,20 @@ pub fn table(p: &Power) -> String {
         "power: {} simulated studies of {} participants, significance {}\n\n",
         p.studies, p.participants, p.alpha
     );
-    out += "| hypothesis | measure | ANOVA significant | hindsight better than both | untestable (floor) |\n";
+    out += "| hypothesis | measure | significant (ANOVA-GG, or Friedman for *) | hindsight better than both | untestable (floor) |\n";
     out += "|---|---|---:|---:|---:|\n";
     let pct = |x: f64| format!("{:.0} %", 100.0 * x);
     for m in &p.measures {
         out += &format!(
-            "| {} | {} | {} | {} | {} |\n",
+            "| {} | {}{} | {} | {} | {} |\n",
             m.hypothesis,
             m.metric,
-            pct(m.anova),
+            if crate::study::RANKED.contains(&m.metric) {
+                " *"
+            } else {
+                ""
+            },
+            pct(m.omnibus),
             pct(m.hindsight_better),
             pct(m.untestable)
         );

@@ -1,7 +1,11 @@
 //! The within-subjects study of the paper (§IV-A, §IV-D), in simulation: every participant does one
 //! trial with each algorithm, the order counterbalanced over the six permutations; the results are
-//! summarised per algorithm and tested with a repeated-measures ANOVA and Bonferroni-corrected
-//! paired t-tests, as the paper did.
+//! summarised per algorithm and tested as the data allow: a repeated-measures ANOVA (the paper's
+//! test) with the Greenhouse–Geisser correction and Bonferroni-corrected paired t-tests for the
+//! continuous measures, the Friedman test and Wilcoxon's signed-rank test for those that are mostly
+//! zero ([`RANKED`]), and Cochran's Q for whether a trial had any collision at all. A study is
+//! repeated over seeds ([`Seeds`]) and reported across them, since one seed of simulated people is
+//! one sample of a population.
 //!
 //! Determinism: participant `i`'s traits come from the stream `("participant", i)` of the seed and
 //! each trial's randomness from `("trial", 3i + position)`, so results do not depend on how many
@@ -9,7 +13,8 @@
 
 use crate::human::Participant;
 use crate::plot;
-use crate::stats::{self, Anova, MeanSd, PairedT};
+use crate::stats::rank::{self, CochranQ, Friedman, Wilcoxon};
+use crate::stats::{self, Anova, Interval, MeanSd, PairedT};
 use crate::trial::{TrialError, TrialOutcome, TrialSetup, run_trial};
 use hrc_core::metrics::{Metrics, TrialMetrics};
 use hrc_core::policy::PolicyKind;
@@ -188,13 +193,8 @@ fn run_participant<E>(
         .collect()
 }
 
-/// `summary.json`.
-#[derive(Clone, Debug, Serialize)]
-pub struct Summary {
-    pub participants: usize,
-    pub seed: u64,
-    pub algorithms: PerAlgorithm<Metrics<MeanSd>>,
-}
+/// One algorithm's measures in one seed's study: mean and SD across participants.
+pub type SeedSummary = PerAlgorithm<Metrics<MeanSd>>;
 
 #[derive(Clone, Debug, Serialize)]
 pub struct PerAlgorithm<T> {
@@ -220,24 +220,105 @@ impl<T> PerAlgorithm<T> {
     }
 }
 
+/// Measures that are mostly zero with a long tail, or counts against a ceiling: an ANOVA's normal
+/// errors do not hold for them, so their omnibus test is Friedman's and their pairs Wilcoxon's.
+pub const RANKED: [&str; 9] = [
+    "collision_time_pct",
+    "idle_time_s",
+    "idle_pct",
+    "boxes_completed",
+    "contact_s",
+    "contact_still_s",
+    "contact_moving_s",
+    "longest_contact_s",
+    "clamp_episodes",
+];
+
+/// Which test a measure is read by.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Primary {
+    /// The repeated-measures ANOVA's Greenhouse–Geisser p; paired t-tests for the pairs.
+    RmAnova,
+    /// The Friedman test; Wilcoxon's signed-rank test for the pairs.
+    Friedman,
+}
+
+impl Primary {
+    pub fn of(metric: &str) -> Self {
+        if RANKED.contains(&metric) {
+            Self::Friedman
+        } else {
+            Self::RmAnova
+        }
+    }
+}
+
 /// The tests on one metric.
 #[derive(Clone, Debug, Serialize)]
 pub struct MetricTests {
     pub metric: &'static str,
+    /// The test to read: `friedman` for the measures in [`RANKED`], `rm_anova` for the others.
+    pub primary: Primary,
     /// `null` when the metric does not vary (e.g. zero collisions everywhere).
     pub anova: Option<Anova>,
+    pub friedman: Option<Friedman>,
     /// Hindsight vs predict-then-act, hindsight vs control, predict-then-act vs control.
     pub pairwise: Vec<Pairwise>,
+}
+
+impl MetricTests {
+    /// The primary test's p (the ANOVA's with the Greenhouse–Geisser correction), `None` when
+    /// nothing varies.
+    pub fn p(&self) -> Option<f64> {
+        match self.primary {
+            Primary::RmAnova => self.anova.map(|a| a.p_gg),
+            Primary::Friedman => self.friedman.map(|f| f.p),
+        }
+    }
 }
 
 #[derive(Clone, Debug, Serialize)]
 pub struct Pairwise {
     pub a: PolicyKind,
     pub b: PolicyKind,
+    /// `mean(a) − mean(b)`.
+    pub mean_difference: f64,
     pub test: Option<PairedT>,
+    pub wilcoxon: Option<Wilcoxon>,
 }
 
-/// `stats.json`: the tests, and the headline ratio.
+impl Pairwise {
+    /// Whether `a` tends lower than `b` by the metric's primary pairwise test: the sign of the mean
+    /// difference for the t-test, the signed ranks for Wilcoxon's (on mostly-zero data the mean
+    /// and the ranks can disagree). `None` when untestable.
+    pub fn a_lower(&self, primary: Primary) -> Option<bool> {
+        match primary {
+            Primary::RmAnova => self.test.map(|t| t.mean_difference < 0.0),
+            Primary::Friedman => self.wilcoxon.map(|w| w.a_lower()),
+        }
+    }
+
+    /// The Bonferroni-corrected p of the metric's primary pairwise test.
+    pub fn p(&self, primary: Primary) -> Option<f64> {
+        match primary {
+            Primary::RmAnova => self.test.map(|t| t.p_bonferroni),
+            Primary::Friedman => self.wilcoxon.map(|w| w.p_bonferroni),
+        }
+    }
+}
+
+/// The three pairs the post hoc tests compare.
+pub const PAIRS: [(PolicyKind, PolicyKind); 3] = [
+    (PolicyKind::Hindsight, PolicyKind::PredictThenAct),
+    (PolicyKind::Hindsight, PolicyKind::Control),
+    (PolicyKind::PredictThenAct, PolicyKind::Control),
+];
+
+/// The significance level of every test.
+pub const ALPHA: f64 = 0.05;
+
+/// One seed's tests, and the headline ratio.
 #[derive(Clone, Debug, Serialize)]
 pub struct Analysis {
     pub test: &'static str,
@@ -246,8 +327,16 @@ pub struct Analysis {
     pub incomplete_trials: usize,
     pub robot_time_ratio_hindsight_to_control: f64,
     pub paper_robot_time_ratio_hindsight_to_control: f64,
+    /// Trials with any collision time at all, per algorithm.
+    pub any_collision_trials: PerAlgorithm<usize>,
+    /// Cochran's Q on whether each trial had any collision; `null` when no participant differs
+    /// between algorithms.
+    pub any_collision: Option<CochranQ>,
     pub metrics: Vec<MetricTests>,
 }
+
+/// What the tests are, in words.
+pub const TESTS: &str = "RM-ANOVA (algorithm, 3 levels) with the Greenhouse–Geisser correction and post hoc paired two-sided t-tests for the continuous measures; the Friedman test and post hoc Wilcoxon signed-rank tests for the measures that are mostly zero; post hoc p Bonferroni-corrected for 3 comparisons and intervals adjusted to match (98.3 %); Cochran's Q on any collision per trial";
 
 /// The paper's means (SD) from §IV-E, where the text gives them.
 pub fn paper_value(kind: PolicyKind, metric: &str) -> Option<MeanSd> {
@@ -270,6 +359,22 @@ pub fn paper_value(kind: PolicyKind, metric: &str) -> Option<MeanSd> {
     }
 }
 
+/// The index of a metric in [`TrialMetrics::NAMES`].
+pub fn metric_index(name: &str) -> usize {
+    TrialMetrics::NAMES
+        .iter()
+        .position(|&n| n == name)
+        .unwrap_or_else(|| panic!("{name} is not a metric"))
+}
+
+fn p_text(x: f64) -> String {
+    if x < 0.001 {
+        "<0.001".to_owned()
+    } else {
+        format!("{x:.3}")
+    }
+}
+
 impl StudyResult {
     /// One metric's values for one algorithm, by participant.
     pub fn values(&self, kind: PolicyKind, metric: usize) -> Vec<f64> {
@@ -280,87 +385,99 @@ impl StudyResult {
             .collect()
     }
 
-    pub fn summary(&self) -> Summary {
-        Summary {
-            participants: self.participants,
-            seed: self.seed,
-            algorithms: PerAlgorithm::from_fn(|k| {
-                Metrics::from_fn(|m| stats::mean_sd(&self.values(k, m)))
-            }),
-        }
+    pub fn summary(&self) -> SeedSummary {
+        PerAlgorithm::from_fn(|k| Metrics::from_fn(|m| stats::mean_sd(&self.values(k, m))))
     }
 
     pub fn analysis(&self) -> Analysis {
-        let pairs = [
-            (PolicyKind::Hindsight, PolicyKind::PredictThenAct),
-            (PolicyKind::Hindsight, PolicyKind::Control),
-            (PolicyKind::PredictThenAct, PolicyKind::Control),
-        ];
         let metrics = TrialMetrics::NAMES
             .iter()
             .enumerate()
             .map(|(m, &metric)| {
                 let data: Vec<Vec<f64>> =
                     PolicyKind::ALL.iter().map(|&k| self.values(k, m)).collect();
+                let mean = |k| stats::mean_sd(&self.values(k, m)).mean;
                 MetricTests {
                     metric,
+                    primary: Primary::of(metric),
                     anova: stats::rm_anova(&data),
-                    pairwise: pairs
+                    friedman: rank::friedman(&data),
+                    pairwise: PAIRS
                         .iter()
-                        .map(|&(a, b)| Pairwise {
-                            a,
-                            b,
-                            test: stats::paired_t(
-                                &self.values(a, m),
-                                &self.values(b, m),
-                                pairs.len(),
-                            ),
+                        .map(|&(a, b)| {
+                            let (x, y) = (self.values(a, m), self.values(b, m));
+                            Pairwise {
+                                a,
+                                b,
+                                mean_difference: mean(a) - mean(b),
+                                test: stats::paired_t(&x, &y, PAIRS.len()),
+                                wilcoxon: rank::wilcoxon(&x, &y, PAIRS.len()),
+                            }
                         })
                         .collect(),
                 }
             })
             .collect();
-        let robot = TrialMetrics::NAMES
-            .iter()
-            .position(|&n| n == "robot_time_s")
-            .unwrap_or(3);
+        let robot = metric_index("robot_time_s");
         let mean = |k| stats::mean_sd(&self.values(k, robot)).mean;
+        let collided = |k| -> Vec<bool> {
+            self.values(k, metric_index("collision_time_pct"))
+                .iter()
+                .map(|&c| c > 0.0)
+                .collect()
+        };
         Analysis {
-            test: "one-way repeated-measures ANOVA (algorithm, 3 levels); post hoc paired two-sided t-tests, Bonferroni-corrected for 3 comparisons",
+            test: TESTS,
             participants: self.participants,
             seed: self.seed,
             incomplete_trials: self.rows.iter().filter(|r| !r.completed).count(),
             robot_time_ratio_hindsight_to_control: mean(PolicyKind::Hindsight)
                 / mean(PolicyKind::Control),
             paper_robot_time_ratio_hindsight_to_control: 64.6 / 46.4,
+            any_collision_trials: PerAlgorithm::from_fn(|k| {
+                collided(k).iter().filter(|&&c| c).count()
+            }),
+            any_collision: rank::cochran_q(&PolicyKind::ALL.map(collided)),
             metrics,
         }
     }
 
-    /// `trials.csv`: one row per trial.
-    pub fn trials_csv(&self) -> String {
-        let mut out = String::from("participant,population,algorithm,order,completed");
-        for name in TrialMetrics::NAMES {
-            out.push(',');
-            out.push_str(name);
-        }
-        out.push_str(",protective_stop_s\n");
+    /// The rows of `trials.csv`, without its header.
+    fn csv_rows(&self, out: &mut String) {
         for r in &self.rows {
             let _ = write!(
                 out,
-                "{},{},{},{},{}",
-                r.participant, r.population, r.algorithm, r.order, r.completed
+                "{},{},{},{},{},{}",
+                self.seed, r.participant, r.population, r.algorithm, r.order, r.completed
             );
             for v in r.metrics.into_array() {
                 let _ = write!(out, ",{v:.6}");
             }
             let _ = writeln!(out, ",{:.3}", r.protective_stop_s);
         }
-        out
     }
 
-    /// The table for people: our mean (SD) per algorithm beside the paper's, then the tests.
-    pub fn table(&self) -> String {
+    /// How many participants had each order, in [`ORDERS`]' order.
+    pub fn order_counts(&self) -> [usize; 6] {
+        let mut counts = [0; 6];
+        let mut seq: Vec<(usize, usize, PolicyKind)> = self
+            .rows
+            .iter()
+            .map(|r| (r.participant, r.order, r.algorithm))
+            .collect();
+        seq.sort_by_key(|&(p, o, _)| (p, o));
+        for trio in seq.chunks_exact(3) {
+            let order = [trio[0].2, trio[1].2, trio[2].2];
+            if let Some(i) = ORDERS.iter().position(|o| *o == order) {
+                counts[i] += 1;
+            }
+        }
+        counts
+    }
+
+    /// The one-seed table for people: our mean (SD) per algorithm beside the paper's, then the
+    /// tests.
+    fn table(&self) -> String {
         let summary = self.summary();
         let analysis = self.analysis();
         let cell = |m: Option<MeanSd>| match m {
@@ -385,8 +502,7 @@ impl StudyResult {
             "paper control"
         );
         for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
-            let ours =
-                PolicyKind::ALL.map(|k| cell(Some(summary.algorithms.get(k).into_array()[m])));
+            let ours = PolicyKind::ALL.map(|k| cell(Some(summary.get(k).into_array()[m])));
             let paper = PolicyKind::ALL.map(|k| cell(paper_value(k, name)));
             let _ = writeln!(
                 out,
@@ -394,41 +510,67 @@ impl StudyResult {
                 ours[0], ours[1], ours[2], paper[0], paper[1], paper[2]
             );
         }
-        let _ = writeln!(out, "\nTests: {}.", analysis.test);
         let _ = writeln!(
             out,
-            "{:<20} {:>18} {:>9} │ {:>16} {:>16} {:>16}",
-            "metric", "F", "p", "hind vs p-t-a", "hind vs control", "p-t-a vs control"
+            "\nTests: {TESTS}. * marks the measures tested on ranks."
         );
-        let p = |x: f64| {
-            if x < 0.001 {
-                "<0.001".to_owned()
-            } else {
-                format!("{x:.3}")
-            }
-        };
+        let _ = writeln!(
+            out,
+            "{:<21} {:>28} {:>9} │ {:>16} {:>16} {:>16}",
+            "metric", "test", "p", "hind vs p-t-a", "hind vs control", "p-t-a vs control"
+        );
         for t in &analysis.metrics {
-            let (f, pv) = match t.anova {
-                Some(a) => (
-                    format!("F({:.0},{:.0}) = {:.2}", a.df_conditions, a.df_error, a.f),
-                    p(a.p),
-                ),
-                None => ("no variance".to_owned(), "—".to_owned()),
+            let statistic = match t.primary {
+                Primary::RmAnova => t.anova.map(|a| {
+                    format!(
+                        "F({:.0},{:.0}) = {:.2}, ε {:.2}",
+                        a.df_conditions, a.df_error, a.f, a.epsilon_gg
+                    )
+                }),
+                Primary::Friedman => t
+                    .friedman
+                    .map(|f| format!("Friedman χ²({:.0}) = {:.2}", f.df, f.chi2)),
+            };
+            let (statistic, pv) = match (statistic, t.p()) {
+                (Some(s), Some(p)) => (s, p_text(p)),
+                _ => ("no variance".to_owned(), "—".to_owned()),
             };
             let pw: Vec<String> = t
                 .pairwise
                 .iter()
-                .map(|pw| pw.test.map_or("—".to_owned(), |t| p(t.p_bonferroni)))
+                .map(|pw| pw.p(t.primary).map_or("—".to_owned(), p_text))
                 .collect();
+            let star = if t.primary == Primary::Friedman {
+                " *"
+            } else {
+                ""
+            };
             let _ = writeln!(
                 out,
-                "{:<20} {f:>18} {pv:>9} │ {:>16} {:>16} {:>16}",
-                t.metric, pw[0], pw[1], pw[2]
+                "{:<21} {statistic:>28} {pv:>9} │ {:>16} {:>16} {:>16}",
+                format!("{}{star}", t.metric),
+                pw[0],
+                pw[1],
+                pw[2]
             );
         }
+        let any = &analysis.any_collision_trials;
         let _ = writeln!(
             out,
-            "\nEffect sizes: Cohen's d_z of the paired differences (first minus second), 95 % CI."
+            "Trials with any collision: {} / {} / {} of {}; Cochran's Q {}.",
+            any.hindsight,
+            any.predict_then_act,
+            any.control,
+            self.participants,
+            analysis
+                .any_collision
+                .map_or("untestable (no participant differs)".to_owned(), |q| {
+                    format!("({:.0}) = {:.2}, p {}", q.df, q.q, p_text(q.p))
+                })
+        );
+        let _ = writeln!(
+            out,
+            "\nEffect sizes: Cohen's d_z of the paired differences (first minus second), 98.3 % CI (95 % for the three together)."
         );
         let _ = writeln!(
             out,
@@ -441,10 +583,7 @@ impl StudyResult {
                 .iter()
                 .map(|pw| {
                     pw.test.map_or("—".to_owned(), |t| {
-                        format!(
-                            "{:+.2} [{:+.2}, {:+.2}]",
-                            t.d_z, t.d_z_ci95[0], t.d_z_ci95[1]
-                        )
+                        format!("{:+.2} [{:+.2}, {:+.2}]", t.d_z, t.d_z_ci[0], t.d_z_ci[1])
                     })
                 })
                 .collect();
@@ -454,21 +593,256 @@ impl StudyResult {
                 t.metric, d[0], d[1], d[2]
             );
         }
-        let protective: f64 = self.rows.iter().map(|r| r.protective_stop_s).sum();
+        out
+    }
+}
+
+/// One measure of one algorithm across the seeds' studies.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct AcrossSeeds {
+    /// The mean over seeds of each seed's mean.
+    pub mean: f64,
+    /// The half-width of its 95 % interval across seeds (Student's t; 0 for one seed).
+    pub half_width: f64,
+    /// The mean over seeds of each seed's SD across participants.
+    pub sd: f64,
+    /// The lowest and highest seed's mean.
+    pub min: f64,
+    pub max: f64,
+}
+
+/// `summary.json`: every measure of every algorithm across the seeds.
+#[derive(Clone, Debug, Serialize)]
+pub struct Summary {
+    pub participants: usize,
+    pub seeds: Vec<u64>,
+    pub algorithms: PerAlgorithm<Metrics<AcrossSeeds>>,
+}
+
+/// In how many seeds a pair's test reached p < [`ALPHA`], by the direction of the difference.
+#[derive(Clone, Debug, Serialize)]
+pub struct PairCount {
+    pub a: PolicyKind,
+    pub b: PolicyKind,
+    /// Significant with `a` lower.
+    pub lower: usize,
+    /// Significant with `a` higher.
+    pub higher: usize,
+}
+
+/// In how many seeds each of a measure's tests reached p < [`ALPHA`].
+#[derive(Clone, Debug, Serialize)]
+pub struct Significance {
+    pub metric: &'static str,
+    pub primary: Primary,
+    pub omnibus: usize,
+    /// Seeds where the measure did not vary, so nothing could be tested.
+    pub untestable: usize,
+    pub pairwise: Vec<PairCount>,
+}
+
+/// `stats.json`: each seed's tests, and how many seeds reach each significance.
+#[derive(Clone, Debug, Serialize)]
+pub struct SeedsAnalysis {
+    pub test: &'static str,
+    pub participants: usize,
+    pub seeds: Vec<u64>,
+    pub alpha: f64,
+    /// Hindsight's robot time over control's: each seed's ratio, across seeds.
+    pub robot_time_ratio_hindsight_to_control: Interval,
+    pub paper_robot_time_ratio_hindsight_to_control: f64,
+    pub significance: Vec<Significance>,
+    /// Seeds where Cochran's Q on any collision reached p < [`ALPHA`].
+    pub any_collision_significant: usize,
+    pub per_seed: Vec<Analysis>,
+}
+
+/// The study at several seeds (SEED, SEED + 1, …): each is a new sample of simulated people, so
+/// what holds across them is what the study shows.
+#[derive(Clone, Debug)]
+pub struct Seeds {
+    /// In seed order; at least one.
+    pub results: Vec<StudyResult>,
+}
+
+impl Seeds {
+    /// The study at each of `seeds`; `progress(seed)` before each.
+    pub fn run(
+        scene: &Scene,
+        config: &StudyConfig,
+        seeds: &[u64],
+        mut progress: impl FnMut(u64),
+    ) -> Result<Self, TrialError> {
+        let results = seeds
+            .iter()
+            .map(|&seed| {
+                progress(seed);
+                run_study(
+                    scene,
+                    &StudyConfig {
+                        seed,
+                        ..config.clone()
+                    },
+                    |_, _| {},
+                )
+            })
+            .collect::<Result<_, _>>()?;
+        Ok(Self { results })
+    }
+
+    pub fn one(result: StudyResult) -> Self {
+        Self {
+            results: vec![result],
+        }
+    }
+
+    pub fn seeds(&self) -> Vec<u64> {
+        self.results.iter().map(|r| r.seed).collect()
+    }
+
+    fn participants(&self) -> usize {
+        self.results.first().map_or(0, |r| r.participants)
+    }
+
+    /// Each seed's mean of `metric` for `kind`.
+    pub fn seed_means(&self, kind: PolicyKind, metric: usize) -> Vec<f64> {
+        self.results
+            .iter()
+            .map(|r| stats::mean_sd(&r.values(kind, metric)).mean)
+            .collect()
+    }
+
+    pub fn summary(&self) -> Summary {
+        let across = |k: PolicyKind, m: usize| {
+            let means = self.seed_means(k, m);
+            let sds: Vec<f64> = self
+                .results
+                .iter()
+                .map(|r| stats::mean_sd(&r.values(k, m)).sd)
+                .collect();
+            let i = stats::interval(&means);
+            AcrossSeeds {
+                mean: i.mean,
+                half_width: i.half_width,
+                sd: stats::mean_sd(&sds).mean,
+                min: means.iter().copied().fold(f64::INFINITY, f64::min),
+                max: means.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            }
+        };
+        Summary {
+            participants: self.participants(),
+            seeds: self.seeds(),
+            algorithms: PerAlgorithm::from_fn(|k| Metrics::from_fn(|m| across(k, m))),
+        }
+    }
+
+    pub fn analysis(&self) -> SeedsAnalysis {
+        let per_seed: Vec<Analysis> = self.results.iter().map(StudyResult::analysis).collect();
+        let significant = |p: Option<f64>| p.is_some_and(|p| p < ALPHA);
+        let significance = TrialMetrics::NAMES
+            .iter()
+            .enumerate()
+            .map(|(m, &metric)| {
+                let tests: Vec<&MetricTests> = per_seed.iter().map(|a| &a.metrics[m]).collect();
+                Significance {
+                    metric,
+                    primary: Primary::of(metric),
+                    omnibus: tests.iter().filter(|t| significant(t.p())).count(),
+                    untestable: tests.iter().filter(|t| t.p().is_none()).count(),
+                    pairwise: (0..PAIRS.len())
+                        .map(|i| {
+                            let count = |lower: bool| {
+                                tests
+                                    .iter()
+                                    .filter(|t| {
+                                        let pw = &t.pairwise[i];
+                                        significant(pw.p(t.primary))
+                                            && pw.a_lower(t.primary) == Some(lower)
+                                    })
+                                    .count()
+                            };
+                            PairCount {
+                                a: PAIRS[i].0,
+                                b: PAIRS[i].1,
+                                lower: count(true),
+                                higher: count(false),
+                            }
+                        })
+                        .collect(),
+                }
+            })
+            .collect();
+        let ratios: Vec<f64> = per_seed
+            .iter()
+            .map(|a| a.robot_time_ratio_hindsight_to_control)
+            .collect();
+        SeedsAnalysis {
+            test: TESTS,
+            participants: self.participants(),
+            seeds: self.seeds(),
+            alpha: ALPHA,
+            robot_time_ratio_hindsight_to_control: stats::interval(&ratios),
+            paper_robot_time_ratio_hindsight_to_control: 64.6 / 46.4,
+            significance,
+            any_collision_significant: per_seed
+                .iter()
+                .filter(|a| significant(a.any_collision.map(|q| q.p)))
+                .count(),
+            per_seed,
+        }
+    }
+
+    /// `trials.csv`: one row per trial of every seed.
+    pub fn trials_csv(&self) -> String {
+        let mut out = String::from("seed,participant,population,algorithm,order,completed");
+        for name in TrialMetrics::NAMES {
+            out.push(',');
+            out.push_str(name);
+        }
+        out.push_str(",protective_stop_s\n");
+        for r in &self.results {
+            r.csv_rows(&mut out);
+        }
+        out
+    }
+
+    /// The table for people: with one seed its means (SD) and tests; with more, every measure
+    /// across the seeds beside the paper's, and in how many seeds each test is significant.
+    pub fn table(&self) -> String {
+        let mut out = match self.results.as_slice() {
+            [one] => one.table(),
+            _ => self.seeds_table(),
+        };
+        let participants = self.participants();
+        if !participants.is_multiple_of(ORDERS.len()) {
+            let _ = writeln!(
+                out,
+                "\nThe orders are not balanced: {participants} participants is not a multiple of {} (each order {:?} times).",
+                ORDERS.len(),
+                self.results[0].order_counts()
+            );
+        }
+        let analysis = self.analysis();
+        let ratio = analysis.robot_time_ratio_hindsight_to_control;
+        let rows: Vec<&TrialRow> = self.results.iter().flat_map(|r| &r.rows).collect();
+        let protective: f64 = rows.iter().map(|r| r.protective_stop_s).sum();
+        let incomplete = rows.iter().filter(|r| !r.completed).count();
+        let spread = if self.results.len() > 1 {
+            format!(" ± {:.3} across seeds", ratio.half_width)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "\nRobot time, hindsight / control: {:.3} (paper: {:.3}). Incomplete trials: {}. \
+            "\nRobot time, hindsight / control: {:.3}{spread} (paper: {:.3}). Incomplete trials: {incomplete}. \
              Protective stops: {protective:.1} s in all.",
-            analysis.robot_time_ratio_hindsight_to_control,
-            analysis.paper_robot_time_ratio_hindsight_to_control,
-            analysis.incomplete_trials
+            ratio.mean, analysis.paper_robot_time_ratio_hindsight_to_control,
         );
-        if self.precedence {
+        if self.results.iter().any(|r| r.precedence) {
             let per: Vec<String> = PolicyKind::ALL
                 .iter()
                 .map(|&k| {
-                    let n: usize = self
-                        .rows
+                    let n: usize = rows
                         .iter()
                         .filter(|r| r.algorithm == k)
                         .map(|r| r.precedence_violations)
@@ -476,25 +850,115 @@ impl StudyResult {
                     format!("{} {n}", k.name())
                 })
                 .collect();
-            let all: usize = self.rows.iter().map(|r| r.precedence_violations).sum();
+            let all: usize = rows.iter().map(|r| r.precedence_violations).sum();
             let _ = writeln!(
                 out,
                 "Precedence violations: {all} in {} trials ({}).",
-                self.rows.len(),
+                rows.len(),
                 per.join(", ")
             );
         }
         out
     }
 
-    /// The figures, as (file name, SVG).
+    fn seeds_table(&self) -> String {
+        let summary = self.summary();
+        let analysis = self.analysis();
+        let seeds = self.seeds();
+        let n = seeds.len();
+        let mut out = String::new();
+        let _ = writeln!(
+            out,
+            "{} participants × {n} seeds ({}–{}): the mean over seeds of each seed's mean ± its 95 % interval across seeds (the mean SD across participants); the paper's mean (SD) where its text gives them\n",
+            self.participants(),
+            seeds[0],
+            seeds[n - 1]
+        );
+        let _ = writeln!(
+            out,
+            "{:<20} {:>20} {:>20} {:>20} │ {:>15} {:>17} {:>15}",
+            "metric",
+            "hindsight",
+            "predict_then_act",
+            "control",
+            "paper hindsight",
+            "paper p-then-act",
+            "paper control"
+        );
+        let paper_cell = |m: Option<MeanSd>| match m {
+            Some(MeanSd { mean, sd }) => format!("{mean:.2} ({sd:.2})"),
+            None => "—".to_owned(),
+        };
+        for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
+            let ours = PolicyKind::ALL.map(|k| {
+                let a = summary.algorithms.get(k).into_array()[m];
+                format!("{:.2} ± {:.2} ({:.2})", a.mean, a.half_width, a.sd)
+            });
+            let paper = PolicyKind::ALL.map(|k| paper_cell(paper_value(k, name)));
+            let _ = writeln!(
+                out,
+                "{name:<20} {:>20} {:>20} {:>20} │ {:>15} {:>17} {:>15}",
+                ours[0], ours[1], ours[2], paper[0], paper[1], paper[2]
+            );
+        }
+        let _ = writeln!(
+            out,
+            "\nSeeds (of {n}) where each test reaches p < {ALPHA}. Tests: {TESTS}. * marks the measures tested on ranks; a pair's count is split by which is lower, first / second."
+        );
+        let _ = writeln!(
+            out,
+            "{:<21} {:>18} │ {:>16} {:>16} {:>16}",
+            "metric", "omnibus", "hind vs p-t-a", "hind vs control", "p-t-a vs control"
+        );
+        for s in &analysis.significance {
+            let star = if s.primary == Primary::Friedman {
+                " *"
+            } else {
+                ""
+            };
+            let omnibus = if s.untestable > 0 {
+                format!("{} ({} no variance)", s.omnibus, s.untestable)
+            } else {
+                s.omnibus.to_string()
+            };
+            let pw: Vec<String> = s
+                .pairwise
+                .iter()
+                .map(|c| format!("{} / {}", c.lower, c.higher))
+                .collect();
+            let _ = writeln!(
+                out,
+                "{:<21} {omnibus:>18} │ {:>16} {:>16} {:>16}",
+                format!("{}{star}", s.metric),
+                pw[0],
+                pw[1],
+                pw[2]
+            );
+        }
+        let trials = |k: PolicyKind| -> usize {
+            analysis
+                .per_seed
+                .iter()
+                .map(|a| *a.any_collision_trials.get(k))
+                .sum()
+        };
+        let _ = writeln!(
+            out,
+            "Trials with any collision: {} / {} / {} of {}; Cochran's Q p < {ALPHA} in {} of {n} seeds.",
+            trials(PolicyKind::Hindsight),
+            trials(PolicyKind::PredictThenAct),
+            trials(PolicyKind::Control),
+            n * self.participants(),
+            analysis.any_collision_significant
+        );
+        out
+    }
+
+    /// The figures, as (file name, SVG): the means across the seeds.
     pub fn figures(&self) -> Vec<(&'static str, String)> {
         let summary = self.summary();
         let panel = |metric: &'static str, title: &'static str, unit: &'static str| {
-            let m = TrialMetrics::NAMES
-                .iter()
-                .position(|&n| n == metric)
-                .unwrap_or(0);
+            let m = metric_index(metric);
             plot::Panel {
                 title,
                 unit,
@@ -502,7 +966,13 @@ impl StudyResult {
                     .iter()
                     .map(|&k| plot::Bar {
                         label: k.name(),
-                        value: summary.algorithms.get(k).into_array()[m],
+                        value: {
+                            let a = summary.algorithms.get(k).into_array()[m];
+                            MeanSd {
+                                mean: a.mean,
+                                sd: a.sd,
+                            }
+                        },
                         paper: paper_value(k, metric),
                     })
                     .collect(),
@@ -545,75 +1015,6 @@ impl StudyResult {
     }
 }
 
-/// One mean across repeated studies: its mean, SD, and range over the seeds.
-#[derive(Clone, Copy, Debug, Serialize)]
-pub struct Spread {
-    pub mean: f64,
-    pub sd: f64,
-    pub min: f64,
-    pub max: f64,
-}
-
-/// `seeds.json`: the study repeated over seeds, the spread of each algorithm's mean across them.
-#[derive(Clone, Debug, Serialize)]
-pub struct SeedSpread {
-    pub participants: usize,
-    pub seeds: Vec<u64>,
-    pub algorithms: PerAlgorithm<Metrics<Spread>>,
-}
-
-impl SeedSpread {
-    pub fn of(results: &[StudyResult]) -> Self {
-        let means: Vec<Summary> = results.iter().map(StudyResult::summary).collect();
-        let spread = |k: PolicyKind, m: usize| {
-            let v: Vec<f64> = means
-                .iter()
-                .map(|s| s.algorithms.get(k).into_array()[m].mean)
-                .collect();
-            let MeanSd { mean, sd } = stats::mean_sd(&v);
-            Spread {
-                mean,
-                sd,
-                min: v.iter().copied().fold(f64::INFINITY, f64::min),
-                max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            }
-        };
-        Self {
-            participants: results.first().map_or(0, |r| r.participants),
-            seeds: results.iter().map(|r| r.seed).collect(),
-            algorithms: PerAlgorithm::from_fn(|k| Metrics::from_fn(|m| spread(k, m))),
-        }
-    }
-
-    /// Per metric and algorithm: the mean of the per-seed means, their SD, and their range.
-    pub fn table(&self) -> String {
-        let mut out = String::new();
-        let _ = writeln!(
-            out,
-            "\nAcross {} seeds ({} participants each): mean of the per-seed means, (SD), [min, max]",
-            self.seeds.len(),
-            self.participants
-        );
-        let _ = writeln!(
-            out,
-            "{:<20} {:>28} {:>28} {:>28}",
-            "metric", "hindsight", "predict_then_act", "control"
-        );
-        for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
-            let cells = PolicyKind::ALL.map(|k| {
-                let s = self.algorithms.get(k).into_array()[m];
-                format!("{:.2} ({:.2}) [{:.2}, {:.2}]", s.mean, s.sd, s.min, s.max)
-            });
-            let _ = writeln!(
-                out,
-                "{name:<20} {:>28} {:>28} {:>28}",
-                cells[0], cells[1], cells[2]
-            );
-        }
-        out
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -621,41 +1022,76 @@ mod tests {
     #[test]
     fn same_seed_same_bytes_whatever_the_thread_count() {
         let scene = Scene::default();
-        let one = run_study(
-            &scene,
-            &StudyConfig {
+        let run = |seed, threads| {
+            let config = StudyConfig {
                 participants: 4,
-                seed: 9,
-                threads: 1,
-            },
-            |_, _| {},
-        )
-        .unwrap();
-        let two = run_study(
-            &scene,
-            &StudyConfig {
-                participants: 4,
-                seed: 9,
-                threads: 3,
-            },
-            |_, _| {},
-        )
-        .unwrap();
+                seed,
+                threads,
+            };
+            Seeds::one(run_study(&scene, &config, |_, _| {}).unwrap())
+        };
+        let (one, two, other) = (run(9, 1), run(9, 3), run(10, 2));
         assert_eq!(one.trials_csv(), two.trials_csv());
         let a = serde_json::to_string(&one.summary()).unwrap();
         assert_eq!(a, serde_json::to_string(&two.summary()).unwrap());
-        let other = run_study(
-            &scene,
-            &StudyConfig {
-                participants: 4,
-                seed: 10,
-                threads: 2,
-            },
-            |_, _| {},
-        )
-        .unwrap();
         assert_ne!(one.trials_csv(), other.trials_csv());
-        assert_eq!(one.rows.len(), 12);
+        assert_eq!(one.results[0].rows.len(), 12);
         assert!(one.table().contains("hindsight"));
+        assert!(
+            one.table().contains("not a multiple of 6"),
+            "{}",
+            one.table()
+        );
+    }
+
+    /// Thirty participants take each of the six orders five times, so every algorithm is first,
+    /// second and third for ten of them; twenty-eight (the paper's number) cannot.
+    #[test]
+    fn a_multiple_of_six_balances_the_orders() {
+        let scene = &Scene::default();
+        let rows = |n: usize| StudyResult {
+            participants: n,
+            seed: 1,
+            precedence: false,
+            rows: (0..n)
+                .flat_map(|i| {
+                    ORDERS[i % 6]
+                        .iter()
+                        .enumerate()
+                        .map(move |(pos, &algorithm)| {
+                            let setup = trial_setup(scene, 1, i, algorithm);
+                            assert_eq!(setup.trial_index, pos);
+                            TrialRow {
+                                participant: i + 1,
+                                algorithm,
+                                order: pos + 1,
+                                completed: true,
+                                metrics: TrialMetrics::default(),
+                                sim_time: 0.0,
+                                population: String::new(),
+                                protective_stop_s: 0.0,
+                                precedence_violations: 0,
+                            }
+                        })
+                })
+                .collect(),
+        };
+        let thirty = rows(30);
+        assert_eq!(thirty.order_counts(), [5; 6]);
+        for k in PolicyKind::ALL {
+            for pos in 1..=3 {
+                let first = thirty
+                    .rows
+                    .iter()
+                    .filter(|r| r.algorithm == k && r.order == pos)
+                    .count();
+                assert_eq!(first, 10, "{k} at {pos}");
+            }
+        }
+        // The paper's 28: two orders one short, so control leads 8 times against 10.
+        let counts = rows(28).order_counts();
+        assert_eq!(counts, [5, 5, 5, 5, 4, 4]);
+        let control_first: usize = counts[4] + counts[5];
+        assert_eq!(control_first, 8);
     }
 }

@@ -5,12 +5,14 @@
 //!
 //! | item | what |
 //! |---|---|
-//! | [`rm_anova`], [`paired_t`], [`interval`] | the within-subjects study: one-way repeated-measures ANOVA (the paper's test), post-hoc paired t-tests with a Bonferroni correction, 95 % intervals |
+//! | [`rm_anova`], [`paired_t`], [`interval`] | the within-subjects study: one-way repeated-measures ANOVA (the paper's test) with the Greenhouse–Geisser correction, post-hoc paired t-tests with a Bonferroni correction and intervals adjusted to match, 95 % intervals |
+//! | [`rank`] | for measures that are mostly zero: the Friedman test, Wilcoxon's signed-rank test, Cochran's Q |
 //! | [`reliability`] | Cronbach's α over a questionnaire's items |
 //! | [`mixed`] | the linear mixed model with a random intercept per group, fitted by REML (the paper's H3) |
-//! | [`f_sf`], [`t_two_sided`], [`normal_two_sided`] | the F, t and normal distributions, from the regularised incomplete beta and gamma functions |
+//! | [`f_sf`], [`t_two_sided`], [`normal_two_sided`], [`chi2_sf`] | the F, t, normal and χ² distributions, from the regularised incomplete beta and gamma functions |
 
 pub mod mixed;
+pub mod rank;
 pub mod reliability;
 
 use serde::Serialize;
@@ -46,12 +48,28 @@ pub fn interval(xs: &[f64]) -> Interval {
     }
 }
 
-/// The t with a two-sided p of 0.05 at `df` degrees of freedom, by bisection on the distribution.
+/// The t with a two-sided p of 0.05 at `df` degrees of freedom.
 pub fn t_critical_975(df: f64) -> f64 {
-    let (mut lo, mut hi) = (0.0, 1000.0);
-    for _ in 0..100 {
+    t_critical(0.05, df)
+}
+
+/// The t with a two-sided p of `alpha` at `df` degrees of freedom, by bisection on the
+/// distribution.
+pub fn t_critical(alpha: f64, df: f64) -> f64 {
+    bisect_two_sided(alpha, |t| t_two_sided(t, df))
+}
+
+/// The z with a two-sided p of `alpha`.
+pub fn z_critical(alpha: f64) -> f64 {
+    bisect_two_sided(alpha, normal_two_sided)
+}
+
+/// The x ≥ 0 where a decreasing two-sided p, `p(x)`, is `alpha`.
+fn bisect_two_sided(alpha: f64, p: impl Fn(f64) -> f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 1e4);
+    for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        if t_two_sided(mid, df) > 0.05 {
+        if p(mid) > alpha {
             lo = mid;
         } else {
             hi = mid;
@@ -82,7 +100,13 @@ pub struct Anova {
     pub f: f64,
     pub df_conditions: f64,
     pub df_error: f64,
+    /// p assuming sphericity (the paper's).
     pub p: f64,
+    /// The Greenhouse–Geisser ε: how far the conditions' differences are from sphericity, from
+    /// 1 / (k − 1) (as far as can be) to 1 (spherical).
+    pub epsilon_gg: f64,
+    /// p with both degrees of freedom multiplied by ε: the one to read.
+    pub p_gg: f64,
 }
 
 /// One-way repeated-measures ANOVA. `data[c][s]` is condition `c`, subject `s` (all conditions the
@@ -111,12 +135,52 @@ pub fn rm_anova(data: &[Vec<f64>]) -> Option<Anova> {
         return None;
     }
     let f = (ss_cond / df_c) / (ss_err / df_e);
+    let epsilon_gg = greenhouse_geisser(data);
     Some(Anova {
         f,
         df_conditions: df_c,
         df_error: df_e,
         p: f_sf(f, df_c, df_e),
+        epsilon_gg,
+        p_gg: f_sf(f, epsilon_gg * df_c, epsilon_gg * df_e),
     })
+}
+
+/// The Greenhouse–Geisser ε of `data[c][s]`: with `S` the conditions' covariance over subjects and
+/// `D` it double-centred (which is `S` seen through orthonormal contrasts),
+/// `ε = tr(D)² / ((k − 1) · tr(D²))`, clamped to its range [1 / (k − 1), 1].
+fn greenhouse_geisser(data: &[Vec<f64>]) -> f64 {
+    let k = data.len();
+    let n = data[0].len() as f64;
+    let means: Vec<f64> = data.iter().map(|c| c.iter().sum::<f64>() / n).collect();
+    let cov = |i: usize, j: usize| {
+        data[i]
+            .iter()
+            .zip(&data[j])
+            .map(|(x, y)| (x - means[i]) * (y - means[j]))
+            .sum::<f64>()
+            / (n - 1.0)
+    };
+    let s: Vec<Vec<f64>> = (0..k)
+        .map(|i| (0..k).map(|j| cov(i, j)).collect())
+        .collect();
+    let row: Vec<f64> = s.iter().map(|r| r.iter().sum::<f64>() / k as f64).collect();
+    let all = row.iter().sum::<f64>() / k as f64;
+    let (mut trace, mut square) = (0.0, 0.0);
+    for i in 0..k {
+        for j in 0..k {
+            let d = s[i][j] - row[i] - row[j] + all;
+            square += d * d;
+            if i == j {
+                trace += d;
+            }
+        }
+    }
+    let lowest = 1.0 / (k - 1) as f64;
+    if square <= 0.0 {
+        return 1.0;
+    }
+    (trace * trace / ((k - 1) as f64 * square)).clamp(lowest, 1.0)
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -127,18 +191,22 @@ pub struct PairedT {
     pub p: f64,
     /// Two-sided p times the number of comparisons, capped at 1.
     pub p_bonferroni: f64,
+    /// `mean(a − b)`.
+    pub mean_difference: f64,
+    /// The confidence of each interval below, `1 − 0.05 / comparisons`, so that all of them hold
+    /// together with 95 % (Bonferroni), as the corrected p does.
+    pub confidence: f64,
+    /// The interval of `mean(a − b)` at that confidence (Student's t).
+    pub ci: [f64; 2],
     /// The paired effect size, Cohen's `d_z = mean(a − b) / sd(a − b)`.
     pub d_z: f64,
-    /// Its 95 % confidence interval, from the large-sample normal approximation
+    /// Its interval at that confidence, from the large-sample normal approximation
     /// `SE(d_z) = √(1/n + d_z²/2n)`.
-    pub d_z_ci95: [f64; 2],
+    pub d_z_ci: [f64; 2],
 }
 
-/// The standard normal's 97.5th percentile.
-const Z_975: f64 = 1.959_963_984_540_054;
-
-/// Paired t-test of `a − b`, Bonferroni-corrected for `comparisons`, with the paired effect size.
-/// `None` if the differences have no variance.
+/// Paired t-test of `a − b`, Bonferroni-corrected for `comparisons`, with the paired effect size
+/// and intervals adjusted to match. `None` if the differences have no variance.
 pub fn paired_t(a: &[f64], b: &[f64], comparisons: usize) -> Option<PairedT> {
     if a.len() != b.len() || a.len() < 2 {
         return None;
@@ -154,13 +222,19 @@ pub fn paired_t(a: &[f64], b: &[f64], comparisons: usize) -> Option<PairedT> {
     let p = t_two_sided(t, df);
     let d_z = mean / sd;
     let se = (1.0 / n + d_z * d_z / (2.0 * n)).sqrt();
+    let alpha = 0.05 / comparisons.max(1) as f64;
+    let (t_crit, z_crit) = (t_critical(alpha, df), z_critical(alpha));
+    let half = t_crit * sd / n.sqrt();
     Some(PairedT {
         t,
         df,
         p,
-        p_bonferroni: (p * comparisons as f64).min(1.0),
+        p_bonferroni: (p * comparisons.max(1) as f64).min(1.0),
+        mean_difference: mean,
+        confidence: 1.0 - alpha,
+        ci: [mean - half, mean + half],
         d_z,
-        d_z_ci95: [d_z - Z_975 * se, d_z + Z_975 * se],
+        d_z_ci: [d_z - z_crit * se, d_z + z_crit * se],
     })
 }
 
@@ -170,6 +244,14 @@ pub fn f_sf(f: f64, d1: f64, d2: f64) -> f64 {
         return 1.0;
     }
     reg_inc_beta(d2 / 2.0, d1 / 2.0, d2 / (d2 + d1 * f))
+}
+
+/// Survival function of the χ² distribution with `df` degrees of freedom: P(X > x).
+pub fn chi2_sf(x: f64, df: f64) -> f64 {
+    if x.is_nan() {
+        return f64::NAN;
+    }
+    gamma_q(df / 2.0, x / 2.0)
 }
 
 /// Two-sided p of Student's t.
@@ -315,6 +397,9 @@ fn beta_cf(a: f64, b: f64, x: f64) -> f64 {
 mod tests {
     use super::*;
 
+    /// The standard normal's 97.5th percentile.
+    const Z_975: f64 = 1.959_963_984_540_054;
+
     /// Against printed tables: t(0.975) is 12.706 at 1 df, 2.262 at 9, 1.960 in the limit.
     #[test]
     fn the_95_percent_interval_uses_students_t() {
@@ -367,7 +452,10 @@ mod tests {
         assert!(normal_two_sided(40.0) < 1e-300);
         for x in [0.1, 1.0, 2.5, 10.0] {
             assert!((gamma_q(1.0, x) - (-x).exp()).abs() < 1e-14, "{x}");
+            // χ² with 2 df is the exponential of mean 2.
+            assert!((chi2_sf(x, 2.0) - (-x / 2.0).exp()).abs() < 1e-14, "{x}");
         }
+        assert!((chi2_sf(5.991_464_547, 2.0) - 0.05).abs() < 1e-9);
     }
 
     #[test]
@@ -389,15 +477,49 @@ mod tests {
     }
 
     #[test]
+    fn greenhouse_geisser_is_one_when_spherical_and_falls_when_not() {
+        // Compound symmetry (every pair of conditions equally correlated) is spherical: ε = 1.
+        let base = [1.0, 4.0, 2.0, 8.0, 5.0, 7.0];
+        let data: Vec<Vec<f64>> = (0..3)
+            .map(|c| base.iter().map(|b| b + c as f64).collect())
+            .collect();
+        let mut noisy = data.clone();
+        for (s, x) in noisy[2].iter_mut().enumerate() {
+            *x += if s % 2 == 0 { 0.5 } else { -0.5 };
+        }
+        let a = rm_anova(&noisy).unwrap();
+        assert!(a.epsilon_gg > 0.5 && a.epsilon_gg <= 1.0, "{a:?}");
+        // All the error in one condition's differences: far from spherical, ε near its floor
+        // 1/2, and the corrected p larger.
+        let mut lopsided = data;
+        for (s, x) in lopsided[2].iter_mut().enumerate() {
+            *x += 3.0 * s as f64;
+        }
+        let b = rm_anova(&lopsided).unwrap();
+        assert!(b.epsilon_gg < 0.6 && b.epsilon_gg >= 0.5, "{b:?}");
+        assert!(b.p_gg > b.p, "{b:?}");
+    }
+
+    #[test]
     fn paired_t_by_hand_and_bonferroni() {
         // Differences 1, 2, 3: mean 2, sd 1, t = 2/(1/√3) = 2√3.
         let r = paired_t(&[2.0, 4.0, 6.0], &[1.0, 2.0, 3.0], 3).unwrap();
         assert!((r.t - 2.0 * 3f64.sqrt()).abs() < 1e-12);
         assert!((r.p_bonferroni - (3.0 * r.p).min(1.0)).abs() < 1e-15);
-        // d_z = 2 / 1; SE = √(1/3 + 4/6) = 1.
-        assert!((r.d_z - 2.0).abs() < 1e-12);
-        assert!((r.d_z_ci95[0] - (2.0 - Z_975)).abs() < 1e-12);
-        assert!((r.d_z_ci95[1] - (2.0 + Z_975)).abs() < 1e-12);
+        // d_z = 2 / 1; SE = √(1/3 + 4/6) = 1. One comparison: the plain 95 % intervals.
+        let one = paired_t(&[2.0, 4.0, 6.0], &[1.0, 2.0, 3.0], 1).unwrap();
+        assert!((one.d_z - 2.0).abs() < 1e-12);
+        assert!((one.d_z_ci[0] - (2.0 - Z_975)).abs() < 1e-9);
+        assert!((one.d_z_ci[1] - (2.0 + Z_975)).abs() < 1e-9);
+        // The mean difference's: 2 ± t(0.975, 2) · 1/√3 = 2 ± 4.303/√3.
+        assert!(
+            (one.ci[1] - 2.0 - 4.302_653 / 3f64.sqrt()).abs() < 1e-5,
+            "{one:?}"
+        );
+        // Three comparisons: each interval at 98.33 %, wider (z 2.394, t(2) 7.649 from tables).
+        assert!((r.confidence - (1.0 - 0.05 / 3.0)).abs() < 1e-15);
+        assert!((r.d_z_ci[1] - 2.0 - 2.393_98).abs() < 1e-4, "{r:?}");
+        assert!((r.ci[1] - 2.0 - 7.6488 / 3f64.sqrt()).abs() < 1e-3, "{r:?}");
         assert!(paired_t(&[1.0, 2.0], &[1.0, 2.0], 3).is_none());
         let ms = mean_sd(&[1.0, 2.0, 3.0, 4.0]);
         assert!((ms.mean - 2.5).abs() < 1e-15 && (ms.sd - (5.0f64 / 3.0).sqrt()).abs() < 1e-15);

@@ -8,7 +8,7 @@ use hrc_msgs::CellId;
 use hrc_record::Recording;
 use hrc_record::analyze::{Options, Score, ScoredFrom, score};
 use hrc_scene::Scene;
-use hrc_sim::study::{StudyResult, TrialRow};
+use hrc_sim::study::{Seeds, StudyResult, TrialRow};
 use serde::Serialize;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -342,7 +342,7 @@ fn study(
         }
     }
     rows.sort_by_key(|r| (r.participant, r.order));
-    let result = StudyResult {
+    let result = Seeds::one(StudyResult {
         participants: participants.len(),
         precedence,
         // The study's seed when every recording names the same one.
@@ -351,7 +351,7 @@ fn study(
             _ => 0,
         },
         rows,
-    };
+    });
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let written = crate::cmd::sim::study::write_outputs(&result, out)?;
     let names: Vec<String> = written.iter().map(|p| p.display().to_string()).collect();

@@ -2,9 +2,7 @@
 
 use crate::cmd::load_scene;
 use hrc_core::predict::PredictorModel;
-use hrc_sim::compare::{
-    LONG_CONTACT_S, Variant, ablation, compare, compare_seeds, contact_markdown, markdown,
-};
+use hrc_sim::compare::{LONG_CONTACT_S, Variant, ablation, compare, contact_markdown, markdown};
 use std::path::PathBuf;
 
 /// What every comparison shares with `hrc study`.
@@ -12,16 +10,14 @@ use std::path::PathBuf;
 pub struct StudyArgs {
     #[command(flatten)]
     pick: crate::cmd::StudyPick,
+    #[command(flatten)]
+    seeds: crate::cmd::SeedsArg,
     /// Worker threads; results do not depend on it. Default: every core.
     #[arg(long)]
     threads: Option<usize>,
-    /// The rows as JSON instead of a table.
+    /// The rows as JSON instead of the tables.
     #[arg(long)]
     json: bool,
-    /// The contact table instead: each row over this many seeds (SEED, SEED+1, …), with clamp
-    /// episodes, long contacts and contact seconds, and 95 % intervals across the seeds.
-    #[arg(long)]
-    contact_seeds: Option<u64>,
 }
 
 #[derive(clap::Args, Debug)]
@@ -84,53 +80,42 @@ pub fn run_compare(args: CompareArgs) -> anyhow::Result<()> {
     print(&variants, &args.study, "scene")
 }
 
+/// The two tables of the same studies: the paper's measures, then contacts and clamps.
 fn print(variants: &[Variant], args: &StudyArgs, first_column: &str) -> anyhow::Result<()> {
     let config = args.pick.config(args.threads)?;
-    if let Some(n) = args.contact_seeds {
-        anyhow::ensure!(n > 0, "--contact-seeds must be at least 1");
-        let end = config.seed.checked_add(n).ok_or_else(|| {
-            anyhow::anyhow!("--seed {} plus --contact-seeds {n} overflows", config.seed)
-        })?;
-        let seeds: Vec<u64> = (config.seed..end).collect();
-        eprintln!(
-            "{} variants × {n} seeds × {} participants × 3 algorithms",
-            variants.len(),
-            config.participants
-        );
-        let rows = compare_seeds(variants, &config, &seeds, |name, seed| {
-            eprintln!("  {name}, seed {seed}")
-        })?;
-        if args.json {
-            outln!("{}", serde_json::to_string_pretty(&rows)?)?;
-        } else {
-            outln!(
-                "{} participants × seeds {}–{}: clamps and long contacts (> {LONG_CONTACT_S:.0} s) counted over every trial; seconds are the mean over seeds of each seed's mean per trial, ± the 95 % interval across seeds; H hindsight, P predict-then-act, C control",
-                config.participants,
-                config.seed,
-                end - 1
-            )?;
-            outln!()?;
-            out!("{}", contact_markdown(first_column, &rows))?;
-        }
+    let seeds = args.seeds.list(config.seed)?;
+    let (first, last) = (seeds[0], seeds[seeds.len() - 1]);
+    eprintln!(
+        "{} variants × {} seeds × {} participants × 3 algorithms",
+        variants.len(),
+        seeds.len(),
+        config.participants
+    );
+    let rows = compare(variants, &config, &seeds, |name, seed| {
+        eprintln!("  {name}, seed {seed}")
+    })?;
+    let (rows, contacts): (Vec<_>, Vec<_>) = rows.into_iter().unzip();
+    if args.json {
+        let json = serde_json::json!({ "rows": rows, "contacts": contacts });
+        outln!("{}", serde_json::to_string_pretty(&json)?)?;
         return Ok(());
     }
-    eprintln!(
-        "{} studies of {} participants × 3 algorithms, seed {}",
-        variants.len(),
-        config.participants,
-        config.seed
-    );
-    let rows = compare(variants, &config, |name| eprintln!("  {name}"))?;
-    if args.json {
-        outln!("{}", serde_json::to_string_pretty(&rows)?)?;
+    let which = if first == last {
+        format!("seed {first}")
     } else {
-        outln!(
-            "{} participants, seed {}: means; H hindsight, P predict-then-act, C control",
-            config.participants,
-            config.seed
-        )?;
-        outln!()?;
-        out!("{}", markdown(first_column, &rows))?;
-    }
+        format!("seeds {first}–{last}")
+    };
+    outln!(
+        "{} participants × {which}: the mean over seeds of each seed's mean ± its 95 % interval across seeds; in how many seeds hindsight was strictly best (a tie is not a win), and the test across the algorithms reached p < 0.05 (Friedman on collision and idle time, RM-ANOVA with the Greenhouse–Geisser correction on robot time); H hindsight, P predict-then-act, C control",
+        config.participants
+    )?;
+    outln!()?;
+    out!("{}", markdown(first_column, &rows))?;
+    outln!()?;
+    outln!(
+        "The same studies: clamps and long contacts (> {LONG_CONTACT_S:.0} s) counted over every trial; seconds are the mean over seeds of each seed's mean per trial, ± the 95 % interval across seeds"
+    )?;
+    outln!()?;
+    out!("{}", contact_markdown(first_column, &contacts))?;
     Ok(())
 }

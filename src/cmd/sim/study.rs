@@ -3,7 +3,7 @@
 use crate::cmd::write_file;
 use anyhow::Context as _;
 use hrc_scene::Scene;
-use hrc_sim::study::{SeedSpread, StudyConfig, StudyResult, run_study, run_study_with};
+use hrc_sim::study::{Seeds, StudyConfig, StudyResult, run_study, run_study_with};
 use hrc_sim::trial::run_trial_tapped;
 use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
@@ -13,6 +13,8 @@ use std::time::Instant;
 pub struct Args {
     #[command(flatten)]
     pick: crate::cmd::StudyPick,
+    #[command(flatten)]
+    seeds: crate::cmd::SeedsArg,
     #[command(flatten)]
     scene: crate::cmd::SceneArg,
     /// Where summary.json, stats.json, trials.csv and the figures go.
@@ -24,19 +26,15 @@ pub struct Args {
     /// Speed and separation monitoring off in the arm driver, for every algorithm (an ablation).
     #[arg(long)]
     no_ssm: bool,
-    /// Repeat the study over this many seeds (SEED, SEED+1, …) and report the spread of each
-    /// mean across them (seeds.json); the table and files are the first seed's.
-    #[arg(long, default_value_t = 1)]
-    seeds: u64,
     /// Also write every trial as a recording into this directory (one MCAP file per trial, as
-    /// `hrc record` writes them, and `manifest.csv` for `hrc analyze --study`).
+    /// `hrc record` writes them, and `manifest.csv` for `hrc analyze --study`); one seed only.
     #[arg(long, value_name = "DIR")]
     record: Option<PathBuf>,
 }
 
-/// `summary.json`, `stats.json`, `trials.csv` and the figures of a study, into `out`: for
-/// `hrc study`, and for `hrc analyze --study` over recordings.
-pub fn write_outputs(result: &StudyResult, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+/// `summary.json`, `stats.json`, `trials.csv` and the figures of a study over its seeds, into
+/// `out`: for `hrc study`, and for `hrc analyze --study` over recordings.
+pub fn write_outputs(result: &Seeds, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let summary = serde_json::to_string_pretty(&result.summary())? + "\n";
     let stats = serde_json::to_string_pretty(&result.analysis())? + "\n";
     let mut written = vec![
@@ -51,7 +49,11 @@ pub fn write_outputs(result: &StudyResult, out: &Path) -> anyhow::Result<Vec<Pat
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    anyhow::ensure!(args.seeds > 0, "--seeds must be at least 1");
+    let seeds = args.seeds.list(args.pick.seed)?;
+    anyhow::ensure!(
+        args.record.is_none() || seeds.len() == 1,
+        "--record writes one study's trials: give --seeds 1 with it"
+    );
     let mut scene = args.scene.load()?;
     if args.no_ssm {
         scene.robot.driver.ssm.enabled = false;
@@ -62,8 +64,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
     eprintln!(
-        "hrc study: {} participants × 3 algorithms, seed {}, {} threads, speed and separation monitoring {}",
+        "hrc study: {} participants × 3 algorithms × {} seeds from {}, {} threads, speed and separation monitoring {}",
         config.participants,
+        seeds.len(),
         config.seed,
         threads,
         if scene.robot.driver.ssm.enabled {
@@ -86,11 +89,19 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     };
     let result = match &args.record {
-        None => run_study(&scene, &config, progress)?,
-        Some(dir) => recorded_study(&scene, &config, progress, dir)?,
+        None if seeds.len() > 1 => {
+            Seeds::run(&scene, &config, &seeds, |seed| eprintln!("  seed {seed}"))?
+        }
+        None => Seeds::one(run_study(&scene, &config, progress)?),
+        Some(dir) => Seeds::one(recorded_study(&scene, &config, progress, dir)?),
     };
     let wall = started.elapsed().as_secs_f64();
-    let simulated: f64 = result.rows.iter().map(|r| r.sim_time).sum();
+    let simulated: f64 = result
+        .results
+        .iter()
+        .flat_map(|r| &r.rows)
+        .map(|r| r.sim_time)
+        .sum();
 
     out!("{}", result.table())?;
     outln!(
@@ -99,28 +110,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     )?;
 
     let mut written = write_outputs(&result, &args.out)?;
-    if args.seeds > 1 {
-        let mut results = vec![result];
-        let end = config.seed.checked_add(args.seeds).ok_or_else(|| {
-            anyhow::anyhow!(
-                "--seed {} plus --seeds {} overflows",
-                config.seed,
-                args.seeds
-            )
-        })?;
-        for seed in config.seed + 1..end {
-            eprintln!("  seed {seed}");
-            let config = StudyConfig {
-                seed,
-                ..config.clone()
-            };
-            results.push(run_study(&scene, &config, |_, _| {})?);
-        }
-        let spread = SeedSpread::of(&results);
-        out!("{}", spread.table())?;
-        let json = serde_json::to_string_pretty(&spread)? + "\n";
-        written.push(write_file(&args.out, "seeds.json", &json)?);
-    }
     if let Some(dir) = &args.record {
         written.push(dir.join("manifest.csv"));
     }
