@@ -13,8 +13,10 @@
 //! *fraction* is its time into the reach over the reach's duration.
 //!
 //! **Fitting** maximises the log-likelihood of the labels, `Σ log P(label | ξ)`, over the reaches'
-//! samples: the model is a conditional logit, linear in (β, γ), so the log-likelihood is concave and
-//! Newton's method with a backtracking line search finds its maximum (β, γ ≥ 0). **Scoring** gives,
+//! samples: the model is a conditional logit, linear in (β, γ, β_p) (β_p the effort prior's
+//! weight on `|p0 − g|`), so the log-likelihood is concave in all three together and Newton's
+//! method with a backtracking line search finds its maximum (each ≥ 0). A [`Spec`] says which of
+//! them a fit moves. **Scoring** gives,
 //! per sample, the mean log-likelihood and the Brier score, and per reach the argmax accuracy at
 //! 25 %, 50 % and 75 % of it. [`cross_validate`] fits on K − 1 folds of reaches and scores the
 //! held-out fold, K times.
@@ -65,7 +67,7 @@ pub enum ReachError {
 }
 
 /// One scored sample of a reach: its fraction and the predictor's evidence, flattened
-/// (`log_prior`, `cost`, `heading`, one entry per goal each).
+/// (`log_prior`, `cost`, `heading`, `start`, one entry per goal each).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReachSample {
     pub fraction: f64,
@@ -74,14 +76,15 @@ pub struct ReachSample {
 
 impl ReachSample {
     fn new(fraction: f64, e: Evidence) -> Self {
-        let mut terms = Vec::with_capacity(3 * e.cost.len());
+        let mut terms = Vec::with_capacity(4 * e.cost.len());
         terms.extend_from_slice(e.log_prior);
         terms.extend_from_slice(e.cost);
         terms.extend_from_slice(e.heading);
+        terms.extend_from_slice(e.start);
         Self { fraction, terms }
     }
     fn goals(&self) -> usize {
-        self.terms.len() / 3
+        self.terms.len() / 4
     }
     fn log_prior(&self) -> &[f64] {
         &self.terms[..self.goals()]
@@ -92,7 +95,11 @@ impl ReachSample {
     }
     fn heading(&self) -> &[f64] {
         let n = self.goals();
-        &self.terms[2 * n..]
+        &self.terms[2 * n..3 * n]
+    }
+    fn start(&self) -> &[f64] {
+        let n = self.goals();
+        &self.terms[3 * n..]
     }
 }
 
@@ -214,11 +221,12 @@ impl Run {
     }
 }
 
-/// The parameters fitted: β, and γ for the heading model.
+/// The parameters fitted: β, γ for the heading model, β_p for the effort prior.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Params {
     pub beta: f64,
     pub gain: f64,
+    pub effort: f64,
 }
 
 impl Params {
@@ -226,7 +234,27 @@ impl Params {
         Self {
             beta: config.beta,
             gain: config.heading_gain,
+            effort: config.effort_prior,
         }
+    }
+}
+
+/// A model to fit: the predictor's model, and whether the effort prior is fitted with it (β is
+/// always fitted, γ with the heading model).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Spec {
+    pub model: PredictorModel,
+    pub effort: bool,
+}
+
+impl Spec {
+    pub fn new(model: PredictorModel, effort: bool) -> Self {
+        Self { model, effort }
+    }
+
+    /// Which of (β, γ, β_p) a fit moves.
+    fn free(self) -> [bool; 3] {
+        [true, self.model == PredictorModel::Heading, self.effort]
     }
 }
 
@@ -234,6 +262,7 @@ impl Params {
 /// β to infinity.
 pub const MAX_BETA: f64 = 1.0e4;
 pub const MAX_GAIN: f64 = 1.0e3;
+pub const MAX_EFFORT: f64 = 1.0e3;
 
 /// The belief of one sample under `model` and `params`, into `probs`; its log-probability of `goal`.
 fn belief(
@@ -250,11 +279,11 @@ fn belief(
     };
     let lanes = probs
         .iter_mut()
-        .zip(s.log_prior())
+        .zip(s.log_prior().iter().zip(s.start()))
         .zip(s.cost().iter().zip(s.heading()));
     let mut max = f64::NEG_INFINITY;
-    for ((z, lp), (c, h)) in lanes {
-        *z = lp - p.beta * c + gain * h;
+    for ((z, (lp, st)), (c, h)) in lanes {
+        *z = lp - p.beta * c + gain * h - p.effort * st;
         max = max.max(*z);
     }
     let sum: f64 = probs.iter().map(|z| (z - max).exp()).sum();
@@ -361,50 +390,96 @@ pub struct Fit {
     /// Mean log-likelihood per sample at the fitted parameters (in-sample).
     pub log_lik: f64,
     pub iterations: usize,
-    /// A parameter stopped at its bound ([`MAX_BETA`], [`MAX_GAIN`]): the data never contradicts it.
+    /// A parameter stopped at its bound ([`MAX_BETA`], [`MAX_GAIN`], [`MAX_EFFORT`]): the data
+    /// never contradicts it.
     pub at_bound: bool,
 }
 
-/// Log-likelihood, gradient and Hessian in θ = (β, γ) (γ only for the heading model).
+/// Log-likelihood, gradient and Hessian in θ = (β, γ, β_p): the features are
+/// x = (−cost, heading, −start), each multiplied by its parameter in the logit.
 fn newton_terms(
     model: PredictorModel,
     p: Params,
     reaches: &[&Reach],
-) -> (f64, [f64; 2], [[f64; 2]; 2]) {
+) -> (f64, [f64; 3], [[f64; 3]; 3]) {
     let heading = model == PredictorModel::Heading;
-    let (mut ll, mut g, mut h) = (0.0, [0.0; 2], [[0.0; 2]; 2]);
+    let (mut ll, mut g, mut h) = (0.0, [0.0; 3], [[0.0; 3]; 3]);
     let mut probs = vec![];
+    let features = |s: &ReachSample, k: usize| {
+        [
+            -s.cost()[k],
+            if heading { s.heading()[k] } else { 0.0 },
+            -s.start()[k],
+        ]
+    };
     for r in reaches {
         for s in &r.samples {
             probs.resize(s.goals(), 0.0);
             ll += belief(model, p, s, r.goal, &mut probs);
-            // Features x = (−cost, heading); their mean and second moments under the belief.
-            let (mut m, mut xx) = ([0.0; 2], [[0.0; 2]; 2]);
-            for ((q, c), hd) in probs.iter().zip(s.cost()).zip(s.heading()) {
+            // The features' mean and second moments under the belief.
+            let (mut m, mut xx) = ([0.0; 3], [[0.0; 3]; 3]);
+            for (k, q) in probs.iter().enumerate() {
                 if *q == 0.0 {
                     continue;
                 }
-                let x = [-c, if heading { *hd } else { 0.0 }];
-                for i in 0..2 {
+                let x = features(s, k);
+                for i in 0..3 {
                     m[i] += q * x[i];
-                    for j in 0..2 {
+                    for j in 0..3 {
                         xx[i][j] += q * x[i] * x[j];
                     }
                 }
             }
-            let y = [
-                -s.cost()[r.goal],
-                if heading { s.heading()[r.goal] } else { 0.0 },
-            ];
-            for i in 0..2 {
+            let y = features(s, r.goal);
+            for i in 0..3 {
                 g[i] += y[i] - m[i];
-                for j in 0..2 {
+                for j in 0..3 {
                     h[i][j] -= xx[i][j] - m[i] * m[j];
                 }
             }
         }
     }
     (ll, g, h)
+}
+
+/// The Newton step `H·Δ = −g` over the free parameters (Gaussian elimination with partial
+/// pivoting), `None` where the Hessian says nothing (a feature that never varies).
+fn newton_step(g: [f64; 3], h: [[f64; 3]; 3], free: [bool; 3]) -> Option<[f64; 3]> {
+    let idx: Vec<usize> = (0..3).filter(|&i| free[i]).collect();
+    let n = idx.len();
+    let mut a: Vec<Vec<f64>> = idx
+        .iter()
+        .map(|&i| {
+            let mut row: Vec<f64> = idx.iter().map(|&j| h[i][j]).collect();
+            row.push(-g[i]);
+            row
+        })
+        .collect();
+    let scale = idx.iter().map(|&i| h[i][i].abs()).fold(0.0, f64::max);
+    for c in 0..n {
+        let pivot = (c..n).max_by(|&x, &y| a[x][c].abs().total_cmp(&a[y][c].abs()))?;
+        if a[pivot][c].abs() <= 1e-12 * scale.max(1e-300) {
+            return None;
+        }
+        a.swap(c, pivot);
+        let pivot_row = a[c].clone();
+        for (r, row) in a.iter_mut().enumerate() {
+            if r != c {
+                let f = row[c] / pivot_row[c];
+                for (x, p) in row.iter_mut().zip(&pivot_row).skip(c) {
+                    *x -= f * p;
+                }
+            }
+        }
+    }
+    let mut step = [0.0; 3];
+    for (c, &i) in idx.iter().enumerate() {
+        step[i] = a[c][n] / a[c][c];
+    }
+    // Uphill, as a concave log-likelihood's Newton step must be: else the Hessian is not
+    // negative definite here.
+    let rise: f64 = (0..3).map(|i| g[i] * step[i]).sum();
+    (rise >= 0.0).then_some(step)
 }
 
 fn log_lik(model: PredictorModel, p: Params, reaches: &[&Reach]) -> f64 {
@@ -423,47 +498,46 @@ fn clamp(p: Params) -> Params {
     Params {
         beta: p.beta.clamp(0.0, MAX_BETA),
         gain: p.gain.clamp(0.0, MAX_GAIN),
+        effort: p.effort.clamp(0.0, MAX_EFFORT),
     }
 }
 
-/// Maximum-likelihood β (and γ for the heading model) on `reaches`, from `start`.
-pub fn fit(model: PredictorModel, start: Params, reaches: &[Reach]) -> Fit {
-    fit_refs(model, start, &reaches.iter().collect::<Vec<_>>())
+/// Maximum-likelihood β (γ for the heading model, β_p with the effort prior) on `reaches`, from
+/// `start`.
+pub fn fit(spec: Spec, start: Params, reaches: &[Reach]) -> Fit {
+    fit_refs(spec, start, &reaches.iter().collect::<Vec<_>>())
 }
 
-fn fit_refs(model: PredictorModel, start: Params, reaches: &[&Reach]) -> Fit {
-    let heading = model == PredictorModel::Heading;
+fn fit_refs(spec: Spec, start: Params, reaches: &[&Reach]) -> Fit {
+    let model = spec.model;
+    let free = spec.free();
     let samples: usize = reaches.iter().map(|r| r.samples.len()).sum();
     let mut p = clamp(Params {
-        gain: if heading { start.gain } else { 0.0 },
-        ..start
+        beta: start.beta,
+        gain: if free[1] { start.gain } else { 0.0 },
+        // From a small β_p, not 0: at its bound the gradient alone would have to move it.
+        effort: if free[2] { start.effort.max(1.0) } else { 0.0 },
     });
     let mut iterations = 0;
     for _ in 0..100 {
         iterations += 1;
         let (ll, g, h) = newton_terms(model, p, reaches);
-        // The Newton step solves H·Δ = −g; where the Hessian says nothing (a feature that never
-        // varies), a small step along the gradient instead.
-        let step = if heading {
-            let det = h[0][0] * h[1][1] - h[0][1] * h[1][0];
-            if det > 1e-12 * (h[0][0] * h[1][1]).abs().max(1e-300) && h[0][0] < 0.0 {
-                [
-                    -(h[1][1] * g[0] - h[0][1] * g[1]) / det,
-                    -(-h[1][0] * g[0] + h[0][0] * g[1]) / det,
-                ]
-            } else {
-                [g[0] * 1e-3, g[1] * 1e-3]
-            }
-        } else if h[0][0] < 0.0 {
-            [-g[0] / h[0][0], 0.0]
-        } else {
-            [g[0] * 1e-3, 0.0]
-        };
+        // A parameter held at a bound by its gradient is fixed for this step (an active set), so
+        // the others find their best with it there rather than the step being clamped.
+        let value = [p.beta, p.gain, p.effort];
+        let top = [MAX_BETA, MAX_GAIN, MAX_EFFORT];
+        let moving: [bool; 3] = [0, 1, 2].map(|i| {
+            free[i] && !(value[i] <= 0.0 && g[i] < 0.0) && !(value[i] >= top[i] && g[i] > 0.0)
+        });
+        let g = [0, 1, 2].map(|i| if moving[i] { g[i] } else { 0.0 });
+        // The Newton step; where the Hessian says nothing, a small step along the gradient.
+        let step = newton_step(g, h, moving).unwrap_or(g.map(|x| x * 1e-3));
         let mut scale = 1.0;
         let (next, gained) = loop {
             let q = clamp(Params {
                 beta: p.beta + scale * step[0],
                 gain: p.gain + scale * step[1],
+                effort: p.effort + scale * step[2],
             });
             let lq = log_lik(model, q, reaches);
             if lq >= ll - 1e-12 * ll.abs() || scale < 1e-6 {
@@ -471,10 +545,14 @@ fn fit_refs(model: PredictorModel, start: Params, reaches: &[&Reach]) -> Fit {
             }
             scale *= 0.5;
         };
-        let moved = (next.beta - p.beta).abs() + (next.gain - p.gain).abs();
+        let moved = (next.beta - p.beta).abs()
+            + (next.gain - p.gain).abs()
+            + (next.effort - p.effort).abs();
         p = next;
         // Converged: the parameters stopped moving, or the likelihood stopped rising.
-        if moved <= 1e-7 * (1.0 + p.beta + p.gain) || gained.abs() <= 1e-10 * ll.abs().max(1.0) {
+        if moved <= 1e-7 * (1.0 + p.beta + p.gain + p.effort)
+            || gained.abs() <= 1e-10 * ll.abs().max(1.0)
+        {
             break;
         }
     }
@@ -482,7 +560,7 @@ fn fit_refs(model: PredictorModel, start: Params, reaches: &[&Reach]) -> Fit {
         params: p,
         log_lik: log_lik(model, p, reaches) / samples.max(1) as f64,
         iterations,
-        at_bound: p.beta >= MAX_BETA || p.gain >= MAX_GAIN,
+        at_bound: p.beta >= MAX_BETA || p.gain >= MAX_GAIN || p.effort >= MAX_EFFORT,
     }
 }
 
@@ -497,7 +575,7 @@ pub struct CrossValidation {
 /// order shuffled by `seed`. `fit_params = false` scores `start` as it is on every fold (the
 /// scene's own values, for comparison).
 pub fn cross_validate(
-    model: PredictorModel,
+    spec: Spec,
     start: Params,
     reaches: &[Reach],
     folds: usize,
@@ -532,8 +610,9 @@ pub fn cross_validate(
         } else {
             train
         };
+        let model = spec.model;
         let fit = if fit_params {
-            fit_refs(model, start, &train)
+            fit_refs(spec, start, &train)
         } else {
             Fit {
                 params: start,
@@ -650,7 +729,11 @@ mod tests {
             let track = reach(g, bow, 0.0, 1);
             reaches_all.extend(reaches(&cfg, &goals(), &track, &[]).unwrap());
         }
-        let paper = fit(PredictorModel::Paper, Params::of(&cfg), &reaches_all);
+        let paper = fit(
+            Spec::new(PredictorModel::Paper, false),
+            Params::of(&cfg),
+            &reaches_all,
+        );
         // The maximum: nudging β either way loses likelihood.
         for d in [-0.5, 0.5] {
             let q = Params {
@@ -665,11 +748,15 @@ mod tests {
                 paper.log_lik
             );
         }
-        let heading = fit(PredictorModel::Heading, Params::of(&cfg), &reaches_all);
+        let heading = fit(
+            Spec::new(PredictorModel::Heading, false),
+            Params::of(&cfg),
+            &reaches_all,
+        );
         assert!(heading.log_lik > paper.log_lik, "{heading:?} vs {paper:?}");
         assert!(heading.params.gain > 0.0);
         let cv = cross_validate(
-            PredictorModel::Heading,
+            Spec::new(PredictorModel::Heading, false),
             Params::of(&cfg),
             &reaches_all,
             3,
@@ -678,5 +765,75 @@ mod tests {
         );
         assert_eq!(cv.fits.len(), 3);
         assert_eq!(cv.held_out.reaches, reaches_all.len());
+    }
+
+    /// Two goals in line from the start, the nearer reached four times in five: path length and
+    /// heading cannot tell them apart until the hand stops, the effort prior can, and fitting it
+    /// finds β_p > 0 and a better likelihood. The log-likelihood is concave in (β, γ, β_p): every
+    /// second difference along a line through the parameter space is ≤ 0.
+    #[test]
+    fn the_effort_prior_tells_goals_in_line_apart_and_keeps_the_fit_concave() {
+        let goals = vec![v(0.6, 0.0, 0.0), v(0.2, 0.0, 0.0)];
+        let start = v(1.0, 0.0, 0.0);
+        let cfg = PredictorConfig::default();
+        let mut all = vec![];
+        for k in 0..20 {
+            let g = usize::from(k % 5 == 4);
+            let end = goals[g];
+            let track: Vec<LabelledSample> = (0..=40)
+                .map(|j| {
+                    let tau = (f64::from(j) / 30.0).min(1.0);
+                    let wobble = v(0.0, 0.003 * (f64::from(j + k) * 1.3).sin(), 0.0);
+                    LabelledSample {
+                        at: j as usize + 1,
+                        sample: HandSample {
+                            t: f64::from(j) * 0.03,
+                            position: start + (end - start) * tau + wobble,
+                        },
+                        label: Some(g),
+                    }
+                })
+                .collect();
+            all.extend(reaches(&cfg, &goals, &track, &[]).unwrap());
+        }
+        let start_params = Params::of(&cfg);
+        let plain = fit(Spec::new(PredictorModel::Paper, false), start_params, &all);
+        let prior = fit(Spec::new(PredictorModel::Paper, true), start_params, &all);
+        assert_eq!(plain.params.effort, 0.0);
+        assert!(prior.params.effort > 0.5, "{prior:?}");
+        assert!(
+            prior.log_lik > plain.log_lik + 0.05,
+            "{prior:?} vs {plain:?}"
+        );
+        let early = |p: Params| score(PredictorModel::Paper, p, &all).accuracy[0];
+        assert!(early(prior.params) >= 0.8, "{}", early(prior.params));
+        assert!(early(prior.params) > early(plain.params));
+        // Concave: along lines through the fit, in every direction of (β, γ, β_p).
+        let refs: Vec<&Reach> = all.iter().collect();
+        let at = |p: Params| log_lik(PredictorModel::Heading, p, &refs);
+        for dir in [
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.6, -0.5, 0.8],
+        ] {
+            for centre in [
+                prior.params,
+                Params {
+                    beta: 5.0,
+                    gain: 2.0,
+                    effort: 3.0,
+                },
+            ] {
+                let h = 0.5;
+                let moved = |x: f64| Params {
+                    beta: centre.beta + x * dir[0],
+                    gain: centre.gain + x * dir[1],
+                    effort: centre.effort + x * dir[2],
+                };
+                let second = at(moved(h)) - 2.0 * at(moved(0.0)) + at(moved(-h));
+                assert!(second <= 1e-9, "{dir:?} at {centre:?}: {second}");
+            }
+        }
     }
 }

@@ -33,10 +33,20 @@
 //!
 //! A person ties box after box, so one trajectory from the start of the trial would soon say
 //! nothing. A **segment** starts when the hand *departs from rest*: it stayed inside a ball of
-//! `rest_radius` around where it stopped for at least `rest_dwell` seconds, left the ball, and then
-//! got farther than `depart_distance` from where it rested. The new `p0` is the mean of the samples
-//! taken at rest (noise averages out), and the path so far is the straight line from it. The first
-//! sample of a trial also starts a segment.
+//! `rest_radius` around where it stopped for at least `rest_dwell` seconds and left the ball. The
+//! new `p0` is the mean of the samples taken at rest (noise averages out), and the path so far is
+//! the straight line from it. The first sample of a trial also starts a segment.
+//!
+//! With `early_onset` (ours, off by default) the segment begins as the hand leaves the ball: the
+//! reach is scored from where it started moving, not from `depart_distance` later. Until the hand
+//! is `depart_distance` away the new segment is provisional: it keeps the old segment's dwell
+//! evidence (so a hand busy at a box still says that box), and if the hand comes back within half
+//! the rest radius of `p0` the old segment is restored. At `depart_distance` it becomes the reach:
+//! the dwell evidence starts again and [`GoalPredictor::segments_started`] counts it. It is off by
+//! default because it lost where it was measured: every departure from a rest ball restarts the
+//! segment, so a hand that dithers slowly (the noisy-rational walker of `hrc predictor tracks`)
+//! loses its path evidence, and on the simulated people the paper's model fell 8.6 points at 50 %
+//! of the reach with it (docs/calibration.md). With it off nothing starts before `depart_distance`.
 //!
 //! Stillness itself does not reset anything: while the person is tying at a box the belief stays on
 //! that box, which is exactly what the robot must know. Nor does a hand that leaves its rest ball
@@ -103,6 +113,13 @@ pub struct PredictorConfig {
     pub heading_speed: f64,
     /// Heading model: the time constant of the velocity filter, seconds (0: the last step alone).
     pub heading_tau: f64,
+    /// Start a reach's segment as the hand leaves its rest ball, provisionally until it is
+    /// `depart_distance` away (false, the default: only then).
+    pub early_onset: bool,
+    /// β_p, the effort prior, 1/m: each goal's prior is weighted by `exp(−β_p·|p0 − g|)` from
+    /// where the reach started, so of two goals in line the nearer is likelier (0: none, the
+    /// paper's).
+    pub effort_prior: f64,
 }
 
 impl Default for PredictorConfig {
@@ -119,6 +136,8 @@ impl Default for PredictorConfig {
             heading_gain: 2.0,
             heading_speed: 0.25,
             heading_tau: 0.05,
+            effort_prior: 0.0,
+            early_onset: false,
         }
     }
 }
@@ -206,6 +225,8 @@ pub struct Evidence<'a> {
     pub cost: &'a [f64],
     /// What γ multiplies (heading model), in [-1, 1].
     pub heading: &'a [f64],
+    /// What −β_p multiplies: `|p0 − g|`, m.
+    pub start: &'a [f64],
 }
 
 /// Where the current reach segment started and how far the hand has gone since.
@@ -271,6 +292,9 @@ pub struct GoalPredictor {
     /// Where the hand rested before it left its rest ball: the next segment's `p0` once the hand is
     /// `depart_distance` away from it.
     departing_from: Option<Vec3>,
+    /// While a provisional segment runs (`early_onset`): the committed segment it replaced, to
+    /// restore if the hand comes back.
+    pending: Option<(Segment, Vec<f64>)>,
     last: Option<HandSample>,
     segments_started: u64,
 }
@@ -309,10 +333,11 @@ impl GoalPredictor {
             config.heading_gain,
             config.heading_speed,
             config.heading_tau,
+            config.effort_prior,
         ];
         if !non_negative.iter().all(|v| v.is_finite() && *v >= 0.0) {
             return Err(PredictError::BadConfig(
-                "rest_dwell, dwell_cost, at_goal_radius, max_gap and the heading's gain, speed and tau must be finite and non-negative",
+                "rest_dwell, dwell_cost, at_goal_radius, max_gap, effort_prior and the heading's gain, speed and tau must be finite and non-negative",
             ));
         }
         if !(config.rest_dwell.is_finite() && config.rest_dwell >= 0.0) {
@@ -362,6 +387,7 @@ impl GoalPredictor {
             segment: None,
             rest: None,
             departing_from: None,
+            pending: None,
             last: None,
             segments_started: 0,
         };
@@ -413,22 +439,40 @@ impl GoalPredictor {
                 if self.config.model == PredictorModel::Heading {
                     self.track_heading(p, (p - last.position) / step, step);
                 }
+                let mut left_rest = None;
                 if (p - rest.center).norm() <= self.config.rest_radius {
                     rest.sum += p;
                     rest.n += 1;
                 } else {
                     if last.t - rest.since >= self.config.rest_dwell && rest.n > 1 {
                         self.departing_from = Some(rest.mean());
+                        left_rest = self.departing_from;
                     }
                     rest = Rest::at(p, sample.t);
                 }
                 self.rest = Some(rest);
                 self.segment = Some(seg);
-                if let Some(p0) = self.departing_from
-                    && (p - p0).norm() > self.config.depart_distance
+                if let Some(p0) = left_rest
+                    && self.config.early_onset
                 {
-                    self.departing_from = None;
-                    self.start_segment(p0, (p - p0).norm());
+                    self.begin_provisional(p0, (p - p0).norm());
+                }
+                if let Some(p0) = self.departing_from {
+                    let from = (p - p0).norm();
+                    if from > self.config.depart_distance {
+                        self.departing_from = None;
+                        match self.pending.take() {
+                            // The provisional segment was the reach.
+                            Some(_) => self.commit_segment(),
+                            None => self.start_segment(p0, from),
+                        }
+                    } else if from <= 0.5 * self.config.rest_radius
+                        && let Some((old, start_dist)) = self.pending.take()
+                    {
+                        // Back where it rested: not a reach.
+                        self.segment = Some(old);
+                        self.start_dist = start_dist;
+                    }
                 }
             }
             _ => {
@@ -513,9 +557,11 @@ impl GoalPredictor {
         }
     }
 
-    /// The evidence behind the belief, per goal: `log_post = log_prior − β·cost + γ·heading`, with
-    /// `cost = path + |p − g| − |p0 − g| + κ·away` (what `hrc calibrate` fits β and γ on). `heading`
-    /// is all zeros unless the model is the heading model. Before the first sample the cost is 0.
+    /// The evidence behind the belief, per goal:
+    /// `log_post = log_prior − β·cost + γ·heading − β_p·start`, with
+    /// `cost = path + |p − g| − |p0 − g| + κ·away` and `start = |p0 − g|` (what `hrc calibrate`
+    /// fits β, γ and β_p on). `heading` is all zeros unless the model is the heading model. Before
+    /// the first sample the cost and start are 0.
     pub fn evidence<'a>(&'a self, cost: &'a mut Vec<f64>) -> Evidence<'a> {
         cost.clear();
         match self.segment {
@@ -532,16 +578,35 @@ impl GoalPredictor {
             log_prior: &self.log_prior_active,
             cost,
             heading: &self.heading,
+            start: &self.start_dist,
         }
     }
 
     fn start_segment(&mut self, p0: Vec3, path: f64) {
         let (x, y, z) = (&self.gx, &self.gy, &self.gz);
         vexp::distances([p0.x, p0.y, p0.z], x, y, z, &mut self.start_dist);
+        self.segment = Some(Segment { p0, path });
+        self.commit_segment();
+    }
+
+    /// The segment in place is a reach: its dwell evidence starts from nothing, and it counts.
+    fn commit_segment(&mut self) {
         self.away.iter_mut().for_each(|a| *a = 0.0);
         self.dt = 0.0;
-        self.segment = Some(Segment { p0, path });
         self.segments_started += 1;
+    }
+
+    /// A segment from `p0` as the hand leaves its rest ball, keeping the dwell evidence; the
+    /// committed one is kept to restore (one kept, however many provisional ones follow).
+    fn begin_provisional(&mut self, p0: Vec3, path: f64) {
+        if self.pending.is_none()
+            && let Some(seg) = self.segment
+        {
+            self.pending = Some((seg, self.start_dist.clone()));
+        }
+        let (x, y, z) = (&self.gx, &self.gy, &self.gz);
+        vexp::distances([p0.x, p0.y, p0.z], x, y, z, &mut self.start_dist);
+        self.segment = Some(Segment { p0, path });
     }
 
     /// The belief from the segment so far. Every per-goal loop is branch-free over arrays (the
@@ -562,6 +627,7 @@ impl GoalPredictor {
                     path: seg.path,
                     beta: self.config.beta,
                     kappa: self.config.dwell_cost,
+                    effort: self.config.effort_prior,
                 },
             ),
             _ => {
@@ -778,6 +844,51 @@ mod tests {
         assert_eq!(pr.segments_started(), 2);
         assert!((pr.segment_start().unwrap() - goals[0]).norm() < 0.01);
         assert!(pr.belief().probs()[1] > 0.95);
+    }
+
+    /// With `early_onset` the reach's segment is in place as soon as the hand leaves its rest ball
+    /// (4 cm), from where it rested; without it the old segment holds until the hand is 8 cm
+    /// away. A hand that comes back puts the old segment back.
+    #[test]
+    fn a_reach_begins_when_the_hand_leaves_rest() {
+        let goals = vec![v(0.6, -0.1, -0.3), v(0.6, 0.1, -0.3), v(0.6, 0.3, -0.3)];
+        let rest = v(1.0, 0.0, -0.3);
+        let run = |early_onset: bool, back: bool| {
+            let cfg = PredictorConfig {
+                early_onset,
+                ..Default::default()
+            };
+            let mut pr = GoalPredictor::new(cfg, goals.clone()).unwrap();
+            let mut t = 0.0;
+            for k in 0..=30 {
+                let p = rest + (goals[0] - rest) * (f64::from(k) / 30.0);
+                pr.observe(sample(t, p)).unwrap();
+                t += 1.0 / 30.0;
+            }
+            for _ in 0..30 {
+                pr.observe(sample(t, goals[0])).unwrap();
+                t += 1.0 / 30.0;
+            }
+            // 6 cm toward goal 1, then (maybe) back.
+            let mut path: Vec<f64> = (1..=6).map(|k| 0.01 * f64::from(k)).collect();
+            if back {
+                path.extend([0.04, 0.02, 0.0, 0.0]);
+            }
+            for y in path {
+                pr.observe(sample(t, goals[0] + v(0.0, y, 0.0))).unwrap();
+                t += 1.0 / 30.0;
+            }
+            (pr.segment_start().unwrap(), pr.segments_started())
+        };
+        let (early, n) = run(true, false);
+        assert!((early - goals[0]).norm() < 0.01, "{early}");
+        // Provisional: counted only at 8 cm.
+        assert_eq!(n, 1);
+        let (late, _) = run(false, false);
+        assert!((late - rest).norm() < 1e-9, "{late}");
+        let (back, n) = run(true, true);
+        assert!((back - rest).norm() < 1e-9, "{back}");
+        assert_eq!(n, 1);
     }
 
     #[test]

@@ -139,7 +139,8 @@ wide! {
         for ((((lp, prior), &d), start), away) in lanes {
             *away += if d > k.radius { k.dt } else { 0.0 };
             let excess = k.path + d - start + k.kappa * *away;
-            *lp = prior - k.beta * excess;
+            // With no effort prior, `x − 0·start` is `x` to the bit: the paper's belief.
+            *lp = prior - k.beta * excess - k.effort * start;
         }
         max(out)
     }
@@ -163,6 +164,8 @@ pub struct Terms {
     pub path: f64,
     pub beta: f64,
     pub kappa: f64,
+    /// β_p, the effort prior's weight on `start`.
+    pub effort: f64,
 }
 
 /// Whether this CPU has AVX2, asked once. The wide and the narrow loops do the same IEEE operations
@@ -252,6 +255,7 @@ mod tests {
             path: 0.3,
             beta: 25.0,
             kappa: 1.0,
+            effort: 3.0,
         };
         let (mut away_a, mut away_b) = (g[1].clone(), g[1].clone());
         let (mut la, mut lb) = (vec![0.0; n], vec![0.0; n]);

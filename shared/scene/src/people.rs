@@ -46,8 +46,17 @@ pub struct Population {
     pub name: String,
     /// Relative share of the participants (normalised over the scene's populations).
     pub share: f64,
-    /// Average hand speed of a reach, m/s.
+    /// Average hand speed of a reach of [`REACH_REFERENCE`] (0.4 m), m/s. Other distances follow
+    /// Fitts's law (`reach_intercept`, `reach_width`): farther reaches are faster on average.
     pub reach_speed: [f64; 2],
+    /// Fitts's law for a reach of distance D: `T = a + b·log2(1 + D/W)`. This is `a`, s; `b` is
+    /// each participant's, set so that a reach of [`REACH_REFERENCE`] takes
+    /// `REACH_REFERENCE / reach_speed`.
+    pub reach_intercept: f64,
+    /// `W` of Fitts's law: the width of the target, m.
+    pub reach_width: f64,
+    /// How often each habit of box order is drawn for a participant, as relative weights.
+    pub habits: Habits,
     /// Mean time to tie one bow, s.
     pub tie_time: [f64; 2],
     /// Spread of tying time from box to box, as a fraction of the mean.
@@ -70,6 +79,47 @@ pub struct Population {
     pub tool_clearance: f64,
 }
 
+/// The reach whose duration a population's `reach_speed` gives, m.
+pub const REACH_REFERENCE: f64 = 0.4;
+
+/// Relative weights of the orders a participant may like to take the boxes in.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Habits {
+    /// In the scene's order of the boxes.
+    pub ascending: f64,
+    /// In the reverse order.
+    pub descending: f64,
+    /// The nearest open box first.
+    pub nearest: f64,
+    /// Any open box, at random.
+    pub unordered: f64,
+}
+
+impl Default for Habits {
+    /// Each habit as likely as the others.
+    fn default() -> Self {
+        Self {
+            ascending: 1.0,
+            descending: 1.0,
+            nearest: 1.0,
+            unordered: 1.0,
+        }
+    }
+}
+
+impl Habits {
+    /// The weights, in the order ascending, descending, nearest, unordered.
+    pub fn weights(&self) -> [f64; 4] {
+        [
+            self.ascending,
+            self.descending,
+            self.nearest,
+            self.unordered,
+        ]
+    }
+}
+
 impl Default for Population {
     /// The cooperative people of the paper's study: they watch the arm, wait for it, flinch, and
     /// plan around it.
@@ -78,6 +128,9 @@ impl Default for Population {
             name: "cooperative".into(),
             share: 1.0,
             reach_speed: [0.35, 0.7],
+            reach_intercept: 0.2,
+            reach_width: 0.05,
+            habits: Habits::default(),
             tie_time: [11.0, 16.0],
             tie_spread: 0.12,
             reaction: [0.2, 0.4],
@@ -127,6 +180,28 @@ impl HumanConfig {
             }
             if p.reach_speed[0] <= 0.0 {
                 return Err(format!("{at}: reach_speed must be positive"));
+            }
+            let slowest = REACH_REFERENCE / p.reach_speed[1];
+            if !(p.reach_intercept.is_finite()
+                && p.reach_intercept >= 0.0
+                && p.reach_intercept < slowest)
+            {
+                return Err(format!(
+                    "{at}: reach_intercept must be at least 0 and less than a {REACH_REFERENCE} m reach at the fastest reach_speed ({slowest:.3} s), got {}",
+                    p.reach_intercept
+                ));
+            }
+            if !(p.reach_width.is_finite() && p.reach_width > 0.0) {
+                return Err(format!(
+                    "{at}: reach_width must be positive, got {}",
+                    p.reach_width
+                ));
+            }
+            let w = p.habits.weights();
+            if !(w.iter().all(|x| x.is_finite() && *x >= 0.0) && w.iter().sum::<f64>() > 0.0) {
+                return Err(format!(
+                    "{at}: habits must be non-negative weights, not all 0, got {w:?}"
+                ));
             }
             for (field, v) in [
                 ("tie_spread", p.tie_spread),

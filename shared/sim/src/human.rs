@@ -2,7 +2,9 @@
 //!
 //! A person at the far side of the table ties a ribbon around every box, in an order of their own:
 //!
-//! - **Reaches** are minimum-jerk (Flash and Hogan) with the participant's own average speed. A change
+//! - **Reaches** are minimum-jerk (Flash and Hogan), their durations by Fitts's law,
+//!   `T = a + b·log2(1 + D/W)`, with the participant's own `b`: farther reaches start faster and
+//!   reach a higher average speed, as people's do (not `T = D / v`). A change
 //!   of mind mid-reach adds a second minimum-jerk submovement toward the new box on top of the first
 //!   (Flash and Henis), so the hand path stays smooth.
 //! - **Choosing the next box** follows a habit drawn per participant (left to right, right to left,
@@ -22,7 +24,7 @@
 
 use hrc_core::Vec3;
 use hrc_core::rng::Rng;
-use hrc_scene::people::{HumanConfig, Population};
+use hrc_scene::people::{HumanConfig, Population, REACH_REFERENCE};
 use serde::{Deserialize, Serialize};
 
 /// The order in which a participant likes to take the boxes.
@@ -42,6 +44,10 @@ pub struct Participant {
     /// The population drawn from.
     pub population: String,
     pub reach_speed: f64,
+    /// Fitts's law for this participant's reaches: `T = a + b·log2(1 + D/W)`, s, s per bit, m.
+    pub reach_intercept: f64,
+    pub reach_slope: f64,
+    pub reach_width: f64,
     pub tie_time: f64,
     pub tie_spread: f64,
     pub reaction: f64,
@@ -58,6 +64,11 @@ pub struct Participant {
 }
 
 impl Participant {
+    /// How long this participant's reach of `distance` takes on average, s (Fitts's law).
+    pub fn reach_time(&self, distance: f64) -> f64 {
+        self.reach_intercept + self.reach_slope * (1.0 + distance / self.reach_width).log2()
+    }
+
     /// Participant `id`, from one of the scene's populations (by share), traits drawn from its ranges.
     /// With one population nothing is drawn to choose it, so its participants stay those of a scene
     /// that names none.
@@ -78,16 +89,33 @@ impl Participant {
         let switch_prob = pick(pop.switch_prob);
         let avoid_prob = pick(pop.avoid_prob);
         let learning = pick(pop.learning);
-        let habit = [
+        let weights = pop.habits.weights();
+        let mut u = rng.uniform() * weights.iter().sum::<f64>();
+        let mut habit = Habit::Unordered;
+        for (h, w) in [
             Habit::Ascending,
             Habit::Descending,
             Habit::Nearest,
             Habit::Unordered,
-        ][rng.below(4)];
+        ]
+        .into_iter()
+        .zip(weights)
+        {
+            if u < w {
+                habit = h;
+                break;
+            }
+            u -= w;
+        }
+        let (a, width) = (pop.reach_intercept, pop.reach_width);
+        let bits = (1.0 + REACH_REFERENCE / width).log2();
         Self {
             id,
             population: pop.name.clone(),
             reach_speed,
+            reach_intercept: a,
+            reach_slope: ((REACH_REFERENCE / reach_speed - a) / bits).max(0.0),
+            reach_width: width,
             tie_time,
             tie_spread: pop.tie_spread,
             reaction,
@@ -369,7 +397,7 @@ impl SimHuman {
 
     fn reach_duration(&mut self, distance: f64) -> f64 {
         let spread = self.rng.range(0.9, 1.1);
-        (distance / self.who.reach_speed * spread).max(0.35)
+        (self.who.reach_time(distance) * spread).max(0.35)
     }
 
     /// Start a new motion from where the hand is now.
@@ -875,6 +903,28 @@ mod tests {
             .count();
         // A quarter share: 100 of 400 expected, binomial SD 8.7.
         assert!((70..=130).contains(&careless), "{careless} of 400 careless");
+    }
+
+    /// Fitts's law: a reach three times as far takes well under three times as long, so its
+    /// average speed is higher; the reference reach takes `REACH_REFERENCE / reach_speed`.
+    #[test]
+    fn farther_reaches_are_faster_and_habits_follow_their_weights() {
+        let pop = Population::default();
+        let p = Participant::draw_from(0, &pop, &mut Rng::new(3));
+        let (near, far) = (p.reach_time(0.2), p.reach_time(0.6));
+        assert!(far < 2.0 * near, "{near} {far}");
+        assert!(0.6 / far > 0.2 / near);
+        assert!((p.reach_time(REACH_REFERENCE) - REACH_REFERENCE / p.reach_speed).abs() < 1e-12);
+        let mut nobody_nearest = pop.clone();
+        nobody_nearest.habits.nearest = 0.0;
+        let drawn: Vec<Habit> = (0..200)
+            .map(|i| Participant::draw_from(i, &nobody_nearest, &mut Rng::new(i as u64)).habit)
+            .collect();
+        assert!(!drawn.contains(&Habit::Nearest));
+        for h in [Habit::Ascending, Habit::Descending, Habit::Unordered] {
+            let n = drawn.iter().filter(|&&d| d == h).count();
+            assert!((45..=90).contains(&n), "{h:?} {n}");
+        }
     }
 
     #[test]

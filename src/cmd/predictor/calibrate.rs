@@ -4,7 +4,7 @@
 
 use crate::cmd::load_scene;
 use anyhow::{Context as _, bail};
-use hrc_core::calibrate::{self, CrossValidation, LabelledSample, Params, Reach, ReachError};
+use hrc_core::calibrate::{self, CrossValidation, LabelledSample, Params, Reach, ReachError, Spec};
 use hrc_core::predict::{HandSample, PredictorConfig, PredictorModel};
 use hrc_core::rng::Rng;
 use hrc_msgs::CellId;
@@ -29,7 +29,8 @@ pub struct Args {
     /// Seeds the assignment of reaches to folds.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Write the scene with the fitted values of the model the held-out evidence favours here.
+    /// Write the scene with the fitted values of the model chosen here (the held-out accuracy, with
+    /// no loss late in the reach against the paper's model).
     #[arg(long, value_name = "FILE.toml")]
     out: Option<PathBuf>,
     /// The table, and the model favoured, as JSON.
@@ -51,6 +52,8 @@ struct Track {
 /// One row of the table: a model, a setting, its held-out figures.
 struct Row {
     model: PredictorModel,
+    /// The effort prior fitted with it.
+    effort: bool,
     /// The heading filter, for the heading model.
     tau: Option<f64>,
     /// Fitted per fold (false: the scene's values, as they are).
@@ -101,29 +104,36 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         args.folds
     );
     let start = Params::of(&scene.predictor);
-    let cv = |model, reaches: &[Reach], fit| {
-        calibrate::cross_validate(model, start, reaches, args.folds, args.seed, fit)
+    let cv = |spec, reaches: &[Reach], fit| {
+        calibrate::cross_validate(spec, start, reaches, args.folds, args.seed, fit)
     };
+    let own_model = scene.predictor.model;
     let mut rows = vec![Row {
-        model: scene.predictor.model,
-        tau: (scene.predictor.model == PredictorModel::Heading)
-            .then_some(scene.predictor.heading_tau),
+        model: own_model,
+        effort: scene.predictor.effort_prior > 0.0,
+        tau: (own_model == PredictorModel::Heading).then_some(scene.predictor.heading_tau),
         fitted: false,
-        cv: cv(scene.predictor.model, own, false),
+        cv: cv(Spec::new(own_model, false), own, false),
     }];
-    rows.push(Row {
-        model: PredictorModel::Paper,
-        tau: None,
-        fitted: true,
-        cv: cv(PredictorModel::Paper, own, true),
-    });
-    for (tau, reaches) in &by_tau[..HEADING_TAUS.len()] {
+    for effort in [false, true] {
         rows.push(Row {
-            model: PredictorModel::Heading,
-            tau: Some(*tau),
+            model: PredictorModel::Paper,
+            effort,
+            tau: None,
             fitted: true,
-            cv: cv(PredictorModel::Heading, reaches, true),
+            cv: cv(Spec::new(PredictorModel::Paper, effort), own, true),
         });
+    }
+    for effort in [false, true] {
+        for (tau, reaches) in &by_tau[..HEADING_TAUS.len()] {
+            rows.push(Row {
+                model: PredictorModel::Heading,
+                effort,
+                tau: Some(*tau),
+                fitted: true,
+                cv: cv(Spec::new(PredictorModel::Heading, effort), reaches, true),
+            });
+        }
     }
     let samples: usize = own.iter().map(|r| r.samples.len()).sum();
     let heading = format!(
@@ -139,19 +149,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out!("{}", table(&rows))?;
     }
 
-    let best = rows
-        .iter()
-        .filter(|r| r.fitted)
-        .max_by(|a, b| a.cv.held_out.log_lik.total_cmp(&b.cv.held_out.log_lik))
-        .expect("fitted rows");
+    let choice = choose(&rows);
+    let best = choice.row;
     let reaches = match best.tau {
         Some(tau) => &by_tau.iter().find(|(t, _)| *t == tau).expect("tried").1,
         None => own,
     };
-    let fit = calibrate::fit(best.model, start, reaches);
+    let fit = calibrate::fit(Spec::new(best.model, best.effort), start, reaches);
     let mut predictor = PredictorConfig {
         model: best.model,
         beta: round(fit.params.beta),
+        effort_prior: round(fit.params.effort),
         ..scene.predictor.clone()
     };
     if let Some(tau) = best.tau {
@@ -159,12 +167,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         predictor.heading_tau = tau;
     }
     let chosen = format!(
-        "favoured by the held-out likelihood: {}; fitted on every reach: beta = {}{}{}",
+        "chosen: {}, {}; fitted on every reach: beta = {}{}{}{}",
         setting(best),
+        choice.why,
         predictor.beta,
         match best.tau {
             Some(_) => format!(", heading_gain = {}", predictor.heading_gain),
             None => String::new(),
+        },
+        if best.effort {
+            format!(", effort_prior = {}", predictor.effort_prior)
+        } else {
+            String::new()
         },
         if fit.at_bound {
             " (at its bound: the data never contradicts it)"
@@ -178,10 +192,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "rows": rows.iter().map(row_json).collect::<Vec<_>>(),
             "chosen": {
                 "model": best.model.name(),
+                "effort_prior": best.effort.then_some(predictor.effort_prior),
                 "heading_tau": best.tau,
                 "beta": predictor.beta,
                 "heading_gain": best.tau.map(|_| predictor.heading_gain),
                 "at_bound": fit.at_bound,
+                "why": choice.why,
+                "rejected": choice.rejected,
             },
         });
         outln!("{json:#}")?;
@@ -209,6 +226,66 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The model chosen, and why.
+struct Choice<'a> {
+    row: &'a Row,
+    why: String,
+    /// The fitted models left out for losing late accuracy against the paper's, and by how much.
+    rejected: Vec<String>,
+}
+
+/// Of the fitted models, those that lose no held-out accuracy against the paper's model fitted
+/// at 50 % and 75 % of the reach (late in a reach the paper's model is right more often than not,
+/// and a robot acts on what it is sure of then); of those, the best mean accuracy at 25, 50 and
+/// 75 %, then the best held-out likelihood. The paper's model is always one of them.
+fn choose(rows: &[Row]) -> Choice<'_> {
+    let paper = rows
+        .iter()
+        .find(|r| r.fitted && r.model == PredictorModel::Paper && !r.effort)
+        .expect("the paper's model fitted");
+    let late = |r: &Row| [1, 2].map(|i| r.cv.held_out.accuracy[i] - paper.cv.held_out.accuracy[i]);
+    let mut rejected = vec![];
+    let mut kept = vec![];
+    for r in rows.iter().filter(|r| r.fitted) {
+        let [at50, at75] = late(r);
+        if at50 < 0.0 || at75 < 0.0 {
+            rejected.push(format!(
+                "{} ({:+.1} points at 50 %, {:+.1} at 75 %)",
+                setting(r),
+                100.0 * at50,
+                100.0 * at75
+            ));
+        } else {
+            kept.push(r);
+        }
+    }
+    let mean = |r: &Row| r.cv.held_out.accuracy.iter().sum::<f64>() / 3.0;
+    let best = kept
+        .into_iter()
+        .max_by(|a, b| {
+            mean(a)
+                .total_cmp(&mean(b))
+                .then(a.cv.held_out.log_lik.total_cmp(&b.cv.held_out.log_lik))
+        })
+        .unwrap_or(paper);
+    let a = best.cv.held_out.accuracy;
+    let mut why = format!(
+        "the best mean held-out accuracy ({:.1} / {:.1} / {:.1} % at 25 / 50 / 75 %, log-likelihood {:.4}) of the models that lose nothing at 50 and 75 % against the paper's",
+        100.0 * a[0],
+        100.0 * a[1],
+        100.0 * a[2],
+        best.cv.held_out.log_lik
+    );
+    if !rejected.is_empty() {
+        why += &format!("; left out for losing late: {}", rejected.join(", "));
+    }
+    Choice {
+        row: best,
+        why,
+        rejected,
+    }
+}
+
 /// Four significant digits: what the data can say, and a file a person can read.
 fn round(v: f64) -> f64 {
     if v == 0.0 || !v.is_finite() {
@@ -219,10 +296,14 @@ fn round(v: f64) -> f64 {
 }
 
 fn setting(r: &Row) -> String {
+    let name = match r.effort {
+        true => format!("{} + prior", r.model.name()),
+        false => r.model.name().to_owned(),
+    };
     match (r.fitted, r.tau) {
-        (false, _) => format!("{} (the scene's values)", r.model.name()),
-        (true, Some(tau)) => format!("{}, tau {tau} s", r.model.name()),
-        (true, None) => r.model.name().to_owned(),
+        (false, _) => format!("{name} (the scene's values)"),
+        (true, Some(tau)) => format!("{name}, tau {tau} s"),
+        (true, None) => name,
     }
 }
 
@@ -232,6 +313,7 @@ fn mean_params(r: &Row) -> Params {
     Params {
         beta: r.cv.fits.iter().map(|f| f.params.beta).sum::<f64>() / n,
         gain: r.cv.fits.iter().map(|f| f.params.gain).sum::<f64>() / n,
+        effort: r.cv.fits.iter().map(|f| f.params.effort).sum::<f64>() / n,
     }
 }
 
@@ -244,6 +326,7 @@ fn row_json(r: &Row) -> serde_json::Value {
         "fitted": r.fitted,
         "beta": p.beta,
         "heading_gain": (r.model == PredictorModel::Heading).then_some(p.gain),
+        "effort_prior": r.effort.then_some(p.effort),
         "log_lik": h.log_lik,
         "accuracy_25": h.accuracy[0],
         "accuracy_50": h.accuracy[1],
@@ -258,20 +341,33 @@ fn table(rows: &[Row]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
-        "{:<30} {:>9} {:>7} {:>9} {:>8} {:>8} {:>8} {:>7}",
-        "model (held out)", "beta_1/m", "gain", "loglik", "acc@25%", "acc@50%", "acc@75%", "brier"
+        "{:<34} {:>9} {:>7} {:>8} {:>9} {:>8} {:>8} {:>8} {:>7}",
+        "model (held out)",
+        "beta_1/m",
+        "gain",
+        "prior/m",
+        "loglik",
+        "acc@25%",
+        "acc@50%",
+        "acc@75%",
+        "brier"
     );
     for r in rows {
-        let Params { beta, gain } = mean_params(r);
+        let Params { beta, gain, effort } = mean_params(r);
         let h = &r.cv.held_out;
         let _ = writeln!(
             s,
-            "{:<30} {:>9.2} {:>7} {:>9.4} {:>7.1}% {:>7.1}% {:>7.1}% {:>7.4}",
+            "{:<34} {:>9.2} {:>7} {:>8} {:>9.4} {:>7.1}% {:>7.1}% {:>7.1}% {:>7.4}",
             setting(r),
             beta,
             match r.model {
                 PredictorModel::Heading => format!("{gain:.2}"),
                 PredictorModel::Paper => "-".into(),
+            },
+            if r.effort || effort > 0.0 {
+                format!("{effort:.2}")
+            } else {
+                "-".into()
             },
             h.log_lik,
             100.0 * h.accuracy[0],
