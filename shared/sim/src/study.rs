@@ -367,6 +367,39 @@ pub fn metric_index(name: &str) -> usize {
         .unwrap_or_else(|| panic!("{name} is not a metric"))
 }
 
+/// `mean (SD)`, or a dash for none.
+fn mean_sd_cell(m: Option<MeanSd>) -> String {
+    match m {
+        Some(MeanSd { mean, sd }) => format!("{mean:.2} ({sd:.2})"),
+        None => "—".to_owned(),
+    }
+}
+
+/// The measures' rows: `ours(algorithm, metric)` in columns `width` wide, then the paper's mean (SD).
+fn measures_table(out: &mut String, width: [usize; 3], ours: impl Fn(PolicyKind, usize) -> String) {
+    let [a, b, c] = width;
+    let _ = writeln!(
+        out,
+        "{:<20} {:>a$} {:>b$} {:>c$} │ {:>15} {:>17} {:>15}",
+        "metric",
+        "hindsight",
+        "predict_then_act",
+        "control",
+        "paper hindsight",
+        "paper p-then-act",
+        "paper control"
+    );
+    for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
+        let o = PolicyKind::ALL.map(|k| ours(k, m));
+        let paper = PolicyKind::ALL.map(|k| mean_sd_cell(paper_value(k, name)));
+        let _ = writeln!(
+            out,
+            "{name:<20} {:>a$} {:>b$} {:>c$} │ {:>15} {:>17} {:>15}",
+            o[0], o[1], o[2], paper[0], paper[1], paper[2]
+        );
+    }
+}
+
 fn p_text(x: f64) -> String {
     if x < 0.001 {
         "<0.001".to_owned()
@@ -480,36 +513,15 @@ impl StudyResult {
     fn table(&self) -> String {
         let summary = self.summary();
         let analysis = self.analysis();
-        let cell = |m: Option<MeanSd>| match m {
-            Some(MeanSd { mean, sd }) => format!("{mean:.2} ({sd:.2})"),
-            None => "—".to_owned(),
-        };
         let mut out = String::new();
         let _ = writeln!(
             out,
             "{} participants, seed {}: mean (SD); the paper's values where its text gives them\n",
             self.participants, self.seed
         );
-        let _ = writeln!(
-            out,
-            "{:<20} {:>15} {:>17} {:>15} │ {:>15} {:>17} {:>15}",
-            "metric",
-            "hindsight",
-            "predict_then_act",
-            "control",
-            "paper hindsight",
-            "paper p-then-act",
-            "paper control"
-        );
-        for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
-            let ours = PolicyKind::ALL.map(|k| cell(Some(summary.get(k).into_array()[m])));
-            let paper = PolicyKind::ALL.map(|k| cell(paper_value(k, name)));
-            let _ = writeln!(
-                out,
-                "{name:<20} {:>15} {:>17} {:>15} │ {:>15} {:>17} {:>15}",
-                ours[0], ours[1], ours[2], paper[0], paper[1], paper[2]
-            );
-        }
+        measures_table(&mut out, [15, 17, 15], |k, m| {
+            mean_sd_cell(Some(summary.get(k).into_array()[m]))
+        });
         let _ = writeln!(
             out,
             "\nTests: {TESTS}. * marks the measures tested on ranks."
@@ -874,33 +886,10 @@ impl Seeds {
             seeds[0],
             seeds[n - 1]
         );
-        let _ = writeln!(
-            out,
-            "{:<20} {:>20} {:>20} {:>20} │ {:>15} {:>17} {:>15}",
-            "metric",
-            "hindsight",
-            "predict_then_act",
-            "control",
-            "paper hindsight",
-            "paper p-then-act",
-            "paper control"
-        );
-        let paper_cell = |m: Option<MeanSd>| match m {
-            Some(MeanSd { mean, sd }) => format!("{mean:.2} ({sd:.2})"),
-            None => "—".to_owned(),
-        };
-        for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
-            let ours = PolicyKind::ALL.map(|k| {
-                let a = summary.algorithms.get(k).into_array()[m];
-                format!("{:.2} ± {:.2} ({:.2})", a.mean, a.half_width, a.sd)
-            });
-            let paper = PolicyKind::ALL.map(|k| paper_cell(paper_value(k, name)));
-            let _ = writeln!(
-                out,
-                "{name:<20} {:>20} {:>20} {:>20} │ {:>15} {:>17} {:>15}",
-                ours[0], ours[1], ours[2], paper[0], paper[1], paper[2]
-            );
-        }
+        measures_table(&mut out, [20, 20, 20], |k, m| {
+            let a = summary.algorithms.get(k).into_array()[m];
+            format!("{:.2} ± {:.2} ({:.2})", a.mean, a.half_width, a.sd)
+        });
         let _ = writeln!(
             out,
             "\nSeeds (of {n}) where each test reaches p < {ALPHA}. Tests: {TESTS}. * marks the measures tested on ranks; a pair's count is split by which is lower, first / second."
