@@ -5,7 +5,6 @@
 use crate::stats::{self, Interval};
 use crate::study::{PerAlgorithm, Seeds, StudyConfig, StudyResult, metric_index};
 use crate::trial::TrialError;
-use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
 use hrc_scene::Scene;
 use serde::Serialize;
@@ -186,13 +185,9 @@ impl Row {
         let analysis = study.analysis();
         let significant = |m: usize| analysis.significance[m].omnibus;
         let wins = |m: usize| {
-            Wins::count(
-                (0..study.results.len())
-                    .map(|s| PolicyKind::ALL.map(|k| study.seed_means(k, m)[s])),
-            )
+            let means = PolicyKind::ALL.map(|k| study.seed_means(k, m));
+            Wins::count((0..study.results.len()).map(|s| means.each_ref().map(|v| v[s])))
         };
-        let trials: Vec<&crate::study::TrialRow> =
-            study.results.iter().flat_map(|r| &r.rows).collect();
         Self {
             variant: variant.to_owned(),
             seeds: study.seeds(),
@@ -213,9 +208,18 @@ impl Row {
             significant_collision: significant(collision),
             significant_robot_time: significant(robot),
             significant_idle: significant(idle),
-            incomplete_trials: trials.iter().filter(|r| !r.completed).count(),
+            incomplete_trials: incomplete(&study.results),
         }
     }
+}
+
+/// Trials of every seed that did not complete.
+fn incomplete(results: &[StudyResult]) -> usize {
+    results
+        .iter()
+        .flat_map(|r| &r.rows)
+        .filter(|r| !r.completed)
+        .count()
 }
 
 /// Run the study on every variant at each of `seeds`: each variant's row and its contact row.
@@ -229,10 +233,7 @@ pub fn compare(
         .iter()
         .map(|v| {
             let study = Seeds::run(&v.scene, config, seeds, |seed| progress(&v.name, seed))?;
-            Ok((
-                Row::of(&v.name, &study),
-                ContactRow::of(&v.name, &study.results),
-            ))
+            Ok((Row::of(&v.name, &study), ContactRow::of(&v.name, &study)))
         })
         .collect()
 }
@@ -267,19 +268,10 @@ pub struct ContactRow {
 
 impl ContactRow {
     /// The row of `variant` from its study at each seed.
-    pub fn of(variant: &str, results: &[StudyResult]) -> Self {
-        let metric = |name: &str| {
-            TrialMetrics::NAMES
-                .iter()
-                .position(|&n| n == name)
-                .expect("a metric's name")
-        };
-        let per_seed = |k, m| -> Vec<f64> {
-            results
-                .iter()
-                .map(|r| stats::mean_sd(&r.values(k, m)).mean)
-                .collect()
-        };
+    pub fn of(variant: &str, study: &Seeds) -> Self {
+        let results = &study.results;
+        let metric = metric_index;
+        let per_seed = |k, m| study.seed_means(k, m);
         let every = |k, m| -> Vec<f64> { results.iter().flat_map(|r| r.values(k, m)).collect() };
         let (clamps, contact, longest) = (
             metric("clamp_episodes"),
@@ -288,7 +280,7 @@ impl ContactRow {
         );
         Self {
             variant: variant.to_owned(),
-            seeds: results.iter().map(|r| r.seed).collect(),
+            seeds: study.seeds(),
             trials: results.iter().map(|r| r.participants).sum(),
             clamp_episodes: PerAlgorithm::from_fn(|k| {
                 every(k, clamps).iter().sum::<f64>() as usize
@@ -314,11 +306,7 @@ impl ContactRow {
             robot_time_s: PerAlgorithm::from_fn(|k| {
                 stats::interval(&per_seed(k, metric("robot_time_s")))
             }),
-            incomplete_trials: results
-                .iter()
-                .flat_map(|r| &r.rows)
-                .filter(|r| !r.completed)
-                .count(),
+            incomplete_trials: incomplete(results),
         }
     }
 }

@@ -44,9 +44,9 @@ pub struct Participant {
     /// The population drawn from.
     pub population: String,
     pub reach_speed: f64,
-    /// Fitts's law for this participant's reaches: `T = a + b·log2(1 + D/W)`, s, s per bit, m.
+    /// Fitts's law for this participant's reaches, `T = a + b·log2(1 + D/W)`: `a`, s, and `W`, m
+    /// (`b` follows from `reach_speed`: [`Self::reach_time`]).
     pub reach_intercept: f64,
-    pub reach_slope: f64,
     pub reach_width: f64,
     pub tie_time: f64,
     pub tie_spread: f64,
@@ -64,9 +64,13 @@ pub struct Participant {
 }
 
 impl Participant {
-    /// How long this participant's reach of `distance` takes on average, s (Fitts's law).
+    /// How long this participant's reach of `distance` takes on average, s (Fitts's law), with
+    /// the slope `b` that makes a reach of [`REACH_REFERENCE`] take `REACH_REFERENCE / reach_speed`.
     pub fn reach_time(&self, distance: f64) -> f64 {
-        self.reach_intercept + self.reach_slope * (1.0 + distance / self.reach_width).log2()
+        let (a, width) = (self.reach_intercept, self.reach_width);
+        let bits = (1.0 + REACH_REFERENCE / width).log2();
+        let slope = ((REACH_REFERENCE / self.reach_speed - a) / bits).max(0.0);
+        a + slope * (1.0 + distance / width).log2()
     }
 
     /// Participant `id`, from one of the scene's populations (by share), traits drawn from its ranges.
@@ -107,15 +111,12 @@ impl Participant {
             }
             u -= w;
         }
-        let (a, width) = (pop.reach_intercept, pop.reach_width);
-        let bits = (1.0 + REACH_REFERENCE / width).log2();
         Self {
             id,
             population: pop.name.clone(),
             reach_speed,
-            reach_intercept: a,
-            reach_slope: ((REACH_REFERENCE / reach_speed - a) / bits).max(0.0),
-            reach_width: width,
+            reach_intercept: pop.reach_intercept,
+            reach_width: pop.reach_width,
             tie_time,
             tie_spread: pop.tie_spread,
             reaction,

@@ -493,14 +493,9 @@ impl StudyResult {
     /// How many participants had each order, in [`ORDERS`]' order.
     pub fn order_counts(&self) -> [usize; 6] {
         let mut counts = [0; 6];
-        let mut seq: Vec<(usize, usize, PolicyKind)> = self
-            .rows
-            .iter()
-            .map(|r| (r.participant, r.order, r.algorithm))
-            .collect();
-        seq.sort_by_key(|&(p, o, _)| (p, o));
-        for trio in seq.chunks_exact(3) {
-            let order = [trio[0].2, trio[1].2, trio[2].2];
+        // The rows are sorted by participant, then order: three to a participant.
+        for trio in self.rows.chunks_exact(3) {
+            let order = [trio[0].algorithm, trio[1].algorithm, trio[2].algorithm];
             if let Some(i) = ORDERS.iter().position(|o| *o == order) {
                 counts[i] += 1;
             }
@@ -821,9 +816,10 @@ impl Seeds {
     /// The table for people: with one seed its means (SD) and tests; with more, every measure
     /// across the seeds beside the paper's, and in how many seeds each test is significant.
     pub fn table(&self) -> String {
+        let analysis = self.analysis();
         let mut out = match self.results.as_slice() {
             [one] => one.table(),
-            _ => self.seeds_table(),
+            _ => self.seeds_table(&analysis),
         };
         let participants = self.participants();
         if !participants.is_multiple_of(ORDERS.len()) {
@@ -834,7 +830,6 @@ impl Seeds {
                 self.results[0].order_counts()
             );
         }
-        let analysis = self.analysis();
         let ratio = analysis.robot_time_ratio_hindsight_to_control;
         let rows: Vec<&TrialRow> = self.results.iter().flat_map(|r| &r.rows).collect();
         let protective: f64 = rows.iter().map(|r| r.protective_stop_s).sum();
@@ -873,9 +868,8 @@ impl Seeds {
         out
     }
 
-    fn seeds_table(&self) -> String {
+    fn seeds_table(&self, analysis: &SeedsAnalysis) -> String {
         let summary = self.summary();
-        let analysis = self.analysis();
         let seeds = self.seeds();
         let n = seeds.len();
         let mut out = String::new();
