@@ -106,6 +106,9 @@ services:
       # The simulated arm starts released; a real arm's driver always waits for `hrc resume`
       # (the flag is refused with --backend ros2). A latched or reset e-stop holds either way.
       HRC_START_RESUMED: ${HRC_START_RESUMED:-true}
+      # A missing latch file starts latched unless this says it is the first start: true for the
+      # simulated cell, whose volume is new on `up`; a lab's real arm sets it once, by hand.
+      HRC_FIRST_START: ${HRC_FIRST_START:-true}
     volumes:
       - ./deploy/zenoh/client.json5:/etc/hrc/zenoh.json5:ro
       - arm-latch:/var/lib/hrc

@@ -28,7 +28,7 @@ for _ in $(seq 1 50); do
 done
 # The driver keeps its e-stop latch in the logs folder and, as a real arm's would, holds after it
 # starts until the operator resumes (below).
-"$bin/hrc-arm-driver" "${bus[@]}" --latch-file "$logs/latch.json" > "$logs/arm-driver.log" 2>&1 & pids+=($!)
+"$bin/hrc-arm-driver" "${bus[@]}" --latch-file "$logs/latch.json" --first-start > "$logs/arm-driver.log" 2>&1 & pids+=($!)
 "$bin/hrc-perception" "${bus[@]}" --source sim > "$logs/perception.log" 2>&1 & pids+=($!)
 "$bin/hrc-intent" "${bus[@]}" --scene scenes/gift-wrapping.toml > "$logs/intent.log" 2>&1 & pids+=($!)
 "$bin/hrc-planner" "${bus[@]}" --algorithm hindsight > "$logs/planner.log" 2>&1 & pids+=($!)

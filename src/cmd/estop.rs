@@ -1,5 +1,6 @@
 //! `hrc estop`: engage an arm's e-stop (latched), or, as the operator, reset it; `hrc resume`: the
-//! operator's go-ahead after a reset or a driver start. Each waits for the arm's state to confirm.
+//! operator's go-ahead after a reset or a driver start; `hrc cell clear`: the operator's word that a
+//! person the arm's monitor lost is not at the cell. Each waits for the arm's state to confirm.
 //!
 //! ISO 13850's order: an engage stops the arm and latches; a reset releases the latch but moves
 //! nothing (the arm holds and refuses every command); only a resume lets the planner move it again.
@@ -7,8 +8,8 @@
 //! the operator's key (`hrc/{cell}/robot/{arm}/operator`), which the router lets only the operator
 //! put on.
 
-use hrc_msgs::msg::{ArmMode, EStopAction, EStopMsg, Fault, RobotState};
-use hrc_msgs::{ArmId, Keys};
+use hrc_msgs::msg::{ArmMode, ESTOP_REASON_MAX, EStopAction, EStopMsg, Fault, RobotState};
+use hrc_msgs::{ArmId, HumanId, Keys};
 use hrc_node::wire::{Publisher, Qos, decode};
 use std::time::{Duration, Instant};
 
@@ -18,9 +19,18 @@ pub struct Args {
     /// `hrc resume`.
     #[arg(long)]
     reset: bool,
-    /// Why (shown in the arm's state and logs).
+    /// Why (shown in the arm's state and logs); past 200 bytes it is cut, at a character.
     #[arg(long, default_value = "hrc estop")]
     reason: String,
+    #[command(flatten)]
+    target: Target,
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ClearArgs {
+    /// The person to let go (`h7`); without it, everyone the monitor has lost. Only once you have
+    /// seen that nobody is within the arm's reach.
+    human: Option<HumanId>,
     #[command(flatten)]
     target: Target,
 }
@@ -58,12 +68,18 @@ pub fn run_resume(args: ResumeArgs) -> anyhow::Result<()> {
     super::runtime()?.block_on(send(&args.target, EStopAction::Resume, args.reason))
 }
 
+pub fn run_clear(args: ClearArgs) -> anyhow::Result<()> {
+    let who = args.human.map(|h| h.to_string()).unwrap_or_default();
+    super::runtime()?.block_on(send(&args.target, EStopAction::Clear, who))
+}
+
 /// Whether an arm in `mode` shows `action` done.
 pub fn shown_by(action: EStopAction, mode: ArmMode) -> bool {
     match action {
         EStopAction::Engage => mode == ArmMode::EStop,
         EStopAction::Reset => mode != ArmMode::EStop,
         EStopAction::Resume => !matches!(mode, ArmMode::EStop | ArmMode::AwaitingResume),
+        EStopAction::Clear => true,
     }
 }
 
@@ -74,11 +90,21 @@ pub fn confirms(action: EStopAction, state: &RobotState) -> bool {
     shown_by(action, state.mode) && !(action == EStopAction::Resume && waiting)
 }
 
+/// Whether `state` shows the clearing of `who` (empty: everyone lost) done.
+fn cleared(who: &str, state: &RobotState) -> bool {
+    match &state.fault {
+        Some(Fault::PersonLost { people, overflow }) => {
+            !who.is_empty() && !*overflow && people.iter().all(|p| p.human.as_str() != who)
+        }
+        _ => true,
+    }
+}
+
 /// The key `action` goes on.
 pub fn key_of(keys: &Keys, arm: &ArmId, action: EStopAction) -> String {
     match action {
         EStopAction::Engage => keys.estop(arm),
-        EStopAction::Reset | EStopAction::Resume => keys.operator(arm),
+        EStopAction::Reset | EStopAction::Resume | EStopAction::Clear => keys.operator(arm),
     }
 }
 
@@ -94,17 +120,26 @@ async fn send(target: &Target, action: EStopAction, reason: String) -> anyhow::R
     let key = key_of(&keys, arm, action);
     let mut publisher: Publisher<EStopMsg> =
         Publisher::declare(&session, key.clone(), Qos::Safety).await?;
+    if reason.len() > ESTOP_REASON_MAX {
+        eprintln!(
+            "hrc: the reason is {} bytes; it goes cut to {ESTOP_REASON_MAX}",
+            reason.len()
+        );
+    }
+    let msg = EStopMsg::new(action, &reason);
     let sent = Instant::now();
-    publisher
-        .put(hrc_node::clock::unix_now(), EStopMsg { action, reason })
-        .await?;
+    publisher.put(hrc_node::clock::unix_now(), msg).await?;
     let limit = Duration::from_millis(target.timeout_ms);
     let confirmed = tokio::time::timeout(limit, async {
         while let Ok(sample) = states.recv_async().await {
             let Ok(env) = decode::<RobotState>(&sample) else {
                 continue;
             };
-            if confirms(action, &env.body) {
+            let done = match action {
+                EStopAction::Clear => cleared(&reason, &env.body),
+                _ => confirms(action, &env.body),
+            };
+            if done {
                 return Some(env.body);
             }
         }
@@ -118,6 +153,7 @@ async fn send(target: &Target, action: EStopAction, reason: String) -> anyhow::R
         EStopAction::Engage => "E-STOP ENGAGED",
         EStopAction::Reset => "e-stop reset; the arm holds until `hrc resume`",
         EStopAction::Resume => "resumed",
+        EStopAction::Clear => "cleared: the monitor no longer holds for them",
     };
     match confirmed {
         Some(st) => {
@@ -137,6 +173,8 @@ async fn send(target: &Target, action: EStopAction, reason: String) -> anyhow::R
                 EStopAction::Reset => " (the operator only), and is the e-stop engaged?",
                 EStopAction::Resume =>
                     " (the operator only), and was the e-stop reset first (`hrc estop --reset`)?",
+                EStopAction::Clear =>
+                    " (the operator only), and does the monitor track that person?",
             }
         ),
     }

@@ -21,7 +21,7 @@ mod belief;
 mod bench;
 mod cell;
 mod data;
-mod estop;
+pub(crate) mod estop;
 mod people;
 mod predictor;
 mod run;

@@ -382,6 +382,7 @@ async fn a_whole_trial_drives_a_standin_ros2_control_arm() {
                 "ros2",
                 "--rate",
                 "100",
+                "--first-start",
             ])
             .arg("--latch-file")
             .arg(bus.latch_file())

@@ -94,7 +94,13 @@ async fn separate_processes_through_a_router_with_faults() {
     let latch = fresh_latch_file("stack");
     let _driver = svc(
         "hrc-arm-driver",
-        &["--sim-clock", "--start-resumed", "--latch-file", &latch],
+        &[
+            "--sim-clock",
+            "--start-resumed",
+            "--first-start",
+            "--latch-file",
+            &latch,
+        ],
         "driver",
     );
     let mut intent = Some(svc("hrc-intent", &["--scene", scene], "intent"));
@@ -370,6 +376,7 @@ async fn the_completion_detector_ends_a_trial_in_place_of_the_simulated_ties() {
             "--scene",
             scene,
             "--start-resumed",
+            "--first-start",
             "--latch-file",
             &latch,
         ],

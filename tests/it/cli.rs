@@ -361,6 +361,15 @@ fn the_belief_can_be_queried_from_another_process_mid_trial() {
     assert!(reset.contains("AwaitingResume"), "{reset}");
     let resumed = ok(hrc(&["resume", "--connect", &endpoint]));
     assert!(resumed.contains("resumed"), "{resumed}");
+    // An operator's e-stop is never lost for its wording: 300 bytes, or 150 characters of 3
+    // bytes each, engage and are confirmed (on main both were refused as malformed, and the arm
+    // kept moving).
+    for reason in ["x".repeat(300), "停".repeat(150)] {
+        let engaged = ok(hrc(&["estop", "--connect", &endpoint, "--reason", &reason]));
+        assert!(engaged.contains("E-STOP ENGAGED"), "{engaged}");
+        ok(hrc(&["estop", "--reset", "--connect", &endpoint]));
+        ok(hrc(&["resume", "--connect", &endpoint]));
+    }
     let _ = stack.kill();
     let _ = stack.wait();
     let v: serde_json::Value = serde_json::from_str(answer.lines().next().unwrap()).unwrap();

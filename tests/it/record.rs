@@ -436,7 +436,7 @@ fn replay_puts_the_recorded_bytes_in_order_and_a_fresh_intent_publishes_the_reco
     );
     assert!(
         got.iter()
-            .any(|g| g["encoding"] == "application/x-hrc-hand;v5"),
+            .any(|g| g["encoding"] == "application/x-hrc-hand;v6"),
         "the recorded encoding"
     );
 

@@ -144,7 +144,12 @@ fn wrong_or_missing_credentials_are_refused_and_only_authorised_clients_stop_the
     let _driver = Proc::start(
         Command::new(driver_bin())
             .args(["--mode", "client", "--connect", &ep, "--cell", cell])
-            .args(["--cfg", "connect/timeout_ms:-1", "--no-ssm"])
+            .args([
+                "--cfg",
+                "connect/timeout_ms:-1",
+                "--no-ssm",
+                "--first-start",
+            ])
             .arg("--latch-file")
             .arg(secrets.join("latch.json"))
             .args(["--user", "arm-driver", "--password-file"])

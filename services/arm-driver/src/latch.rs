@@ -3,11 +3,12 @@
 //!
 //! One small JSON file, replaced whole: written to a temporary file beside it, synced, renamed over
 //! it, and the directory synced, so a crash at any moment leaves the old latch or the new one,
-//! never half of either. A driver that finds the file latched, or cannot read it, starts latched;
-//! one that finds no file (its first start) or a released latch starts holding until the operator
-//! resumes.
+//! never half of either. A driver that finds the file latched, or cannot read it, or finds no file
+//! at all, starts latched: a missing file passes for a first start only with `--first-start`. One
+//! that finds a released latch starts holding until the operator resumes.
 
 use hrc_arm::driver::Latch;
+use hrc_msgs::msg::bounded_reason;
 use std::fs::File;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -96,19 +97,30 @@ impl LatchFile {
         Ok(())
     }
 
-    /// The latch a driver starts with, and a sentence for its log. Latched if the file says so or
-    /// cannot be read; otherwise waiting for the operator's resume, or released when
-    /// `start_resumed` (a simulated arm only) and nobody had reset an e-stop without resuming.
-    pub fn starting_latch(&self, start_resumed: bool) -> (Latch, String) {
+    /// The latch a driver starts with, and a sentence for its log. Latched if the file says so,
+    /// cannot be read, or is missing without `first_start`; otherwise waiting for the operator's
+    /// resume, or released when `start_resumed` (a simulated arm only) and nobody had reset an
+    /// e-stop without resuming.
+    pub fn starting_latch(&self, start_resumed: bool, first_start: bool) -> (Latch, String) {
         match self.load() {
             Err(e) => {
                 let why = chain(&e);
                 (
                     Latch::Engaged {
-                        reason: format!("the latch file cannot be read: {why}")
-                            .chars()
-                            .take(hrc_msgs::msg::ESTOP_REASON_MAX)
-                            .collect(),
+                        reason: bounded_reason(&format!("the latch file cannot be read: {why}"))
+                            .to_owned(),
+                    },
+                    format!("starting latched: {why}"),
+                )
+            }
+            Ok(None) if !first_start => {
+                let why = format!(
+                    "no latch file at {}: it was lost, or this is a first start (--first-start)",
+                    self.path.display()
+                );
+                (
+                    Latch::Engaged {
+                        reason: bounded_reason(&why).to_owned(),
                     },
                     format!("starting latched: {why}"),
                 )
@@ -141,8 +153,35 @@ impl LatchFile {
     }
 }
 
+/// The driver's state folder: `$STATE_DIRECTORY` (systemd's `StateDirectory=`), else
+/// `$XDG_STATE_HOME/hrc`, else `$HOME/.local/state/hrc`, else `/var/lib/hrc`.
+pub fn state_folder() -> PathBuf {
+    let var = |name| {
+        std::env::var_os(name)
+            .filter(|v| !v.is_empty())
+            .map(PathBuf::from)
+    };
+    if let Some(d) = var("STATE_DIRECTORY") {
+        // systemd may list several, separated by colons: the first is ours.
+        let first = d
+            .to_string_lossy()
+            .split(':')
+            .next()
+            .unwrap_or_default()
+            .to_owned();
+        return PathBuf::from(first);
+    }
+    if let Some(d) = var("XDG_STATE_HOME") {
+        return d.join("hrc");
+    }
+    if let Some(home) = var("HOME") {
+        return home.join(".local/state/hrc");
+    }
+    PathBuf::from("/var/lib/hrc")
+}
+
 /// An error and its causes, in one line.
-fn chain(e: &dyn std::error::Error) -> String {
+pub fn chain(e: &dyn std::error::Error) -> String {
     let mut s = e.to_string();
     let mut cause = e.source();
     while let Some(c) = cause {
@@ -168,17 +207,24 @@ mod tests {
     fn a_latch_survives_and_an_unreadable_file_starts_latched() {
         let d = dir("survives");
         let f = LatchFile::new(d.join("latch.json"));
+        // No file and no word that this is a first start: latched (main took a lost file for a
+        // first start, and the arm moved after a resume alone).
+        for start_resumed in [false, true] {
+            let (l, said) = f.starting_latch(start_resumed, false);
+            assert!(l.is_engaged(), "{l:?}");
+            assert!(said.contains("--first-start"), "{said}");
+        }
         // First start: holding, not moving (unless a simulated arm asks to start released).
-        let (l, _) = f.starting_latch(false);
+        let (l, _) = f.starting_latch(false, true);
         assert!(matches!(l, Latch::AwaitingResume { .. }), "{l:?}");
-        assert_eq!(f.starting_latch(true).0, Latch::Released);
+        assert_eq!(f.starting_latch(true, true).0, Latch::Released);
         // Engaged, then "restarted": latched, whatever the flag.
         f.store(&Latch::Engaged {
             reason: "operator".into(),
         })
         .unwrap();
         for start_resumed in [false, true] {
-            let (l, said) = f.starting_latch(start_resumed);
+            let (l, said) = f.starting_latch(start_resumed, true);
             assert!(l.is_engaged(), "{l:?}");
             assert!(said.contains("latched"), "{said}");
         }
@@ -188,20 +234,20 @@ mod tests {
         })
         .unwrap();
         assert!(matches!(
-            f.starting_latch(true).0,
+            f.starting_latch(true, true).0,
             Latch::AwaitingResume { .. }
         ));
         // Released: a restart waits for the operator again.
         f.store(&Latch::Released).unwrap();
         assert!(matches!(
-            f.starting_latch(false).0,
+            f.starting_latch(false, true).0,
             Latch::AwaitingResume { .. }
         ));
         // Garbage, or a directory where the file should be: latched.
         std::fs::write(f.path(), b"{\"latch\": \"whatever\"}").unwrap();
-        assert!(f.starting_latch(true).0.is_engaged());
+        assert!(f.starting_latch(true, true).0.is_engaged());
         let g = LatchFile::new(&d);
-        assert!(g.starting_latch(true).0.is_engaged());
+        assert!(g.starting_latch(true, true).0.is_engaged());
         assert!(g.store(&Latch::Released).is_err());
         let _ = std::fs::remove_dir_all(&d);
     }

@@ -43,13 +43,14 @@ pub struct Counters {
     /// Hand samples that are not valid (bytes, NaN): the monitor goes on with the last good one,
     /// which goes stale.
     pub malformed_hand: Rejects,
-    /// Samples on the e-stop key that are not a valid e-stop message. They are counted and logged
-    /// like any bad input; they do not stop the arm (nor does anything but a valid engage).
+    /// Samples on the e-stop key that are not a valid e-stop message (bytes, an older wire
+    /// version, a reason too long). They are counted and logged, and they engage the e-stop: a
+    /// stop is never lost for its wording.
     pub malformed_estop: Rejects,
-    /// Valid e-stop messages not acted on: a reset or resume off the operator's key, a resume
-    /// while engaged, a reset with nothing to reset, one the latch file could not take.
+    /// Valid e-stop messages not acted on: a reset or resume off the operator's key (which engages),
+    /// a resume while engaged, a reset with nothing to reset, one the latch file could not take.
     pub refused_estop: Rejects,
-    /// The latch file could not be written.
+    /// The latch file could not be written (an engage is tried again every [`LATCH_RETRY`]).
     pub latch_file: Rejects,
 }
 
@@ -65,6 +66,9 @@ impl Default for Counters {
         }
     }
 }
+
+/// How often an engage the latch file could not take is written again, s.
+pub const LATCH_RETRY: f64 = 0.1;
 
 /// What the driver's loop waits for.
 enum Input {
@@ -111,6 +115,8 @@ pub async fn run<B: ArmBackend>(
     let mut ticker = Ticker::new(clock.now() + period, period);
     let mut ticks: u64 = 0;
     let mut last_mode = ArmMode::Holding;
+    let mut retry_at = f64::NEG_INFINITY;
+    let mut shown = driver.latch().clone();
     tokio::pin!(stop);
     loop {
         // In order of precedence (`biased`): a stop, the e-stop before anything else, the hands the
@@ -141,11 +147,37 @@ pub async fn run<B: ArmBackend>(
                         continue;
                     }
                 };
-                if let Some(env) = r.accept(&counters.malformed_estop) {
+                let msg = match r.msg {
+                    Ok(env) => Some(env),
+                    Err(e) if !operator => {
+                        // Whatever comes on the e-stop key stops the arm.
+                        counters
+                            .malformed_estop
+                            .reject(&key, format_args!("{e}; engaging"));
+                        driver.engage(&format!("an e-stop that did not decode: {e}"));
+                        tracing::error!(error = %e, "E-STOP engaged by a message that did not decode");
+                        None
+                    }
+                    Err(e) => {
+                        counters.malformed_estop.reject(&key, e);
+                        None
+                    }
+                };
+                if let Some(env) = msg {
                     let m = env.body;
                     let before = driver.latch().clone();
                     match driver.estop(m.action, &m.reason, operator) {
+                        Err(e) if driver.latch() != &before => {
+                            counters
+                                .refused_estop
+                                .reject(&key, format_args!("{e}; engaging"));
+                            tracing::error!(reason = %m.reason, "E-STOP engaged by a {:?} on the e-stop key", m.action)
+                        }
                         Err(e) => counters.refused_estop.reject(&key, e),
+                        Ok(()) if m.action == EStopAction::Clear => {
+                            tracing::warn!(who = %m.reason, "the operator cleared the people the monitor had lost");
+                            state.put(clock.now(), driver.state()).await?;
+                        }
                         Ok(()) if m.action == EStopAction::Engage => {
                             tracing::error!(reason = %m.reason, "E-STOP engaged")
                         }
@@ -184,7 +216,8 @@ pub async fn run<B: ArmBackend>(
                         // clock's rate); one stamped less far ahead counts as seen now.
                         let (position, now) = (env.body.position.into(), clock.now());
                         let stamp = env.stamp.min(now);
-                        if let Err(e) = driver.hand(&human, position, stamp, now) {
+                        let confidence = f64::from(env.body.confidence);
+                        if let Err(e) = driver.hand(&human, position, confidence, stamp, now) {
                             counters.malformed_hand.reject(&node.keys.hand(&human), e);
                         }
                     }
@@ -212,18 +245,26 @@ pub async fn run<B: ArmBackend>(
                 let now = ticker.due();
                 driver.tick(now, period);
                 ticks += 1;
-                // An engage, applied by the tick above, is kept on disk before it is confirmed.
+                // An engage, applied by the tick above, is kept on disk before it is confirmed; one
+                // the file could not take is tried again every LATCH_RETRY, and the state says so.
                 let engaged = driver.latch() != &kept;
-                if engaged {
-                    if let Some(file) = &latch
-                        && let Err(e) = file.store(driver.latch())
-                    {
-                        // Still latched in memory; a restart would start holding, not moving.
-                        counters.latch_file.reject(&node.keys.estop(arm), &e);
+                if engaged && now >= retry_at {
+                    match latch.as_ref().map(|file| file.store(driver.latch())) {
+                        Some(Err(e)) => {
+                            counters.latch_file.reject(&node.keys.estop(arm), &e);
+                            driver.set_latch_unkept(Some(latch::chain(&e)));
+                            retry_at = now + LATCH_RETRY;
+                        }
+                        _ => {
+                            driver.set_latch_unkept(None);
+                            kept = driver.latch().clone();
+                        }
                     }
-                    kept = driver.latch().clone();
                 }
-                if engaged || ticks.is_multiple_of(every) {
+                // A new engage is confirmed at once, kept on disk or not (its state says which).
+                let confirm = driver.latch() != &shown;
+                if confirm || ticks.is_multiple_of(every) {
+                    shown = driver.latch().clone();
                     let st = driver.state();
                     if st.mode != last_mode {
                         let why = st.fault.as_ref().map_or(String::new(), Fault::to_string);

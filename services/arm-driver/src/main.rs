@@ -62,9 +62,16 @@ struct Args {
     #[arg(long)]
     ros2_config: Option<PathBuf>,
     /// Where the e-stop's latch is kept across restarts (written and synced on every change). The
-    /// default is `hrc-latch-{cell}-{arm}.json` in the working directory.
+    /// default is `latch-{cell}-{arm}.json` in the driver's state folder: `$STATE_DIRECTORY`
+    /// (systemd's), else `$XDG_STATE_HOME/hrc`, else `~/.local/state/hrc`, else `/var/lib/hrc`. A
+    /// relative path is made absolute against the working directory at start, and logged.
     #[arg(long, env = "HRC_LATCH_FILE")]
     latch_file: Option<PathBuf>,
+    /// This is the driver's first start here: with no latch file, start holding for the operator's
+    /// resume (or released, with --start-resumed) and write one. Without it a missing file starts
+    /// latched: a lost file must never pass for a first start. Ignored when the file exists.
+    #[arg(long, env = "HRC_FIRST_START")]
+    first_start: bool,
     /// Start released rather than waiting for the operator's resume, unless the latch file says the
     /// e-stop is engaged or was reset and not resumed. The simulated arm only: a real arm always
     /// waits for the operator after a start.
@@ -129,10 +136,23 @@ async fn main() -> anyhow::Result<()> {
         !(args.start_resumed && args.backend == Backend::Ros2),
         "--start-resumed is for the simulated arm only: a real arm waits for the operator's resume"
     );
-    let latch = LatchFile::new(args.latch_file.clone().unwrap_or_else(|| {
-        PathBuf::from(format!("hrc-latch-{}-{}.json", args.common.cell, args.arm))
-    }));
-    let (start, said) = latch.starting_latch(args.start_resumed);
+    let name = format!("latch-{}-{}.json", args.common.cell, args.arm);
+    let path = match args.latch_file.clone() {
+        Some(p) => p,
+        None => hrc_arm_driver::latch::state_folder().join(name),
+    };
+    let path = std::path::absolute(&path).with_context(|| {
+        format!(
+            "cannot make the latch file's path {} absolute",
+            path.display()
+        )
+    })?;
+    if let Some(folder) = path.parent() {
+        std::fs::create_dir_all(folder)
+            .with_context(|| format!("cannot make the latch file's folder {}", folder.display()))?;
+    }
+    let latch = LatchFile::new(path);
+    let (start, said) = latch.starting_latch(args.start_resumed, args.first_start);
     // The file is written once at start, so a driver that cannot keep its latch says so now.
     latch
         .store(&start)

@@ -10,6 +10,9 @@
 //!   state's GID is taken as the arm's; a valid state with another GID means a second node publishes
 //!   on the arm's topic (a stray `ros2 topic pub`, a second broadcaster, or the arm's node restarted
 //!   with a new GID). We cannot tell which stream is the arm's, so the fault latches;
+//! - **out of order**: a state from the arm's GID whose sequence number is not above the last one
+//!   followed. Either the arm went back, or someone forged its GID with a higher number (so that the
+//!   arm's own states would be dropped as late, and the forger's followed): we cannot tell which;
 //! - **a jump**: a joint that moved farther since the arm's last state than its velocity limit
 //!   (`hrc_arm::wam::VELOCITY_LIMITS`) allows in the time between the two states' header stamps,
 //!   with a margin ([`SPEED_MARGIN`], [`POSITION_MARGIN`]). The stamps are the arm's clock, so the
@@ -43,6 +46,11 @@ pub enum Implausible {
     )]
     SecondPublisher { got: String, arm: String },
     #[error(
+        "a joint state from the arm's GID numbered {seq}, not after {last}: a forged GID, or the \
+         arm went back; restart the driver once the ROS 2 side is checked"
+    )]
+    OutOfOrder { seq: i64, last: i64 },
+    #[error(
         "joint {joint} jumped {by:.3} rad in {dt:.3} s (at most {allowed:.3} at its velocity \
          limit): restart the driver once the ROS 2 side is checked"
     )]
@@ -60,6 +68,8 @@ pub struct Plausible {
     limits: Joints,
     arm: Option<[u8; 16]>,
     last: Option<(Joints, f64)>,
+    /// The arm's last sequence number seen, plausible or not.
+    seq: Option<i64>,
 }
 
 impl Plausible {
@@ -69,11 +79,19 @@ impl Plausible {
             limits,
             arm: None,
             last: None,
+            seq: None,
         }
     }
 
-    /// Check the positions `q` stamped `stamp` (s) from publisher `gid`; remember them if plausible.
-    pub fn check(&mut self, gid: [u8; 16], stamp: f64, q: &Joints) -> Result<(), Implausible> {
+    /// Check the positions `q` stamped `stamp` (s) from publisher `gid`, its sample numbered `seq`;
+    /// remember them if plausible.
+    pub fn check(
+        &mut self,
+        gid: [u8; 16],
+        seq: i64,
+        stamp: f64,
+        q: &Joints,
+    ) -> Result<(), Implausible> {
         let arm = *self.arm.get_or_insert(gid);
         if gid != arm {
             return Err(Implausible::SecondPublisher {
@@ -81,6 +99,12 @@ impl Plausible {
                 arm: hex(&arm),
             });
         }
+        if let Some(last) = self.seq
+            && seq <= last
+        {
+            return Err(Implausible::OutOfOrder { seq, last });
+        }
+        self.seq = Some(seq);
         if let Some((prev, at)) = self.last {
             let dt = (stamp - at).clamp(0.0, GAP_MAX);
             for joint in 0..DOF {
@@ -116,6 +140,40 @@ mod tests {
         Plausible::new(Joints::from(VELOCITY_LIMITS))
     }
 
+    /// Sequence numbers in order, as a well-behaved publisher sends them.
+    fn next() -> i64 {
+        use std::sync::atomic::{AtomicI64, Ordering};
+        static SEQ: AtomicI64 = AtomicI64::new(1);
+        SEQ.fetch_add(1, Ordering::Relaxed)
+    }
+
+    /// A state with the arm's GID and a higher number (a forger's) is followed once at most: the
+    /// arm's own next state is then out of order, which latches the fault where main dropped the
+    /// arm's states as late and followed the forger's.
+    #[test]
+    fn a_forged_or_out_of_order_state_from_the_arms_gid_is_refused() {
+        let mut p = check();
+        let q = Joints::from([0.2; DOF]);
+        p.check(ARM, 10, 1.0, &q).unwrap();
+        p.check(ARM, 11, 1.002, &q).unwrap();
+        p.check(ARM, 1_000_000, 1.003, &q).unwrap();
+        let err = p.check(ARM, 12, 1.004, &q).unwrap_err();
+        assert_eq!(
+            err,
+            Implausible::OutOfOrder {
+                seq: 12,
+                last: 1_000_000
+            }
+        );
+        // And a repeat is out of order too.
+        let mut p = check();
+        p.check(ARM, 5, 1.0, &q).unwrap();
+        assert!(matches!(
+            p.check(ARM, 5, 1.002, &q),
+            Err(Implausible::OutOfOrder { .. })
+        ));
+    }
+
     /// The good outcome the faults below are measured against: an arm that moves every joint at its
     /// limit, sampled at 500 Hz for 2 s, is followed all along, even with jittered stamps.
     #[test]
@@ -128,7 +186,7 @@ mod tests {
             let dt = 0.002 + if i % 2 == 0 { 0.0004 } else { -0.0004 };
             q += Joints::from(VELOCITY_LIMITS) * 0.002;
             t += dt;
-            assert_eq!(p.check(ARM, t, &q), Ok(()), "state {i}");
+            assert_eq!(p.check(ARM, next(), t, &q), Ok(()), "state {i}");
         }
     }
 
@@ -136,43 +194,43 @@ mod tests {
     fn another_publisher_is_refused_even_with_the_same_positions() {
         let mut p = check();
         let q = Joints::from([0.1; DOF]);
-        p.check(ARM, 1.0, &q).unwrap();
-        let err = p.check([2; 16], 1.002, &q).unwrap_err();
+        p.check(ARM, next(), 1.0, &q).unwrap();
+        let err = p.check([2; 16], next(), 1.002, &q).unwrap_err();
         assert!(
             matches!(&err, Implausible::SecondPublisher { got, arm }
                 if got == &"02".repeat(16) && arm == &"01".repeat(16)),
             "{err}"
         );
         // The arm's own next state still passes the check (the backend latches the fault).
-        assert_eq!(p.check(ARM, 1.004, &q), Ok(()));
+        assert_eq!(p.check(ARM, next(), 1.004, &q), Ok(()));
     }
 
     #[test]
     fn a_jump_beyond_the_velocity_limit_is_refused() {
         let mut p = check();
         let q = Joints::from([0.5; DOF]);
-        p.check(ARM, 10.0, &q).unwrap();
+        p.check(ARM, next(), 10.0, &q).unwrap();
         // Joint 3 (2 rad/s) moves 0.1 rad in 10 ms: 10 rad/s.
         let mut jumped = q;
         jumped[2] += 0.1;
-        let err = p.check(ARM, 10.01, &jumped).unwrap_err();
+        let err = p.check(ARM, next(), 10.01, &jumped).unwrap_err();
         assert!(
             matches!(err, Implausible::Jump { joint: 3, allowed, .. }
                 if (allowed - (2.0 * SPEED_MARGIN * 0.01 + POSITION_MARGIN)).abs() < 1e-9),
             "{err}"
         );
         // Not remembered: the next is judged against the last plausible state.
-        assert!(p.check(ARM, 10.012, &jumped).is_err());
+        assert!(p.check(ARM, next(), 10.012, &jumped).is_err());
         // Stamps that stand still allow only the position margin; NaN is never plausible.
-        assert!(p.check(ARM, 10.0, &(q.add_scalar(0.02))).is_err());
+        assert!(p.check(ARM, next(), 10.0, &(q.add_scalar(0.02))).is_err());
         let mut nan = q;
         nan[0] = f64::NAN;
-        assert!(p.check(ARM, 10.1, &nan).is_err());
+        assert!(p.check(ARM, next(), 10.1, &nan).is_err());
         // An hour between stamps allows no more than GAP_MAX at the limit.
         let mut far = q;
         far[0] += 0.75 * SPEED_MARGIN * GAP_MAX + 0.1;
-        assert!(p.check(ARM, 3610.0, &far).is_err());
+        assert!(p.check(ARM, next(), 3610.0, &far).is_err());
         far[0] = q[0] + 0.75 * GAP_MAX;
-        assert_eq!(p.check(ARM, 3610.0, &far), Ok(()));
+        assert_eq!(p.check(ARM, next(), 3610.0, &far), Ok(()));
     }
 }

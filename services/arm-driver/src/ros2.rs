@@ -67,6 +67,7 @@ struct State {
     q: Joints,
     qd: Joints,
     gid: [u8; 16],
+    seq: i64,
     stamp: f64,
 }
 
@@ -171,7 +172,6 @@ pub async fn connect(
 
     // The first valid state, within the configured time: its publisher is the arm.
     let names = arm.joints.clone();
-    let mut order = rmw::Order::default();
     let mut plausible = Plausible::new(Joints::from(VELOCITY_LIMITS));
     let within = Duration::from_secs_f64(arm.first_state_within);
     let deadline = tokio::time::Instant::now() + within;
@@ -185,8 +185,8 @@ pub async fn connect(
                 });
             }
         };
-        match take_state(&raw, &names, &mut order) {
-            Ok(state) => match plausible.check(state.gid, state.stamp, &state.q) {
+        match take_state(&raw, &names) {
+            Ok(state) => match plausible.check(state.gid, state.seq, state.stamp, &state.q) {
                 Ok(()) => break state,
                 Err(why) => counters.implausible.reject(&raw.key, why),
             },
@@ -209,7 +209,7 @@ pub async fn connect(
                 counters
                     .dropped
                     .store(dropped.load(Ordering::Relaxed), Ordering::Relaxed);
-                match take_state(&raw, &names, &mut order) {
+                match take_state(&raw, &names) {
                     Ok(state) => follow(&latest, &mut plausible, state, &raw.key, &counters),
                     Err(why) => counters.joint_states.reject(&raw.key, why),
                 }
@@ -256,14 +256,19 @@ pub async fn connect(
     ))
 }
 
-fn take_state(raw: &RawSample, names: &[String], order: &mut rmw::Order) -> Result<State, String> {
-    let (msg, a) = rmw::accept::<JointState>(raw, order).map_err(|e| e.to_string())?;
+/// The state in `raw`. Its order is judged by [`Plausible`], which faults on a state out of order
+/// from the arm's GID, not here: an `rmw::Order` would drop the arm's own states as late after a
+/// forged higher number, and follow the forger.
+fn take_state(raw: &RawSample, names: &[String]) -> Result<State, String> {
+    let (msg, a) =
+        rmw::accept::<JointState>(raw, &mut rmw::Order::default()).map_err(|e| e.to_string())?;
     let (q, qd) = joints_by_name(names, &msg)?;
     let stamp = f64::from(msg.header.stamp.sec) + f64::from(msg.header.stamp.nanosec) * 1e-9;
     Ok(State {
         q,
         qd,
         gid: a.gid,
+        seq: a.seq,
         stamp,
     })
 }
@@ -280,7 +285,7 @@ fn follow(
     if latest.latched.is_some() {
         return;
     }
-    match plausible.check(state.gid, state.stamp, &state.q) {
+    match plausible.check(state.gid, state.seq, state.stamp, &state.q) {
         Ok(()) => {
             *latest = Latest {
                 q: state.q,

@@ -12,7 +12,7 @@
 //! publishes `hrc/{cell}/belief/{human}` on every hand sample (its seq is the hand sample's);
 //! answers queries on `hrc/{cell}/belief/*`:
 //!
-//! - `hrc/{cell}/belief/{human}`: the current belief, postcard (Encoding `application/x-hrc-belief;v5`);
+//! - `hrc/{cell}/belief/{human}`: the current belief, postcard (Encoding `application/x-hrc-belief;v6`);
 //! - `?format=json`: the same as JSON, `{"seq", "stamp", "body": {"human", "goals": [{"goal", "p"}], "hand_seq", "hand"}}`;
 //! - `?history=SECONDS`: every belief of the last SECONDS, one reply each, oldest first. The replies
 //!   share one key, so ask with `ConsolidationMode::None` (Python: `consolidation=zenoh.ConsolidationMode.NONE`),

@@ -184,7 +184,7 @@ async fn scenario(bus: TestBus) {
             .unwrap()
             .unwrap();
         let b = decode::<BeliefMsg>(&sample).unwrap();
-        assert_eq!(sample.encoding().to_string(), "application/x-hrc-belief;v5");
+        assert_eq!(sample.encoding().to_string(), "application/x-hrc-belief;v6");
         let want = reference
             .observe(CoreSample {
                 t,

@@ -54,7 +54,7 @@ fn driver_tick(bencher: Bencher, ssm: bool) {
         t += 0.002;
         let v = [0.1 * ((seq / 200) % 2) as f64 - 0.05, 0.02, -0.03];
         driver
-            .hand(&h1, Vec3::new(0.62, 0.1, -0.3), t, t)
+            .hand(&h1, Vec3::new(0.62, 0.1, -0.3), 1.0, t, t)
             .expect("a finite sample stamped now");
         let command = Envelope {
             seq,

@@ -18,14 +18,16 @@
 
 use crate::backend::ArmBackend;
 use crate::control::{
-    ArmConfig, CartesianController, JointLimiter, distance_to_arm, signed_distance_to_arm,
+    ArmConfig, CartesianController, JointLimiter, distance_to_arm, link_capsules,
+    signed_distance_to_arm,
 };
 use crate::ssm::{HandReject, Hands, Limit, SsmConfig};
 use crate::wam::{Frames, JOINT_LIMITS, Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::cost::clamp_speed;
 use hrc_msgs::msg::{
-    ArmAction, ArmCommand, ArmMode, ESTOP_REASON_MAX, EStopAction, Fault, RobotState,
+    ArmAction, ArmCommand, ArmMode, EStopAction, Fault, LOST_LISTED_MAX, LostHand, RobotState,
+    bounded_reason,
 };
 use hrc_msgs::{Envelope, HumanId};
 use serde::{Deserialize, Serialize};
@@ -72,15 +74,16 @@ const RETREAT_LOOKAHEAD: f64 = 0.05;
 /// The tool's path is kept as a point this often, s, for [`TRAIL_LENGTH`], s.
 const TRAIL_STEP: f64 = 0.05;
 const TRAIL_LENGTH: f64 = 1.0;
-/// Hands this far from the arm or nearer (or within the protective distance at the release's
-/// speed, if that is more) must not come closer during a release, m.
-const RELEASE_NEIGHBOURHOOD: f64 = 0.3;
 /// A release direction must gain at least this share of the tool's motion on the closest hand:
 /// backing sideways off a hand below the tool gains little at first, and more as it goes.
 const RELEASE_GAIN: f64 = 0.05;
 /// A release ends this far beyond the protective distance at rest, so that it does not restart at
 /// once, m.
 const RELEASE_CLEARANCE: f64 = 0.02;
+/// The farthest one release takes the tool from where it began, m: enough to clear a hand held
+/// against the arm, short of anywhere a review has not looked. Once spent, the arm holds until the
+/// hand has gone.
+pub const RELEASE_TRAVEL: f64 = 0.15;
 
 /// A driver setting that cannot work.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -147,10 +150,7 @@ impl Latch {
         match kept {
             Latch::Engaged { reason } if reason.ends_with(RESTARTED) => Latch::Engaged { reason },
             Latch::Engaged { reason } => Latch::Engaged {
-                reason: format!("{reason}{RESTARTED}")
-                    .chars()
-                    .take(ESTOP_REASON_MAX)
-                    .collect(),
+                reason: bounded_reason(&format!("{reason}{RESTARTED}")).to_owned(),
             },
             Latch::AwaitingResume { why } => Latch::AwaitingResume { why },
             Latch::Released => Latch::AwaitingResume {
@@ -167,8 +167,12 @@ impl Latch {
 /// An e-stop message the driver does not act on.
 #[derive(Debug, Error, Clone, PartialEq)]
 pub enum EStopReject {
-    #[error("{0:?} refused: only the operator may reset or resume, on the operator's key")]
+    #[error("{0:?} refused: only the operator may reset, resume or clear, on the operator's key")]
     NotOperator(EStopAction),
+    #[error("clear refused: {0:?} is not a person's id")]
+    NotAPerson(String),
+    #[error("clear refused: the monitor does not track {0:?}")]
+    NotTracked(String),
     #[error(transparent)]
     Latch(#[from] LatchReject),
 }
@@ -210,12 +214,20 @@ pub struct Driver<B> {
     /// The direction the release is taking, kept while it still backs away from every hand (a
     /// change of direction would blend the two in the velocity ramp).
     release_direction: Option<Vec3>,
+    /// Where the tool was when the release began: it goes at most [`RELEASE_TRAVEL`] from there.
+    release_from: Option<Vec3>,
+    /// The last release used up its travel: none begins until the hand has gone.
+    release_spent: bool,
     /// The tool's recent path, oldest first, a point every [`TRAIL_STEP`]: backing along it is one
     /// way out of a protective stop.
     trail: std::collections::VecDeque<(f64, Vec3)>,
     /// Releases begun, and ticks a release found no way out and held.
     releases: u64,
     release_blocked: u64,
+    /// The cell time of the last tick.
+    now: f64,
+    /// Why the latch is not kept on disk yet, while it is not.
+    latch_unkept: Option<String>,
 }
 
 /// The 26 directions from a cube's centre to its corners, edges and faces (not normalised).
@@ -251,9 +263,13 @@ impl<B: ArmBackend> Driver<B> {
             held_since: None,
             releasing: false,
             release_direction: None,
+            release_from: None,
+            release_spent: false,
             trail: Default::default(),
             releases: 0,
             release_blocked: 0,
+            now: f64::NEG_INFINITY,
+            latch_unkept: None,
         }
     }
 
@@ -293,11 +309,18 @@ impl<B: ArmBackend> Driver<B> {
         &self.latch
     }
 
-    /// Engage the e-stop (latched). Engaging again keeps the first reason.
+    /// Why the latch is not yet kept where a restart finds it (`None`: it is). The state's e-stop
+    /// reason says so while it is not.
+    pub fn set_latch_unkept(&mut self, why: Option<String>) {
+        self.latch_unkept = why;
+    }
+
+    /// Engage the e-stop (latched), whatever the reason's length (it is cut to fit, at a
+    /// character boundary). Engaging again keeps the first reason.
     pub fn engage(&mut self, reason: &str) {
         if !self.latch.is_engaged() {
             self.latch = Latch::Engaged {
-                reason: reason.chars().take(ESTOP_REASON_MAX).collect(),
+                reason: bounded_reason(reason).to_owned(),
             };
         }
     }
@@ -349,10 +372,34 @@ impl<B: ArmBackend> Driver<B> {
                 self.engage(reason);
                 Ok(())
             }
-            _ if !operator => Err(EStopReject::NotOperator(action)),
+            _ if !operator => {
+                // Whatever comes on the e-stop key stops the arm: a sender who reached for it
+                // wanted the arm stopped, whatever they wrote.
+                self.engage(&format!("{action:?} sent on the e-stop key: {reason}"));
+                Err(EStopReject::NotOperator(action))
+            }
             EStopAction::Reset => Ok(self.reset()?),
             EStopAction::Resume => Ok(self.resume()?),
+            EStopAction::Clear => {
+                let who = match reason.trim() {
+                    "" => None,
+                    id => Some(
+                        id.parse::<HumanId>()
+                            .map_err(|_| EStopReject::NotAPerson(id.to_owned()))?,
+                    ),
+                };
+                match self.clear(who.as_ref(), self.now) {
+                    0 if who.is_some() => Err(EStopReject::NotTracked(reason.trim().to_owned())),
+                    _ => Ok(()),
+                }
+            }
         }
+    }
+
+    /// The operator's word that `human` (`None`: everyone the monitor has lost) is not at the
+    /// cell: the monitor lets them go, and the hold of a refused newcomer ends. How many went.
+    pub fn clear(&mut self, human: Option<&HumanId>, now: f64) -> usize {
+        self.hands.clear(&self.config.ssm, human, now)
     }
 
     fn forget_command(&mut self) {
@@ -361,17 +408,18 @@ impl<B: ArmBackend> Driver<B> {
         }
     }
 
-    /// A hand sample of `human` at `position`, stamped `stamp` (the tracker's frame), arrived at
-    /// cell time `now`.
+    /// A hand sample of `human` at `position` with the tracker's `confidence`, stamped `stamp`
+    /// (the tracker's frame), arrived at cell time `now`.
     pub fn hand(
         &mut self,
         human: &HumanId,
         position: Vec3,
+        confidence: f64,
         stamp: f64,
         now: f64,
     ) -> Result<(), HandReject> {
         self.hands
-            .seen(&self.config.ssm, human, position, stamp, now)
+            .seen(&self.config.ssm, human, position, confidence, stamp, now)
     }
 
     /// The hands the monitor tracks.
@@ -443,15 +491,20 @@ impl<B: ArmBackend> Driver<B> {
 
     /// One control period of `dt` seconds ending at cell time `now`.
     pub fn tick(&mut self, now: f64, dt: f64) {
-        self.hands.forget_gone(&self.config.ssm, now);
+        self.now = now;
+        self.hands.drop_gone(&self.config.ssm, now);
         if let Latch::Engaged { reason } = &self.latch {
             let (q, _) = self.backend.joints();
             self.backend.apply(&Joints::zeros(), &q, dt);
             self.velocity = Vec3::zeros();
             self.mode = ArmMode::EStop;
-            self.reason = Some(Fault::EStop {
-                reason: reason.clone(),
-            });
+            let reason = match &self.latch_unkept {
+                None => reason.clone(),
+                Some(why) => {
+                    bounded_reason(&format!("{reason} [not kept on disk: {why}]")).to_owned()
+                }
+            };
+            self.reason = Some(Fault::EStop { reason });
             return;
         }
         if let Some(why) = self.backend.fault() {
@@ -462,7 +515,7 @@ impl<B: ArmBackend> Driver<B> {
             if let Some((_, arrived)) = &mut self.command {
                 *arrived = f64::NEG_INFINITY;
             }
-            let reason = why.chars().take(ESTOP_REASON_MAX).collect();
+            let reason = bounded_reason(&why).to_owned();
             self.reason = Some(Fault::Arm { reason });
             return;
         }
@@ -496,6 +549,7 @@ impl<B: ArmBackend> Driver<B> {
         };
         let release = self.release(now, &frames, &q);
         let (target, mode) = match (release, fresh) {
+            (Some(v), _) if v.norm() > 0.0 => (v, ArmMode::Releasing),
             (Some(v), _) => (v, ArmMode::ProtectiveStop),
             (None, Some(ArmAction::Velocity(v))) => {
                 let v = Vec3::from(v);
@@ -517,7 +571,21 @@ impl<B: ArmBackend> Driver<B> {
             if !matches!(&self.reason, Some(Fault::AwaitingResume { why: w }) if w == why) {
                 self.reason = Some(Fault::AwaitingResume { why: why.clone() });
             }
-        } else if mode == ArmMode::ProtectiveStop {
+        } else if mode.is_protective() && self.limit.as_ref().is_some_and(|l| l.lost) {
+            let people = self
+                .hands
+                .lost(&self.config.ssm, now)
+                .into_iter()
+                .take(LOST_LISTED_MAX)
+                .map(|p| LostHand {
+                    human: p.human,
+                    position: p.position.into(),
+                    unseen: p.unseen,
+                })
+                .collect();
+            let overflow = self.hands.overflowed();
+            self.reason = Some(Fault::PersonLost { people, overflow });
+        } else if mode.is_protective() {
             let separation = self
                 .limit
                 .as_ref()
@@ -563,8 +631,13 @@ impl<B: ArmBackend> Driver<B> {
             } else {
                 0.0
             };
-            self.controller(posture_gain)
-                .joint_velocity(&frames, &q, &self.velocity)
+            let qd = self
+                .controller(posture_gain)
+                .joint_velocity(&frames, &q, &self.velocity);
+            // The cap is on every part of the arm, not the tool alone: the posture pull may swing
+            // the elbow or the wrist faster than the tool.
+            let allowed = cap.max(target.norm()).max(self.velocity.norm());
+            qd * self.whole_arm_scale(&frames, &q, &qd, allowed)
         } else {
             Joints::zeros()
         };
@@ -579,14 +652,15 @@ impl<B: ArmBackend> Driver<B> {
     /// inside the protective distance at rest for `release_after` with the arm stopped for it, the
     /// tool backs away from every hand at the release speed, until that hand is
     /// [`RELEASE_CLEARANCE`] beyond the protective distance; then the arm holds, and commands are
-    /// followed again under the monitor's cap. `None` when there is no release now.
+    /// followed again under the monitor's cap. It goes at most [`RELEASE_TRAVEL`] from where it
+    /// began; then the arm holds until the hand has gone. `None` when there is no release now.
     ///
     /// The direction is the candidate that gains the most separation over [`RETREAT_LOOKAHEAD`]:
     /// back along the tool's recent path, straight home, and the 26 directions of a cube; one
-    /// that brings any hand within [`RELEASE_NEIGHBOURHOOD`] closer (a control period, 50 ms, and
-    /// the ramp's turn ahead), takes a joint past its limit, or gains less than [`RELEASE_GAIN`]
-    /// of its motion is never taken. With none left the arm holds (a stop, counted in
-    /// [`Driver::releases`]).
+    /// that brings any place a person may be (tracked or lost, near or far) closer (a control
+    /// period, 50 ms, and the ramp's turn ahead), takes a joint past its limit anywhere over the
+    /// ramp and its turn, or gains less than [`RELEASE_GAIN`] of its motion is never taken. With
+    /// none left the arm holds (a stop, counted in [`Driver::releases`]).
     fn release(&mut self, now: f64, frames: &Frames, q: &Joints) -> Option<Vec3> {
         let tool = frames.tool;
         if self
@@ -607,23 +681,44 @@ impl<B: ArmBackend> Driver<B> {
         let limit = self.limit.as_ref()?;
         let speed = self.release_cap();
         let at_rest = ssm.protective_distance(0.0, self.config.stop_decel);
-        let inside = limit.fresh_separation < at_rest;
+        // A freshly seen hand inside the protective distance, or a lost person whose reach has
+        // come to the arm: a hand the arm itself occludes, tied under the held tool, is as
+        // clamped as one the camera sees.
+        let lost_near = ssm.release_lost && limit.lost && limit.separation < at_rest;
+        let inside = limit.fresh_separation < at_rest || lost_near;
+        let gone = !limit.lost && limit.fresh_separation >= at_rest + RELEASE_CLEARANCE;
         let awaiting = matches!(self.latch, Latch::AwaitingResume { .. });
         if !ssm.enabled || !ssm.release || speed == 0.0 || awaiting {
             self.end_release();
             return None;
         }
+        if gone {
+            // The hand has gone: a release may begin again.
+            self.release_spent = false;
+        }
         if self.releasing {
-            if limit.fresh_separation >= at_rest + RELEASE_CLEARANCE {
+            if gone {
                 self.end_release();
                 return None;
             }
-        } else if inside && limit.speed == 0.0 {
+            // Spent once what is left is what the ramp needs to stop in.
+            let braking = self.velocity.norm_squared() / (2.0 * self.config.stop_decel);
+            if self
+                .release_from
+                .is_some_and(|from| (tool - from).norm() + braking >= RELEASE_TRAVEL)
+            {
+                // Its travel spent: the arm holds where it is until the hand has gone.
+                self.end_release();
+                self.release_spent = true;
+                return Some(Vec3::zeros());
+            }
+        } else if inside && limit.speed == 0.0 && !self.release_spent {
             let since = *self.held_since.get_or_insert(now);
             if now - since < ssm.release_after {
                 return None;
             }
             self.releasing = true;
+            self.release_from = Some(tool);
             self.releases += 1;
         } else {
             self.held_since = None;
@@ -666,11 +761,33 @@ impl<B: ArmBackend> Driver<B> {
 
     fn end_release(&mut self) {
         (self.held_since, self.releasing, self.release_direction) = (None, false, None);
+        self.release_from = None;
+    }
+
+    /// The factor that brings joint velocity `qd` from `q` down to where no point of the arm's
+    /// capsules moves faster than `allowed`, m/s (1 when none does). A capsule's points move as an
+    /// affine function of where they sit on its axis, so its fastest is an end.
+    fn whole_arm_scale(&self, frames: &Frames, q: &Joints, qd: &Joints, allowed: f64) -> f64 {
+        const STEP: f64 = 1e-3;
+        let next = self.wam.frames(&(q + qd * STEP));
+        let radii = self.arm.link_radii;
+        let fastest = link_capsules(frames, radii)
+            .iter()
+            .zip(link_capsules(&next, radii))
+            .map(|(&(a, b, _), (a2, b2, _))| (a2 - a).norm().max((b2 - b).norm()))
+            .chain([(next.tool - frames.tool).norm()])
+            .fold(0.0, f64::max)
+            / STEP;
+        if fastest > allowed && fastest > 0.0 {
+            allowed / fastest
+        } else {
+            1.0
+        }
     }
 
     /// How much tool velocity `v` from `q` gains, over [`RETREAT_LOOKAHEAD`], on the closest place
-    /// a hand may be at cell time `now`; `None` if it brings any hand within
-    /// [`RELEASE_NEIGHBOURHOOD`] closer or takes a joint past its limit.
+    /// a hand may be at cell time `now`; `None` if it brings any place a person may be closer, or
+    /// takes a joint past its limit over the ramp and its turn.
     fn gain(&self, now: f64, frames: &Frames, q: &Joints, v: &Vec3) -> Option<f64> {
         let qd = self.controller(0.0).joint_velocity(frames, q, v);
         // One control period ahead too: a link may dip toward a hand before it draws away. And as
@@ -680,28 +797,28 @@ impl<B: ArmBackend> Driver<B> {
         let turn = self
             .wam
             .frames(&(q + qd * (2.0 * v.norm() / self.config.accel)));
-        let ahead = q + qd * RETREAT_LOOKAHEAD;
-        let within = ahead
+        // Every joint within its limits over the whole ramp and its turn, not only the lookahead:
+        // the motion is straight in joint space, so its far end is the one to check.
+        let horizon = RETREAT_LOOKAHEAD.max(2.0 * v.norm() / self.config.accel);
+        let far = q + qd * horizon;
+        let within = far
             .iter()
             .zip(JOINT_LIMITS)
             .all(|(x, (lo, hi))| (lo..=hi).contains(x));
         if !within {
             return None;
         }
-        let ahead = self.wam.frames(&ahead);
+        let ahead = self.wam.frames(&(q + qd * RETREAT_LOOKAHEAD));
         let radii = self.arm.link_radii;
-        // Never closer to a hand the release's own protective distance covers, or nearer.
+        // Never closer to any place a person may be, tracked or lost, near or far.
         let ssm = &self.config.ssm;
-        let near = ssm
-            .protective_distance(v.norm(), self.config.stop_decel)
-            .max(RELEASE_NEIGHBOURHOOD);
         let (mut closest_now, mut closest_then) = (f64::INFINITY, f64::INFINITY);
         for reach in self.hands.reaches(ssm, now) {
             let now = signed_distance_to_arm(frames, radii, &reach.position) - reach.radius;
             let then = signed_distance_to_arm(&ahead, radii, &reach.position) - reach.radius;
             let next = signed_distance_to_arm(&soon, radii, &reach.position) - reach.radius;
             let late = signed_distance_to_arm(&turn, radii, &reach.position) - reach.radius;
-            if now <= near && (then < now || next < now || late < now) {
+            if then < now || next < now || late < now {
                 return None;
             }
             closest_now = closest_now.min(now);
@@ -845,7 +962,7 @@ mod tests {
         ] {
             for _ in 0..1500 {
                 if (seq % 15) == 0 {
-                    d.hand(&h1, hand, t, t).unwrap(); // 33 Hz
+                    d.hand(&h1, hand, 1.0, t, t).unwrap(); // 33 Hz
                 }
                 seq += 1;
                 let toward = (hand - d.tool()).normalize() * config.max_speed;
@@ -862,7 +979,7 @@ mod tests {
             // The hand comes to the arm, inside the distance: a protective stop.
             let inside = d.tool() + Vec3::new(0.0, 0.0, 0.05);
             for _ in 0..100 {
-                d.hand(&h1, inside, t, t).unwrap();
+                d.hand(&h1, inside, 1.0, t, t).unwrap();
                 seq += 1;
                 let toward = (inside - d.tool()).normalize() * config.max_speed;
                 let _ = d.command(t, cmd(seq, t, toward.into()));
@@ -880,7 +997,7 @@ mod tests {
             let away = Vec3::new(1.5, 0.0, 0.5);
             for _ in 0..500 {
                 if (seq % 15) == 0 {
-                    d.hand(&h1, away, t, t).unwrap();
+                    d.hand(&h1, away, 1.0, t, t).unwrap();
                 }
                 seq += 1;
                 let _ = d.command(
@@ -937,7 +1054,7 @@ mod tests {
             let mut drive = |d: &mut Driver<SimWam>, v: [f64; 3], ticks: usize| {
                 let mut fastest: f64 = 0.0;
                 for _ in 0..ticks {
-                    d.hand(&h1, hand, t, t).unwrap();
+                    d.hand(&h1, hand, 1.0, t, t).unwrap();
                     seq += 1;
                     d.command(t, cmd(seq, t, v)).unwrap();
                     t += dt;
@@ -959,8 +1076,9 @@ mod tests {
             (start, separation(&d), fastest, d.mode())
         };
         let (start, end, fastest, mode) = run(0.1);
+        // Less than 5 cm in 0.5 s: the cap holds for the elbow and the wrist too, not only the tool.
         assert!(
-            end > start + 0.03,
+            end > start + 0.02,
             "backed away from {start:.3} m to {end:.3} m"
         );
         assert!(fastest <= 0.1 + 1e-3, "at {fastest} m/s");
@@ -999,7 +1117,7 @@ mod tests {
         let hand = d.tool() + Vec3::new(0.05, 0.0, 0.0);
         let start = d.tool();
         let (dt, mut t) = (1.0 / 500.0, 0.0);
-        d.hand(&h1, hand, t, t).unwrap();
+        d.hand(&h1, hand, 1.0, t, t).unwrap();
         for seq in 1..=2500 {
             // Toward the hand, then across it.
             let target = if seq < 1200 {
@@ -1031,8 +1149,8 @@ mod tests {
             let (dt, mut t) = (1.0 / 500.0, 0.0);
             for seq in 1..=1500 {
                 if seq % 15 == 1 {
-                    d.hand(&h1, near, t, t).unwrap();
-                    d.hand(&h1, far, t - far_stamp_lag, t).unwrap();
+                    d.hand(&h1, near, 1.0, t, t).unwrap();
+                    d.hand(&h1, far, 1.0, t - far_stamp_lag, t).unwrap();
                 }
                 push(&mut d, seq, t, near);
                 t += dt;
@@ -1053,7 +1171,9 @@ mod tests {
     #[test]
     fn a_stop_with_a_hand_against_the_tool_ends_in_a_release_away_from_every_hand() {
         let config = DriverConfig::default();
-        let at_rest = config.ssm.protective_distance(0.0, config.stop_decel);
+        // Out of contact: the collision distance (8 cm) and 2 cm more. The protective distance at
+        // rest (19 cm at ISO/TS 15066's 1.6 m/s) is farther than one release travels.
+        let clear = 0.10;
         let mut d = Driver::new(sim_wam(), ArmConfig::default(), config.clone());
         let (h1, h2): (HumanId, HumanId) = ("h1".parse().unwrap(), "h2".parse().unwrap());
         let against = d.tool() + Vec3::new(0.0, 0.0, -0.03);
@@ -1062,10 +1182,11 @@ mod tests {
         let (dt, mut t) = (1.0 / 500.0, 0.0);
         let (mut fastest, mut closest_above, mut released_at) = (0.0f64, start.1, None);
         let (tool0, mut first_move, mut lowest_above) = (d.tool(), None, start.1);
+        let (mut releasing, mut travelled) = (false, 0.0f64);
         for seq in 1..=2000 {
             if seq % 15 == 1 {
-                d.hand(&h1, against, t, t).unwrap();
-                d.hand(&h2, above, t, t).unwrap();
+                d.hand(&h1, against, 1.0, t, t).unwrap();
+                d.hand(&h2, above, 1.0, t, t).unwrap();
             }
             push(&mut d, seq, t, against);
             t += dt;
@@ -1075,7 +1196,9 @@ mod tests {
             // the ramp turning the tool from one direction to the next (micrometres); commands
             // under the monitor's cap may, as far as the protective distance allows.
             let above_now = arm_distance(&d, &above);
-            if d.mode() == ArmMode::ProtectiveStop {
+            releasing |= d.state().mode == ArmMode::Releasing;
+            travelled = travelled.max((d.tool() - tool0).norm());
+            if d.mode().is_protective() {
                 assert!(
                     above_now >= closest_above - 2e-5,
                     "toward the second hand at {t:.3} s: {above_now:.6} m after {closest_above:.6} m"
@@ -1086,7 +1209,7 @@ mod tests {
             if first_move.is_none() && (d.tool() - tool0).norm() > 1e-6 {
                 first_move = Some(t);
             }
-            if released_at.is_none() && arm_distance(&d, &against) >= at_rest {
+            if released_at.is_none() && arm_distance(&d, &against) >= clear {
                 released_at = Some(t);
             }
         }
@@ -1100,6 +1223,11 @@ mod tests {
         });
         // 9 cm to go, partly sideways (straight up is toward the second hand), at 0.1 m/s.
         assert!(released_at < 2.5, "out at {released_at:.3} s");
+        assert!(releasing, "the state said Releasing while it moved");
+        assert!(
+            travelled <= RELEASE_TRAVEL + 1e-3,
+            "travelled {travelled:.3} m"
+        );
         let first_move = first_move.expect("the arm moved");
         assert!(
             first_move >= config.ssm.release_after,
@@ -1124,13 +1252,103 @@ mod tests {
         let start = d.tool();
         for k in 0..1000 {
             if k % 15 == 0 {
-                d.hand(&h1, against, t, t).unwrap();
+                d.hand(&h1, against, 1.0, t, t).unwrap();
             }
             t += dt;
             d.tick(t, dt);
         }
         assert!((d.tool() - start).norm() < 1e-9);
         assert_eq!(d.releases().0, 0);
+        // Nor while the e-stop is engaged.
+        let mut d = Driver::new(sim_wam(), ArmConfig::default(), DriverConfig::default());
+        d.engage("test");
+        for k in 0..1000 {
+            if k % 15 == 0 {
+                d.hand(&h1, against, 1.0, t, t).unwrap();
+            }
+            t += dt;
+            d.tick(t, dt);
+        }
+        assert!((d.tool() - start).norm() < 1e-9);
+        assert_eq!(d.releases().0, 0);
+    }
+
+    /// A hand that follows the tool wherever it releases to (a person leaning into it, or a sample
+    /// anyone could put): the release goes at most [`RELEASE_TRAVEL`], keeps every joint within
+    /// its limits, and then holds until the hand has gone. On main it followed without bound.
+    #[test]
+    fn a_release_travels_a_bounded_way_and_then_holds() {
+        let config = DriverConfig::default();
+        let mut d = Driver::new(sim_wam(), ArmConfig::default(), config.clone());
+        let h1: HumanId = "h1".parse().unwrap();
+        let tool0 = d.tool();
+        let (dt, mut t) = (1.0 / 500.0, 0.0);
+        let mut travelled = 0.0f64;
+        let mut against = d.tool() + Vec3::new(0.0, 0.0, -0.03);
+        for seq in 1..=5000 {
+            if seq % 15 == 1 {
+                against = d.tool() + Vec3::new(0.0, 0.0, -0.03);
+                d.hand(&h1, against, 1.0, t, t).unwrap();
+            }
+            push(&mut d, seq, t, against);
+            t += dt;
+            d.tick(t, dt);
+            travelled = travelled.max((d.tool() - tool0).norm());
+            for (q, (lo, hi)) in d.joints().iter().zip(JOINT_LIMITS) {
+                assert!((lo..=hi).contains(q), "joint at {q} outside [{lo}, {hi}]");
+            }
+        }
+        assert!(d.releases().0 >= 1, "it released");
+        assert!(
+            travelled <= RELEASE_TRAVEL + 1e-3 && travelled > 0.5 * RELEASE_TRAVEL,
+            "travelled {travelled:.3} m"
+        );
+        assert_eq!(d.mode(), ArmMode::ProtectiveStop, "held once spent");
+        assert_eq!(d.releases().0, 1, "no second release while the hand stays");
+    }
+
+    /// The monitor's cap holds for every capsule of the arm, not only the tool: a command that the
+    /// posture pull turns into a fast elbow is slowed until no point of the arm is faster than the
+    /// cap (the stale-tracking speed here).
+    #[test]
+    fn no_part_of_the_arm_moves_faster_than_the_cap() {
+        let config = DriverConfig::default();
+        let arm = ArmConfig::default();
+        let wam = Wam::new(arm.tool_length);
+        let mut d = Driver::new(sim_wam(), arm.clone(), config.clone());
+        let (dt, mut t) = (1.0 / 500.0, 0.0);
+        let points = |q: &Joints| {
+            let f = wam.frames(q);
+            let mut v: Vec<Vec3> = link_capsules(&f, arm.link_radii)
+                .iter()
+                .flat_map(|&(a, b, _)| [a, b])
+                .collect();
+            v.push(f.tool);
+            v
+        };
+        let mut fastest = 0.0f64;
+        for seq in 1..=1500 {
+            // No hand tracked: the stale speed caps the arm.
+            let v = if (seq / 250) % 2 == 0 {
+                [0.0, 0.3, 0.0]
+            } else {
+                [0.0, -0.3, -0.1]
+            };
+            d.command(t, cmd(seq, t, v)).unwrap();
+            let before = points(&d.joints());
+            t += dt;
+            d.tick(t, dt);
+            let after = points(&d.joints());
+            for (a, b) in before.iter().zip(&after) {
+                fastest = fastest.max((b - a).norm() / dt);
+            }
+        }
+        let cap = config.ssm.stale_speed;
+        assert!(
+            fastest <= cap * 1.02 + 1e-4,
+            "a point of the arm at {fastest:.4} m/s, cap {cap}"
+        );
+        assert!(fastest > 0.5 * cap, "it moved: {fastest:.4} m/s");
     }
 
     fn cmd(seq: u64, stamp: f64, v: [f64; 3]) -> Envelope<ArmCommand> {
@@ -1269,14 +1487,11 @@ mod tests {
             d.state().fault.unwrap().to_string(),
             "e-stop reset; waiting for the operator's resume"
         );
-        // A resume from anywhere but the operator's key is refused.
+        // A resume from anywhere but the operator's key is refused, and engages: whatever comes
+        // on the e-stop key stops the arm.
         assert!(d.estop(EStopAction::Resume, "", false).is_err());
-        assert_eq!(
-            d.latch(),
-            &Latch::AwaitingResume {
-                why: "e-stop reset".into()
-            }
-        );
+        assert!(d.latch().is_engaged(), "{:?}", d.latch());
+        d.estop(EStopAction::Reset, "", true).unwrap();
         // Resume: the arm follows the next command, not one from before.
         d.estop(EStopAction::Resume, "", true).unwrap();
         step(&mut d, &mut t, &mut seq, false);

@@ -19,7 +19,7 @@ use hrc_core::precedence::Precedence;
 use hrc_core::predict::Belief;
 use hrc_core::restrict::RestrictionSet;
 use hrc_core::task::{ArmNow, StampTask};
-use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode, BeliefMsg, GoalSet, RobotState, TaskEvent};
+use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEvent};
 use hrc_msgs::{Envelope, GoalId, HumanId};
 use hrc_scene::Scene;
 use std::collections::BTreeMap;
@@ -190,7 +190,7 @@ impl Planner {
 
     pub fn on_robot_state(&mut self, env: &Envelope<RobotState>) {
         self.tool = Some(Vec3::from(env.body.tool));
-        self.protective_stop = env.body.mode == ArmMode::ProtectiveStop;
+        self.protective_stop = env.body.mode.is_protective();
     }
 
     /// Beliefs of a person the planner has no room for were refused: it holds the arm from now on,
@@ -522,7 +522,7 @@ mod tests {
             let t = f64::from(k) * dt;
             let mut body = robot_state(arm.tool());
             if stopped_at.is_some() {
-                body.mode = ArmMode::ProtectiveStop;
+                body.mode = hrc_msgs::msg::ArmMode::ProtectiveStop;
             }
             let seq = u64::from(k) + 1;
             planner.on_robot_state(&Envelope {

@@ -308,7 +308,7 @@ fn kv(key: &str, value: &str) -> foxglove::messages::KeyValuePair {
 pub fn arm_color(mode: &str) -> Color {
     match mode {
         "moving" => rgba(0.3, 0.55, 0.95, 1.0),
-        "stopping" | "protective_stop" => rgba(1.0, 0.6, 0.0, 1.0),
+        "stopping" | "protective_stop" | "releasing" => rgba(1.0, 0.6, 0.0, 1.0),
         "estop" | "fault" => rgba(0.9, 0.1, 0.1, 1.0),
         "awaiting_resume" => rgba(0.95, 0.85, 0.2, 1.0),
         _ => rgba(0.55, 0.6, 0.7, 1.0),

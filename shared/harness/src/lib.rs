@@ -318,6 +318,7 @@ impl RunBus {
             .env("RUST_LOG", "warn")
             .env("HRC_LATCH_FILE", self.latch_file())
             .env("HRC_START_RESUMED", "true")
+            .env("HRC_FIRST_START", "true")
             .stdin(Stdio::null())
             .stdout(Stdio::null());
         Proc::start(&mut cmd)

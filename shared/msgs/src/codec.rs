@@ -1,17 +1,19 @@
 //! The one codec. `encode` and `decode` are the only functions that name postcard.
 //!
-//! Layout, wire version 5: `[WIRE_VERSION, M::KIND]` then postcard of `{seq, stamp, body}`.
+//! Layout, wire version 6: `[WIRE_VERSION, M::KIND]` then postcard of `{seq, stamp, body}`.
 //! Version 2 made robot state's fault a typed [`Fault`](crate::msg::Fault), not a sentence; version 3
 //! gave arm commands the age of the belief they used and the beliefs coalesced into them; version 4
 //! gave them the planner's epoch, and the e-stop its operator's resume; version 5 gave the task
-//! its abandoned approach or stamp, and the simulation's truth the arm's speed and protective stop.
+//! its abandoned approach or stamp, and the simulation's truth the arm's speed and protective stop;
+//! version 6 gave the arm its releasing mode, robot state the people its monitor lost, and the
+//! operator the clearing of a lost person.
 //! Decoding checks the version and the kind, rejects trailing bytes, and validates the body.
 
 use crate::msg::{Invalid, Message};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-pub const WIRE_VERSION: u8 = 5;
+pub const WIRE_VERSION: u8 = 6;
 
 /// A message with its sequence number and stamp (seconds on the cell's clock).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -302,16 +304,16 @@ mod tests {
     }
 
     const GOLDEN_HAND: &str =
-        "0501ac02000000000000f83f333333333333e33f9a9999999999b9bf333333333333d3bf0000403f";
+        "0601ac02000000000000f83f333333333333e33f9a9999999999b9bf333333333333d3bf0000403f";
     const GOLDEN_GOALS: &str =
-        "05020100000000000000000104626f7831333333333333e33f333333333333d3bf333333333333d3bf0100";
-    const GOLDEN_BELIEF: &str = "05030700000000000002400268310204626f7831000000000000d03f04626f7832000000000000e83fac02000000000000f03f0000000000000000000000000000d0bf";
-    const GOLDEN_STATE: &str = "05040900000000000008400000000000000000000000000000e03f000000000000000000000000000000400000000000000000000000000000f03f00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000333333333333d33f00000000000000009a9999999999a93f0000000000000000000000000000000000000000000000000201029a9999999999a93f2a";
-    const GOLDEN_CMD: &str = "05052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02019a9999999999893f0207";
-    const GOLDEN_EVENT: &str = "05060300000000000010400502683104626f7832";
-    const GOLDEN_CLOCK: &str = "0507e807000000000000244000000000000024400000000000003440";
-    const GOLDEN_ESTOP: &str = "050802000000000000144000026f70";
-    const GOLDEN_TRUTH: &str = "050904000000000000184000000000000016407b14ae47e17a843f01000000000000e03f0000000000000000000000000000d0bf0101333333333333d33f00000000000000009a9999999999a93f01000000000000d03f9a9999999999a93f00010001000000000000144002";
+        "06020100000000000000000104626f7831333333333333e33f333333333333d3bf333333333333d3bf0100";
+    const GOLDEN_BELIEF: &str = "06030700000000000002400268310204626f7831000000000000d03f04626f7832000000000000e83fac02000000000000f03f0000000000000000000000000000d0bf";
+    const GOLDEN_STATE: &str = "06040900000000000008400000000000000000000000000000e03f000000000000000000000000000000400000000000000000000000000000f03f00000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000000333333333333d33f00000000000000009a9999999999a93f0000000000000000000000000000000000000000000000000201029a9999999999a93f2a";
+    const GOLDEN_CMD: &str = "06052a0000000000000840009a9999999999b93f00000000000000009a9999999999a9bf666666666666084001ac02019a9999999999893f0207";
+    const GOLDEN_EVENT: &str = "06060300000000000010400502683104626f7832";
+    const GOLDEN_CLOCK: &str = "0607e807000000000000244000000000000024400000000000003440";
+    const GOLDEN_ESTOP: &str = "060802000000000000144000026f70";
+    const GOLDEN_TRUTH: &str = "060904000000000000184000000000000016407b14ae47e17a843f01000000000000e03f0000000000000000000000000000d0bf0101333333333333d33f00000000000000009a9999999999a93f01000000000000d03f9a9999999999a93f00010001000000000000144002";
 
     #[test]
     fn every_sample_round_trips_and_has_its_encoding() {
@@ -347,7 +349,7 @@ mod tests {
             decode::<ClockTick>(&encode(&clock).unwrap()).unwrap(),
             clock
         );
-        assert_eq!(BeliefMsg::ENCODING, "application/x-hrc-belief;v5");
+        assert_eq!(BeliefMsg::ENCODING, "application/x-hrc-belief;v6");
         let kinds = [
             HandSample::KIND,
             GoalSet::KIND,
@@ -377,7 +379,7 @@ mod tests {
         );
         assert!(matches!(
             decode::<HandSample>(&[1, 1, 0]),
-            Err(DecodeError::Version { got: 1, want: 5 })
+            Err(DecodeError::Version { got: 1, want: 6 })
         ));
         assert!(matches!(
             decode::<BeliefMsg>(&good),

@@ -9,7 +9,7 @@
 //!
 //! Wire format, version 5: two bytes `[WIRE_VERSION, kind]`, then postcard of
 //! `{seq: u64 (varint), stamp: f64, body}`. Trailing bytes are an error. Each message kind has its own
-//! zenoh Encoding string (`application/x-hrc-<kind>;v5`) so other tools know what a sample holds.
+//! zenoh Encoding string (`application/x-hrc-<kind>;v6`) so other tools know what a sample holds.
 //! The bytes of every message are pinned by a golden vector in `codec`'s tests.
 
 pub mod codec;

@@ -40,7 +40,7 @@ pub trait Message: Serialize + for<'de> Deserialize<'de> {
     const KIND: u8;
     /// Short name, as in the Encoding string.
     const NAME: &'static str;
-    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v5`.
+    /// The zenoh Encoding of samples holding this message: `application/x-hrc-<name>;v6`.
     const ENCODING: &'static str;
     /// `Err(what is wrong)` if a field is out of its domain.
     fn validate(&self) -> Result<(), Invalid>;
@@ -51,7 +51,7 @@ macro_rules! message {
         impl Message for $ty {
             const KIND: u8 = $kind;
             const NAME: &'static str = $name;
-            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v5");
+            const ENCODING: &'static str = concat!("application/x-hrc-", $name, ";v6");
             fn validate(&self) -> Result<(), Invalid> {
                 self.check()
             }
@@ -196,6 +196,17 @@ pub enum ArmMode {
     /// Holding, and refusing every command, until the operator resumes: after an e-stop reset, and
     /// after the driver starts (ISO 13850: a reset does not restart the machine).
     AwaitingResume,
+    /// Out of a protective stop by itself, at the release speed, away from every hand, whatever
+    /// the command: a hand was held against the stopped arm (wire version 6).
+    Releasing,
+}
+
+impl ArmMode {
+    /// Stopped, or releasing itself, for a hand inside the protective distance: what the task and
+    /// the metrics take as a protective stop.
+    pub fn is_protective(self) -> bool {
+        matches!(self, ArmMode::ProtectiveStop | ArmMode::Releasing)
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -237,7 +248,26 @@ pub enum Fault {
     /// Holding until the operator resumes, for this reason: the e-stop was reset, or the driver
     /// (re)started.
     AwaitingResume { why: String },
+    /// Holding for people the cell has lost: they may be anywhere they could have reached since
+    /// last seen, until seen again, seen leaving, or cleared by the operator (`hrc cell clear`), and
+    /// for a newcomer the monitor had no room for (`overflow`). Wire version 6.
+    PersonLost {
+        people: Vec<LostHand>,
+        overflow: bool,
+    },
 }
+
+/// A person the arm's monitor has lost: where they were last seen, and for how long not.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct LostHand {
+    pub human: HumanId,
+    pub position: [f64; 3],
+    /// Seconds since last seen.
+    pub unseen: f64,
+}
+
+/// The most lost people a robot state lists (the monitor tracks at most 64).
+pub const LOST_LISTED_MAX: usize = 64;
 
 impl Fault {
     /// The watchdog stopped the arm: commands stopped coming, or the last one expired.
@@ -265,6 +295,21 @@ impl fmt::Display for Fault {
             Fault::EStopReset => f.write_str("resumed; waiting for a command"),
             Fault::Arm { reason } => write!(f, "arm fault: {reason}"),
             Fault::AwaitingResume { why } => write!(f, "{why}; waiting for the operator's resume"),
+            Fault::PersonLost { people, overflow } => {
+                f.write_str("holding for people the cell cannot see:")?;
+                for p in people {
+                    let [x, y, z] = p.position;
+                    write!(
+                        f,
+                        " {} unseen {:.1} s, last at ({x:.2}, {y:.2}, {z:.2});",
+                        p.human, p.unseen
+                    )?;
+                }
+                if *overflow {
+                    f.write_str(" a newcomer was refused for room;")?;
+                }
+                f.write_str(" clear with `hrc cell clear` once nobody is there")
+            }
         }
     }
 }
@@ -285,6 +330,20 @@ impl RobotState {
                 | Fault::Arm { reason }
                 | Fault::AwaitingResume { why: reason },
             ) if reason.len() > ESTOP_REASON_MAX => Err(Invalid::ReasonTooLong(reason.len())),
+            Some(Fault::PersonLost { people, .. }) => {
+                if people.len() > LOST_LISTED_MAX {
+                    return Err(Invalid::Mismatch {
+                        field: "fault.people",
+                        got: people.len(),
+                        want: LOST_LISTED_MAX,
+                    });
+                }
+                for p in people {
+                    finite("fault.people.position", &p.position)?;
+                    finite("fault.people.unseen", &[p.unseen])?;
+                }
+                Ok(())
+            }
             _ => Ok(()),
         }
     }
@@ -411,6 +470,9 @@ pub enum EStopAction {
     /// The operator's go-ahead after a reset or a driver start (on the operator key only); the arm
     /// then follows the first command newer than it.
     Resume,
+    /// The operator's word that a person the monitor lost is not at the cell (on the operator key
+    /// only): the reason names them (`h7`), or is empty for everyone lost. Wire version 6.
+    Clear,
 }
 
 /// An emergency stop for one arm: an engage on `hrc/{cell}/robot/{arm}/estop` (open to many roles),
@@ -425,7 +487,28 @@ pub struct EStopMsg {
 /// The longest reason an e-stop may carry, bytes.
 pub const ESTOP_REASON_MAX: usize = 200;
 
+/// `reason` cut to at most [`ESTOP_REASON_MAX`] bytes, at a character boundary.
+pub fn bounded_reason(reason: &str) -> &str {
+    if reason.len() <= ESTOP_REASON_MAX {
+        return reason;
+    }
+    let mut end = ESTOP_REASON_MAX;
+    while !reason.is_char_boundary(end) {
+        end -= 1;
+    }
+    &reason[..end]
+}
+
 impl EStopMsg {
+    /// An e-stop message whose reason is cut to fit ([`bounded_reason`]): every one built this
+    /// way encodes, however long its reason.
+    pub fn new(action: EStopAction, reason: &str) -> Self {
+        Self {
+            action,
+            reason: bounded_reason(reason).to_owned(),
+        }
+    }
+
     fn check(&self) -> Result<(), Invalid> {
         if self.reason.len() > ESTOP_REASON_MAX {
             return Err(Invalid::ReasonTooLong(self.reason.len()));

@@ -19,7 +19,7 @@ use hrc_arm::wam::{Joints, Wam};
 use hrc_core::Vec3;
 use hrc_core::metrics::{Metrics, Tick, TrialMetrics, TrialRecorder};
 use hrc_msgs::keys::Key;
-use hrc_msgs::msg::{ArmMode, GoalSet, RobotState, SimTruth, TaskEvent};
+use hrc_msgs::msg::{GoalSet, RobotState, SimTruth, TaskEvent};
 use hrc_msgs::{CellId, GoalId, HumanId, Keys, Sample};
 use hrc_scene::Scene;
 use serde::Serialize;
@@ -280,7 +280,7 @@ pub fn score(rec: &Recording, cell: &CellId, scene: &Scene, options: Options) ->
     let protective_stop_s = (!d.states.is_empty()).then(|| {
         d.states
             .windows(2)
-            .filter(|w| w[0].1.mode == ArmMode::ProtectiveStop)
+            .filter(|w| w[0].1.mode.is_protective())
             .map(|w| w[1].0 - w[0].0)
             // From +0: an empty sum of floats is -0.
             .fold(0.0, |a, b| a + b)
@@ -540,7 +540,7 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
                     .map(|h| distance_to_arm(&frames, scene.robot.arm.link_radii, h))
                     .fold(f64::INFINITY, f64::min);
                 let speed = Vec3::from(s.tool_velocity).norm();
-                let stopped = s.mode == ArmMode::ProtectiveStop;
+                let stopped = s.mode.is_protective();
                 (Vec3::from(s.tool), arm, speed, stopped)
             }
             None => (Vec3::repeat(f64::INFINITY), f64::INFINITY, 0.0, false),

@@ -2,7 +2,7 @@
 //!
 //! A recording is an MCAP file. For every key that carried a sample:
 //! - a **raw** channel, topic = the key, message encoding = the sample's zenoh Encoding
-//!   (`application/x-hrc-hand;v5`, …): the envelope bytes exactly as they travelled, for replay;
+//!   (`application/x-hrc-hand;v6`, …): the envelope bytes exactly as they travelled, for replay;
 //! - its **JSON mirror**, topic `json/<key>`, encoding `json`, with a `jsonschema` schema: what
 //!   Foxglove and scripts read with no plugin.
 //!

@@ -433,6 +433,7 @@ const ROBOT_STATE: Mirror = env(
                 "fault",
                 "protective_stop",
                 "awaiting_resume",
+                "releasing",
             ]),
         ),
         opt(
@@ -449,6 +450,23 @@ const ROBOT_STATE: Mirror = env(
                     ("e_stop", REASON),
                     ("arm", REASON),
                     ("awaiting_resume", Shape::Object(&[f("why", Shape::String)])),
+                    (
+                        "person_lost",
+                        Shape::Object(&[
+                            f(
+                                "people",
+                                Shape::Array(
+                                    &Shape::Object(&[
+                                        f("human", Shape::String),
+                                        f("position", Shape::Point),
+                                        f("unseen", Shape::Number),
+                                    ]),
+                                    None,
+                                ),
+                            ),
+                            f("overflow", Shape::Bool),
+                        ]),
+                    ),
                 ],
             ),
         ),
@@ -474,7 +492,10 @@ const ARM_COMMAND: Mirror = env(
 const ESTOP: Mirror = env(
     "hrc.EStop",
     Shape::Object(&[
-        f("action", Shape::Enum(&["engage", "reset", "resume"])),
+        f(
+            "action",
+            Shape::Enum(&["engage", "reset", "resume", "clear"]),
+        ),
         f("reason", Shape::String),
     ]),
 );

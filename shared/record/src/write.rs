@@ -39,7 +39,7 @@ impl WriteError {
 #[derive(Clone, Copy, Debug)]
 pub struct Sample<'a> {
     pub key: &'a str,
-    /// The sample's zenoh Encoding, e.g. `application/x-hrc-hand;v5`.
+    /// The sample's zenoh Encoding, e.g. `application/x-hrc-hand;v6`.
     pub encoding: &'a str,
     pub payload: &'a [u8],
     /// When it was received, ns (UNIX time for a live recording; the cell's clock for a simulated one).

@@ -99,7 +99,7 @@ fn a_malformed_sample_is_kept_raw_counted_and_skipped_by_the_score() {
     let key = keys.hand(&"h1".parse().unwrap());
     w.write(&Sample {
         key: &key,
-        encoding: "application/x-hrc-hand;v5",
+        encoding: "application/x-hrc-hand;v6",
         payload: b"\x02\x01garbage",
         log_time: 5,
     })

@@ -26,7 +26,7 @@ pub struct Rule {
 }
 
 /// Every rule beyond the paper that a scene can switch off, in the README's order.
-pub const RULES: [Rule; 11] = [
+pub const RULES: [Rule; 14] = [
     Rule {
         name: "dwell evidence in the predictor",
         off: "predictor.dwell_cost = 0",
@@ -63,9 +63,24 @@ pub const RULES: [Rule; 11] = [
         switch_off: |s| s.robot.driver.ssm.release = false,
     },
     Rule {
+        name: "release from a lost person",
+        off: "robot.driver.ssm.release_lost = false",
+        switch_off: |s| s.robot.driver.ssm.release_lost = false,
+    },
+    Rule {
         name: "occluded hands kept",
         off: "robot.driver.ssm.keep_occluded = false",
         switch_off: |s| s.robot.driver.ssm.keep_occluded = false,
+    },
+    Rule {
+        name: "a lost person never forgotten",
+        off: "robot.driver.ssm.forget_after = 10",
+        switch_off: |s| s.robot.driver.ssm.forget_after = Some(10.0),
+    },
+    Rule {
+        name: "ISO/TS 15066's hand speed, 1.6 m/s",
+        off: "robot.driver.ssm.human_speed = 0.5",
+        switch_off: |s| s.robot.driver.ssm.human_speed = 0.5,
     },
     Rule {
         name: "worst case over a person's samples",

@@ -7,7 +7,7 @@ use crate::people::{ArmSeen, Output, People};
 use hrc_arm::wam::Joints;
 use hrc_core::Vec3;
 use hrc_core::metrics::TrialMetrics;
-use hrc_msgs::msg::{ArmMode, GoalSet, GoalState, HandSample, RobotState, TaskEvent};
+use hrc_msgs::msg::{GoalSet, GoalState, HandSample, RobotState, TaskEvent};
 use hrc_msgs::{GoalId, HumanId};
 use hrc_scene::Scene;
 
@@ -72,7 +72,7 @@ impl SimPeople {
     pub fn set_robot(&mut self, state: &RobotState) {
         self.joints = Some(Joints::from(state.joints));
         self.tool_speed = Vec3::from(state.tool_velocity).norm();
-        self.protective_stop = state.mode == ArmMode::ProtectiveStop;
+        self.protective_stop = state.mode.is_protective();
     }
 
     /// A box was stamped; or the robot finished (`goal = None`) at cell time `t`.

@@ -238,14 +238,14 @@ fn run_trial_with<T: Tap>(
                 .position(|h| *h == human)
                 .expect("one of the people");
             hand_seq[k] += 1;
-            let position = Vec3::from(body.position);
+            let (position, confidence) = (Vec3::from(body.position), f64::from(body.confidence));
             let hand = Envelope {
                 seq: hand_seq[k],
                 stamp,
                 body,
             };
             // Stamped at the frame's time, delivered now: a late sample goes stale sooner.
-            driver.hand(&human, position, stamp, t)?;
+            driver.hand(&human, position, confidence, stamp, t)?;
             let belief = cell.intent.on_hand(&human, &hand)?;
             cell.planner.on_belief(&belief, t)?;
             if T::ON {
@@ -295,7 +295,7 @@ fn run_trial_with<T: Tap>(
         driver.command(t, command)?;
         for k in 1..=substeps {
             driver.tick(t + f64::from(k) * period, period);
-            if driver.mode() == ArmMode::ProtectiveStop {
+            if driver.mode().is_protective() {
                 protective_stop_s += period;
             }
         }
@@ -467,6 +467,40 @@ mod tests {
             clamped_before >= 3.0,
             "{clamped_before} clamps without the rules"
         );
+    }
+
+    /// Careless people under a tracker that loses a hand for 11–15 s, three times a minute: the arm
+    /// holds for the person it lost, and the hand it occludes is often the one tying the box under
+    /// the held tool. Backing away from the lost person's reach (`release_lost`) cuts the contact;
+    /// without it the same trials are in contact longer, so the metric can see it. (It does not
+    /// bring every trial under 3 s: docs/safety.md says what remains.)
+    #[test]
+    fn a_lost_person_next_to_the_held_arm_is_backed_away_from() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../scenes/careless-occluded.toml");
+        let scene = Scene::load(&path).unwrap();
+        let mut blind = scene.clone();
+        blind.robot.driver.ssm.release_lost = false;
+        let (mut contact, mut contact_before) = (0.0, 0.0);
+        let (mut long, mut long_before) = (0, 0);
+        for seed in 1..=2 {
+            for kind in [PolicyKind::Hindsight, PolicyKind::Control] {
+                for i in 0..28 {
+                    let setup = crate::study::trial_setup(&scene, seed, i, kind);
+                    let now = run_trial(&scene, &setup).unwrap().metrics.contact_s;
+                    let before = run_trial(&blind, &setup).unwrap().metrics.contact_s;
+                    (contact, contact_before) = (contact + now, contact_before + before);
+                    long += usize::from(now > 3.0);
+                    long_before += usize::from(before > 3.0);
+                }
+            }
+        }
+        eprintln!(
+            "112 trials: {contact:.1} s of contact, {long} trials over 3 s backing away; \
+             {contact_before:.1} s, {long_before} holding"
+        );
+        assert!(contact < contact_before && long < long_before);
+        assert!(long_before >= 3, "holding: {long_before} trials over 3 s");
     }
 
     #[test]
@@ -675,7 +709,7 @@ mod replayed {
         let scene = scene("gift-wrapping.toml");
         let setup = crate::study::trial_setup(&scene, 3, 1, PolicyKind::Hindsight);
         let mut other = scene.clone();
-        other.robot.task.yield_radius *= 2.0;
+        other.robot.task.max_speed *= 0.9;
         let keys = Keys::new(&cell());
         let mut wire = Wire::default();
         run_trial_tapped(&scene, &setup, &keys, &mut wire).unwrap();

@@ -729,6 +729,7 @@ fn mode_name(mode: ArmMode) -> &'static str {
         ArmMode::Fault => "fault",
         ArmMode::ProtectiveStop => "protective_stop",
         ArmMode::AwaitingResume => "awaiting_resume",
+        ArmMode::Releasing => "releasing",
     }
 }
 

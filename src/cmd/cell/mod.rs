@@ -15,6 +15,8 @@ pub enum Cell {
     Credentials(credentials::Args),
     /// Is the bus up, and which services are on it (exit 1 if a required one is not).
     Health(health::Args),
+    /// The operator's word that a person the arm's monitor lost is not at the cell: it stops holding for them.
+    Clear(super::estop::ClearArgs),
 }
 
 pub fn run(command: Cell) -> anyhow::Result<()> {
@@ -23,5 +25,6 @@ pub fn run(command: Cell) -> anyhow::Result<()> {
         Cell::Clock(args) => clock::run(args),
         Cell::Credentials(args) => credentials::run(args),
         Cell::Health(args) => health::run(args),
+        Cell::Clear(args) => super::estop::run_clear(args),
     }
 }

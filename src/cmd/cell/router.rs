@@ -39,6 +39,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             common.listen = vec!["tcp/127.0.0.1:7447".into()];
         }
         common.cfg = args.cfg.clone();
+        if common.config.is_none()
+            && args.credentials.is_none()
+            && args.tls_dir.is_none()
+            && let Some(open) = common.listen.iter().find(|e| !loopback_endpoint(e))
+        {
+            anyhow::bail!(
+                "--listen {open}: a router with no configuration, credentials or TLS admits anyone \
+                 who reaches it, e-stop resets and resumes included; it listens on loopback only. \
+                 Give --config deploy/zenoh/router.json5 (access control) with --credentials, or --tls-dir"
+            );
+        }
         if let Some(file) = &args.credentials {
             anyhow::ensure!(
                 file.is_file(),
@@ -60,4 +71,49 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
     })
+}
+
+/// Whether a zenoh endpoint (`tcp/127.0.0.1:7447`, `udp/[::1]:7447`, `unixsock-stream/…`) is
+/// reachable only from this host.
+fn loopback_endpoint(endpoint: &str) -> bool {
+    let Some((proto, rest)) = endpoint.split_once('/') else {
+        return false;
+    };
+    if proto.starts_with("unixsock") {
+        return true;
+    }
+    let addr = rest.split('#').next().unwrap_or(rest);
+    let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    host == "localhost"
+        || host
+            .parse::<std::net::IpAddr>()
+            .is_ok_and(|ip| ip.is_loopback())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::loopback_endpoint;
+
+    #[test]
+    fn only_loopback_endpoints_are_open_without_a_configuration() {
+        for e in [
+            "tcp/127.0.0.1:7447",
+            "tcp/127.0.0.9:1",
+            "udp/[::1]:7447",
+            "tcp/localhost:7447",
+            "unixsock-stream//tmp/s",
+        ] {
+            assert!(loopback_endpoint(e), "{e}");
+        }
+        for e in [
+            "tcp/0.0.0.0:7447",
+            "tcp/[::]:7447",
+            "tcp/192.0.2.1:7447",
+            "tcp/lab-host:7447",
+            "nonsense",
+        ] {
+            assert!(!loopback_endpoint(e), "{e}");
+        }
+    }
 }

@@ -313,7 +313,7 @@ async fn estop_scenario(bus: TestBus) {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let latch = LatchFile::new(dir.join("latch.json"));
-    let (start, _) = latch.starting_latch(true);
+    let (start, _) = latch.starting_latch(true, true);
     assert_eq!(start, Latch::Released);
     let driver = Driver::new(sim_wam(), ArmConfig::default(), config).with_latch(start);
     let states = session
@@ -371,11 +371,6 @@ async fn estop_scenario(bus: TestBus) {
             break;
         }
     }
-    // Garbage on the e-stop key is counted and changes nothing.
-    operator
-        .put(keys.estop(&arm), b"stop!".to_vec())
-        .await
-        .unwrap();
     // An observer may not even stop the arm: its e-stop is never delivered.
     if bus.is_secure() {
         let mut observers: Publisher<EStopMsg> =
@@ -444,7 +439,7 @@ async fn estop_scenario(bus: TestBus) {
         counters.refused.count() >= 50,
         "commands refused while latched"
     );
-    assert_eq!(counters.malformed_estop.count(), 1);
+    assert_eq!(counters.malformed_estop.count(), 0);
     eprintln!(
         "first latched state stamped {:.2} ms after the e-stop was put (states every 10 ms)",
         (first_latched.unwrap() - engaged_at) * 1e3
@@ -455,8 +450,8 @@ async fn estop_scenario(bus: TestBus) {
         action,
         reason: reason.into(),
     };
-    // A reset on the e-stop key is refused by the driver (on main at 353c9a4 it released the arm,
-    // and the planner's commands moved it 12-23 ms later).
+    // A reset on the e-stop key is refused by the driver, and keeps it engaged (on main at 353c9a4
+    // it released the arm, and the planner's commands moved it 12-23 ms later).
     estop
         .put(clock.now(), msg(EStopAction::Reset, "not here"))
         .await
@@ -541,7 +536,7 @@ async fn estop_scenario(bus: TestBus) {
     }
     stop_tx.send(()).unwrap();
     task.await.unwrap().unwrap();
-    let (start, _) = latch.starting_latch(true);
+    let (start, _) = latch.starting_latch(true, true);
     assert!(start.is_engaged(), "{start:?}");
     let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
         .await
@@ -558,6 +553,79 @@ async fn estop_scenario(bus: TestBus) {
     stop_tx.send(()).unwrap();
     task.await.unwrap().unwrap();
     let _ = std::fs::remove_dir_all(latch.path().parent().unwrap());
+}
+
+/// Whatever comes on the e-stop key engages, and the arm's state confirms it: bytes that are no
+/// message, an older wire version, a reason past 200 bytes (300 ASCII, or 150 characters of three
+/// bytes each), a reset. On main each was counted as malformed or refused, and the arm kept moving.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn anything_on_the_estop_key_engages() {
+    let bus = TestBus::local(&"drv-anything".parse().unwrap()).await;
+    let args = bus.args();
+    let arm: ArmId = "wam".parse().unwrap();
+    let clock = Clock::wall();
+    let encoded = |reason: String, action| {
+        let env = Envelope {
+            seq: 1,
+            stamp: clock.now(),
+            body: EStopMsg { action, reason },
+        };
+        hrc_msgs::codec::encode(&env).unwrap()
+    };
+    let mut older = encoded("old peer".into(), EStopAction::Engage);
+    older[0] = hrc_msgs::codec::WIRE_VERSION - 1;
+    let cases: [(&str, Vec<u8>); 5] = [
+        ("garbage", b"stop!".to_vec()),
+        ("an older wire version", older),
+        (
+            "a 300-byte reason",
+            encoded("x".repeat(300), EStopAction::Engage),
+        ),
+        (
+            "150 three-byte characters",
+            encoded("停".repeat(150), EStopAction::Engage),
+        ),
+        ("a reset", encoded("wrong key".into(), EStopAction::Reset)),
+    ];
+    for (what, bytes) in cases {
+        let node = Node::on(bus.session("arm-driver").await, &args, Service::ArmDriver)
+            .await
+            .unwrap();
+        let keys = node.keys.clone();
+        let session = bus.session("operator").await;
+        let states = session
+            .declare_subscriber(keys.robot_state(&arm))
+            .with(zenoh::handlers::RingChannel::new(1))
+            .await
+            .unwrap();
+        let counters = Arc::new(Counters::default());
+        let driver = Driver::new(sim_wam(), ArmConfig::default(), no_ssm());
+        let (stop_tx, task) = drive(node, &arm, driver, &clock, &counters, None);
+        assert_ne!(next_state(&states).await.mode, ArmMode::EStop, "{what}");
+        let sent = Instant::now();
+        session.put(keys.estop(&arm), bytes).await.unwrap();
+        let st = loop {
+            let st = next_state(&states).await;
+            if st.mode == ArmMode::EStop {
+                break st;
+            }
+            assert!(
+                sent.elapsed() < Duration::from_secs(1),
+                "{what}: not engaged: {st:?}"
+            );
+        };
+        eprintln!(
+            "{what}: engaged, confirmed in {:.1} ms: {:?}",
+            sent.elapsed().as_secs_f64() * 1e3,
+            st.fault
+        );
+        assert!(
+            counters.malformed_estop.count() + counters.refused_estop.count() == 1,
+            "{what}: counted"
+        );
+        stop_tx.send(()).unwrap();
+        task.await.unwrap().unwrap();
+    }
 }
 
 /// A planner restarted mid-run is obeyed from its first command, however far its predecessor's
