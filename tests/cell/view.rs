@@ -153,6 +153,11 @@ fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
     let _arm = bus
         .spawn(&bins.join("hrc-arm-driver"), "arm-driver", &[])
         .unwrap();
+    // The operator's token for the page's reset and resume.
+    let token = "a-test-token-0123456789";
+    let token_file = std::env::temp_dir().join(format!("hrc-view-token-{}", std::process::id()));
+    std::fs::write(&token_file, token).unwrap();
+    let token_path = token_file.display().to_string();
     let as_user = |user: &str| {
         let (user, file) = bus.credentials(user).unwrap();
         let file = file.display().to_string();
@@ -160,6 +165,8 @@ fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
             "--connect",
             &bus.endpoint,
             "--allow-estop",
+            "--operator-token-file",
+            &token_path,
             "--user",
             &user,
             "--password-file",
@@ -168,7 +175,14 @@ fn the_estop_button_asks_twice_and_only_the_operator_stops_the_arm() {
     };
     let (_operator, url) = as_user("operator");
     let (_observer, denied) = as_user("observer");
-    let v = browser(&py, &["button", &url, "--denied", &denied]);
+    let v = browser(
+        &py,
+        &["button", &url, "--denied", &denied, "--token", token],
+    );
+    let _ = std::fs::remove_file(&token_file);
+    // A reset without the operator's token is refused (on main any local process could reset and
+    // resume through the view, with its operator credentials).
+    assert_eq!(v["reset_without_token"], 403, "{v}");
     assert_eq!(v["denied"]["status"], 502, "{v}");
     assert_eq!(v["rebound"], 403, "{v}");
     // A reset holds the arm until the operator's resume (docs/safety.md); then it holds on no

@@ -241,9 +241,15 @@ def button(args):
         time.sleep(0.5)
         if mode(d) != "estop":
             raise Failed("cancelling the reset's confirmation released the e-stop")
+        # Without the operator's token the server refuses it, and the arm stays latched.
+        status, text = post(args.url + "api/estop", {"arm": "wam", "action": "reset", "confirm": True})
+        out["reset_without_token"] = status
+        if status != 403:
+            raise Failed(f"a reset without the operator's token was answered {status}: {text}")
         d.find_elements(By.CSS_SELECTOR, "#arms button.estop-reset")[0].click()
         wait_for("the reset's confirmation", lambda: d.find_element(By.ID, "confirm").is_displayed(), 3)
         out["reset_text"] = d.find_element(By.ID, "confirm-text").text
+        d.find_element(By.ID, "confirm-token").send_keys(args.token)
         d.find_element(By.ID, "confirm-yes").click()
         wait_for("the reset", lambda: mode(d) not in ("", "estop"), 3)
         out["mode_after_reset"] = mode(d)
@@ -254,6 +260,7 @@ def button(args):
         r[0].click()
         wait_for("the resume's confirmation", lambda: d.find_element(By.ID, "confirm").is_displayed(), 3)
         out["resume_text"] = d.find_element(By.ID, "confirm-text").text
+        d.find_element(By.ID, "confirm-token").send_keys(args.token)
         d.find_element(By.ID, "confirm-yes").click()
         wait_for("the resume", lambda: mode(d) not in ("", "estop", "awaiting_resume"), 3)
         out["mode_after_resume"] = mode(d)
@@ -458,6 +465,7 @@ def main():
             p.add_argument("--people", type=int, default=1)
         if name == "button":
             p.add_argument("--denied")
+            p.add_argument("--token", required=True)
         if name == "reconnect":
             p.add_argument("--hrc", required=True)
             p.add_argument("--router", required=True)

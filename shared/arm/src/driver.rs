@@ -1243,34 +1243,28 @@ mod tests {
         let (releases, _) = d.releases();
         assert!(releases >= 1);
 
-        // Awaiting the operator's resume: the same hand holds the arm, and nothing moves.
-        let mut d = Driver::new(sim_wam(), ArmConfig::default(), config).with_latch(
-            Latch::AwaitingResume {
-                why: "restarted".into(),
-            },
-        );
-        let start = d.tool();
-        for k in 0..1000 {
-            if k % 15 == 0 {
-                d.hand(&h1, against, 1.0, t, t).unwrap();
+        // Awaiting the operator's resume, or e-stopped: the same hand holds the arm, and nothing
+        // moves.
+        let awaiting = Latch::AwaitingResume {
+            why: "restarted".into(),
+        };
+        let engaged = Latch::Engaged {
+            reason: "test".into(),
+        };
+        for latch in [awaiting, engaged] {
+            let mut d =
+                Driver::new(sim_wam(), ArmConfig::default(), config.clone()).with_latch(latch);
+            let start = d.tool();
+            for k in 0..1000 {
+                if k % 15 == 0 {
+                    d.hand(&h1, against, 1.0, t, t).unwrap();
+                }
+                t += dt;
+                d.tick(t, dt);
             }
-            t += dt;
-            d.tick(t, dt);
+            assert!((d.tool() - start).norm() < 1e-9, "{:?}", d.latch());
+            assert_eq!(d.releases().0, 0, "{:?}", d.latch());
         }
-        assert!((d.tool() - start).norm() < 1e-9);
-        assert_eq!(d.releases().0, 0);
-        // Nor while the e-stop is engaged.
-        let mut d = Driver::new(sim_wam(), ArmConfig::default(), DriverConfig::default());
-        d.engage("test");
-        for k in 0..1000 {
-            if k % 15 == 0 {
-                d.hand(&h1, against, 1.0, t, t).unwrap();
-            }
-            t += dt;
-            d.tick(t, dt);
-        }
-        assert!((d.tool() - start).norm() < 1e-9);
-        assert_eq!(d.releases().0, 0);
     }
 
     /// A hand that follows the tool wherever it releases to (a person leaning into it, or a sample

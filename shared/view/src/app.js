@@ -306,11 +306,13 @@ function connect() {
 }
 
 // The e-stop: a confirmation to engage, to reset, and to resume.
-function ask(text, yes) {
+function ask(text, yes, token) {
   return new Promise((resolve) => {
     const d = $("confirm");
     $("confirm-text").textContent = text;
     $("confirm-yes").textContent = yes;
+    $("confirm-token-row").hidden = !token;
+    $("confirm-token").value = "";
     const done = (v) => { d.close(); $("confirm-yes").onclick = $("confirm-no").onclick = null; resolve(v); };
     $("confirm-yes").onclick = () => done(true);
     $("confirm-no").onclick = () => done(false);
@@ -321,10 +323,12 @@ async function estop(arm, action) {
   const ok = action === "engage"
     ? await ask(`Engage the e-stop on ${arm}? The arm stops at once and stays stopped until it is reset.`, "Engage e-stop")
     : action === "reset"
-    ? await ask(`Reset the e-stop on ${arm}? The arm stays where it is, and holds, until you resume it.`, "Reset e-stop")
-    : await ask(`Resume ${arm}? It follows the planner again from its next command.`, "Resume");
+    ? await ask(`Reset the e-stop on ${arm}? The arm stays where it is, and holds, until you resume it.`, "Reset e-stop", true)
+    : await ask(`Resume ${arm}? It follows the planner again from its next command.`, "Resume", true);
   if (!ok) return;
-  const r = await fetch("/api/estop", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ arm, action, confirm: true }) });
+  // Engaging is one click; a reset or a resume carries the operator's token.
+  const token = action === "engage" ? undefined : $("confirm-token").value;
+  const r = await fetch("/api/estop", { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify({ arm, action, confirm: true, token }) });
   if (!r.ok) alert(`e-stop not sent: ${await r.text()}`);
 }
 $("arms").addEventListener("click", (e) => {

@@ -8,7 +8,7 @@
 //! | `GET /events` | SSE: a `snapshot` (a frame and the belief history), then a `frame` per display period; at most [`Limits::streams`] at once, past that 503 with `Retry-After` |
 //! | `GET /api/frame` | the snapshot now, as JSON (for scripts) |
 //! | `GET /api/stats` | what the server sent, skipped and refused |
-//! | `POST /api/estop` | `{"arm": "wam", "action": "engage" \| "reset" \| "resume", "confirm": true}`, only with `--allow-estop` |
+//! | `POST /api/estop` | `{"arm": "wam", "action": "engage" \| "reset" \| "resume", "confirm": true, "token": "…"}`, only with `--allow-estop`; a reset or resume needs the operator's token |
 //! | `POST /api/playback` | `{"play": 2.0}`, `{"pause": true}` or `{"seek": 12.5}`, only over a recording |
 //!
 //! Frames go through a `watch` channel: a page that is slow gets the newest frame when it is ready
@@ -148,6 +148,9 @@ struct EStopBody {
     action: EStopAction,
     /// The page asked the person to confirm.
     confirm: bool,
+    /// The operator's token: a reset and a resume need it; an engage never does.
+    #[serde(default)]
+    token: Option<String>,
 }
 
 /// What the server has sent.
@@ -193,6 +196,9 @@ pub struct Server {
     pub frames: watch::Receiver<FrameMsg>,
     /// `None`: no e-stop from this page.
     pub estop: Option<mpsc::Sender<EStopRequest>>,
+    /// The operator's token a reset or a resume from this page must carry (given at the view's
+    /// start): any local process may reach the page, and the view's credentials are the operator's.
+    pub operator_token: Option<String>,
     pub stats: Arc<Stats>,
     pub limits: Limits,
     /// More counts for `/api/stats`, under `foxglove` (the live Foxglove server's, when it runs).
@@ -549,6 +555,14 @@ async fn estop(State(s): Shared, headers: HeaderMap, body: Option<Json<EStopBody
     if !body.confirm {
         return refuse(StatusCode::BAD_REQUEST, "not confirmed");
     }
+    if body.action != EStopAction::Engage
+        && !token_matches(s.operator_token.as_deref(), body.token.as_deref())
+    {
+        return refuse(
+            StatusCode::FORBIDDEN,
+            "a reset, a resume or a clear needs the operator's token (given at the view's start)",
+        );
+    }
     let (reply, answer) = oneshot::channel();
     let request = EStopRequest {
         arm: body.arm,
@@ -571,6 +585,16 @@ async fn estop(State(s): Shared, headers: HeaderMap, body: Option<Json<EStopBody
         Ok(Err(e)) => refuse(StatusCode::BAD_GATEWAY, e),
         Err(_) => refuse(StatusCode::SERVICE_UNAVAILABLE, "the bus side has stopped"),
     }
+}
+
+/// Whether `given` is the operator's token, compared in time that does not depend on where they
+/// differ. No token set: nothing but an engage is taken.
+fn token_matches(token: Option<&str>, given: Option<&str>) -> bool {
+    let (Some(token), Some(given)) = (token, given) else {
+        return false;
+    };
+    let (a, b) = (token.as_bytes(), given.as_bytes());
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |d, (x, y)| d | (x ^ y)) == 0
 }
 
 async fn playback(State(s): Shared, headers: HeaderMap, body: Option<Json<Control>>) -> Response {

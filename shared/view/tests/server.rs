@@ -73,6 +73,7 @@ async fn start(limits: Limits) -> Running {
         source: Arc::new(Still),
         frames: rx,
         estop: None,
+        operator_token: None,
         stats: stats.clone(),
         limits,
         foxglove: None,

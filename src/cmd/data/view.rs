@@ -49,8 +49,13 @@ pub struct Args {
     #[arg(long, default_value_t = 10.0)]
     rate: f64,
     /// Show an e-stop button; needs credentials that may put on the e-stop key (the operator's).
+    /// Engaging is one click; a reset or a resume also needs the operator's token.
     #[arg(long)]
     allow_estop: bool,
+    /// The operator's token for resets and resumes from the page, read from this file (0600);
+    /// without it the view makes one at start and prints it.
+    #[arg(long, value_name = "FILE", requires = "allow_estop")]
+    operator_token_file: Option<PathBuf>,
     /// Samples queued between the bus and the model before the view drops (and counts) them.
     #[arg(long, default_value_t = QUEUE)]
     queue: usize,
@@ -142,6 +147,7 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 source: recorded,
                 frames: rx,
                 estop: None,
+                operator_token: None,
                 stats,
                 limits: Limits::default(),
                 foxglove: None,
@@ -161,6 +167,11 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 None => None,
             };
             let (estop_tx, estop_rx) = mpsc::channel(4);
+            let operator_token = if args.allow_estop {
+                Some(operator_token(args.operator_token_file.as_deref())?)
+            } else {
+                None
+            };
             let info = PageInfo {
                 cell,
                 source: args.bus.connect.join(", "),
@@ -183,6 +194,7 @@ async fn view(args: Args) -> anyhow::Result<()> {
                 source: live.clone(),
                 frames: rx,
                 estop: args.allow_estop.then_some(estop_tx),
+                operator_token,
                 stats,
                 limits: Limits::default(),
                 foxglove,
@@ -292,6 +304,28 @@ fn load_recording(args: &Args, path: &std::path::Path) -> anyhow::Result<(Record
 
 /// The live bus into the model until the session fails: samples, liveliness, whether the bus is
 /// reachable; and the page's e-stop requests out, answered at once while there is no bus yet.
+/// The operator's token: the file's first line, or 128 random bits made now and printed (only the
+/// person who started the view sees it).
+fn operator_token(file: Option<&std::path::Path>) -> anyhow::Result<String> {
+    if let Some(file) = file {
+        let text = std::fs::read_to_string(file)
+            .with_context(|| format!("cannot read the operator token {}", file.display()))?;
+        let token = text.lines().next().unwrap_or_default().trim().to_owned();
+        anyhow::ensure!(
+            token.len() >= 16,
+            "the operator token in {} is shorter than 16 characters",
+            file.display()
+        );
+        return Ok(token);
+    }
+    let mut bytes = [0u8; 16];
+    std::io::Read::read_exact(&mut std::fs::File::open("/dev/urandom")?, &mut bytes)
+        .context("cannot draw the operator token from /dev/urandom")?;
+    let token: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    eprintln!("hrc view: the operator's token for a reset or a resume from the page: {token}");
+    Ok(token)
+}
+
 async fn watch_bus(
     args: &Args,
     live: Arc<Live>,
