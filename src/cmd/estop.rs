@@ -127,6 +127,22 @@ async fn send(target: &Target, action: EStopAction, reason: String) -> anyhow::R
         );
     }
     let msg = EStopMsg::new(action, &reason);
+    // A clear is confirmed only by a state the driver sent after it: one from before says nothing.
+    let before = match action {
+        EStopAction::Clear => {
+            let first = tokio::time::timeout(
+                Duration::from_millis(target.timeout_ms),
+                states.recv_async(),
+            )
+            .await;
+            first
+                .ok()
+                .and_then(|s| s.ok())
+                .and_then(|s| decode::<RobotState>(&s).ok())
+                .map(|e| e.stamp)
+        }
+        _ => None,
+    };
     let sent = Instant::now();
     publisher.put(hrc_node::clock::unix_now(), msg).await?;
     let limit = Duration::from_millis(target.timeout_ms);
@@ -136,7 +152,9 @@ async fn send(target: &Target, action: EStopAction, reason: String) -> anyhow::R
                 continue;
             };
             let done = match action {
-                EStopAction::Clear => cleared(&reason, &env.body),
+                EStopAction::Clear => {
+                    before.is_none_or(|b| env.stamp > b) && cleared(&reason, &env.body)
+                }
                 _ => confirms(action, &env.body),
             };
             if done {

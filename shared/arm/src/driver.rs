@@ -500,8 +500,9 @@ impl<B: ArmBackend> Driver<B> {
             self.mode = ArmMode::EStop;
             let reason = match &self.latch_unkept {
                 None => reason.clone(),
+                // The disk's failure first, so that a long reason cannot cut it off.
                 Some(why) => {
-                    bounded_reason(&format!("{reason} [not kept on disk: {why}]")).to_owned()
+                    bounded_reason(&format!("[not kept on disk: {why}] {reason}")).to_owned()
                 }
             };
             self.reason = Some(Fault::EStop { reason });
@@ -571,7 +572,7 @@ impl<B: ArmBackend> Driver<B> {
             if !matches!(&self.reason, Some(Fault::AwaitingResume { why: w }) if w == why) {
                 self.reason = Some(Fault::AwaitingResume { why: why.clone() });
             }
-        } else if mode.is_protective() && self.limit.as_ref().is_some_and(|l| l.lost) {
+        } else if self.config.ssm.enabled && self.limit.as_ref().is_some_and(|l| l.lost) {
             let people = self
                 .hands
                 .lost(&self.config.ssm, now)
@@ -686,9 +687,13 @@ impl<B: ArmBackend> Driver<B> {
         // clamped as one the camera sees.
         let lost_near = ssm.release_lost && limit.lost && limit.separation < at_rest;
         let inside = limit.fresh_separation < at_rest || lost_near;
-        let gone = !limit.lost && limit.fresh_separation >= at_rest + RELEASE_CLEARANCE;
+        // Gone: every place a hand may be, seen or not, clear of the arm, and nobody lost. A hand
+        // unseen for a moment is not gone, or each blink would grant a new release's travel.
+        let overflowed = self.hands.overflowed();
+        let gone = !limit.lost && limit.separation >= at_rest + RELEASE_CLEARANCE;
         let awaiting = matches!(self.latch, Latch::AwaitingResume { .. });
-        if !ssm.enabled || !ssm.release || speed == 0.0 || awaiting {
+        // Nor for a newcomer refused for room: nothing knows where they are.
+        if !ssm.enabled || !ssm.release || speed == 0.0 || awaiting || overflowed {
             self.end_release();
             return None;
         }
@@ -1107,18 +1112,21 @@ mod tests {
         )
     }
 
-    /// A hand seen 5 cm from the tool and then not again (occluded, as by the arm itself): the arm
-    /// stays stopped, whatever the planner asks, until the person is forgotten. It does not creep
-    /// into where the hand was once the hand goes stale.
+    /// A hand seen 5 cm from the tool and then not again (occluded, as by the arm itself): whatever
+    /// the planner asks, the arm never comes nearer to where the hand was. It does not creep into
+    /// it once the hand goes stale; once the person is lost it backs away from them at most
+    /// [`RELEASE_TRAVEL`], at the stale speed, and holds.
     #[test]
     fn a_hand_seen_next_to_the_tool_and_then_occluded_keeps_the_arm_stopped() {
         let mut d = Driver::new(sim_wam(), ArmConfig::default(), DriverConfig::default());
         let h1: HumanId = "h1".parse().unwrap();
         let hand = d.tool() + Vec3::new(0.05, 0.0, 0.0);
         let start = d.tool();
+        let from = arm_distance(&d, &hand);
         let (dt, mut t) = (1.0 / 500.0, 0.0);
         d.hand(&h1, hand, 1.0, t, t).unwrap();
-        for seq in 1..=2500 {
+        let mut fastest = 0.0f64;
+        for seq in 1..=5000 {
             // Toward the hand, then across it.
             let target = if seq < 1200 {
                 hand
@@ -1129,11 +1137,34 @@ mod tests {
             t += dt;
             d.tick(t, dt);
             let moved = (d.tool() - start).norm();
-            assert!(moved < 1e-3, "the tool moved {moved:.4} m by {t:.2} s");
+            if t < 1.0 {
+                assert!(moved < 1e-3, "the tool moved {moved:.4} m by {t:.2} s");
+            }
+            assert!(
+                moved <= RELEASE_TRAVEL + 1e-3,
+                "the tool moved {moved:.4} m by {t:.2} s"
+            );
+            let now = arm_distance(&d, &hand);
+            assert!(
+                now >= from - 1e-4,
+                "nearer the hand: {now:.4} m from {from:.4} m at {t:.2} s"
+            );
+            fastest = fastest.max(Vec3::from(d.state().tool_velocity).norm());
         }
+        let ssm = &d.config().ssm;
+        assert!(fastest <= ssm.stale_speed + 1e-3, "{fastest} m/s");
         let limit = d.limit().unwrap();
         assert!(limit.lost && limit.speed == 0.0, "{limit:?}");
         assert_eq!(d.mode(), ArmMode::ProtectiveStop);
+        assert!(
+            arm_distance(&d, &hand) > from + 0.05,
+            "backed away from the lost hand"
+        );
+        assert!(
+            matches!(d.state().fault, Some(Fault::PersonLost { .. })),
+            "{:?}",
+            d.state().fault
+        );
     }
 
     /// The same person seen near by one source and far by another, every tick (the far one last,
@@ -1272,6 +1303,14 @@ mod tests {
     /// its limits, and then holds until the hand has gone. On main it followed without bound.
     #[test]
     fn a_release_travels_a_bounded_way_and_then_holds() {
+        // Seen all along, and seen but for 0.4 s in every second (a blink granted a new release's
+        // travel before the second reader caught it).
+        for blinks in [false, true] {
+            release_with_a_following_hand(blinks);
+        }
+    }
+
+    fn release_with_a_following_hand(blinks: bool) {
         let config = DriverConfig::default();
         let mut d = Driver::new(sim_wam(), ArmConfig::default(), config.clone());
         let h1: HumanId = "h1".parse().unwrap();
@@ -1280,7 +1319,8 @@ mod tests {
         let mut travelled = 0.0f64;
         let mut against = d.tool() + Vec3::new(0.0, 0.0, -0.03);
         for seq in 1..=5000 {
-            if seq % 15 == 1 {
+            let blinking = blinks && seq > 1000 && seq % 500 < 200;
+            if seq % 15 == 1 && !blinking {
                 against = d.tool() + Vec3::new(0.0, 0.0, -0.03);
                 d.hand(&h1, against, 1.0, t, t).unwrap();
             }
@@ -1295,10 +1335,14 @@ mod tests {
         assert!(d.releases().0 >= 1, "it released");
         assert!(
             travelled <= RELEASE_TRAVEL + 1e-3 && travelled > 0.5 * RELEASE_TRAVEL,
-            "travelled {travelled:.3} m"
+            "blinks {blinks}: travelled {travelled:.3} m"
         );
-        assert_eq!(d.mode(), ArmMode::ProtectiveStop, "held once spent");
-        assert_eq!(d.releases().0, 1, "no second release while the hand stays");
+        assert!(d.mode().is_protective(), "held once spent");
+        assert_eq!(
+            d.releases().0,
+            1,
+            "blinks {blinks}: no second release while the hand stays"
+        );
     }
 
     /// The monitor's cap holds for every capsule of the arm, not only the tool: a command that the

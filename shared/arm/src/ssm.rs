@@ -282,8 +282,6 @@ struct Person {
     id: HumanId,
     /// Samples, oldest stamp first; never empty.
     samples: Vec<Sample>,
-    /// The newest sample was outside the workspace.
-    outside: bool,
 }
 
 /// A place the hand was at `at`, within `spread` (two samples merged for room), m.
@@ -299,16 +297,14 @@ impl Person {
         self.samples.last().map_or(f64::NEG_INFINITY, |s| s.at)
     }
 
-    /// Whether a new id's first sample at `p`, stamped `at`, is this person renamed: the hand could
-    /// have gone from a place they may have been to `p` by `at`, and `p` is within
-    /// `reidentify_radius` of it.
+    /// Whether a new id's first sample at `p`, stamped `at`, is this person renamed: every place
+    /// they may have been (a merged sphere whole) is within `reidentify_radius` of `p`, and the
+    /// hand could have gone from there to `p` by `at`.
     fn explained_by(&self, config: &SsmConfig, p: &Vec3, at: f64) -> bool {
-        self.samples.iter().any(|s| {
-            let d = (s.position - p).norm();
-            d <= config.reidentify_radius + s.spread
-                && d <= config.human_speed * (at - s.at).max(0.0)
-                    + s.spread
-                    + config.sensor_uncertainty
+        self.samples.iter().all(|s| {
+            let d = (s.position - p).norm() + s.spread;
+            d <= config.reidentify_radius
+                && d <= config.human_speed * (at - s.at).max(0.0) + config.sensor_uncertainty
         })
     }
 }
@@ -393,15 +389,13 @@ impl Hands {
                 return Ok(());
             }
         }
+        let sure = confidence >= config.min_confidence;
         let i = match known {
             Some(i) => i,
-            None => self.newcomer(config, human, &position, stamp, now)?,
+            // An unsure sample never renames a lost person: its place is the tracker's guess.
+            None => self.newcomer(config, human, &position, stamp, now, sure)?,
         };
         let person = &mut self.people[i];
-        person.outside = config
-            .workspace
-            .as_ref()
-            .is_some_and(|w| !w.contains(&position));
         // Older samples this one explains go; newer ones stay whatever this one says.
         let slack = config.sensor_uncertainty;
         person.samples.retain(|s| {
@@ -451,8 +445,10 @@ impl Hands {
         position: &Vec3,
         stamp: f64,
         now: f64,
+        may_rename: bool,
     ) -> Result<usize, HandReject> {
         let explained = (0..self.people.len())
+            .filter(|_| may_rename)
             .filter(|&i| {
                 let p = &self.people[i];
                 now - p.newest() > config.stale_after && p.explained_by(config, position, stamp)
@@ -461,7 +457,6 @@ impl Hands {
         let fresh = Person {
             id: human.clone(),
             samples: Vec::with_capacity(4),
-            outside: false,
         };
         if let Some(i) = explained {
             self.counts.reidentified += 1;
@@ -481,14 +476,17 @@ impl Hands {
         Ok(self.people.len() - 1)
     }
 
-    /// Let go of those who are gone at cell time `now`: a person last seen outside the workspace
-    /// and since unseen for `stale_after` has left. With the ablation's `forget_after`, also
-    /// everyone unseen that long.
+    /// Let go of those who are gone at cell time `now`: a person whose every kept sample is
+    /// outside the workspace, and who has since been unseen for `stale_after`, has left. With the
+    /// ablation's `forget_after`, also everyone unseen that long.
     pub fn drop_gone(&mut self, config: &SsmConfig, now: f64) {
         let counts = &mut self.counts;
+        let workspace = config.workspace.as_ref();
         self.people.retain(|p| {
             let unseen = now - p.newest();
-            if p.outside && unseen > config.stale_after {
+            let outside =
+                workspace.is_some_and(|w| p.samples.iter().all(|s| !w.contains(&s.position)));
+            if outside && unseen > config.stale_after {
                 counts.left += 1;
                 false
             } else if config.forget_after.is_some_and(|after| unseen > after) {
@@ -500,17 +498,21 @@ impl Hands {
         });
     }
 
-    /// The operator's word that `human` (`None`: everyone not seen since `stale_after`) is not at
-    /// the cell; it also ends the hold of a refused newcomer. How many people were let go.
+    /// The operator's word that `human` (`None`: everyone lost, unseen for `lost_after`) is not at
+    /// the cell. Clearing everyone, or anyone by name, also ends the hold of a refused newcomer (room
+    /// was made, or the operator has seen that nobody else is there); a name the monitor does not
+    /// track changes nothing. How many people were let go.
     pub fn clear(&mut self, config: &SsmConfig, human: Option<&HumanId>, now: f64) -> usize {
         let before = self.people.len();
         self.people.retain(|p| match human {
             Some(h) => p.id != *h,
-            None => now - p.newest() <= config.stale_after,
+            None => now - p.newest() <= config.lost_after,
         });
         let cleared = before - self.people.len();
         self.counts.cleared += cleared as u64;
-        self.overflowed = false;
+        if human.is_none() || cleared > 0 {
+            self.overflowed = false;
+        }
         cleared
     }
 
@@ -743,9 +745,15 @@ mod tests {
         hands.drop_gone(&c, 1e6);
         assert_eq!(hands.len(), 1);
         // The operator clears the lost: the arm is free again.
-        assert_eq!(hands.clear(&c, None, 100.0), 1);
+        // An unsure sample of a new id beside them renames nobody.
+        hands
+            .seen(&c, &h("h8"), Vec3::new(0.2, 0.0, 0.0), 0.1, 99.0, 99.0)
+            .unwrap();
+        assert_eq!(hands.counts().reidentified, 1);
+        assert_eq!(hands.len(), 2);
+        assert_eq!(hands.clear(&c, None, 101.0), 2);
         assert!(hands.is_empty());
-        assert_eq!(hands.counts().cleared, 1);
+        assert_eq!(hands.counts().cleared, 2);
     }
 
     /// A crowd of new ids past the bound is refused and holds the arm; the people already tracked,
@@ -774,6 +782,9 @@ mod tests {
         assert!(hands.people.iter().any(|p| p.id == h("real")));
         let limit = hands.limit(&c, 2.0, 0.02, far);
         assert!(limit.lost && limit.speed == 0.0, "{limit:?}");
+        // A name the monitor does not track changes nothing: still held.
+        assert_eq!(hands.clear(&c, Some(&h("nobody")), 0.02), 0);
+        assert!(hands.overflowed());
         // The operator clears a person: the hold ends, and a newcomer finds room.
         assert_eq!(hands.clear(&c, Some(&h("p3")), 0.02), 1);
         assert!(!hands.overflowed());

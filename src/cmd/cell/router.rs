@@ -39,17 +39,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             common.listen = vec!["tcp/127.0.0.1:7447".into()];
         }
         common.cfg = args.cfg.clone();
-        if common.config.is_none()
-            && args.credentials.is_none()
-            && args.tls_dir.is_none()
-            && let Some(open) = common.listen.iter().find(|e| !loopback_endpoint(e))
-        {
-            anyhow::bail!(
-                "--listen {open}: a router with no configuration, credentials or TLS admits anyone \
-                 who reaches it, e-stop resets and resumes included; it listens on loopback only. \
-                 Give --config deploy/zenoh/router.json5 (access control) with --credentials, or --tls-dir"
-            );
-        }
         if let Some(file) = &args.credentials {
             anyhow::ensure!(
                 file.is_file(),
@@ -62,7 +51,26 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             ));
         }
         common.credentials.tls_dir = args.tls_dir.clone();
-        let session = zenoh::open(zenoh_config(&common)?)
+        let config = zenoh_config(&common)?;
+        if common.config.is_none() && args.credentials.is_none() && args.tls_dir.is_none() {
+            // Where it will listen once every flag, --cfg included, has had its say: a list, or
+            // one list per mode.
+            let listen = config
+                .get_json("listen/endpoints")
+                .map_err(|e| anyhow::anyhow!("cannot read the router's listen endpoints: {e}"))?;
+            let listen: serde_json::Value = serde_json::from_str(&listen)?;
+            let mut endpoints = vec![];
+            strings(&listen, &mut endpoints);
+            if let Some(open) = endpoints.iter().find(|e| !loopback_endpoint(e)) {
+                anyhow::bail!(
+                    "listening on {open}: a router with no configuration, credentials or TLS \
+                     admits anyone who reaches it, e-stop resets and resumes included; it listens on \
+                     loopback only. Give --config deploy/zenoh/router.json5 (access control) with \
+                     --credentials, or --tls-dir"
+                );
+            }
+        }
+        let session = zenoh::open(config)
             .await
             .map_err(|e| anyhow::anyhow!("cannot start the router: {e}"))?;
         tracing::info!(listen = ?common.listen, config = ?common.config, zid = %session.zid(), "router up");
@@ -71,6 +79,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         session.close().await.map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(())
     })
+}
+
+/// Every string in `v`, however nested.
+fn strings(v: &serde_json::Value, out: &mut Vec<String>) {
+    match v {
+        serde_json::Value::String(s) => out.push(s.clone()),
+        serde_json::Value::Array(a) => a.iter().for_each(|v| strings(v, out)),
+        serde_json::Value::Object(o) => o.values().for_each(|v| strings(v, out)),
+        _ => {}
+    }
 }
 
 /// Whether a zenoh endpoint (`tcp/127.0.0.1:7447`, `udp/[::1]:7447`, `unixsock-stream/…`) is

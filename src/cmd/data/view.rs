@@ -469,15 +469,17 @@ async fn send_estop(
             v.insert(p)
         }
     };
-    let reason = format!("hrc view ({who})");
+    // A clear from the page is for everyone lost (its reason names no one); every other reason is
+    // cut to fit, so no user name can make an engage too long to send.
+    let reason = match req.action {
+        hrc_msgs::msg::EStopAction::Clear => String::new(),
+        _ => format!("hrc view ({who})"),
+    };
     tracing::warn!(arm = %req.arm, action = ?req.action, "e-stop from the page");
     publisher
         .put(
             hrc_node::clock::unix_now(),
-            EStopMsg {
-                action: req.action,
-                reason,
-            },
+            EStopMsg::new(req.action, &reason),
         )
         .await?;
     let done = |mode| crate::cmd::estop::shown_by(req.action, mode);
