@@ -195,8 +195,14 @@ def node(args):
         with open(args.password_file) as f:
             conf.insert_json5("transport/auth/usrpwd/user", json.dumps(args.user))
             conf.insert_json5("transport/auth/usrpwd/password", json.dumps(f.read().strip()))
-    z = zenoh.open(conf)
     out = {"routers": [], "nodes": [], "publishers": [], "subscriptions": [], "topics": {}}
+    try:
+        z = zenoh.open(conf)
+    except zenoh.ZError as e:
+        # A client the router refuses (no login) reaches nothing: it cannot even open.
+        out["error"] = str(e)
+        print(json.dumps(out))
+        return
     deadline = time.time() + args.seconds
     tokens = []
     def names(kind):
@@ -400,7 +406,8 @@ def bad_states(z, domain, joints, states):
     raw.put(js([float("nan")] * 7), attachment=attachment(n + 3, g))
     raw.put(js([0.0] * 7))
     raw.put(js([0.0] * 6, joints[:6]), attachment=attachment(n + 4, g))
-    raw.put(js([0.0] * 7), attachment=attachment(n - 1, g))
+    # Not one numbered out of order as the arm's publisher: that latches a fault (a forged GID),
+    # which services/arm-driver/src/plausible.rs's test shows.
 
 
 def main():
