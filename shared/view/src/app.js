@@ -134,12 +134,13 @@ function drawArms(f) {
     const act = row.querySelector(".act");
     // Latched: reset. Reset (or just started): the e-stop, and the operator's resume beside it.
     const want = !(info && info.estop) ? "" : a.mode === "estop" ? "reset"
-      : a.mode === "awaiting_resume" ? "resume" : "engage";
+      : a.mode === "awaiting_resume" ? "resume" : a.lost ? "clear" : "engage";
     if (act.dataset.want !== want) {
       act.dataset.want = want;
       const engage = `<button data-arm="${esc(a.arm)}" data-action="engage" class="estop">E-STOP</button>`;
       act.innerHTML = want === "reset" ? `<button data-arm="${esc(a.arm)}" data-action="reset" class="estop-reset">Reset e-stop…</button>`
                     : want === "resume" ? `${engage} <button data-arm="${esc(a.arm)}" data-action="resume" class="estop-reset">Resume…</button>`
+                    : want === "clear" ? `${engage} <button data-arm="${esc(a.arm)}" data-action="clear" class="estop-reset">Clear the lost…</button>`
                     : want === "engage" ? engage : "";
     }
   });
@@ -324,6 +325,8 @@ async function estop(arm, action) {
     ? await ask(`Engage the e-stop on ${arm}? The arm stops at once and stays stopped until it is reset.`, "Engage e-stop")
     : action === "reset"
     ? await ask(`Reset the e-stop on ${arm}? The arm stays where it is, and holds, until you resume it.`, "Reset e-stop", true)
+    : action === "clear"
+    ? await ask(`Clear the people ${arm}'s monitor has lost? Only once you have seen that nobody is within the arm's reach: the arm moves again beside where they were.`, "Clear", true)
     : await ask(`Resume ${arm}? It follows the planner again from its next command.`, "Resume", true);
   if (!ok) return;
   // Engaging is one click; a reset or a resume carries the operator's token.

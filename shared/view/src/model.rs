@@ -14,8 +14,8 @@ use hrc_arm::wam::{DOF, Wam};
 use hrc_core::Vec3;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{
-    ArmAction, ArmCommand, ArmMode, BeliefMsg, ClockTick, EStopMsg, GoalSet, GoalState, RobotState,
-    SimTruth, TaskEvent,
+    ArmAction, ArmCommand, ArmMode, BeliefMsg, ClockTick, EStopMsg, Fault, GoalSet, GoalState,
+    RobotState, SimTruth, TaskEvent,
 };
 use hrc_msgs::{ArmId, CellId, DecodeError, GoalId, HumanId, Keys, Sample, SampleError};
 use serde::Serialize;
@@ -674,6 +674,7 @@ impl Model {
         ArmView {
             arm: id.to_string(),
             mode: mode_name(s.mode),
+            lost: matches!(s.fault, Some(Fault::PersonLost { .. })),
             why,
             links,
             tool: s.tool,
@@ -843,6 +844,8 @@ pub struct ArmView {
     pub mode: &'static str,
     /// Why, in words.
     pub why: String,
+    /// The monitor holds for people it has lost (the page offers the operator's clear).
+    pub lost: bool,
     /// Link capsules: from (x, y, z), to (x, y, z), radius; m.
     pub links: [[f64; 7]; 4],
     pub tool: [f64; 3],
@@ -1159,6 +1162,35 @@ mod tests {
             .unwrap();
         assert_eq!(m.frame(1.0).hands.len(), 1);
         assert!(m.frame(HAND_GONE + 1.0).hands.is_empty());
+    }
+
+    /// An arm that holds for a person its monitor lost says who, and the page gets `lost` (its
+    /// cue for the operator's Clear button).
+    #[test]
+    fn an_arm_holding_for_a_lost_person_says_so() {
+        let mut m = model();
+        let state = RobotState {
+            joints: [0.0; DOF],
+            joint_velocities: [0.0; DOF],
+            tool: [0.5, 0.0, 0.0],
+            tool_velocity: [0.0; 3],
+            mode: ArmMode::ProtectiveStop,
+            fault: Some(Fault::PersonLost {
+                people: vec![hrc_msgs::msg::LostHand {
+                    human: "h1".parse().unwrap(),
+                    position: [0.6, 0.1, -0.3],
+                    unseen: 12.5,
+                }],
+                overflow: false,
+            }),
+            cmd_seq: 0,
+        };
+        m.ingest("hrc/cell1/robot/wam/state", &encode(1, 1.0, &state), 1.0)
+            .unwrap();
+        let frame = m.frame(1.0);
+        let arm = &frame.arms[0];
+        assert!(arm.lost);
+        assert!(arm.why.contains("h1 unseen 12.5 s"), "{}", arm.why);
     }
 
     #[test]
