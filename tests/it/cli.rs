@@ -268,9 +268,9 @@ fn ablation_and_compare_print_a_row_per_variant() {
         "1",
     ]));
     let rows: Vec<&str> = stdout.lines().filter(|l| l.starts_with("| ")).collect();
-    // Twice: the header, the default, eleven rules, all off.
-    assert_eq!(rows.len(), 2 * (1 + 1 + 11 + 1), "{stdout}");
-    assert!(rows[13].contains("paper-exact"), "{stdout}");
+    // Twice: the header, the default, fourteen rules, all off.
+    assert_eq!(rows.len(), 2 * (1 + 1 + 14 + 1), "{stdout}");
+    assert!(rows[16].contains("paper-exact"), "{stdout}");
     assert!(stdout.contains("seed 3:"), "{stdout}");
     let json = ok(hrc(&[
         "compare",
