@@ -770,8 +770,9 @@ impl<B: ArmBackend> Driver<B> {
     }
 
     /// The factor that brings joint velocity `qd` from `q` down to where no point of the arm's
-    /// capsules moves faster than `allowed`, m/s (1 when none does). A capsule's points move as an
-    /// affine function of where they sit on its axis, so its fastest is an end.
+    /// capsule axes (nor the tool) moves faster than `allowed`, m/s (1 when none does). A point's
+    /// speed is affine in where it sits on its axis, so an axis's fastest is an end; a surface point
+    /// may move faster by the link's spin times its radius (4–6 cm), which this does not cap.
     fn whole_arm_scale(&self, frames: &Frames, q: &Joints, qd: &Joints, allowed: f64) -> f64 {
         const STEP: f64 = 1e-3;
         let next = self.wam.frames(&(q + qd * STEP));

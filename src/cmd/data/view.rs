@@ -52,7 +52,7 @@ pub struct Args {
     /// Engaging is one click; a reset or a resume also needs the operator's token.
     #[arg(long)]
     allow_estop: bool,
-    /// The operator's token for resets and resumes from the page, read from this file (0600);
+    /// The operator's token for resets and resumes from the page, read from this file (keep it 0600: it is not checked);
     /// without it the view makes one at start and prints it.
     #[arg(long, value_name = "FILE", requires = "allow_estop")]
     operator_token_file: Option<PathBuf>,
@@ -302,8 +302,6 @@ fn load_recording(args: &Args, path: &std::path::Path) -> anyhow::Result<(Record
     Ok((Recorded::new(playback), name))
 }
 
-/// The live bus into the model until the session fails: samples, liveliness, whether the bus is
-/// reachable; and the page's e-stop requests out, answered at once while there is no bus yet.
 /// The operator's token: the file's first line, or 128 random bits made now and printed (only the
 /// person who started the view sees it).
 fn operator_token(file: Option<&std::path::Path>) -> anyhow::Result<String> {
@@ -326,6 +324,8 @@ fn operator_token(file: Option<&std::path::Path>) -> anyhow::Result<String> {
     Ok(token)
 }
 
+/// The live bus into the model until the session fails: samples, liveliness, whether the bus is
+/// reachable; and the page's e-stop requests out, answered at once while there is no bus yet.
 async fn watch_bus(
     args: &Args,
     live: Arc<Live>,
