@@ -8,7 +8,7 @@ use hrc_arm_driver::latch::LatchFile;
 use hrc_arm_driver::{Counters, run};
 use hrc_core::Vec3;
 use hrc_msgs::{ArmId, Service};
-use hrc_node::{Clock, CommonArgs, Node};
+use hrc_node::{CommonArgs, Node};
 use hrc_scene::Scene;
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -164,7 +164,7 @@ async fn main() -> anyhow::Result<()> {
     }
     let node = Node::open(&args.common, Service::ArmDriver).await?;
     let counters = Arc::new(Counters::default());
-    let clock = Clock::for_node(&node, args.sim_clock).await?;
+    let clock = node.clock(args.sim_clock).await?;
     let stop = hrc_node::shutdown::signal();
     match sim {
         Some(backend) => {

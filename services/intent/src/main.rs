@@ -52,7 +52,7 @@ async fn main() -> anyhow::Result<()> {
         return Ok(hrc_node::session::check_health(&args.common, Service::Intent).await?);
     }
     let node = Node::open(&args.common, Service::Intent).await?;
-    let clock = hrc_node::Clock::for_node(&node, args.sim_clock).await?;
+    let clock = node.clock(args.sim_clock).await?;
     run(
         &node,
         intent,

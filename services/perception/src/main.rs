@@ -3,10 +3,10 @@
 use clap::{Parser, ValueEnum};
 use hrc_msgs::msg::GoalSet;
 use hrc_msgs::{ArmId, HumanId, Service};
-use hrc_node::{Clock, CommonArgs, Node};
+use hrc_node::{CommonArgs, Node};
 use hrc_perception::{Counters, run_external, run_replay, run_sim, run_synthetic};
 use hrc_scene::Scene;
-use hrc_sim::source::SimPeople;
+use hrc_world::source::SimPeople;
 use std::path::PathBuf;
 use std::sync::Arc;
 
@@ -76,7 +76,7 @@ async fn main() -> anyhow::Result<()> {
         return Ok(hrc_node::session::check_health(&args.common, Service::Perception).await?);
     }
     let node = Node::open(&args.common, Service::Perception).await?;
-    let clock = Clock::for_node(&node, args.sim_clock).await?;
+    let clock = node.clock(args.sim_clock).await?;
     let counters = Arc::new(Counters::default());
     let stop = hrc_node::shutdown::signal();
     match args.source {
@@ -99,7 +99,7 @@ async fn main() -> anyhow::Result<()> {
                 args.speed > 0.0 && args.speed.is_finite(),
                 "--speed must be positive"
             );
-            let samples = hrc_sim::track::load(track)?;
+            let samples = hrc_world::track::load(track)?;
             run_replay(
                 &node,
                 &args.human,

@@ -4,7 +4,7 @@ use clap::Parser;
 use hrc_cell::{Planner, PlannerConfig};
 use hrc_core::policy::PolicyKind;
 use hrc_msgs::{ArmId, Service};
-use hrc_node::{Clock, CommonArgs, Node};
+use hrc_node::{CommonArgs, Node};
 use hrc_planner::{Counters, run};
 use hrc_scene::Scene;
 use std::path::PathBuf;
@@ -75,7 +75,7 @@ async fn main() -> anyhow::Result<()> {
         return Ok(hrc_node::session::check_health(&args.common, Service::Planner).await?);
     }
     let node = Node::open(&args.common, Service::Planner).await?;
-    let clock = Clock::for_node(&node, args.sim_clock).await?;
+    let clock = node.clock(args.sim_clock).await?;
     run(
         &node,
         &args.arm,

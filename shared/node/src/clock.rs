@@ -6,7 +6,7 @@
 //! each follower takes the latest tick as now. Timers (`sleep_until`) then run in cell time, so a
 //! trial at rate 10 takes a tenth of its simulated length.
 
-use crate::session::NodeError;
+use crate::error::NodeError;
 use crate::wire::{Depth, Publisher, Qos, Rejects, Subscriber};
 use hrc_msgs::msg::ClockTick;
 use hrc_msgs::{Envelope, Keys};
@@ -57,20 +57,6 @@ impl Clock {
             }
         });
         Ok(Clock::Sim { rx })
-    }
-
-    /// The clock a service runs on: the cell's simulation clock with `--sim-clock`, else wall time.
-    pub async fn for_node(node: &crate::Node, sim_clock: bool) -> Result<Self, NodeError> {
-        if sim_clock {
-            Self::follow(
-                &node.session,
-                &node.keys,
-                Arc::new(Rejects::new("clock tick")),
-            )
-            .await
-        } else {
-            Ok(Self::wall())
-        }
     }
 
     /// Cell time, seconds.

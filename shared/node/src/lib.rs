@@ -4,6 +4,8 @@
 //! |---|---|
 //! | [`args`] | [`CommonArgs`], flattened into every binary: config file, cell, mode, endpoints, credentials, `--cfg` |
 //! | [`session`] | the zenoh configuration built from them, and [`Node`]: session, keys, liveliness token |
+//! | [`error`] | why a service could not join the bus, use it, or pass a health check |
+//! | [`horizon`] | the future-stamp horizon: samples stamped ahead of the cell's clock, refused and counted |
 //! | [`wire`] | typed publishing ([`Publisher`], [`PerKey`]) and subscribing ([`Subscriber`]), with counted, rate-limited rejects ([`Rejects`]) |
 //! | [`credentials`] | the cell's users, their passwords and the router's dictionary |
 //! | [`clock`] | the cell's clock: wall time, or the shared accelerated simulation clock |
@@ -14,6 +16,8 @@
 pub mod args;
 pub mod clock;
 pub mod credentials;
+pub mod error;
+pub mod horizon;
 pub mod log;
 pub mod session;
 pub mod shutdown;
@@ -23,7 +27,8 @@ pub mod wire;
 
 pub use args::{CommonArgs, Credentials};
 pub use clock::Clock;
-pub use session::{HealthError, Node, NodeError};
+pub use error::{HealthError, NodeError};
+pub use session::Node;
 
 /// A number drawn at random for this instance of a service (a planner's epoch): the standard
 /// library's per-process random hash keys, over the time and the process id. Not a secret; only

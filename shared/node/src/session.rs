@@ -1,73 +1,12 @@
 //! The zenoh session of a service: configuration from [`CommonArgs`], and [`Node`].
 
 use crate::args::{CommonArgs, Credentials};
+use crate::clock::Clock;
+use crate::error::{HealthError, NodeError};
+use crate::horizon::Horizon;
 use hrc_msgs::{InstanceId, Keys, Service};
-use thiserror::Error;
+use std::sync::Arc;
 use zenoh::Config;
-
-/// Why a service could not join the bus or use it. Each keeps its cause.
-#[derive(Debug, Error)]
-pub enum NodeError {
-    /// zenoh refused a configuration file or a setting.
-    #[error("zenoh configuration {what}")]
-    Config {
-        what: String,
-        #[source]
-        source: zenoh::Error,
-    },
-    /// Arguments that cannot work together.
-    #[error("{what}: {reason}")]
-    Arguments { what: String, reason: &'static str },
-    #[error("cannot read {what} {}", path.display())]
-    Read {
-        what: &'static str,
-        path: std::path::PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("cannot open the zenoh session")]
-    Open(#[source] zenoh::Error),
-    /// A declaration, put or query on the open session failed.
-    #[error("zenoh could not {action} {key}")]
-    Zenoh {
-        action: &'static str,
-        key: String,
-        #[source]
-        source: zenoh::Error,
-    },
-    #[error(transparent)]
-    Encode(#[from] hrc_msgs::codec::EncodeError),
-    /// Something the code just made is not there: a bug, reported rather than panicking.
-    #[error("internal: {0} is missing")]
-    Missing(&'static str),
-}
-
-impl NodeError {
-    /// `map_err` for a zenoh call that `action`s `key`.
-    pub fn zenoh(action: &'static str, key: &str) -> impl FnOnce(zenoh::Error) -> NodeError {
-        let key = key.to_owned();
-        move |source| NodeError::Zenoh {
-            action,
-            key,
-            source,
-        }
-    }
-
-    fn config(what: impl Into<String>) -> impl FnOnce(zenoh::Error) -> NodeError {
-        let what = what.into();
-        move |source| NodeError::Config { what, source }
-    }
-}
-
-/// A health check that did not pass.
-#[derive(Debug, Error)]
-pub enum HealthError {
-    #[error(transparent)]
-    Node(#[from] NodeError),
-    /// The bus answered, and the service's liveliness token is not on it.
-    #[error("no liveliness token {key}: the service is not up, or not ready")]
-    NotAlive { key: String },
-}
 
 /// The zenoh configuration for these arguments: the file (or defaults), then mode, endpoints,
 /// scouting and `--cfg`, in that order, so the command line wins.
@@ -260,7 +199,7 @@ pub struct Node {
     pub service: Service,
     pub instance: InstanceId,
     /// What this service refuses as stamped in the future, and how many it did.
-    pub horizon: std::sync::Arc<crate::wire::Horizon>,
+    pub horizon: Arc<Horizon>,
 }
 
 impl Node {
@@ -295,8 +234,19 @@ impl Node {
             keys,
             service,
             instance,
-            horizon: std::sync::Arc::new(crate::wire::Horizon::new(tolerance)),
+            horizon: Arc::new(Horizon::new(tolerance)),
         })
+    }
+
+    /// The clock this service runs on: the cell's simulation clock with `--sim-clock`, else wall
+    /// time. Ticks that fail to decode are counted and logged.
+    pub async fn clock(&self, sim_clock: bool) -> Result<Clock, NodeError> {
+        if sim_clock {
+            let rejects = Arc::new(crate::wire::Rejects::new("clock tick"));
+            Clock::follow(&self.session, &self.keys, rejects).await
+        } else {
+            Ok(Clock::wall())
+        }
     }
 
     /// Declare the liveliness token `hrc/{cell}/alive/{service}/{instance}`: call it once every

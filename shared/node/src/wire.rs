@@ -1,6 +1,6 @@
 //! Typed publishing and decoding: the only place services touch payload bytes.
 
-use crate::session::NodeError;
+use crate::error::NodeError;
 use hrc_msgs::codec::{DecodeError, Envelope};
 use hrc_msgs::msg::Message;
 use std::fmt::Display;
@@ -428,76 +428,6 @@ impl<K: Ord + Clone, M: Message> PerKey<K, M> {
     }
 }
 
-/// Refuses samples stamped further ahead of the cell's clock than a tolerance, and counts them: a
-/// sample from the future would pass every "newer than" and "fresh" check, so one such belief
-/// would make the planner refuse every real one after it, and one such hand would keep a gone
-/// hand fresh. The tolerance is wall seconds, scaled by the simulation clock's rate.
-#[derive(Debug)]
-pub struct Horizon {
-    tolerance: f64,
-    refused: Rejects,
-}
-
-impl Horizon {
-    /// The default tolerance, s: clocks synchronised by NTP on one network agree far better.
-    pub const DEFAULT_TOLERANCE: f64 = 0.05;
-
-    pub fn new(tolerance: f64) -> Self {
-        Self {
-            tolerance,
-            refused: Rejects::new("sample stamped ahead of the cell's clock"),
-        }
-    }
-
-    /// The latest stamp admitted now: the clock's time plus the tolerance at its rate.
-    pub fn latest(&self, clock: &crate::Clock) -> f64 {
-        clock.now() + self.tolerance * clock.rate()
-    }
-
-    /// Whether `stamp`, of a sample on `key`, is no further ahead of `clock` than the tolerance;
-    /// a refusal is counted and logged.
-    pub fn admits(&self, key: &str, stamp: f64, clock: &crate::Clock) -> bool {
-        let latest = self.latest(clock);
-        // NaN never reaches here (the codec refuses it), but is refused too.
-        if stamp <= latest {
-            return true;
-        }
-        self.refused.reject(
-            key,
-            format_args!(
-                "stamped {:.3} s ahead of the cell's clock (tolerance {:.3} s)",
-                stamp - clock.now(),
-                self.tolerance * clock.rate()
-            ),
-        );
-        false
-    }
-
-    /// [`Received::accept`] and [`Self::admits`] in one.
-    pub fn accept<M: Message>(
-        &self,
-        received: Received<Envelope<M>>,
-        rejects: &Rejects,
-        clock: &crate::Clock,
-    ) -> Option<Envelope<M>> {
-        if let Ok(env) = &received.msg
-            && !self.admits(received.key(), env.stamp, clock)
-        {
-            return None;
-        }
-        received.accept(rejects)
-    }
-
-    /// Samples refused as stamped ahead.
-    pub fn refused(&self) -> u64 {
-        self.refused.count()
-    }
-
-    pub fn tolerance(&self) -> f64 {
-        self.tolerance
-    }
-}
-
 /// Counts what a service refused, and logs it at most once a second per kind, with the total.
 #[derive(Debug)]
 pub struct Rejects {
@@ -540,8 +470,13 @@ mod tests {
     /// A consumer that does not keep up gets the newest sample of each key and a count of the rest.
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
     async fn latest_per_key_keeps_the_newest_of_each_key_and_counts_the_rest() {
-        let cell: hrc_msgs::CellId = "latest".parse().unwrap();
-        let config = crate::session::zenoh_config(&crate::CommonArgs::local(cell)).unwrap();
+        let mut config = zenoh::Config::default();
+        for (key, value) in [
+            ("scouting/multicast/enabled", "false"),
+            ("listen/endpoints", "[]"),
+        ] {
+            config.insert_json5(key, value).unwrap();
+        }
         let session = zenoh::open(config).await.unwrap();
         let latest: LatestPerKey<Envelope<hrc_msgs::msg::ClockTick>> =
             LatestPerKey::declare(&session, "t/*".into(), 2)
