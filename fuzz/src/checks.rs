@@ -108,8 +108,8 @@ pub fn track(data: &[u8]) {
     };
     let lines = text.lines().count();
     for parsed in [
-        hrc_sim::track::parse_csv(text, "fuzz"),
-        hrc_sim::track::parse_jsonl(text, "fuzz"),
+        hrc_world::track::parse_csv(text, "fuzz"),
+        hrc_world::track::parse_jsonl(text, "fuzz"),
     ] {
         let Ok(samples) = parsed else { continue };
         assert!(!samples.is_empty(), "a track without samples is an error");

@@ -241,9 +241,9 @@ struct StudyPick {
 
 impl StudyPick {
     /// The study on `threads` worker threads (every core if `None`; results do not depend on it).
-    fn config(&self, threads: Option<usize>) -> anyhow::Result<hrc_sim::study::StudyConfig> {
+    fn config(&self, threads: Option<usize>) -> anyhow::Result<hrc_experiment::study::StudyConfig> {
         anyhow::ensure!(self.participants > 0, "--participants must be at least 1");
-        Ok(hrc_sim::study::StudyConfig {
+        Ok(hrc_experiment::study::StudyConfig {
             participants: self.participants,
             seed: self.seed,
             threads: threads

@@ -15,7 +15,7 @@ use hrc_node::session::zenoh_config;
 use hrc_node::wire::decode;
 use hrc_node::{Clock, CommonArgs, Node, Rejects};
 use hrc_scene::Scene;
-use hrc_sim::source::SimPeople;
+use hrc_world::source::SimPeople;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};

@@ -3,7 +3,7 @@
 //! Hand samples for `hrc/{cell}/human/{human}/hand`, from one of three sources chosen at start-up
 //! (swap sources by restarting perception alone; nothing else notices):
 //!
-//! - **sim** ([`hrc_sim::source::SimPeople`]): the scene's simulated people, who see the arm through
+//! - **sim** ([`hrc_world::source::SimPeople`]): the scene's simulated people, who see the arm through
 //!   `hrc/{cell}/robot/{arm}/state`; hands as the scene's tracker gives them (its rate, noise,
 //!   latency and dropouts; stamped with their frame's time); ties published as
 //!   `tied` events on `hrc/{cell}/task/events`, and the goal set with its done flags on
@@ -27,8 +27,8 @@ use hrc_msgs::{ArmId, Envelope, HumanId};
 use hrc_node::clock::Ticker;
 use hrc_node::wire::Qos;
 use hrc_node::{Clock, Depth, Node, NodeError, PerKey, Publisher, Received, Rejects, Subscriber};
-use hrc_sim::source::SimPeople;
-use hrc_sim::track::TrackSample;
+use hrc_world::source::SimPeople;
+use hrc_world::track::TrackSample;
 use std::collections::BTreeMap;
 use std::future::Future;
 use std::sync::Arc;

@@ -1,7 +1,7 @@
 //! # hrc-core: the math of human-robot shared-workspace collaboration
 //!
 //! Pure logic, no I/O, no clocks: every function takes the time and the measurements it needs.
-//! The services (and the simulated cell in `hrc-sim`) only decode, call and publish.
+//! The services (and the simulated cell in `hrc-experiment`) only decode, call and publish.
 //!
 //! | module | what it holds | paper |
 //! |---|---|---|

@@ -6,8 +6,10 @@
 //! | [`keys`] | every key expression, built here and nowhere else, and parsed back |
 //! | [`msg`] | the message types |
 //! | [`codec`] | the one codec: postcard in a versioned envelope; JSON for query replies |
+//! | [`sample`] | the one table from a key to the message its samples carry |
+//! | [`tap`] | where a simulated cell's messages go instead of a session |
 //!
-//! Wire format, version 5: two bytes `[WIRE_VERSION, kind]`, then postcard of
+//! Wire format, version 6: two bytes `[WIRE_VERSION, kind]`, then postcard of
 //! `{seq: u64 (varint), stamp: f64, body}`. Trailing bytes are an error. Each message kind has its own
 //! zenoh Encoding string (`application/x-hrc-<kind>;v6`) so other tools know what a sample holds.
 //! The bytes of every message are pinned by a golden vector in `codec`'s tests.
@@ -17,6 +19,7 @@ pub mod ids;
 pub mod keys;
 pub mod msg;
 pub mod sample;
+pub mod tap;
 
 pub use codec::{DecodeError, Envelope, WIRE_VERSION, decode, encode, to_json};
 pub use ids::{ArmId, CellId, GoalId, HumanId, IdError, InstanceId, Service};

@@ -3,8 +3,8 @@
 
 use crate::write::{RecordWriter, Sample, WriteError};
 use hrc_msgs::msg::Message;
+use hrc_msgs::tap::Tap;
 use hrc_msgs::{Envelope, encode};
-use hrc_sim::tap::Tap;
 use std::io::{Seek, Write};
 
 /// A [`Tap`] that writes every message into a recording; the first write error is kept (and the

@@ -2,16 +2,16 @@
 //! as the simulation scored it, and from its tracked samples close to that.
 
 use hrc_core::policy::PolicyKind;
+use hrc_experiment::trial::{TrialOutcome, cell, run_trial, run_trial_tapped};
 use hrc_msgs::Keys;
 use hrc_record::analyze::{Options, ScoredFrom, score};
 use hrc_record::tap::RecordTap;
 use hrc_record::{Meta, RecordWriter, Recording, Sample};
 use hrc_scene::Scene;
-use hrc_sim::trial::{TrialOutcome, cell, run_trial, run_trial_tapped};
 use std::io::Cursor;
 
 fn recorded(scene: &Scene, algorithm: PolicyKind, i: usize) -> (TrialOutcome, Vec<u8>) {
-    let setup = hrc_sim::study::trial_setup(scene, 1, i, algorithm);
+    let setup = hrc_world::cast::trial_setup(scene, 1, i, algorithm);
     let writer = RecordWriter::new(Cursor::new(vec![]), &Meta::new(cell(), "test", 0)).unwrap();
     let mut tap = RecordTap::new(writer);
     let out = run_trial_tapped(scene, &setup, &Keys::new(&cell()), &mut tap).unwrap();
@@ -26,7 +26,7 @@ fn a_recorded_trial_scores_as_the_simulation_did_and_tracked_close_to_it() {
         // Recording does not change the trial.
         let plain = run_trial(
             &scene,
-            &hrc_sim::study::trial_setup(&scene, 1, i, algorithm),
+            &hrc_world::cast::trial_setup(&scene, 1, i, algorithm),
         )
         .unwrap();
         assert_eq!(plain.metrics, out.metrics);
@@ -129,7 +129,7 @@ fn a_file_of_two_trials_is_refused_not_scored_as_one() {
     let writer = RecordWriter::new(Cursor::new(vec![]), &Meta::new(cell(), "test", 0)).unwrap();
     let mut tap = RecordTap::new(writer);
     for i in 0..2 {
-        let setup = hrc_sim::study::trial_setup(&scene, 1, i, PolicyKind::Hindsight);
+        let setup = hrc_world::cast::trial_setup(&scene, 1, i, PolicyKind::Hindsight);
         run_trial_tapped(&scene, &setup, &Keys::new(&cell()), &mut tap).unwrap();
     }
     let rec = Recording::from_bytes(&tap.finish().unwrap().into_inner()).unwrap();

@@ -9,7 +9,7 @@
 pub mod latency;
 pub mod soak;
 
-use hrc_sim::study::run_study;
+use hrc_experiment::study::run_study;
 use std::time::Instant;
 
 #[derive(clap::Subcommand, Debug)]

@@ -4,11 +4,11 @@
 use anyhow::Context as _;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
+use hrc_experiment::study::{Seeds, StudyResult, TrialRow};
 use hrc_msgs::CellId;
 use hrc_record::Recording;
 use hrc_record::analyze::{Options, Score, ScoredFrom, score};
 use hrc_scene::Scene;
-use hrc_sim::study::{Seeds, StudyResult, TrialRow};
 use serde::Serialize;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};

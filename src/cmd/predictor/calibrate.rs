@@ -10,7 +10,7 @@ use hrc_core::rng::Rng;
 use hrc_msgs::CellId;
 use hrc_record::Recording;
 use hrc_scene::Scene;
-use hrc_sim::rational::Walker;
+use hrc_world::rational::Walker;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
@@ -412,7 +412,7 @@ fn read_tracks(dir: &Path, scene: &Scene) -> anyhow::Result<Vec<Track>> {
             tracks.extend(recording_tracks(&path, &origin, &goal)?);
             continue;
         }
-        let rows = hrc_sim::track::load_labelled(&path)?;
+        let rows = hrc_world::track::load_labelled(&path)?;
         let samples = rows
             .into_iter()
             .map(|(s, label)| {
@@ -509,7 +509,7 @@ pub struct TracksArgs {
     seed: u64,
 }
 
-/// `hrc tracks`: labelled CSV tracks of a noisy-rational reacher ([`hrc_sim::rational`]).
+/// `hrc tracks`: labelled CSV tracks of a noisy-rational reacher ([`hrc_world::rational`]).
 pub fn run_tracks(args: TracksArgs) -> anyhow::Result<()> {
     let scene = load_scene(args.scene.as_deref())?;
     anyhow::ensure!(

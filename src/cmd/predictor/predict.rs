@@ -2,7 +2,7 @@
 
 use anyhow::Context as _;
 use hrc_core::predict::{GoalPredictor, PredictorConfig};
-use hrc_sim::track;
+use hrc_world::track;
 use std::io::{BufWriter, Write as _};
 use std::path::PathBuf;
 

@@ -2,7 +2,9 @@
 
 use crate::cmd::load_scene;
 use hrc_core::predict::PredictorModel;
-use hrc_sim::compare::{LONG_CONTACT_S, Variant, ablation, compare, contact_markdown, markdown};
+use hrc_experiment::compare::{
+    LONG_CONTACT_S, Variant, ablation, compare, contact_markdown, markdown,
+};
 use std::path::PathBuf;
 
 /// What every comparison shares with `hrc study`.

@@ -4,7 +4,7 @@
 
 use crate::cmd::load_scene;
 use hrc_core::completion::CompletionConfig;
-use hrc_sim::completion::{Score, score_study};
+use hrc_experiment::completion::{Score, score_study};
 use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]

@@ -2,8 +2,8 @@
 //! given size, so that a lab can choose its number of participants.
 
 use anyhow::Context as _;
-use hrc_sim::power::{RatingModel, power, table};
-use hrc_sim::study::{StudyConfig, run_study};
+use hrc_experiment::power::{RatingModel, power, table};
+use hrc_experiment::study::{StudyConfig, run_study};
 
 #[derive(clap::Args, Debug)]
 pub struct Args {

@@ -2,9 +2,9 @@
 
 use crate::cmd::write_file;
 use anyhow::Context as _;
+use hrc_experiment::study::{Seeds, StudyConfig, StudyResult, run_study, run_study_with};
+use hrc_experiment::trial::run_trial_tapped;
 use hrc_scene::Scene;
-use hrc_sim::study::{Seeds, StudyConfig, StudyResult, run_study, run_study_with};
-use hrc_sim::trial::run_trial_tapped;
 use std::io::{IsTerminal as _, Write as _};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -126,7 +126,7 @@ fn recorded_study(
     dir: &Path,
 ) -> anyhow::Result<StudyResult> {
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
-    let cell = hrc_sim::trial::cell();
+    let cell = hrc_experiment::trial::cell();
     let keys = hrc_msgs::Keys::new(&cell);
     let start = crate::cmd::data::record::now_ns();
     let scene_file = hrc_record::SceneFile {

@@ -4,8 +4,8 @@
 use anyhow::Context as _;
 use hrc_core::metrics::TrialMetrics;
 use hrc_core::policy::PolicyKind;
-use hrc_sim::study::trial_setup;
-use hrc_sim::trial::run_trial_traced;
+use hrc_experiment::trial::run_trial_traced;
+use hrc_world::cast::trial_setup;
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::PathBuf;

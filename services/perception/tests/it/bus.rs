@@ -34,7 +34,7 @@ async fn scenario(bus: TestBus) {
     let scene =
         Scene::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenes/gift-wrapping.toml"))
             .unwrap();
-    let track = hrc_sim::track::load(
+    let track = hrc_world::track::load(
         &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/reach-box3.csv"),
     )
     .unwrap();

@@ -1,7 +1,7 @@
 //! Perception's simulated source: the scene's people as the study draws them ([`People`], the
 //! cell loop), seeing the arm through robot state, their hands sampled by the scene's tracker. This
 //! adds only the bus's names: people `h1`, `h2`, … and the scene's goal ids. No I/O: the perception
-//! service publishes what it gives, and a study's trial ([`crate::trial`]) hands it to intent.
+//! service publishes what it gives, and a study's trial (hrc-experiment's) hands it to intent.
 
 use crate::people::{ArmSeen, Output, People};
 use hrc_arm::wam::Joints;
@@ -36,7 +36,7 @@ impl SimPeople {
     /// The people of `scene` as participant `participant` (0-based) of the study with `seed`, in
     /// their hindsight trial (its seed and its place in their sequence).
     pub fn new(scene: &Scene, seed: u64, participant: usize) -> Result<Self, hrc_msgs::IdError> {
-        let setup = crate::study::trial_setup(
+        let setup = crate::cast::trial_setup(
             scene,
             seed,
             participant,
@@ -48,7 +48,7 @@ impl SimPeople {
     /// The people of a trial as `setup` draws them.
     pub fn for_trial(
         scene: &Scene,
-        setup: &crate::trial::TrialSetup,
+        setup: &crate::cast::TrialSetup,
     ) -> Result<Self, hrc_msgs::IdError> {
         let people = People::new(scene, &setup.participants, setup.trial_index, setup.seed);
         Ok(Self {

@@ -1,5 +1,5 @@
 //! The simulated people at the table, their tracker, and the task's bookkeeping: the one cell loop
-//! that both the study ([`crate::trial`]) and perception's simulated source step.
+//! that both the study (hrc-experiment's trial) and perception's simulated source step.
 //!
 //! Each [`People::step`]:
 //! 1. every person moves, seeing the tool and which boxes are tied and which another person claims;
@@ -449,7 +449,7 @@ impl People {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::study::participant;
+    use crate::cast::participant;
 
     fn people(scene: &Scene, seed: u64) -> People {
         People::new(scene, &participant(scene, seed, 0), 0, seed)

@@ -1,29 +1,14 @@
 //! What a simulated trial would have put on the bus, for `hrc study --record`: the same keys and
 //! messages the deployed services publish (hands, beliefs, commands, robot state, task events, the
-//! goal set) and the simulation's ground truth, handed to a [`Tap`] instead of a zenoh session.
-//! They are the messages intent and the planner gave in the trial; one difference from the stack:
+//! goal set) and the simulation's ground truth, handed to a [`Tap`] (hrc-msgs') instead of a zenoh
+//! session. They are the messages intent and the planner gave in the trial; one difference from the stack:
 //! robot state comes once a control tick.
 
 use hrc_msgs::msg::{
-    ArmCommand, BeliefMsg, GoalSet, HandSample, Message, RobotState, SimTruth, TaskEvent,
-    TaskEventMsg,
+    ArmCommand, BeliefMsg, GoalSet, HandSample, RobotState, SimTruth, TaskEvent, TaskEventMsg,
 };
+use hrc_msgs::tap::Tap;
 use hrc_msgs::{Envelope, HumanId, Keys};
-
-/// Where a trial's messages go. Stamps are the trial's time, s.
-pub trait Tap {
-    /// Whether anything listens: a trial builds no message for a tap that does not.
-    const ON: bool = true;
-    fn put<M: Message>(&mut self, key: &str, env: Envelope<M>);
-}
-
-/// No tap.
-pub struct NoTap;
-
-impl Tap for NoTap {
-    const ON: bool = false;
-    fn put<M: Message>(&mut self, _: &str, _: Envelope<M>) {}
-}
 
 /// Keys and sequence numbers for one trial's messages.
 pub(crate) struct Publish<'a, T: Tap> {

@@ -11,15 +11,14 @@
 //! each trial's randomness from `("trial", 3i + position)`, so results do not depend on how many
 //! threads run them, and the same seed gives the same bytes.
 
-use crate::human::Participant;
 use crate::plot;
 use crate::stats::rank::{self, CochranQ, Friedman, Wilcoxon};
 use crate::stats::{self, Anova, Interval, MeanSd, PairedT};
-use crate::trial::{TrialError, TrialOutcome, TrialSetup, run_trial};
+use crate::trial::{TrialError, TrialOutcome, run_trial};
 use hrc_core::metrics::{Metrics, TrialMetrics};
 use hrc_core::policy::PolicyKind;
-use hrc_core::rng::Rng;
 use hrc_scene::Scene;
+use hrc_world::cast::{TrialSetup, trial_setup};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::sync::Mutex;
@@ -128,32 +127,6 @@ pub fn run_study_with<E: From<TrialError> + Send>(
         precedence: !scene.precedence().is_empty(),
         rows,
     })
-}
-
-/// The participant's traits for this study.
-pub fn participant(scene: &Scene, seed: u64, i: usize) -> Vec<Participant> {
-    (0..scene.human.rest.len())
-        .map(|h| {
-            Participant::draw(
-                i,
-                &scene.human,
-                &mut Rng::derive(seed, "participant", (i * 64 + h) as u64),
-            )
-        })
-        .collect()
-}
-
-/// The study's trial of participant `i` (0-based) with `algorithm`: who, in which position of their
-/// sequence, with which seed.
-pub fn trial_setup(scene: &Scene, seed: u64, i: usize, algorithm: PolicyKind) -> TrialSetup {
-    let order = ORDERS[i % ORDERS.len()];
-    let pos = order.iter().position(|&k| k == algorithm).unwrap_or(0);
-    TrialSetup {
-        algorithm,
-        participants: participant(scene, seed, i),
-        trial_index: pos,
-        seed: Rng::derive(seed, "trial", (3 * i + pos) as u64).next_u64(),
-    }
 }
 
 fn run_participant<E>(

@@ -15,9 +15,7 @@
 //! The trial keeps no policy, task or belief code of its own: a rule added to the planner or to
 //! intent is in the study's tables at once.
 
-use crate::human::Participant;
-use crate::source::SimPeople;
-use crate::tap::{NoTap, Publish, Tap};
+use crate::tap::Publish;
 use hrc_arm::backend::SimWam;
 use hrc_arm::control::ArmError;
 use hrc_arm::driver::{CommandReject, Driver};
@@ -30,8 +28,11 @@ use hrc_core::precedence::{Agent, Task};
 use hrc_core::predict::Belief;
 use hrc_core::task::{Phase, TaskEvent as TaskStep};
 use hrc_msgs::msg::{ArmMode, RobotState, TaskEvent};
+use hrc_msgs::tap::{NoTap, Tap};
 use hrc_msgs::{Envelope, Keys};
 use hrc_scene::Scene;
+use hrc_world::cast::TrialSetup;
+use hrc_world::source::SimPeople;
 use serde::Serialize;
 use thiserror::Error;
 
@@ -76,18 +77,6 @@ pub struct TrialOutcome {
     /// (0 in every trial unless something ignores the scene's order).
     pub precedence_violations: usize,
     pub events: Vec<Event>,
-}
-
-/// Who takes part and with which random streams.
-#[derive(Clone, Debug)]
-pub struct TrialSetup {
-    pub algorithm: PolicyKind,
-    /// One participant per person in the scene (`human.rest`).
-    pub participants: Vec<Participant>,
-    /// 0-based position of this trial in each participant's sequence (for learning effects).
-    pub trial_index: usize,
-    /// Seeds the people's motion, the tracker and the control order.
-    pub seed: u64,
 }
 
 /// The cell's state after one control tick, for traces and live displays.
@@ -349,7 +338,7 @@ mod tests {
     fn setup(algorithm: PolicyKind, seed: u64) -> TrialSetup {
         let scene = Scene::default();
         let mut rng = hrc_core::rng::Rng::derive(seed, "participant", 0);
-        let who = Participant::draw(0, &scene.human, &mut rng);
+        let who = hrc_world::human::Participant::draw(0, &scene.human, &mut rng);
         TrialSetup {
             algorithm,
             participants: vec![who],
@@ -427,7 +416,7 @@ mod tests {
         assert!(scene.robot.driver.ssm.enabled);
         let collisions: Vec<f64> = (0..6)
             .map(|i| {
-                let setup = crate::study::trial_setup(&scene, 1, i, PolicyKind::Control);
+                let setup = hrc_world::cast::trial_setup(&scene, 1, i, PolicyKind::Control);
                 assert_eq!(setup.participants[0].population, "careless");
                 run_trial(&scene, &setup)
                     .unwrap()
@@ -456,7 +445,7 @@ mod tests {
         let mut clamped_before = 0.0;
         for (kind, participants) in [(PolicyKind::Hindsight, 0..5), (PolicyKind::Control, 8..13)] {
             for i in participants {
-                let setup = crate::study::trial_setup(&scene, 1, i, kind);
+                let setup = hrc_world::cast::trial_setup(&scene, 1, i, kind);
                 let m = run_trial(&scene, &setup).unwrap().metrics;
                 assert_eq!(m.clamp_episodes, 0.0, "{kind} participant {i}: {m:?}");
                 assert!(m.contact_s <= 3.0, "{kind} participant {i}: {m:?}");
@@ -486,7 +475,7 @@ mod tests {
         for seed in 1..=2 {
             for kind in [PolicyKind::Hindsight, PolicyKind::Control] {
                 for i in 0..28 {
-                    let setup = crate::study::trial_setup(&scene, seed, i, kind);
+                    let setup = hrc_world::cast::trial_setup(&scene, seed, i, kind);
                     let now = run_trial(&scene, &setup).unwrap().metrics.contact_s;
                     let before = run_trial(&blind, &setup).unwrap().metrics.contact_s;
                     (contact, contact_before) = (contact + now, contact_before + before);
@@ -534,7 +523,7 @@ mod several_people {
         unmonitored.robot.task.yield_radius = 0.0;
         let mut control_collided = 0;
         for seed in 0..4 {
-            let people = crate::study::participant(&scene, seed, 0);
+            let people = hrc_world::cast::participant(&scene, seed, 0);
             assert_eq!(people.len(), 2);
             let setup = TrialSetup {
                 algorithm: PolicyKind::Hindsight,
@@ -693,7 +682,7 @@ mod replayed {
             ("live-ties.toml", PolicyKind::Hindsight),
         ] {
             let scene = scene(name);
-            let setup = crate::study::trial_setup(&scene, 3, 1, kind);
+            let setup = hrc_world::cast::trial_setup(&scene, 3, 1, kind);
             let m = replay(&scene, &setup);
             assert!(
                 m.beliefs > 100 && m.commands > 1000 && m.events >= 9,
@@ -707,7 +696,7 @@ mod replayed {
     #[test]
     fn a_planner_configured_otherwise_does_not_replay_the_trial() {
         let scene = scene("gift-wrapping.toml");
-        let setup = crate::study::trial_setup(&scene, 3, 1, PolicyKind::Hindsight);
+        let setup = hrc_world::cast::trial_setup(&scene, 3, 1, PolicyKind::Hindsight);
         let mut other = scene.clone();
         other.robot.task.max_speed *= 0.9;
         let keys = Keys::new(&cell());

@@ -4,8 +4,6 @@
 //! matched with the true tie of its goal. A goal a detector fires on is closed for every person, as
 //! intent does; the true ties close nothing, as in a cell where the detector is all there is.
 
-use crate::study::trial_setup;
-use crate::tap::Tap;
 use crate::trial::{TrialError, run_trial_tapped};
 use hrc_core::Vec3;
 use hrc_core::completion::{CompletionConfig, CompletionDetector};
@@ -13,8 +11,10 @@ use hrc_core::policy::PolicyKind;
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::TaskEvent;
 use hrc_msgs::msg::{HandSample, Message};
+use hrc_msgs::tap::Tap;
 use hrc_msgs::{Envelope, Keys};
 use hrc_scene::Scene;
+use hrc_world::cast::trial_setup;
 use serde::Serialize;
 
 /// A detection this much before the true tie still counts as that tie (the tie's last moments

@@ -1,15 +1,16 @@
 //! The simulated cell: one step of the people, and whole trials (whose simulated length over their
 //! wall time is the study's speed). The arm's own benches are `hrc-arm`'s.
 //!
-//! `cargo bench -p hrc-sim`
+//! `cargo bench -p hrc-experiment`
 
 use divan::{Bencher, black_box};
 use hrc_core::Vec3;
 use hrc_core::policy::PolicyKind;
+use hrc_experiment::trial::run_trial;
 use hrc_scene::Scene;
-use hrc_sim::people::{ArmSeen, Output, People};
-use hrc_sim::study::participant;
-use hrc_sim::trial::{TrialSetup, run_trial};
+use hrc_world::cast::TrialSetup;
+use hrc_world::cast::participant;
+use hrc_world::people::{ArmSeen, Output, People};
 
 fn main() {
     divan::main();
