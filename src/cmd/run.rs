@@ -6,7 +6,7 @@
 use anyhow::Context as _;
 use hrc_arm::Driver;
 use hrc_arm::backend::SimWam;
-use hrc_core::metrics::TrialMetrics;
+use hrc_core::metrics::{Metric, TrialMetrics};
 use hrc_core::policy::PolicyKind;
 use hrc_msgs::msg::{TaskEvent, TaskEventMsg};
 use hrc_msgs::{ArmId, CellId, Keys, Service};
@@ -176,12 +176,12 @@ async fn run_all(args: Args, scene: Scene) -> anyhow::Result<()> {
             .map(|(a, _)| format!("{:>17}", a.name()))
             .collect::<String>()
     );
-    for (i, name) in TrialMetrics::NAMES.iter().enumerate() {
+    for name in Metric::ALL {
         println!(
             "{name:<20} {}",
             results
                 .iter()
-                .map(|(_, m)| format!("{:>17.3}", m.into_array()[i]))
+                .map(|(_, m)| format!("{:>17.3}", m.get(name)))
                 .collect::<String>()
         );
     }

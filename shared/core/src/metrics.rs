@@ -17,6 +17,8 @@
 
 use crate::Vec3;
 use serde::{Deserialize, Serialize};
+use std::fmt;
+use std::str::FromStr;
 
 /// The paper's metrics, one `T` each: `f64` for one trial ([`TrialMetrics`]), a mean and SD for a
 /// study. Field names are the keys of `summary.json` and the columns of `trials.csv`.
@@ -46,26 +48,123 @@ pub const CLAMP_AFTER: f64 = 1.0;
 /// The metrics of one trial.
 pub type TrialMetrics = Metrics<f64>;
 
-impl<T> Metrics<T> {
-    /// Metric names in output order.
-    pub const NAMES: [&'static str; 14] = [
-        "collision_time_pct",
-        "min_distance_m",
-        "arm_min_distance_m",
-        "robot_time_s",
-        "human_time_s",
-        "total_time_s",
-        "idle_time_s",
-        "idle_pct",
-        "boxes_completed",
-        "contact_s",
-        "contact_still_s",
-        "contact_moving_s",
-        "longest_contact_s",
-        "clamp_episodes",
+/// One metric: a field of [`Metrics`], by name. The names are `summary.json`'s keys and
+/// `trials.csv`'s columns; [`Metric::ALL`] is their output order.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Metric {
+    CollisionTimePct,
+    MinDistanceM,
+    ArmMinDistanceM,
+    RobotTimeS,
+    HumanTimeS,
+    TotalTimeS,
+    IdleTimeS,
+    IdlePct,
+    BoxesCompleted,
+    ContactS,
+    ContactStillS,
+    ContactMovingS,
+    LongestContactS,
+    ClampEpisodes,
+}
+
+impl Metric {
+    /// Every metric, in output order (the fields' order).
+    pub const ALL: [Metric; 14] = [
+        Metric::CollisionTimePct,
+        Metric::MinDistanceM,
+        Metric::ArmMinDistanceM,
+        Metric::RobotTimeS,
+        Metric::HumanTimeS,
+        Metric::TotalTimeS,
+        Metric::IdleTimeS,
+        Metric::IdlePct,
+        Metric::BoxesCompleted,
+        Metric::ContactS,
+        Metric::ContactStillS,
+        Metric::ContactMovingS,
+        Metric::LongestContactS,
+        Metric::ClampEpisodes,
     ];
 
-    /// Values in the order of [`Self::NAMES`].
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::CollisionTimePct => "collision_time_pct",
+            Metric::MinDistanceM => "min_distance_m",
+            Metric::ArmMinDistanceM => "arm_min_distance_m",
+            Metric::RobotTimeS => "robot_time_s",
+            Metric::HumanTimeS => "human_time_s",
+            Metric::TotalTimeS => "total_time_s",
+            Metric::IdleTimeS => "idle_time_s",
+            Metric::IdlePct => "idle_pct",
+            Metric::BoxesCompleted => "boxes_completed",
+            Metric::ContactS => "contact_s",
+            Metric::ContactStillS => "contact_still_s",
+            Metric::ContactMovingS => "contact_moving_s",
+            Metric::LongestContactS => "longest_contact_s",
+            Metric::ClampEpisodes => "clamp_episodes",
+        }
+    }
+
+    /// Their names, comma-separated.
+    pub fn list(metrics: &[Metric]) -> String {
+        metrics
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+
+    /// Its place in [`Self::ALL`], and in [`Metrics::into_array`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for Metric {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+/// A name that is no metric.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("{0:?} is not a metric (one of {names})", names = Metric::ALL.map(Metric::name).join(", "))]
+pub struct UnknownMetric(pub String);
+
+impl FromStr for Metric {
+    type Err = UnknownMetric;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Metric::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| UnknownMetric(s.to_owned()))
+    }
+}
+
+impl<T> Metrics<T> {
+    /// The value of `m`.
+    pub fn get(&self, m: Metric) -> &T {
+        match m {
+            Metric::CollisionTimePct => &self.collision_time_pct,
+            Metric::MinDistanceM => &self.min_distance_m,
+            Metric::ArmMinDistanceM => &self.arm_min_distance_m,
+            Metric::RobotTimeS => &self.robot_time_s,
+            Metric::HumanTimeS => &self.human_time_s,
+            Metric::TotalTimeS => &self.total_time_s,
+            Metric::IdleTimeS => &self.idle_time_s,
+            Metric::IdlePct => &self.idle_pct,
+            Metric::BoxesCompleted => &self.boxes_completed,
+            Metric::ContactS => &self.contact_s,
+            Metric::ContactStillS => &self.contact_still_s,
+            Metric::ContactMovingS => &self.contact_moving_s,
+            Metric::LongestContactS => &self.longest_contact_s,
+            Metric::ClampEpisodes => &self.clamp_episodes,
+        }
+    }
+
+    /// Values in the order of [`Metric::ALL`].
     pub fn into_array(self) -> [T; 14] {
         [
             self.collision_time_pct,
@@ -85,7 +184,7 @@ impl<T> Metrics<T> {
         ]
     }
 
-    /// From values in the order of [`Self::NAMES`].
+    /// From values in the order of [`Metric::ALL`].
     pub fn from_array(v: [T; 14]) -> Self {
         let [
             collision_time_pct,
@@ -121,9 +220,9 @@ impl<T> Metrics<T> {
         }
     }
 
-    /// Build each metric from its index in [`Self::NAMES`].
-    pub fn from_fn(f: impl FnMut(usize) -> T) -> Self {
-        Self::from_array(std::array::from_fn(f))
+    /// Build each metric from what it is.
+    pub fn from_fn(mut f: impl FnMut(Metric) -> T) -> Self {
+        Self::from_array(std::array::from_fn(|i| f(Metric::ALL[i])))
     }
 }
 
@@ -250,6 +349,23 @@ impl TrialRecorder {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A metric's name is its field's: what serde writes for the field and for the enum alike.
+    #[test]
+    fn a_metric_is_named_as_its_field() {
+        let m = Metrics::from_fn(|m| m.index() as f64);
+        let json = serde_json::to_value(m).unwrap();
+        let fields: Vec<&String> = json.as_object().unwrap().keys().collect();
+        assert_eq!(fields.len(), Metric::ALL.len());
+        for (i, metric) in Metric::ALL.into_iter().enumerate() {
+            assert_eq!(metric.index(), i);
+            assert_eq!(json[metric.name()], serde_json::json!(i as f64), "{metric}");
+            assert_eq!(*m.get(metric), i as f64);
+            assert_eq!(serde_json::to_value(metric).unwrap(), metric.name());
+            assert_eq!(metric.name().parse::<Metric>(), Ok(metric));
+        }
+        assert!("contact".parse::<Metric>().is_err());
+    }
 
     #[test]
     fn collision_and_idle_are_accumulated_as_defined() {

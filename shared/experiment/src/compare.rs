@@ -3,8 +3,9 @@
 //! so the rows differ only by what the variant changes, and each row is reported across its seeds.
 
 use crate::stats::{self, Interval};
-use crate::study::{PerAlgorithm, Seeds, StudyConfig, StudyResult, metric_index};
+use crate::study::{PerAlgorithm, Seeds, StudyConfig, StudyResult};
 use crate::trial::TrialError;
+use hrc_core::metrics::Metric;
 use hrc_core::policy::PolicyKind;
 use hrc_scene::Scene;
 use serde::Serialize;
@@ -192,14 +193,14 @@ pub struct Row {
 impl Row {
     pub fn of(variant: &str, study: &Seeds) -> Self {
         let (collision, robot, idle) = (
-            metric_index("collision_time_pct"),
-            metric_index("robot_time_s"),
-            metric_index("idle_time_s"),
+            Metric::CollisionTimePct,
+            Metric::RobotTimeS,
+            Metric::IdleTimeS,
         );
         let across = |m| PerAlgorithm::from_fn(|k| stats::interval(&study.seed_means(k, m)));
         let analysis = study.analysis();
-        let significant = |m: usize| analysis.significance[m].omnibus;
-        let wins = |m: usize| {
+        let significant = |m: Metric| analysis.significance[m.index()].omnibus;
+        let wins = |m: Metric| {
             let means = PolicyKind::ALL.map(|k| study.seed_means(k, m));
             Wins::count((0..study.results.len()).map(|s| means.each_ref().map(|v| v[s])))
         };
@@ -285,13 +286,12 @@ impl ContactRow {
     /// The row of `variant` from its study at each seed.
     pub fn of(variant: &str, study: &Seeds) -> Self {
         let results = &study.results;
-        let metric = metric_index;
         let per_seed = |k, m| study.seed_means(k, m);
         let every = |k, m| -> Vec<f64> { results.iter().flat_map(|r| r.values(k, m)).collect() };
         let (clamps, contact, longest) = (
-            metric("clamp_episodes"),
-            metric("contact_s"),
-            metric("longest_contact_s"),
+            Metric::ClampEpisodes,
+            Metric::ContactS,
+            Metric::LongestContactS,
         );
         Self {
             variant: variant.to_owned(),
@@ -310,16 +310,16 @@ impl ContactRow {
                     .count()
             }),
             contact_still_s: PerAlgorithm::from_fn(|k| {
-                stats::interval(&per_seed(k, metric("contact_still_s")))
+                stats::interval(&per_seed(k, Metric::ContactStillS))
             }),
             contact_moving_s: PerAlgorithm::from_fn(|k| {
-                stats::interval(&per_seed(k, metric("contact_moving_s")))
+                stats::interval(&per_seed(k, Metric::ContactMovingS))
             }),
             longest_contact_s: PerAlgorithm::from_fn(|k| {
                 every(k, longest).into_iter().fold(0.0, f64::max)
             }),
             robot_time_s: PerAlgorithm::from_fn(|k| {
-                stats::interval(&per_seed(k, metric("robot_time_s")))
+                stats::interval(&per_seed(k, Metric::RobotTimeS))
             }),
             incomplete_trials: incomplete(results),
         }

@@ -14,7 +14,8 @@
 //!   positive rate, and the collision's row is the power to see what the paper saw. The mixed
 //!   model is the session's ([`hrc_survey::analyze`]).
 
-use crate::study::{StudyResult, metric_index};
+use crate::study::StudyResult;
+use hrc_core::metrics::Metric;
 use hrc_core::policy::PolicyKind;
 use hrc_core::rng::Rng;
 use hrc_survey::{Questionnaire, Rating};
@@ -24,15 +25,15 @@ use serde::Serialize;
 pub const ALPHA: f64 = 0.05;
 
 /// The measures, their hypothesis, and whether more is better.
-pub const MEASURES: [(&str, &str, bool); 8] = [
-    ("collision_time_pct", "H1", false),
-    ("contact_s", "H1", false),
-    ("min_distance_m", "H1", true),
-    ("robot_time_s", "H2", false),
-    ("human_time_s", "H2", false),
-    ("total_time_s", "H2", false),
-    ("idle_time_s", "H2", false),
-    ("idle_pct", "H2", false),
+pub const MEASURES: [(Metric, &str, bool); 8] = [
+    (Metric::CollisionTimePct, "H1", false),
+    (Metric::ContactS, "H1", false),
+    (Metric::MinDistanceM, "H1", true),
+    (Metric::RobotTimeS, "H2", false),
+    (Metric::HumanTimeS, "H2", false),
+    (Metric::TotalTimeS, "H2", false),
+    (Metric::IdleTimeS, "H2", false),
+    (Metric::IdlePct, "H2", false),
 ];
 
 /// Simulated answers: item = round(level + collision drop + noise), clamped to the scale, asked in
@@ -66,7 +67,7 @@ impl Default for RatingModel {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct MeasurePower {
-    pub metric: &'static str,
+    pub metric: Metric,
     pub hypothesis: &'static str,
     /// Share of studies whose test across the algorithms is significant: the
     /// Greenhouse–Geisser-corrected ANOVA, or the Friedman test for a measure that is mostly zero.
@@ -111,7 +112,7 @@ pub fn power(studies: &[StudyResult], model: &RatingModel, seed: u64) -> Power {
         .iter()
         .map(|&(metric, hypothesis, more_is_better)| {
             let (mut omnibus, mut better, mut untestable) = (0.0, 0.0, 0.0);
-            let m = metric_index(metric);
+            let m = metric.index();
             for analysis in &analyses {
                 let tests = &analysis.metrics[m];
                 let Some(p) = tests.p() else {
@@ -166,10 +167,6 @@ pub fn power(studies: &[StudyResult], model: &RatingModel, seed: u64) -> Power {
 fn h3(studies: &[StudyResult], model: &RatingModel, seed: u64) -> H3Power {
     let q = Questionnaire::paper();
     let k = studies.len().max(1) as f64;
-    let (collision_at, contact_at) = (
-        metric_index("collision_time_pct"),
-        metric_index("contact_s"),
-    );
     let (mut coll, mut hind, mut not_est, mut not_fitted, mut share) = (0.0, 0.0, 0.0, 0.0, 0.0);
     for (si, s) in studies.iter().enumerate() {
         let mut rng = Rng::derive(seed, "ratings", si as u64);
@@ -180,8 +177,8 @@ fn h3(studies: &[StudyResult], model: &RatingModel, seed: u64) -> H3Power {
             .rows
             .iter()
             .map(|r| {
-                let m = r.metrics.into_array();
-                let collision = m[collision_at] > 0.0 || m[contact_at] > 0.0;
+                let m = &r.metrics;
+                let collision = m.collision_time_pct > 0.0 || m.contact_s > 0.0;
                 let level = levels[(r.participant - 1).min(levels.len() - 1)]
                     + model.trial_sd * rng.normal()
                     + if collision { model.collision } else { 0.0 };

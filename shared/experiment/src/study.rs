@@ -15,7 +15,7 @@ use crate::plot;
 use crate::stats::rank::{self, CochranQ, Friedman, Wilcoxon};
 use crate::stats::{self, Anova, Interval, MeanSd, PairedT};
 use crate::trial::{TrialError, TrialOutcome, run_trial};
-use hrc_core::metrics::{Metrics, TrialMetrics};
+use hrc_core::metrics::{Metric, Metrics, TrialMetrics};
 use hrc_core::policy::PolicyKind;
 use hrc_scene::Scene;
 use hrc_world::cast::{TrialSetup, trial_setup};
@@ -195,16 +195,16 @@ impl<T> PerAlgorithm<T> {
 
 /// Measures that are mostly zero with a long tail, or counts against a ceiling: an ANOVA's normal
 /// errors do not hold for them, so their omnibus test is Friedman's and their pairs Wilcoxon's.
-pub const RANKED: [&str; 9] = [
-    "collision_time_pct",
-    "idle_time_s",
-    "idle_pct",
-    "boxes_completed",
-    "contact_s",
-    "contact_still_s",
-    "contact_moving_s",
-    "longest_contact_s",
-    "clamp_episodes",
+pub const RANKED: [Metric; 9] = [
+    Metric::CollisionTimePct,
+    Metric::IdleTimeS,
+    Metric::IdlePct,
+    Metric::BoxesCompleted,
+    Metric::ContactS,
+    Metric::ContactStillS,
+    Metric::ContactMovingS,
+    Metric::LongestContactS,
+    Metric::ClampEpisodes,
 ];
 
 /// Which test a measure is read by.
@@ -218,7 +218,7 @@ pub enum Primary {
 }
 
 impl Primary {
-    pub fn of(metric: &str) -> Self {
+    pub fn of(metric: Metric) -> Self {
         if RANKED.contains(&metric) {
             Self::Friedman
         } else {
@@ -230,7 +230,7 @@ impl Primary {
 /// The tests on one metric.
 #[derive(Clone, Debug, Serialize)]
 pub struct MetricTests {
-    pub metric: &'static str,
+    pub metric: Metric,
     /// The test to read: `friedman` for the measures in [`RANKED`], `rm_anova` for the others.
     pub primary: Primary,
     /// `null` when the metric does not vary (e.g. zero collisions everywhere).
@@ -312,32 +312,24 @@ pub struct Analysis {
 pub const TESTS: &str = "RM-ANOVA (algorithm, 3 levels) with the Greenhouse–Geisser correction and post hoc paired two-sided t-tests for the continuous measures; the Friedman test and post hoc Wilcoxon signed-rank tests for the measures that are mostly zero; post hoc p Bonferroni-corrected for 3 comparisons and intervals adjusted to match (98.3 %); Cochran's Q on any collision per trial";
 
 /// The paper's means (SD) from §IV-E, where the text gives them.
-pub fn paper_value(kind: PolicyKind, metric: &str) -> Option<MeanSd> {
+pub fn paper_value(kind: PolicyKind, metric: Metric) -> Option<MeanSd> {
     use PolicyKind::*;
     let v = |mean, sd| Some(MeanSd { mean, sd });
     match (metric, kind) {
-        ("collision_time_pct", Hindsight) => v(0.0, 0.0),
-        ("collision_time_pct", PredictThenAct) => v(0.44, 0.7),
-        ("robot_time_s", Hindsight) => v(64.6, 5.3),
-        ("robot_time_s", PredictThenAct) => v(56.7, 6.0),
-        ("robot_time_s", Control) => v(46.4, 3.5),
-        ("total_time_s", Hindsight) => v(65.9, 6.3),
-        ("total_time_s", PredictThenAct) => v(60.6, 7.1),
-        ("total_time_s", Control) => v(58.6, 14.1),
-        ("idle_time_s", Hindsight) => v(0.46, 0.93),
-        ("idle_time_s", Control) => v(1.62, 2.1),
-        ("idle_pct", Hindsight) => v(0.9, 1.9),
-        ("idle_pct", Control) => v(2.8, 3.6),
+        (Metric::CollisionTimePct, Hindsight) => v(0.0, 0.0),
+        (Metric::CollisionTimePct, PredictThenAct) => v(0.44, 0.7),
+        (Metric::RobotTimeS, Hindsight) => v(64.6, 5.3),
+        (Metric::RobotTimeS, PredictThenAct) => v(56.7, 6.0),
+        (Metric::RobotTimeS, Control) => v(46.4, 3.5),
+        (Metric::TotalTimeS, Hindsight) => v(65.9, 6.3),
+        (Metric::TotalTimeS, PredictThenAct) => v(60.6, 7.1),
+        (Metric::TotalTimeS, Control) => v(58.6, 14.1),
+        (Metric::IdleTimeS, Hindsight) => v(0.46, 0.93),
+        (Metric::IdleTimeS, Control) => v(1.62, 2.1),
+        (Metric::IdlePct, Hindsight) => v(0.9, 1.9),
+        (Metric::IdlePct, Control) => v(2.8, 3.6),
         _ => None,
     }
-}
-
-/// The index of a metric in [`TrialMetrics::NAMES`].
-pub fn metric_index(name: &str) -> usize {
-    TrialMetrics::NAMES
-        .iter()
-        .position(|&n| n == name)
-        .unwrap_or_else(|| panic!("{name} is not a metric"))
 }
 
 /// `mean (SD)`, or a dash for none.
@@ -349,7 +341,11 @@ fn mean_sd_cell(m: Option<MeanSd>) -> String {
 }
 
 /// The measures' rows: `ours(algorithm, metric)` in columns `width` wide, then the paper's mean (SD).
-fn measures_table(out: &mut String, width: [usize; 3], ours: impl Fn(PolicyKind, usize) -> String) {
+fn measures_table(
+    out: &mut String,
+    width: [usize; 3],
+    ours: impl Fn(PolicyKind, Metric) -> String,
+) {
     let [a, b, c] = width;
     let _ = writeln!(
         out,
@@ -362,8 +358,8 @@ fn measures_table(out: &mut String, width: [usize; 3], ours: impl Fn(PolicyKind,
         "paper p-then-act",
         "paper control"
     );
-    for (m, name) in TrialMetrics::NAMES.iter().enumerate() {
-        let o = PolicyKind::ALL.map(|k| ours(k, m));
+    for name in Metric::ALL {
+        let o = PolicyKind::ALL.map(|k| ours(k, name));
         let paper = PolicyKind::ALL.map(|k| mean_sd_cell(paper_value(k, name)));
         let _ = writeln!(
             out,
@@ -383,11 +379,11 @@ fn p_text(x: f64) -> String {
 
 impl StudyResult {
     /// One metric's values for one algorithm, by participant.
-    pub fn values(&self, kind: PolicyKind, metric: usize) -> Vec<f64> {
+    pub fn values(&self, kind: PolicyKind, metric: Metric) -> Vec<f64> {
         self.rows
             .iter()
             .filter(|r| r.algorithm == kind)
-            .map(|r| r.metrics.into_array()[metric])
+            .map(|r| *r.metrics.get(metric))
             .collect()
     }
 
@@ -396,10 +392,10 @@ impl StudyResult {
     }
 
     pub fn analysis(&self) -> Analysis {
-        let metrics = TrialMetrics::NAMES
-            .iter()
-            .enumerate()
-            .map(|(m, &metric)| {
+        let metrics = Metric::ALL
+            .into_iter()
+            .map(|metric| {
+                let m = metric;
                 let data: Vec<Vec<f64>> =
                     PolicyKind::ALL.iter().map(|&k| self.values(k, m)).collect();
                 let mean = |k| stats::mean_sd(&self.values(k, m)).mean;
@@ -424,10 +420,10 @@ impl StudyResult {
                 }
             })
             .collect();
-        let robot = metric_index("robot_time_s");
+        let robot = Metric::RobotTimeS;
         let mean = |k| stats::mean_sd(&self.values(k, robot)).mean;
         let collided = |k| -> Vec<bool> {
-            self.values(k, metric_index("collision_time_pct"))
+            self.values(k, Metric::CollisionTimePct)
                 .iter()
                 .map(|&c| c > 0.0)
                 .collect()
@@ -488,7 +484,7 @@ impl StudyResult {
             self.participants, self.seed
         );
         measures_table(&mut out, [15, 17, 15], |k, m| {
-            mean_sd_cell(Some(summary.get(k).into_array()[m]))
+            mean_sd_cell(Some(*summary.get(k).get(m)))
         });
         let _ = writeln!(
             out,
@@ -613,7 +609,7 @@ pub struct PairCount {
 /// In how many seeds each of a measure's tests reached p < [`ALPHA`].
 #[derive(Clone, Debug, Serialize)]
 pub struct Significance {
-    pub metric: &'static str,
+    pub metric: Metric,
     pub primary: Primary,
     pub omnibus: usize,
     /// Seeds where the measure did not vary, so nothing could be tested.
@@ -685,7 +681,7 @@ impl Seeds {
     }
 
     /// Each seed's mean of `metric` for `kind`.
-    pub fn seed_means(&self, kind: PolicyKind, metric: usize) -> Vec<f64> {
+    pub fn seed_means(&self, kind: PolicyKind, metric: Metric) -> Vec<f64> {
         self.results
             .iter()
             .map(|r| stats::mean_sd(&r.values(kind, metric)).mean)
@@ -693,7 +689,7 @@ impl Seeds {
     }
 
     pub fn summary(&self) -> Summary {
-        let across = |k: PolicyKind, m: usize| {
+        let across = |k: PolicyKind, m: Metric| {
             let means = self.seed_means(k, m);
             let sds: Vec<f64> = self
                 .results
@@ -719,11 +715,13 @@ impl Seeds {
     pub fn analysis(&self) -> SeedsAnalysis {
         let per_seed: Vec<Analysis> = self.results.iter().map(StudyResult::analysis).collect();
         let significant = |p: Option<f64>| p.is_some_and(|p| p < ALPHA);
-        let significance = TrialMetrics::NAMES
-            .iter()
-            .enumerate()
-            .map(|(m, &metric)| {
-                let tests: Vec<&MetricTests> = per_seed.iter().map(|a| &a.metrics[m]).collect();
+        let significance = Metric::ALL
+            .into_iter()
+            .map(|metric| {
+                let tests: Vec<&MetricTests> = per_seed
+                    .iter()
+                    .map(|a| &a.metrics[metric.index()])
+                    .collect();
                 Significance {
                     metric,
                     primary: Primary::of(metric),
@@ -775,9 +773,9 @@ impl Seeds {
     /// `trials.csv`: one row per trial of every seed.
     pub fn trials_csv(&self) -> String {
         let mut out = String::from("seed,participant,population,algorithm,order,completed");
-        for name in TrialMetrics::NAMES {
+        for name in Metric::ALL {
             out.push(',');
-            out.push_str(name);
+            out.push_str(name.name());
         }
         out.push_str(",protective_stop_s\n");
         for r in &self.results {
@@ -854,7 +852,7 @@ impl Seeds {
             seeds[n - 1]
         );
         measures_table(&mut out, [20, 20, 20], |k, m| {
-            let a = summary.algorithms.get(k).into_array()[m];
+            let a = *summary.algorithms.get(k).get(m);
             format!("{:.2} ± {:.2} ({:.2})", a.mean, a.half_width, a.sd)
         });
         let _ = writeln!(
@@ -913,8 +911,8 @@ impl Seeds {
     /// The figures, as (file name, SVG): the means across the seeds.
     pub fn figures(&self) -> Vec<(&'static str, String)> {
         let summary = self.summary();
-        let panel = |metric: &'static str, title: &'static str, unit: &'static str| {
-            let m = metric_index(metric);
+        let panel = |metric: Metric, title: &'static str, unit: &'static str| {
+            let m = metric;
             plot::Panel {
                 title,
                 unit,
@@ -923,7 +921,7 @@ impl Seeds {
                     .map(|&k| plot::Bar {
                         label: k.name(),
                         value: {
-                            let a = summary.algorithms.get(k).into_array()[m];
+                            let a = *summary.algorithms.get(k).get(m);
                             MeanSd {
                                 mean: a.mean,
                                 sd: a.sd,
@@ -940,9 +938,9 @@ impl Seeds {
                 plot::figure(
                     "Distance metrics (cf. paper Fig. 5)",
                     &[
-                        panel("min_distance_m", "Minimum hand-tool distance", "m"),
-                        panel("collision_time_pct", "Time in collision (< 8 cm)", "%"),
-                        panel("arm_min_distance_m", "Minimum hand-arm distance", "m"),
+                        panel(Metric::MinDistanceM, "Minimum hand-tool distance", "m"),
+                        panel(Metric::CollisionTimePct, "Time in collision (< 8 cm)", "%"),
+                        panel(Metric::ArmMinDistanceM, "Minimum hand-arm distance", "m"),
                     ],
                 ),
             ),
@@ -951,9 +949,9 @@ impl Seeds {
                 plot::figure(
                     "Duration metrics (cf. paper Fig. 6)",
                     &[
-                        panel("human_time_s", "Human task time", "s"),
-                        panel("robot_time_s", "Robot task time", "s"),
-                        panel("total_time_s", "Total time", "s"),
+                        panel(Metric::HumanTimeS, "Human task time", "s"),
+                        panel(Metric::RobotTimeS, "Robot task time", "s"),
+                        panel(Metric::TotalTimeS, "Total time", "s"),
                     ],
                 ),
             ),
@@ -962,8 +960,8 @@ impl Seeds {
                 plot::figure(
                     "Idle time metrics (cf. paper Fig. 7)",
                     &[
-                        panel("idle_time_s", "Human idle time", "s"),
-                        panel("idle_pct", "Idle, % of human time", "%"),
+                        panel(Metric::IdleTimeS, "Human idle time", "s"),
+                        panel(Metric::IdlePct, "Idle, % of human time", "%"),
                     ],
                 ),
             ),

@@ -17,7 +17,7 @@
 use hrc_arm::control::distance_to_arm;
 use hrc_arm::wam::{Joints, Wam};
 use hrc_core::Vec3;
-use hrc_core::metrics::{Metrics, Tick, TrialMetrics, TrialRecorder};
+use hrc_core::metrics::{Metric, Metrics, Tick, TrialMetrics, TrialRecorder};
 use hrc_msgs::keys::Key;
 use hrc_msgs::msg::{GoalSet, RobotState, SimTruth, TaskEvent};
 use hrc_msgs::{CellId, GoalId, HumanId, Keys, Sample};
@@ -51,7 +51,7 @@ pub enum ScoredFrom {
 /// Metrics that cannot be computed from a recording, and why.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Missing {
-    pub metrics: Vec<&'static str>,
+    pub metrics: Vec<Metric>,
     pub reason: String,
 }
 
@@ -89,7 +89,7 @@ pub struct Violation {
 }
 
 impl Score {
-    /// All nine metrics, or the first reason one is missing.
+    /// Every metric, or the first reason one is missing.
     pub fn complete(&self) -> Result<TrialMetrics, &Missing> {
         match self.missing.first() {
             Some(m) => Err(m),
@@ -339,7 +339,7 @@ fn several_trials(n: usize) -> Scoring {
     Scoring {
         metrics: Metrics::from_fn(|_| None),
         missing: vec![Missing {
-            metrics: TrialMetrics::NAMES.to_vec(),
+            metrics: Metric::ALL.to_vec(),
             reason: format!(
                 "the recording holds {n} trials; score one trial per file (`hrc run --record` and `hrc study --record` write them so, and `hrc record --seconds` can cut one)"
             ),
@@ -387,14 +387,18 @@ fn from_truth(truth: &[(u64, SimTruth)], scene: &Scene) -> Scoring {
 }
 
 /// The metrics that need where the tool and the arm were, and where the hands were.
-const DISTANCES: &[&str] = &["collision_time_pct", "min_distance_m", "arm_min_distance_m"];
+const DISTANCES: &[Metric] = &[
+    Metric::CollisionTimePct,
+    Metric::MinDistanceM,
+    Metric::ArmMinDistanceM,
+];
 /// The contact metrics, which need that and the arm's speed and mode too.
-const CONTACT: &[&str] = &[
-    "contact_s",
-    "contact_still_s",
-    "contact_moving_s",
-    "longest_contact_s",
-    "clamp_episodes",
+const CONTACT: &[Metric] = &[
+    Metric::ContactS,
+    Metric::ContactStillS,
+    Metric::ContactMovingS,
+    Metric::LongestContactS,
+    Metric::ClampEpisodes,
 ];
 
 /// One person's tracked hand: its latest position and the samples of the speed window.
@@ -450,13 +454,18 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
     }
     if d.hands.is_empty() {
         missing.push(Missing {
-            metrics: [DISTANCES, CONTACT, &["idle_time_s", "idle_pct"]].concat(),
+            metrics: [DISTANCES, CONTACT, &[Metric::IdleTimeS, Metric::IdlePct]].concat(),
             reason: "the recording has no tracked hand".into(),
         });
     }
     if d.events.is_empty() {
         missing.push(Missing {
-            metrics: vec!["robot_time_s", "human_time_s", "total_time_s", "boxes_completed"],
+            metrics: vec![
+                Metric::RobotTimeS,
+                Metric::HumanTimeS,
+                Metric::TotalTimeS,
+                Metric::BoxesCompleted,
+            ],
             reason: "the recording has no task events: when the robot and the person finished is unknown"
                 .into(),
         });
@@ -562,9 +571,8 @@ fn tracked(d: &Decoded, scene: &Scene, course: &Course, options: Options) -> Sco
         course.human_done.map_or(cut, |t| t - start),
         course.boxes_completed,
     );
-    let gone = |name: &str| missing.iter().any(|m| m.metrics.contains(&name));
-    let values = m.into_array();
-    let metrics = Metrics::from_fn(|i| Some(values[i]).filter(|_| !gone(TrialMetrics::NAMES[i])));
+    let gone = |metric: Metric| missing.iter().any(|m| m.metrics.contains(&metric));
+    let metrics = Metrics::from_fn(|metric| Some(*m.get(metric)).filter(|_| !gone(metric)));
     Scoring {
         metrics,
         missing,

@@ -11,6 +11,7 @@
 //!   stopped trial's survey stays in H3.
 
 use crate::db::{Participant, Rated};
+use hrc_core::metrics::Metric;
 use hrc_core::policy::PolicyKind;
 use hrc_stats::Anova;
 use hrc_survey::Questionnaire;
@@ -18,18 +19,22 @@ use serde::{Deserialize, Serialize};
 
 /// The fluency measures (H1, §IV-B: the hands' distance, time in collision; and ours, contact
 /// with the arm): left out for a trial with tracking errors.
-pub const FLUENCY: [&str; 3] = ["collision_time_pct", "contact_s", "min_distance_m"];
+pub const FLUENCY: [Metric; 3] = [
+    Metric::CollisionTimePct,
+    Metric::ContactS,
+    Metric::MinDistanceM,
+];
 
 /// The paper's measures, in its order: fluency (H1), then efficiency (H2).
-pub const MEASURES: [&str; 8] = [
-    "collision_time_pct",
-    "contact_s",
-    "min_distance_m",
-    "robot_time_s",
-    "human_time_s",
-    "total_time_s",
-    "idle_time_s",
-    "idle_pct",
+pub const MEASURES: [Metric; 8] = [
+    Metric::CollisionTimePct,
+    Metric::ContactS,
+    Metric::MinDistanceM,
+    Metric::RobotTimeS,
+    Metric::HumanTimeS,
+    Metric::TotalTimeS,
+    Metric::IdleTimeS,
+    Metric::IdlePct,
 ];
 
 /// When a trial's tracking counts as erroneous.
@@ -63,7 +68,7 @@ pub struct Left {
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Measure {
-    pub metric: &'static str,
+    pub metric: Metric,
     /// H1 (fluency) or H2 (efficiency).
     pub hypothesis: &'static str,
     pub fluency: bool,
@@ -83,8 +88,8 @@ pub struct SessionReport {
     pub h3: hrc_survey::Report,
 }
 
-fn metric(t: &crate::db::Trial, name: &str) -> Option<f64> {
-    t.metrics.as_ref()?.get(name)?.as_f64()
+fn metric(t: &crate::db::Trial, metric: Metric) -> Option<f64> {
+    t.metrics.as_ref()?.get(metric.name())?.as_f64()
 }
 
 /// Why a trial's tracking is erroneous under `rule`, if it is.
@@ -337,12 +342,12 @@ mod tests {
             TrackingRule::default(),
         );
         assert_eq!(r.participants, 3);
-        let n = |m: &str| r.measures.iter().find(|x| x.metric == m).unwrap().n;
+        let n = |m: Metric| r.measures.iter().find(|x| x.metric == m).unwrap().n;
         // P2's second trial lost 2.5 s of tracking: out of the fluency measures, in the others.
-        assert_eq!(n("min_distance_m"), 2);
-        assert_eq!(n("collision_time_pct"), 2);
-        assert_eq!(n("robot_time_s"), 3);
-        assert_eq!(n("idle_time_s"), 3);
+        assert_eq!(n(Metric::MinDistanceM), 2);
+        assert_eq!(n(Metric::CollisionTimePct), 2);
+        assert_eq!(n(Metric::RobotTimeS), 3);
+        assert_eq!(n(Metric::IdleTimeS), 3);
         let leaves: Vec<(&str, &str)> = r
             .left_out
             .iter()

@@ -10,6 +10,7 @@
 //! file to the current one in a transaction each, and a file from a newer hrc is refused.
 
 use hrc_core::design;
+use hrc_core::metrics::Metric;
 use hrc_core::policy::PolicyKind;
 use hrc_survey::{Questionnaire, Rating};
 use rusqlite::{
@@ -975,13 +976,13 @@ impl Db {
 
 /// Whether a trial's metrics show a collision: time in collision, or contact, above zero.
 pub fn collided(metrics: Option<&serde_json::Value>) -> bool {
-    let v = |k: &str| {
+    let v = |k: Metric| {
         metrics
-            .and_then(|m| m.get(k))
+            .and_then(|m| m.get(k.name()))
             .and_then(serde_json::Value::as_f64)
             .unwrap_or(0.0)
     };
-    v("collision_time_pct") > 0.0 || v("contact_s") > 0.0
+    v(Metric::CollisionTimePct) > 0.0 || v(Metric::ContactS) > 0.0
 }
 
 #[cfg(test)]

@@ -2,7 +2,7 @@
 //! manifest of trials, the study's files and figures, as `hrc study` writes them.
 
 use anyhow::Context as _;
-use hrc_core::metrics::TrialMetrics;
+use hrc_core::metrics::Metric;
 use hrc_core::policy::PolicyKind;
 use hrc_experiment::study::{Seeds, StudyResult, TrialRow};
 use hrc_msgs::CellId;
@@ -152,10 +152,10 @@ fn table(scored: &[Scored]) -> String {
         out += &format!(" {:>17}", name(s));
     }
     out.push('\n');
-    for (i, metric) in TrialMetrics::NAMES.iter().enumerate() {
+    for metric in Metric::ALL {
         out += &format!("{metric:<20}");
         for s in scored {
-            match s.score.metrics.into_array()[i] {
+            match *s.score.metrics.get(metric) {
                 Some(v) => out += &format!(" {v:>17.3}"),
                 None => out += &format!(" {:>17}", "—"),
             }
@@ -194,7 +194,11 @@ fn table(scored: &[Scored]) -> String {
             out += &format!("\n  {n}");
         }
         for m in &s.score.missing {
-            out += &format!("\n  cannot compute {}: {}", m.metrics.join(", "), m.reason);
+            out += &format!(
+                "\n  cannot compute {}: {}",
+                Metric::list(&m.metrics),
+                m.reason
+            );
         }
         if let Some(v) = &s.score.precedence_violations {
             out += &format!("\n  task precedence violations: {}", v.len());
@@ -308,7 +312,7 @@ fn study(
                 "{}: {} cannot give {}: {}",
                 at(),
                 path.display(),
-                m.metrics.join(", "),
+                Metric::list(&m.metrics),
                 m.reason
             )
         })?;

@@ -2,7 +2,7 @@
 //! its task events and metrics, and optionally a per-tick trace.
 
 use anyhow::Context as _;
-use hrc_core::metrics::TrialMetrics;
+use hrc_core::metrics::Metric;
 use hrc_core::policy::PolicyKind;
 use hrc_experiment::trial::run_trial_traced;
 use hrc_world::cast::trial_setup;
@@ -84,7 +84,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             "NOT completed before the time limit"
         }
     )?;
-    for (name, v) in TrialMetrics::NAMES.iter().zip(outcome.metrics.into_array()) {
+    for (name, v) in Metric::ALL.iter().zip(outcome.metrics.into_array()) {
         writeln!(out, "  {name:<20} {v:.3}")?;
     }
     if let Some(path) = &args.trace {
