@@ -94,17 +94,16 @@ pub async fn run<B: ArmBackend>(
     latch: Option<LatchFile>,
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
-    let session = &node.session;
-    let commands = Subscriber::declare(session, node.keys.robot_cmd(arm), Depth::All).await?;
-    let estops = Subscriber::declare(session, node.keys.estop(arm), Depth::All).await?;
-    let operator = Subscriber::declare(session, node.keys.operator(arm), Depth::All).await?;
+    let commands = Subscriber::declare(node, node.keys.robot_cmd(arm), Depth::All).await?;
+    let estops = Subscriber::declare(node, node.keys.estop(arm), Depth::All).await?;
+    let operator = Subscriber::declare(node, node.keys.operator(arm), Depth::All).await?;
     // The latch as the file has it: an engage is written after the tick that applies it.
     let mut kept = driver.latch().clone();
     // Speed and separation monitoring takes the hands straight from perception, not through
     // intent or the planner.
-    let hands = Subscriber::declare(session, node.keys.hands(), Depth::All).await?;
+    let hands = Subscriber::declare(node, node.keys.hands(), Depth::All).await?;
     let mut state: Publisher<RobotState> =
-        Publisher::declare(session, node.keys.robot_state(arm), Qos::Latest).await?;
+        Publisher::declare(node, node.keys.robot_state(arm), Qos::Latest).await?;
     let period = 1.0 / driver.config().rate_hz;
     let every = (driver.config().rate_hz / driver.config().state_rate_hz)
         .round()

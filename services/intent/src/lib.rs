@@ -80,29 +80,24 @@ pub async fn run(
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
-    let session = &node.session;
     // One queue for the three, in arrival order: a belief then depends only on what came before
     // its hand sample, and a replayed recording gives the recorded beliefs.
     let mut inbox = Inbox::new(INBOX);
     inbox
-        .subscribe::<Envelope<GoalSet>>(session, keys.goals(), Input::Goals)
+        .subscribe::<Envelope<GoalSet>>(node, keys.goals(), Input::Goals)
         .await?;
     inbox
-        .subscribe::<Envelope<TaskEventMsg>>(session, keys.task_events(), Input::Event)
+        .subscribe::<Envelope<TaskEventMsg>>(node, keys.task_events(), Input::Event)
         .await?;
     inbox
-        .subscribe::<Envelope<HandSample>>(session, keys.hands(), Input::Hand)
+        .subscribe::<Envelope<HandSample>>(node, keys.hands(), Input::Hand)
         .await?;
     inbox
-        .subscribe::<TaskInputJson>(session, keys.task_input(), Input::Done)
+        .subscribe::<TaskInputJson>(node, keys.task_input(), Input::Done)
         .await?;
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(session, keys.task_events(), Qos::Event).await?;
-    let belief_keys = keys.beliefs();
-    let queries = session
-        .declare_queryable(&belief_keys)
-        .await
-        .map_err(NodeError::zenoh("declare the queryable", &belief_keys))?;
+        Publisher::declare(node, keys.task_events(), Qos::Event).await?;
+    let queries = node.queryable(&keys.beliefs()).await?;
     let mut beliefs: PerKey<HumanId, BeliefMsg> = PerKey::new(Qos::Latest);
     let _alive = node.announce().await?;
     tracing::info!(goals = intent.has_goals(), "intent up");
@@ -158,7 +153,7 @@ pub async fn run(
                 match intent.on_hand(&human, &env) {
                     Ok(belief) => {
                         beliefs
-                            .get(session, &human, |h| keys.belief(h))
+                            .get(node, &human, |h| keys.belief(h))
                             .await?
                             .put_envelope(&belief)
                             .await?;

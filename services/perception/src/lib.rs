@@ -105,25 +105,24 @@ pub async fn run_sim(
     stop: impl Future<Output = ()>,
 ) -> Result<SimPeople, NodeError> {
     let keys = &node.keys;
-    let session = &node.session;
     let states: Subscriber<Envelope<RobotState>> =
-        Subscriber::declare(session, keys.robot_state(arm), Depth::Latest).await?;
+        Subscriber::declare(node, keys.robot_state(arm), Depth::Latest).await?;
     let robot_events: Subscriber<Envelope<TaskEventMsg>> =
-        Subscriber::declare(session, keys.task_events(), Depth::All).await?;
+        Subscriber::declare(node, keys.task_events(), Depth::All).await?;
     let mut hands = BTreeMap::new();
     for id in people.people() {
         hands.insert(
             id.clone(),
-            Publisher::<HandSample>::declare(session, keys.hand(id), Qos::Stream).await?,
+            Publisher::<HandSample>::declare(node, keys.hand(id), Qos::Stream).await?,
         );
     }
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(session, keys.task_events(), Qos::Event).await?;
+        Publisher::declare(node, keys.task_events(), Qos::Event).await?;
     let mut goals: Publisher<hrc_msgs::msg::GoalSet> =
-        Publisher::declare(session, keys.goals(), Qos::Latest).await?;
+        Publisher::declare(node, keys.goals(), Qos::Latest).await?;
     // Only a simulation knows the truth; recorders keep it to score the trial exactly.
     let mut truth: Publisher<hrc_msgs::msg::SimTruth> =
-        Publisher::declare(session, keys.sim_truth(), Qos::Stream).await?;
+        Publisher::declare(node, keys.sim_truth(), Qos::Stream).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / rate_hz;
     let mut next_goals = clock.now();
@@ -208,7 +207,7 @@ pub async fn run_replay(
     stop: impl Future<Output = ()>,
 ) -> Result<(), NodeError> {
     let mut hands: Publisher<HandSample> =
-        Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?;
+        Publisher::declare(node, node.keys.hand(human), Qos::Stream).await?;
     let _alive = node.announce().await?;
     let (Some(first), Some(last)) = (samples.first(), samples.last()) else {
         return Ok(());
@@ -290,14 +289,14 @@ pub async fn run_synthetic(
 ) -> Result<(), NodeError> {
     let mut hands: Vec<Publisher<HandSample>> = Vec::with_capacity(humans.len());
     for human in humans {
-        hands.push(Publisher::declare(&node.session, node.keys.hand(human), Qos::Stream).await?);
+        hands.push(Publisher::declare(node, node.keys.hand(human), Qos::Stream).await?);
     }
     let round = SYNTHETIC_LEG * goals.goals.len() as f64;
     let offsets: Vec<f64> = (0..humans.len())
         .map(|k| round * k as f64 / humans.len() as f64)
         .collect();
     let mut goal_pub: Publisher<GoalSet> =
-        Publisher::declare(&node.session, node.keys.goals(), Qos::Latest).await?;
+        Publisher::declare(node, node.keys.goals(), Qos::Latest).await?;
     let boxes: Vec<Vec3> = goals.goals.iter().map(|g| Vec3::from(g.position)).collect();
     let _alive = node.announce().await?;
     let start = clock.now();
@@ -334,7 +333,7 @@ pub async fn run_external(
 ) -> Result<(), NodeError> {
     let keys = &node.keys;
     let tracker: Subscriber<TrackerJson> =
-        Subscriber::declare(&node.session, keys.trackers(), Depth::All).await?;
+        Subscriber::declare(node, keys.trackers(), Depth::All).await?;
     let mut hands: PerKey<HumanId, HandSample> = PerKey::new(Qos::Stream);
     // When each tracked person was last seen: a person gone for good is forgotten, publisher and
     // all, and no more than `MAX_TRACKED` are followed at once.
@@ -378,7 +377,7 @@ pub async fn run_external(
             confidence: m.confidence,
         };
         hands
-            .get(&node.session, &human, |h| keys.hand(h))
+            .get(node, &human, |h| keys.hand(h))
             .await?
             .put(clock.now(), sample)
             .await?;

@@ -87,15 +87,15 @@ pub async fn run(
     let keys = &node.keys;
     let session = &node.session;
     let beliefs: LatestPerKey<Envelope<BeliefMsg>> =
-        LatestPerKey::declare(session, keys.beliefs(), MAX_PEOPLE).await?;
+        LatestPerKey::declare(node, keys.beliefs(), MAX_PEOPLE).await?;
     let mut batch = Vec::new();
     let mut replaced = 0;
     let states: Subscriber<Envelope<RobotState>> =
-        Subscriber::declare(session, keys.robot_state(arm), Depth::Latest).await?;
+        Subscriber::declare(node, keys.robot_state(arm), Depth::Latest).await?;
     let events_in: Subscriber<Envelope<TaskEventMsg>> =
-        Subscriber::declare(session, keys.task_events(), Depth::All).await?;
+        Subscriber::declare(node, keys.task_events(), Depth::All).await?;
     let goals: Subscriber<Envelope<GoalSet>> =
-        Subscriber::declare(session, keys.goals(), Depth::Latest).await?;
+        Subscriber::declare(node, keys.goals(), Depth::Latest).await?;
     let intent_key = keys.alive_service(Service::Intent);
     let intent = session
         .liveliness()
@@ -104,9 +104,9 @@ pub async fn run(
         .await
         .map_err(NodeError::zenoh("watch the liveliness of", &intent_key))?;
     let mut commands: Publisher<ArmCommand> =
-        Publisher::declare(session, keys.robot_cmd(arm), Qos::Command).await?;
+        Publisher::declare(node, keys.robot_cmd(arm), Qos::Command).await?;
     let mut events: Publisher<TaskEventMsg> =
-        Publisher::declare(session, keys.task_events(), Qos::Event).await?;
+        Publisher::declare(node, keys.task_events(), Qos::Event).await?;
     let _alive = node.announce().await?;
     let period = 1.0 / planner.config().rate_hz;
     // This instance's commands are told apart from a predecessor's by it (the driver obeys a new

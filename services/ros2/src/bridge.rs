@@ -228,16 +228,16 @@ pub async fn run(
 
     let mut inbox = Inbox::new(INBOX);
     inbox
-        .subscribe::<Envelope<RobotState>>(session, keys.robot_states(), Input::State)
+        .subscribe::<Envelope<RobotState>>(node, keys.robot_states(), Input::State)
         .await?;
     inbox
-        .subscribe::<Envelope<HandSample>>(session, keys.hands(), Input::Hand)
+        .subscribe::<Envelope<HandSample>>(node, keys.hands(), Input::Hand)
         .await?;
     inbox
-        .subscribe::<Envelope<BeliefMsg>>(session, keys.beliefs(), Input::Belief)
+        .subscribe::<Envelope<BeliefMsg>>(node, keys.beliefs(), Input::Belief)
         .await?;
     inbox
-        .subscribe::<Envelope<TaskEventMsg>>(session, keys.task_events(), Input::Event)
+        .subscribe::<Envelope<TaskEventMsg>>(node, keys.task_events(), Input::Event)
         .await?;
 
     let hands_in = HandsIn::new(config);
@@ -431,7 +431,7 @@ pub async fn run(
                         announced.insert(id, token);
                     }
                     hands_to_cell
-                        .get(session, &human, |h| keys.hand(h))
+                        .get(node, &human, |h| keys.hand(h))
                         .await?
                         .put_envelope(&env)
                         .await?;

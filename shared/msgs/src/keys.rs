@@ -55,6 +55,11 @@ impl Keys {
         &self.cell
     }
 
+    /// `hrc/{cell}`: every key of this cell starts with it and a `/`.
+    pub fn prefix(&self) -> &str {
+        &self.prefix
+    }
+
     pub fn hand(&self, human: &HumanId) -> String {
         format!("{}/human/{human}/hand", self.prefix)
     }

@@ -3,6 +3,7 @@
 //! | module | what it holds |
 //! |---|---|
 //! | [`ids`] | validated ids (cell, human, arm, instance) and the service names |
+//! | [`dataflow`] | the one table of which topics each role on the bus takes, puts and answers |
 //! | [`keys`] | every key expression, built here and nowhere else, and parsed back |
 //! | [`msg`] | the message types |
 //! | [`codec`] | the one codec: postcard in a versioned envelope; JSON for query replies |
@@ -15,6 +16,7 @@
 //! The bytes of every message are pinned by a golden vector in `codec`'s tests.
 
 pub mod codec;
+pub mod dataflow;
 pub mod ids;
 pub mod keys;
 pub mod msg;

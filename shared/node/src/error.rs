@@ -37,6 +37,14 @@ pub enum NodeError {
     /// Something the code just made is not there: a bug, reported rather than panicking.
     #[error("internal: {0} is missing")]
     Missing(&'static str),
+    /// A service declared what its row of the dataflow table ([`hrc_msgs::dataflow`]) does not
+    /// name: a bug in the service, or a table to update (and the router's access control with it).
+    #[error("{service} may not {} {key}: its row of the dataflow table does not name it", access.verb())]
+    NotInTable {
+        service: hrc_msgs::Service,
+        access: hrc_msgs::dataflow::Access,
+        key: String,
+    },
 }
 
 impl NodeError {

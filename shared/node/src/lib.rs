@@ -2,6 +2,7 @@
 //!
 //! | module | what it holds |
 //! |---|---|
+//! | [`acl`] | a router's access control held to the dataflow table |
 //! | [`args`] | [`CommonArgs`], flattened into every binary: config file, cell, mode, endpoints, credentials, `--cfg` |
 //! | [`session`] | the zenoh configuration built from them, and [`Node`]: session, keys, liveliness token |
 //! | [`error`] | why a service could not join the bus, use it, or pass a health check |
@@ -13,6 +14,7 @@
 //! | [`log`] | tracing, filtered by `RUST_LOG` |
 //! | `testing` | (feature `testing`) the services' test buses: in-process, or through a router with access control |
 
+pub mod acl;
 pub mod args;
 pub mod clock;
 pub mod credentials;
@@ -50,4 +52,4 @@ pub fn free_port() -> std::io::Result<u16> {
         .local_addr()?
         .port())
 }
-pub use wire::{Depth, LatestPerKey, PerKey, Publisher, Received, Rejects, Subscriber};
+pub use wire::{Bus, Depth, LatestPerKey, PerKey, Publisher, Received, Rejects, Subscriber};

@@ -4,6 +4,8 @@ use crate::args::{CommonArgs, Credentials};
 use crate::clock::Clock;
 use crate::error::{HealthError, NodeError};
 use crate::horizon::Horizon;
+use crate::wire::Bus;
+use hrc_msgs::dataflow::{Access, Role, Topic};
 use hrc_msgs::{InstanceId, Keys, Service};
 use std::sync::Arc;
 use zenoh::Config;
@@ -238,6 +240,21 @@ impl Node {
         })
     }
 
+    /// A queryable on `key`, which this service's row of the dataflow table must say it answers.
+    pub async fn queryable(
+        &self,
+        key: &str,
+    ) -> Result<
+        zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+        NodeError,
+    > {
+        self.may(Access::Answer, key)?;
+        self.session
+            .declare_queryable(key)
+            .await
+            .map_err(NodeError::zenoh("declare the queryable", key))
+    }
+
     /// The clock this service runs on: the cell's simulation clock with `--sim-clock`, else wall
     /// time. Ticks that fail to decode are counted and logged.
     pub async fn clock(&self, sim_clock: bool) -> Result<Clock, NodeError> {
@@ -259,6 +276,29 @@ impl Node {
             .declare_token(&key)
             .await
             .map_err(NodeError::zenoh("declare the liveliness token", &key))
+    }
+}
+
+/// A service declares only what its row of the dataflow table names: a key of another cell, or a
+/// topic the row leaves out, is refused before zenoh sees it.
+impl Bus for Node {
+    fn session(&self) -> &zenoh::Session {
+        &self.session
+    }
+
+    fn may(&self, access: Access, key: &str) -> Result<(), NodeError> {
+        let ours = key
+            .strip_prefix(self.keys.prefix())
+            .is_some_and(|rest| rest.starts_with('/'));
+        let topic = Topic::of_expr(key).filter(|_| ours);
+        if topic.is_some_and(|t| Role::from(self.service).flow().allows(access, t)) {
+            return Ok(());
+        }
+        Err(NodeError::NotInTable {
+            service: self.service,
+            access,
+            key: key.to_owned(),
+        })
     }
 }
 
@@ -339,9 +379,50 @@ fn default_instance() -> InstanceId {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::wire::{Depth, Publisher, Qos, Subscriber};
+    use hrc_msgs::Envelope;
+    use hrc_msgs::msg::{ArmCommand, HandSample};
 
     fn args() -> CommonArgs {
         CommonArgs::local("c".parse().unwrap())
+    }
+
+    /// A service declares only what its row of the dataflow table names; the planner may command
+    /// the arm, not put hands, take a tracker's JSON or answer for beliefs, nor reach another cell.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_service_declares_only_what_its_row_names() {
+        let session = zenoh::open(zenoh_config(&args()).unwrap()).await.unwrap();
+        let node = Node::on(session, &args(), Service::Planner).await.unwrap();
+        let arm: hrc_msgs::ArmId = "wam".parse().unwrap();
+        let h: hrc_msgs::HumanId = "h1".parse().unwrap();
+        let cmd = Publisher::<ArmCommand>::declare(&node, node.keys.robot_cmd(&arm), Qos::Command);
+        assert!(cmd.await.is_ok());
+        let hand = Publisher::<HandSample>::declare(&node, node.keys.hand(&h), Qos::Stream).await;
+        let refused = |r: Result<(), NodeError>, what: &str| match r {
+            Err(NodeError::NotInTable { service, .. }) => assert_eq!(service, Service::Planner),
+            other => panic!("{what}: {other:?}"),
+        };
+        refused(hand.map(drop), "a planner's hand");
+        let tracker: Result<Subscriber<Envelope<HandSample>>, _> =
+            Subscriber::declare(&node, node.keys.trackers(), Depth::All).await;
+        refused(tracker.map(drop), "a planner taking a tracker's JSON");
+        refused(
+            node.queryable(&node.keys.beliefs()).await.map(drop),
+            "a planner answering for beliefs",
+        );
+        let other = hrc_msgs::Keys::new(&"other".parse().unwrap());
+        let elsewhere =
+            Publisher::<ArmCommand>::declare(&node, other.robot_cmd(&arm), Qos::Command).await;
+        refused(elsewhere.map(drop), "another cell's arm");
+        // The message says who and what.
+        let e = Publisher::<HandSample>::declare(&node, node.keys.hand(&h), Qos::Stream)
+            .await
+            .err()
+            .unwrap();
+        assert_eq!(
+            e.to_string(),
+            "planner may not put hrc/c/human/h1/hand: its row of the dataflow table does not name it"
+        );
     }
 
     #[test]

@@ -2,6 +2,7 @@
 
 use crate::error::NodeError;
 use hrc_msgs::codec::{DecodeError, Envelope};
+use hrc_msgs::dataflow::Access;
 use hrc_msgs::msg::Message;
 use std::fmt::Display;
 use std::marker::PhantomData;
@@ -44,6 +45,24 @@ impl Qos {
     }
 }
 
+/// What publishers and subscribers are declared on: a service's [`Node`](crate::Node), which may
+/// declare only what its row of the dataflow table names, or a bare session (a tool, a test), which
+/// may declare anything the router lets it.
+pub trait Bus {
+    fn session(&self) -> &zenoh::Session;
+    /// Whether this may `access` `key`; the error says why not.
+    fn may(&self, access: Access, key: &str) -> Result<(), NodeError>;
+}
+
+impl Bus for zenoh::Session {
+    fn session(&self) -> &zenoh::Session {
+        self
+    }
+    fn may(&self, _: Access, _: &str) -> Result<(), NodeError> {
+        Ok(())
+    }
+}
+
 /// A publisher of one message type on one key, numbering its messages.
 pub struct Publisher<M> {
     inner: zenoh::pubsub::Publisher<'static>,
@@ -52,13 +71,11 @@ pub struct Publisher<M> {
 }
 
 impl<M: Message> Publisher<M> {
-    pub async fn declare(
-        session: &zenoh::Session,
-        key: String,
-        qos: Qos,
-    ) -> Result<Self, NodeError> {
+    pub async fn declare(bus: &impl Bus, key: String, qos: Qos) -> Result<Self, NodeError> {
+        bus.may(Access::Put, &key)?;
         let (cc, prio, express) = qos.zenoh();
-        let inner = session
+        let inner = bus
+            .session()
             .declare_publisher(key.clone())
             .encoding(Encoding::from(M::ENCODING))
             .congestion_control(cc)
@@ -183,12 +200,9 @@ impl<T: Incoming> Received<T> {
 }
 
 impl<T: Incoming> Subscriber<T> {
-    pub async fn declare(
-        session: &zenoh::Session,
-        key: String,
-        depth: Depth,
-    ) -> Result<Self, NodeError> {
-        let builder = session.declare_subscriber(key.clone());
+    pub async fn declare(bus: &impl Bus, key: String, depth: Depth) -> Result<Self, NodeError> {
+        bus.may(Access::Take, &key)?;
+        let builder = bus.session().declare_subscriber(key.clone());
         let inner = match depth {
             Depth::All => Handler::All(builder.await.map_err(NodeError::zenoh("subscribe", &key))?),
             Depth::Latest => Handler::Latest(
@@ -251,12 +265,14 @@ impl<I: Send + 'static> Inbox<I> {
     /// Subscribe to `key`, decoding each sample as a `T` and queueing it as `wrap` makes it.
     pub async fn subscribe<T: Incoming + 'static>(
         &mut self,
-        session: &zenoh::Session,
+        bus: &impl Bus,
         key: String,
         wrap: fn(Received<T>) -> I,
     ) -> Result<(), NodeError> {
+        bus.may(Access::Take, &key)?;
         let tx = self.tx.clone();
-        let sub = session
+        let sub = bus
+            .session()
             .declare_subscriber(key.clone())
             .callback(move |sample: Sample| {
                 let msg = T::from_sample(&sample);
@@ -297,11 +313,9 @@ struct Slots {
 }
 
 impl<T: Incoming> LatestPerKey<T> {
-    pub async fn declare(
-        session: &zenoh::Session,
-        key: String,
-        max_keys: usize,
-    ) -> Result<Self, NodeError> {
+    pub async fn declare(bus: &impl Bus, key: String, max_keys: usize) -> Result<Self, NodeError> {
+        bus.may(Access::Take, &key)?;
+        let session = bus.session();
         let slots = std::sync::Arc::new(Mutex::new(Slots::default()));
         // A doorbell: one pending ring is enough, whatever arrived since.
         let (ring, ready) = flume::bounded(1);
@@ -399,12 +413,12 @@ impl<K: Ord + Clone, M: Message> PerKey<K, M> {
     /// The publisher of `id`, declaring it on `key(id)` if it is new.
     pub async fn get(
         &mut self,
-        session: &zenoh::Session,
+        bus: &impl Bus,
         id: &K,
         key: impl FnOnce(&K) -> String,
     ) -> Result<&mut Publisher<M>, NodeError> {
         if !self.publishers.contains_key(id) {
-            let p = Publisher::declare(session, key(id), self.qos).await?;
+            let p = Publisher::declare(bus, key(id), self.qos).await?;
             self.publishers.insert(id.clone(), p);
         }
         // Inserted just above if it was missing.
