@@ -30,17 +30,17 @@ struct Args {
     seed: u64,
     #[arg(long, default_value = "wam")]
     arm: ArmId,
-    /// Control rate, Hz.
-    #[arg(long, default_value_t = 100.0)]
-    rate: f64,
-    /// Hold the arm when no belief is newer than this, s.
-    #[arg(long, default_value_t = 0.5)]
-    belief_timeout: f64,
+    /// Control rate, Hz (scene: robot.planner.rate_hz, 100).
+    #[arg(long)]
+    rate: Option<f64>,
+    /// Hold the arm when no belief is newer than this, s (scene: robot.planner.belief_timeout, 0.5).
+    #[arg(long)]
+    belief_timeout: Option<f64>,
     /// Hold the arm while a person's newest belief came in older than this, s of cell time since
-    /// its hand sample (the pipeline is behind). The default is the time a hand reaching at
-    /// 0.5 m/s takes to cross the 0.1 m occupied radius.
-    #[arg(long, default_value_t = hrc_cell::planner::MAX_BELIEF_AGE)]
-    max_belief_age: f64,
+    /// its hand sample (the pipeline is behind) (scene: robot.planner.max_belief_age, 0.2: the
+    /// time a hand reaching at 0.5 m/s takes to cross the 0.1 m occupied radius).
+    #[arg(long)]
+    max_belief_age: Option<f64>,
     /// Follow the cell's simulation clock instead of wall time.
     #[arg(long, env = "HRC_SIM_CLOCK")]
     sim_clock: bool,
@@ -50,26 +50,25 @@ struct Args {
 async fn main() -> anyhow::Result<()> {
     hrc_node::log::init();
     let args = Args::parse();
-    anyhow::ensure!(
-        args.rate > 0.0 && args.rate.is_finite(),
-        "--rate must be positive"
-    );
-    anyhow::ensure!(
-        args.max_belief_age > 0.0 && args.belief_timeout > 0.0,
-        "--max-belief-age and --belief-timeout must be positive"
-    );
     let scene = match &args.scene {
         Some(p) => Scene::load(p)?,
         None => Scene::default(),
     };
-    let config = PlannerConfig {
-        algorithm: args.algorithm,
-        seed: args.seed,
-        rate_hz: args.rate,
-        belief_timeout: args.belief_timeout,
-        max_belief_age: args.max_belief_age,
-        ..PlannerConfig::default()
-    };
+    // The scene's timing, each flag given overriding its value.
+    let mut config = PlannerConfig::of(&scene, args.algorithm, args.seed);
+    let timing = &mut config.timing;
+    for (value, field) in [
+        (args.rate, &mut timing.rate_hz),
+        (args.belief_timeout, &mut timing.belief_timeout),
+        (args.max_belief_age, &mut timing.max_belief_age),
+    ] {
+        if let Some(v) = value {
+            *field = v;
+        }
+    }
+    timing
+        .check()
+        .map_err(|e| anyhow::anyhow!("{e} (a flag or the scene)"))?;
     let planner = Planner::new(&scene, config)?;
     if args.common.health {
         return Ok(hrc_node::session::check_health(&args.common, Service::Planner).await?);

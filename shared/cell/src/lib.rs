@@ -40,18 +40,10 @@ pub fn intent(scene: &Scene, history_seconds: f64) -> Result<Intent, CellError> 
     Ok(intent)
 }
 
-/// The planner for `scene` running `algorithm` at the scene's control rate (`sim.dt`), the rest
-/// of its configuration the default: what `hrc run` starts and what the study steps.
+/// The planner for `scene` running `algorithm`, timed as the scene's `[robot.planner]` says:
+/// what `hrc run` starts and what the study steps.
 pub fn planner(scene: &Scene, algorithm: PolicyKind, seed: u64) -> Result<Planner, IdError> {
-    Planner::new(
-        scene,
-        PlannerConfig {
-            algorithm,
-            seed,
-            rate_hz: 1.0 / scene.sim.dt,
-            ..PlannerConfig::default()
-        },
-    )
+    Planner::new(scene, PlannerConfig::of(scene, algorithm, seed))
 }
 
 #[derive(Debug, thiserror::Error)]

@@ -21,7 +21,7 @@ use hrc_core::restrict::RestrictionSet;
 use hrc_core::task::{ArmNow, StampTask};
 use hrc_msgs::msg::{ArmAction, ArmCommand, BeliefMsg, GoalSet, RobotState, TaskEvent};
 use hrc_msgs::{Envelope, GoalId, HumanId};
-use hrc_scene::Scene;
+use hrc_scene::{PlannerTiming, Scene};
 use std::collections::BTreeMap;
 use thiserror::Error;
 
@@ -30,18 +30,19 @@ pub struct PlannerConfig {
     pub algorithm: PolicyKind,
     /// Seeds the control condition's order.
     pub seed: u64,
-    /// Control rate, Hz.
-    pub rate_hz: f64,
-    /// With no belief newer than this (cell time) for a person, hold, s: the person's track is lost.
-    pub belief_timeout: f64,
-    /// A belief that is older than this when it arrives (cell time since its hand sample was
-    /// measured) is late: counted, logged, and the arm holds until a timely one comes, s.
-    pub max_belief_age: f64,
-    /// How long a command stays valid after it is sent, s.
-    pub command_ttl: f64,
-    /// A person with no belief for this long has left the cell: forgotten, so the arm no longer
-    /// holds for them (until then it does, from `belief_timeout` on), s.
-    pub forget_after: f64,
+    /// Its rate, and when it holds for want of beliefs: the scene's `[robot.planner]`.
+    pub timing: PlannerTiming,
+}
+
+impl PlannerConfig {
+    /// `algorithm` with `seed`, timed as `scene` says.
+    pub fn of(scene: &Scene, algorithm: PolicyKind, seed: u64) -> Self {
+        Self {
+            algorithm,
+            seed,
+            timing: scene.robot.planner.clone(),
+        }
+    }
 }
 
 impl Default for PlannerConfig {
@@ -49,18 +50,10 @@ impl Default for PlannerConfig {
         Self {
             algorithm: PolicyKind::Hindsight,
             seed: 1,
-            rate_hz: 100.0,
-            belief_timeout: 0.5,
-            max_belief_age: MAX_BELIEF_AGE,
-            command_ttl: 0.1,
-            forget_after: 10.0,
+            timing: PlannerTiming::default(),
         }
     }
 }
-
-/// The default bound on a belief's age: the time a hand reaching at 0.5 m/s takes to cross the
-/// occupied radius (0.1 m). An older belief may not yet know that a hand has reached a box.
-pub const MAX_BELIEF_AGE: f64 = 0.2;
 
 /// Whether a belief the planner took was on time.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -239,7 +232,7 @@ impl Planner {
             });
         }
         let age = now - env.stamp;
-        let late = age > self.config.max_belief_age;
+        let late = age > self.config.timing.max_belief_age;
         match self.people.get_mut(&b.human) {
             Some(view) => {
                 view.belief.set_probs(&self.probs);
@@ -300,7 +293,7 @@ impl Planner {
     /// One control tick at cell time `now`: the command to send, and what happened. The trial starts
     /// at the first tick the planner can act, and ends when the robot is done and every box is tied.
     pub fn tick(&mut self, now: f64) -> (ArmCommand, Option<TaskEvent>) {
-        let expires = now + self.config.command_ttl;
+        let expires = now + self.config.timing.command_ttl;
         let coalesced = std::mem::take(&mut self.beliefs_since_command).saturating_sub(1);
         let hold = ArmCommand {
             action: ArmAction::Hold,
@@ -374,7 +367,7 @@ impl Planner {
 
     /// Forget everyone whose newest belief is older than `forget_after` at `now`; who they were.
     pub fn forget_gone(&mut self, now: f64) -> Vec<HumanId> {
-        let after = self.config.forget_after;
+        let after = self.config.timing.forget_after;
         let gone: Vec<HumanId> = self
             .people
             .iter()
@@ -400,7 +393,7 @@ impl Planner {
             return Some(Hold::TooManyPeople);
         }
         self.people.iter().find_map(|(h, p)| {
-            if now - p.stamp > self.config.belief_timeout {
+            if now - p.stamp > self.config.timing.belief_timeout {
                 Some(Hold::StaleBelief(h.clone()))
             } else if p.late {
                 Some(Hold::LateBelief(h.clone()))

@@ -54,6 +54,9 @@ pub enum TrialError {
     Hand(#[from] hrc_arm::ssm::HandReject),
     #[error("a goal's name is not a bus id")]
     GoalId(#[from] hrc_msgs::IdError),
+    /// The trial ticks the planner once a control period; another rate would be another planner.
+    #[error("robot.planner.rate_hz = {rate} Hz, and the trial plans once a control period (sim.dt = {dt} s, {} Hz): make them agree", 1.0 / dt)]
+    PlannerRate { rate: f64, dt: f64 },
 }
 
 /// Something that happened in a trial: a task event as it went on the bus, at trial time `t`.
@@ -159,6 +162,10 @@ fn run_trial_with<T: Tap>(
     tap: &mut T,
 ) -> Result<TrialOutcome, TrialError> {
     let sim = &scene.sim;
+    let rate = scene.robot.planner.rate_hz;
+    if (rate * sim.dt - 1.0).abs() > 1e-9 {
+        return Err(TrialError::PlannerRate { rate, dt: sim.dt });
+    }
     let home = scene.robot.task.home();
     let backend = SimWam::at_home(&scene.robot.arm, home)?;
     let mut driver = Driver::new(backend, scene.robot.arm.clone(), scene.robot.driver.clone());

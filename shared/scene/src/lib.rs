@@ -83,6 +83,62 @@ pub struct RobotConfig {
     pub arm: ArmConfig,
     /// The arm driver: its loop, watchdog, ramps and speed and separation monitoring.
     pub driver: DriverConfig,
+    /// The planner's timing: its rate, and when it holds for want of beliefs.
+    pub planner: PlannerTiming,
+}
+
+/// The planner's timing (`[robot.planner]`): the planner service reads it, with flags as
+/// overrides, as the arm driver reads `[robot.driver]`. The study ticks the planner every control
+/// period (`sim.dt`), so it refuses a scene whose planner rate is another.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerTiming {
+    /// Control rate, Hz.
+    pub rate_hz: f64,
+    /// With no belief newer than this (cell time) for a person, hold, s: the person's track is lost.
+    pub belief_timeout: f64,
+    /// A belief that is older than this when it arrives (cell time since its hand sample was
+    /// measured) is late: counted, logged, and the arm holds until a timely one comes, s. The
+    /// default is the time a hand reaching at 0.5 m/s takes to cross the occupied radius (0.1 m):
+    /// an older belief may not yet know that a hand has reached a box.
+    pub max_belief_age: f64,
+    /// How long a command stays valid after it is sent, s.
+    pub command_ttl: f64,
+    /// A person with no belief for this long has left the cell: forgotten, so the arm no longer
+    /// holds for them (until then it does, from `belief_timeout` on), s.
+    pub forget_after: f64,
+}
+
+impl Default for PlannerTiming {
+    fn default() -> Self {
+        Self {
+            rate_hz: 100.0,
+            belief_timeout: 0.5,
+            max_belief_age: 0.2,
+            command_ttl: 0.1,
+            forget_after: 10.0,
+        }
+    }
+}
+
+impl PlannerTiming {
+    /// Every duration positive and finite.
+    pub fn check(&self) -> Result<(), String> {
+        for (name, v) in [
+            ("rate_hz", self.rate_hz),
+            ("belief_timeout", self.belief_timeout),
+            ("max_belief_age", self.max_belief_age),
+            ("command_ttl", self.command_ttl),
+            ("forget_after", self.forget_after),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!(
+                    "robot.planner.{name} = {v}: must be a positive number"
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -228,6 +284,7 @@ impl Scene {
 
     fn validate(&self) -> Result<(), String> {
         self.completion.check()?;
+        self.robot.planner.check()?;
         self.precedence_order()?;
         if self.goals.is_empty() {
             return Err("a scene needs at least one [[goals]] entry".into());
