@@ -631,9 +631,172 @@ pub fn cross_validate(
     }
 }
 
+/// One model tried by calibration: which, with what, and how it did held out.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Candidate {
+    pub model: PredictorModel,
+    /// The effort prior fitted with it.
+    pub effort: bool,
+    /// The heading filter, for the heading model.
+    pub tau: Option<f64>,
+    /// Fitted per fold (false: the scene's values, as they are).
+    pub fitted: bool,
+    pub cv: CrossValidation,
+}
+
+impl Candidate {
+    /// What it is, for people: `heading + prior, tau 0.2 s`, `paper (the scene's values)`.
+    pub fn label(&self) -> String {
+        let name = match self.effort {
+            true => format!("{} + prior", self.model.name()),
+            false => self.model.name().to_owned(),
+        };
+        match (self.fitted, self.tau) {
+            (false, _) => format!("{name} (the scene's values)"),
+            (true, Some(tau)) => format!("{name}, tau {tau} s"),
+            (true, None) => name,
+        }
+    }
+
+    /// The fitted values, averaged over the folds.
+    pub fn mean_params(&self) -> Params {
+        let n = self.cv.fits.len().max(1) as f64;
+        let mean = |f: fn(&Fit) -> f64| self.cv.fits.iter().map(f).sum::<f64>() / n;
+        Params {
+            beta: mean(|f| f.params.beta),
+            gain: mean(|f| f.params.gain),
+            effort: mean(|f| f.params.effort),
+        }
+    }
+
+    fn mean_accuracy(&self) -> f64 {
+        self.cv.held_out.accuracy.iter().sum::<f64>() / 3.0
+    }
+}
+
+/// The model chosen, and why.
+#[derive(Debug)]
+pub struct Choice<'a> {
+    pub chosen: &'a Candidate,
+    pub why: String,
+    /// The fitted models left out for losing late accuracy against the paper's, and by how much.
+    pub rejected: Vec<String>,
+}
+
+/// Calibration's choice. Of the fitted models, those that lose no held-out accuracy against the
+/// paper's model (fitted, no effort prior) at 50 % and 75 % of the reach (late in a reach the
+/// paper's model is right more often than not, and a robot acts on what it is sure of then); of
+/// those, the best mean accuracy at 25, 50 and 75 %, then the best held-out likelihood. The
+/// paper's model is always one of them, so a model is chosen whenever it was tried; `None` if not.
+pub fn choose(candidates: &[Candidate]) -> Option<Choice<'_>> {
+    let paper = candidates
+        .iter()
+        .find(|r| r.fitted && r.model == PredictorModel::Paper && !r.effort)?;
+    let late =
+        |r: &Candidate| [1, 2].map(|i| r.cv.held_out.accuracy[i] - paper.cv.held_out.accuracy[i]);
+    let mut rejected = vec![];
+    let mut kept = vec![];
+    for r in candidates.iter().filter(|r| r.fitted) {
+        let [at50, at75] = late(r);
+        if at50 < 0.0 || at75 < 0.0 {
+            rejected.push(format!(
+                "{} ({:+.1} points at 50 %, {:+.1} at 75 %)",
+                r.label(),
+                100.0 * at50,
+                100.0 * at75
+            ));
+        } else {
+            kept.push(r);
+        }
+    }
+    let best = kept
+        .into_iter()
+        .max_by(|a, b| {
+            a.mean_accuracy()
+                .total_cmp(&b.mean_accuracy())
+                .then(a.cv.held_out.log_lik.total_cmp(&b.cv.held_out.log_lik))
+        })
+        .unwrap_or(paper);
+    let a = best.cv.held_out.accuracy;
+    let mut why = format!(
+        "the best mean held-out accuracy ({:.1} / {:.1} / {:.1} % at 25 / 50 / 75 %, log-likelihood {:.4}) of the models that lose nothing at 50 and 75 % against the paper's",
+        100.0 * a[0],
+        100.0 * a[1],
+        100.0 * a[2],
+        best.cv.held_out.log_lik
+    );
+    if !rejected.is_empty() {
+        why += &format!("; left out for losing late: {}", rejected.join(", "));
+    }
+    Some(Choice {
+        chosen: best,
+        why,
+        rejected,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn candidate(
+        model: PredictorModel,
+        effort: bool,
+        accuracy: [f64; 3],
+        log_lik: f64,
+    ) -> Candidate {
+        Candidate {
+            model,
+            effort,
+            tau: (model == PredictorModel::Heading).then_some(0.2),
+            fitted: true,
+            cv: CrossValidation {
+                held_out: Scores {
+                    accuracy,
+                    log_lik,
+                    ..Scores::default()
+                },
+                fits: vec![],
+            },
+        }
+    }
+
+    /// The best mean accuracy wins only among the models that lose nothing late against the
+    /// paper's; the scene's own values are never chosen; a tie in accuracy goes to likelihood.
+    #[test]
+    fn the_choice_takes_the_best_model_that_loses_nothing_late() {
+        use PredictorModel::{Heading, Paper};
+        let paper = candidate(Paper, false, [0.50, 0.70, 0.80], -1.0);
+        // Far better early, one point worse at 75 %: out, whatever its mean.
+        let early = candidate(Heading, false, [0.90, 0.75, 0.79], -0.5);
+        // Better everywhere a little, tied in mean with the next: likelihood decides.
+        let steady = candidate(Heading, true, [0.55, 0.72, 0.81], -0.9);
+        let likelier = candidate(Paper, true, [0.56, 0.71, 0.81], -0.8);
+        let mut own = candidate(Heading, false, [0.99, 0.99, 0.99], 0.0);
+        own.fitted = false;
+        let all = [own, paper.clone(), early, steady, likelier.clone()];
+        let choice = choose(&all).unwrap();
+        assert_eq!(choice.chosen, &likelier);
+        assert_eq!(choice.rejected.len(), 1);
+        assert!(
+            choice.rejected[0]
+                .starts_with("heading, tau 0.2 s (+5.0 points at 50 %, -1.0 at 75 %)"),
+            "{:?}",
+            choice.rejected
+        );
+        assert!(
+            choice.why.contains("left out for losing late"),
+            "{}",
+            choice.why
+        );
+        // Every fitted model worse late than the paper's: the paper's.
+        let worse = candidate(Heading, false, [0.9, 0.69, 0.9], 0.0);
+        let both = [worse, paper.clone()];
+        let choice = choose(&both).unwrap();
+        assert_eq!(choice.chosen, &paper);
+        // No paper's model tried: no choice.
+        assert!(choose(&[likelier]).is_none());
+    }
 
     fn v(x: f64, y: f64, z: f64) -> Vec3 {
         Vec3::new(x, y, z)

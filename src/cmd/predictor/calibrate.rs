@@ -3,16 +3,14 @@
 //! noisy-rational reacher with a known β, to check calibration on.
 
 use crate::cmd::load_scene;
-use anyhow::{Context as _, bail};
-use hrc_core::calibrate::{self, CrossValidation, LabelledSample, Params, Reach, ReachError, Spec};
-use hrc_core::predict::{HandSample, PredictorConfig, PredictorModel};
+use anyhow::Context as _;
+use hrc_core::calibrate::{self, Candidate, Params, Reach, ReachError, Spec};
+use hrc_core::predict::{PredictorConfig, PredictorModel};
 use hrc_core::rng::Rng;
-use hrc_msgs::CellId;
-use hrc_record::Recording;
 use hrc_scene::Scene;
 use hrc_world::rational::Walker;
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 #[derive(clap::Args, Debug)]
 pub struct Args {
@@ -41,30 +39,10 @@ pub struct Args {
 /// The heading model's velocity filters tried: the one the held-out likelihood favours is kept.
 const HEADING_TAUS: [f64; 4] = [0.02, 0.05, 0.1, 0.2];
 
-/// One labelled track, ready for the predictor.
-struct Track {
-    origin: String,
-    samples: Vec<LabelledSample>,
-    /// Goals achieved during the track (a recording's ties), with their times.
-    closes: Vec<(f64, usize)>,
-}
-
-/// One row of the table: a model, a setting, its held-out figures.
-struct Row {
-    model: PredictorModel,
-    /// The effort prior fitted with it.
-    effort: bool,
-    /// The heading filter, for the heading model.
-    tau: Option<f64>,
-    /// Fitted per fold (false: the scene's values, as they are).
-    fitted: bool,
-    cv: CrossValidation,
-}
-
 pub fn run(args: Args) -> anyhow::Result<()> {
     let scene = load_scene(Some(&args.scene))?;
     anyhow::ensure!(args.folds >= 2, "--folds must be at least 2");
-    let tracks = read_tracks(&args.tracks, &scene)?;
+    let tracks = hrc_record::tracks::read_dir(&args.tracks, &scene)?;
     let goals = scene.goal_positions();
     let reaches_with = |tau: f64| -> anyhow::Result<Vec<Reach>> {
         let config = PredictorConfig {
@@ -108,7 +86,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         calibrate::cross_validate(spec, start, reaches, args.folds, args.seed, fit)
     };
     let own_model = scene.predictor.model;
-    let mut rows = vec![Row {
+    let mut rows = vec![Candidate {
         model: own_model,
         effort: scene.predictor.effort_prior > 0.0,
         tau: (own_model == PredictorModel::Heading).then_some(scene.predictor.heading_tau),
@@ -116,7 +94,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         cv: cv(Spec::new(own_model, false), own, false),
     }];
     for effort in [false, true] {
-        rows.push(Row {
+        rows.push(Candidate {
             model: PredictorModel::Paper,
             effort,
             tau: None,
@@ -126,7 +104,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     for effort in [false, true] {
         for (tau, reaches) in &by_tau[..HEADING_TAUS.len()] {
-            rows.push(Row {
+            rows.push(Candidate {
                 model: PredictorModel::Heading,
                 effort,
                 tau: Some(*tau),
@@ -149,8 +127,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         out!("{}", table(&rows))?;
     }
 
-    let choice = choose(&rows);
-    let best = choice.row;
+    // The paper's model is among the rows, fitted (pushed above), so there is a choice.
+    let choice = calibrate::choose(&rows).context("no fitted paper's model to choose against")?;
+    let best = choice.chosen;
     let reaches = match best.tau {
         Some(tau) => &by_tau.iter().find(|(t, _)| *t == tau).expect("tried").1,
         None => own,
@@ -168,7 +147,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let chosen = format!(
         "chosen: {}, {}; fitted on every reach: beta = {}{}{}{}",
-        setting(best),
+        best.label(),
         choice.why,
         predictor.beta,
         match best.tau {
@@ -226,66 +205,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// The model chosen, and why.
-struct Choice<'a> {
-    row: &'a Row,
-    why: String,
-    /// The fitted models left out for losing late accuracy against the paper's, and by how much.
-    rejected: Vec<String>,
-}
-
-/// Of the fitted models, those that lose no held-out accuracy against the paper's model fitted
-/// at 50 % and 75 % of the reach (late in a reach the paper's model is right more often than not,
-/// and a robot acts on what it is sure of then); of those, the best mean accuracy at 25, 50 and
-/// 75 %, then the best held-out likelihood. The paper's model is always one of them.
-fn choose(rows: &[Row]) -> Choice<'_> {
-    let paper = rows
-        .iter()
-        .find(|r| r.fitted && r.model == PredictorModel::Paper && !r.effort)
-        .expect("the paper's model fitted");
-    let late = |r: &Row| [1, 2].map(|i| r.cv.held_out.accuracy[i] - paper.cv.held_out.accuracy[i]);
-    let mut rejected = vec![];
-    let mut kept = vec![];
-    for r in rows.iter().filter(|r| r.fitted) {
-        let [at50, at75] = late(r);
-        if at50 < 0.0 || at75 < 0.0 {
-            rejected.push(format!(
-                "{} ({:+.1} points at 50 %, {:+.1} at 75 %)",
-                setting(r),
-                100.0 * at50,
-                100.0 * at75
-            ));
-        } else {
-            kept.push(r);
-        }
-    }
-    let mean = |r: &Row| r.cv.held_out.accuracy.iter().sum::<f64>() / 3.0;
-    let best = kept
-        .into_iter()
-        .max_by(|a, b| {
-            mean(a)
-                .total_cmp(&mean(b))
-                .then(a.cv.held_out.log_lik.total_cmp(&b.cv.held_out.log_lik))
-        })
-        .unwrap_or(paper);
-    let a = best.cv.held_out.accuracy;
-    let mut why = format!(
-        "the best mean held-out accuracy ({:.1} / {:.1} / {:.1} % at 25 / 50 / 75 %, log-likelihood {:.4}) of the models that lose nothing at 50 and 75 % against the paper's",
-        100.0 * a[0],
-        100.0 * a[1],
-        100.0 * a[2],
-        best.cv.held_out.log_lik
-    );
-    if !rejected.is_empty() {
-        why += &format!("; left out for losing late: {}", rejected.join(", "));
-    }
-    Choice {
-        row: best,
-        why,
-        rejected,
-    }
-}
-
 /// Four significant digits: what the data can say, and a file a person can read.
 fn round(v: f64) -> f64 {
     if v == 0.0 || !v.is_finite() {
@@ -295,30 +214,8 @@ fn round(v: f64) -> f64 {
     (v * scale).round() / scale
 }
 
-fn setting(r: &Row) -> String {
-    let name = match r.effort {
-        true => format!("{} + prior", r.model.name()),
-        false => r.model.name().to_owned(),
-    };
-    match (r.fitted, r.tau) {
-        (false, _) => format!("{name} (the scene's values)"),
-        (true, Some(tau)) => format!("{name}, tau {tau} s"),
-        (true, None) => name,
-    }
-}
-
-/// The fitted values, averaged over the folds.
-fn mean_params(r: &Row) -> Params {
-    let n = r.cv.fits.len().max(1) as f64;
-    Params {
-        beta: r.cv.fits.iter().map(|f| f.params.beta).sum::<f64>() / n,
-        gain: r.cv.fits.iter().map(|f| f.params.gain).sum::<f64>() / n,
-        effort: r.cv.fits.iter().map(|f| f.params.effort).sum::<f64>() / n,
-    }
-}
-
-fn row_json(r: &Row) -> serde_json::Value {
-    let p = mean_params(r);
+fn row_json(r: &Candidate) -> serde_json::Value {
+    let p = r.mean_params();
     let h = &r.cv.held_out;
     serde_json::json!({
         "model": r.model.name(),
@@ -337,7 +234,7 @@ fn row_json(r: &Row) -> serde_json::Value {
     })
 }
 
-fn table(rows: &[Row]) -> String {
+fn table(rows: &[Candidate]) -> String {
     let mut s = String::new();
     let _ = writeln!(
         s,
@@ -353,12 +250,12 @@ fn table(rows: &[Row]) -> String {
         "brier"
     );
     for r in rows {
-        let Params { beta, gain, effort } = mean_params(r);
+        let Params { beta, gain, effort } = r.mean_params();
         let h = &r.cv.held_out;
         let _ = writeln!(
             s,
             "{:<34} {:>9.2} {:>7} {:>8} {:>9.4} {:>7.1}% {:>7.1}% {:>7.1}% {:>7.4}",
-            setting(r),
+            r.label(),
             beta,
             match r.model {
                 PredictorModel::Heading => format!("{gain:.2}"),
@@ -377,114 +274,6 @@ fn table(rows: &[Row]) -> String {
         );
     }
     s
-}
-
-/// Every labelled track under `dir`, in name order.
-fn read_tracks(dir: &Path, scene: &Scene) -> anyhow::Result<Vec<Track>> {
-    let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
-        .with_context(|| format!("cannot read the tracks directory {}", dir.display()))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| {
-            p.extension()
-                .and_then(|e| e.to_str())
-                .is_some_and(|e| ["csv", "jsonl", "ndjson", "mcap"].contains(&e))
-        })
-        // `hrc study --record DIR` writes its manifest beside the recordings.
-        .filter(|p| p.file_name().is_none_or(|n| n != "manifest.csv"))
-        .collect();
-    paths.sort();
-    if paths.is_empty() {
-        bail!("{}: no tracks (.csv, .jsonl or .mcap files)", dir.display());
-    }
-    let goal = |origin: &str, at: usize, name: &str| -> anyhow::Result<usize> {
-        scene.goal_index(name).ok_or_else(|| {
-            let names: Vec<&str> = scene.goals.iter().map(|g| g.name.as_str()).collect();
-            anyhow::anyhow!(
-                "{origin}:{at}: the label {name:?} is not a goal of the scene ({})",
-                names.join(", ")
-            )
-        })
-    };
-    let mut tracks = vec![];
-    for path in paths {
-        let origin = path.display().to_string();
-        if path.extension().is_some_and(|e| e == "mcap") {
-            tracks.extend(recording_tracks(&path, &origin, &goal)?);
-            continue;
-        }
-        let rows = hrc_world::track::load_labelled(&path)?;
-        let samples = rows
-            .into_iter()
-            .map(|(s, label)| {
-                Ok(LabelledSample {
-                    at: s.line,
-                    sample: s.sample,
-                    label: label.map(|n| goal(&origin, s.line, &n)).transpose()?,
-                })
-            })
-            .collect::<anyhow::Result<Vec<_>>>()?;
-        tracks.push(Track {
-            origin,
-            samples,
-            closes: vec![],
-        });
-    }
-    Ok(tracks)
-}
-
-/// A recording's people, one track each (`file.mcap#h1`, sample numbers from 1), closing goals as
-/// they are tied.
-fn recording_tracks(
-    path: &Path,
-    origin: &str,
-    goal: &dyn Fn(&str, usize, &str) -> anyhow::Result<usize>,
-) -> anyhow::Result<Vec<Track>> {
-    let rec = Recording::open(path).with_context(|| format!("reading {origin}"))?;
-    let cell: CellId = rec
-        .meta("cell")
-        .ok_or_else(|| anyhow::anyhow!("{origin}: no hrc metadata naming its cell"))?
-        .parse()
-        .with_context(|| format!("{origin}: the cell in its metadata"))?;
-    let labels = hrc_record::labels::labelled_tracks(&rec, &cell);
-    if labels.tracks.is_empty() {
-        bail!("{origin}: no hand samples of {cell}");
-    }
-    let closes = labels
-        .ties
-        .iter()
-        .map(|(t, g)| Ok((*t, goal(origin, 0, g.as_str())?)))
-        .collect::<anyhow::Result<Vec<_>>>()?;
-    labels
-        .tracks
-        .into_iter()
-        .map(|track| {
-            let origin = format!("{origin}#{}", track.human);
-            let samples = track
-                .samples
-                .iter()
-                .enumerate()
-                .map(|(i, s)| {
-                    Ok(LabelledSample {
-                        at: i + 1,
-                        sample: HandSample {
-                            t: s.t,
-                            position: s.position,
-                        },
-                        label: s
-                            .goal
-                            .as_ref()
-                            .map(|g| goal(&origin, i + 1, g.as_str()))
-                            .transpose()?,
-                    })
-                })
-                .collect::<anyhow::Result<Vec<_>>>()?;
-            Ok(Track {
-                origin,
-                samples,
-                closes: closes.clone(),
-            })
-        })
-        .collect()
 }
 
 #[derive(clap::Args, Debug)]
