@@ -43,6 +43,38 @@ pub enum Key {
     Alive(Service, InstanceId),
 }
 
+/// Whether a recorded sample of a key may be put again into another cell (`hrc data replay`): an
+/// allow-list over the kind of key, so a key nobody thought about is never sent.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Replay {
+    /// What perception and inference said: hands, trackers' JSON, goals, beliefs, task events,
+    /// the simulation's truth.
+    Yes,
+    /// The arm's own keys (its state and commands) and the clock: only when the replay stands in
+    /// for the arm and the clock, with no arm driver in the target cell.
+    WithArm,
+    /// Never: an e-stop or the operator's reset, resume and clear (a recording is no authority
+    /// over an arm), a console's task input (it would mark goals done), liveliness (presence is
+    /// not a sample).
+    Never,
+}
+
+impl Key {
+    /// Whether a recorded sample of this key may be replayed.
+    pub fn replay(&self) -> Replay {
+        match self {
+            Key::Hand(_)
+            | Key::Tracker(_)
+            | Key::Goals
+            | Key::Belief(_)
+            | Key::TaskEvents
+            | Key::SimTruth => Replay::Yes,
+            Key::RobotState(_) | Key::RobotCmd(_) | Key::Clock => Replay::WithArm,
+            Key::EStop(_) | Key::Operator(_) | Key::TaskInput | Key::Alive(..) => Replay::Never,
+        }
+    }
+}
+
 impl Keys {
     pub fn new(cell: &CellId) -> Self {
         Self {

@@ -21,6 +21,8 @@
 //! | [`mirror`] | a raw sample to JSON, through the one codec |
 //! | [`write`] | [`RecordWriter`]: samples and liveliness in, an MCAP file out |
 //! | [`read`] | [`Recording`]: a file (complete or cut short) back to samples, metadata and scene |
+//! | [`tracks`] | labelled hand tracks for calibration: track files and recordings, labels checked against the scene |
+//! | [`replay`] | what a recording replays as: which samples, on which key of the target cell, what is left out and why |
 //! | [`tap`] | a simulated trial (the study) straight into a recording |
 //! | [`analyze`] | the paper's metrics of a recorded trial, with the study's metrics code |
 //! | [`labels`] | each person's hand track labelled with the goal they tie next, for `hrc calibrate` |
@@ -30,8 +32,10 @@ pub mod labels;
 pub mod mirror;
 pub mod quality;
 pub mod read;
+pub mod replay;
 pub mod schema;
 pub mod tap;
+pub mod tracks;
 pub mod write;
 
 pub use read::{ReadError, Recording};

@@ -9,18 +9,18 @@
 //! - before it sends anything it asks the bus whether that cell's arm driver is alive, and refuses
 //!   if it is, unless the cell was named with `--cell` and `--into-live-cell` is given; an arm
 //!   driver that comes up mid-replay stops it the same way;
-//! - it sends only what it knows to be safe to repeat ([`route`]): hands, tracker hands, goal sets,
+//! - it sends only what it knows to be safe to repeat ([`hrc_record::replay`], after
+//!   [`Key::replay`](hrc_msgs::keys::Key::replay)): hands, tracker hands, goal sets,
 //!   beliefs, task events and the simulation's truth; robot state, arm commands and the clock only
 //!   with `--arm`. E-stops and their resets, task input (a pedal marking a goal done), operator
 //!   actions and any key it does not know are never sent, whatever the flags; what was left out is
 //!   counted, by kind.
 
 use anyhow::Context as _;
-use hrc_msgs::keys::Key;
 use hrc_msgs::{CellId, Keys, Service};
 use hrc_record::Recording;
-use hrc_record::read::RawMessage;
-use std::collections::{BTreeMap, BTreeSet, HashMap};
+use hrc_record::replay::Plan;
+use std::collections::{BTreeSet, HashMap};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 use zenoh::key_expr::OwnedKeyExpr;
@@ -89,13 +89,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(cell) => cell.clone(),
         None => default_target(&recorded)?,
     };
-    let filters = crate::cmd::data::record::parse_filters(&args.keys)?;
+    let filters = hrc_recorder::parse_filters(&args.keys)?;
     let plan = Plan::new(
         &rec.messages,
         &Keys::new(&recorded),
         &Keys::new(&target),
-        &filters,
         args.arm,
+        |key| selected(&filters, key),
     );
     if let Some(left) = plan.left_out() {
         eprintln!("hrc replay: {left}");
@@ -106,6 +106,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     let runtime = crate::cmd::runtime()?;
     runtime.block_on(replay(args, plan, recorded, target))
+}
+
+/// Whether `--keys` selects a recorded key; `None` for one that is no key expression.
+fn selected(filters: &[OwnedKeyExpr], key: &str) -> Option<bool> {
+    let key = OwnedKeyExpr::autocanonize(key.to_owned()).ok()?;
+    Some(filters.is_empty() || filters.iter().any(|f| f.intersects(&key)))
 }
 
 /// The cell the recording was made in: its `hrc` metadata says; a file without it (written by
@@ -140,140 +146,6 @@ fn default_target(recorded: &CellId) -> anyhow::Result<CellId> {
         .with_context(|| {
             format!("the recording's cell {recorded} is too long to replay into {REPLAY_CELL_PREFIX}{recorded}: name the cell with --cell")
         })
-}
-
-/// Why a recorded sample was not replayed.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
-enum Left {
-    /// An e-stop or its reset: never.
-    EStop,
-    /// A console's or pedal's task input: never (it would mark goals done in the target cell).
-    TaskInput,
-    /// A liveliness key recorded as a sample: never (presence is not a replayable sample).
-    Alive,
-    /// A key hrc replay does not know (an operator's action, another cell's key, a key of a
-    /// newer hrc): never.
-    Unknown,
-    RobotState,
-    RobotCmd,
-    Clock,
-}
-
-impl Left {
-    fn label(self) -> &'static str {
-        match self {
-            Left::EStop => "e-stop, reset or resume (never replayed)",
-            Left::TaskInput => "task input (never replayed)",
-            Left::Alive => "liveliness (never replayed)",
-            Left::Unknown => "of keys hrc replay does not replay (never replayed)",
-            Left::RobotState => "robot state (--arm replays it)",
-            Left::RobotCmd => "arm command (--arm replays it)",
-            Left::Clock => "clock (--arm replays it)",
-        }
-    }
-}
-
-/// Where a sample of the recorded key `key` goes in the target cell, or why it does not: an
-/// allow-list over the parsed key, so a key nobody thought about is never sent.
-fn route(recorded: &Keys, target: &Keys, key: &str, arm: bool) -> Result<String, Left> {
-    let Some(parsed) = recorded.parse(key) else {
-        return Err(Left::Unknown);
-    };
-    match parsed {
-        Key::Hand(h) => Ok(target.hand(&h)),
-        Key::Tracker(h) => Ok(target.tracker(&h)),
-        Key::Goals => Ok(target.goals()),
-        Key::Belief(h) => Ok(target.belief(&h)),
-        Key::TaskEvents => Ok(target.task_events()),
-        Key::SimTruth => Ok(target.sim_truth()),
-        Key::RobotState(a) if arm => Ok(target.robot_state(&a)),
-        Key::RobotCmd(a) if arm => Ok(target.robot_cmd(&a)),
-        Key::Clock if arm => Ok(target.clock()),
-        Key::RobotState(_) => Err(Left::RobotState),
-        Key::RobotCmd(_) => Err(Left::RobotCmd),
-        Key::Clock => Err(Left::Clock),
-        // The operator's reset and resume, as the e-stop: never from a recording.
-        Key::EStop(_) | Key::Operator(_) => Err(Left::EStop),
-        Key::TaskInput => Err(Left::TaskInput),
-        Key::Alive(..) => Err(Left::Alive),
-    }
-}
-
-/// One sample to put: the recorded one, and the key it goes on.
-struct Outgoing<'a> {
-    key: String,
-    raw: &'a RawMessage,
-}
-
-/// What a replay sends, in order, and what it leaves out.
-struct Plan<'a> {
-    messages: Vec<Outgoing<'a>>,
-    left: BTreeMap<Left, u64>,
-    /// The keys left out as unknown, to name them.
-    unknown: BTreeSet<&'a str>,
-}
-
-impl<'a> Plan<'a> {
-    fn new(
-        messages: &'a [RawMessage],
-        recorded: &Keys,
-        target: &Keys,
-        filters: &[OwnedKeyExpr],
-        arm: bool,
-    ) -> Self {
-        let mut plan = Plan {
-            messages: vec![],
-            left: BTreeMap::new(),
-            unknown: BTreeSet::new(),
-        };
-        for m in messages {
-            // A recorded key that is not a key expression is not one of ours either.
-            let Ok(key) = OwnedKeyExpr::autocanonize(m.key.clone()) else {
-                plan.leave(Left::Unknown, m);
-                continue;
-            };
-            if !(filters.is_empty() || filters.iter().any(|f| f.intersects(&key))) {
-                continue;
-            }
-            match route(recorded, target, &m.key, arm) {
-                Ok(key) => plan.messages.push(Outgoing { key, raw: m }),
-                Err(why) => plan.leave(why, m),
-            }
-        }
-        plan
-    }
-
-    fn leave(&mut self, why: Left, m: &'a RawMessage) {
-        *self.left.entry(why).or_default() += 1;
-        if why == Left::Unknown {
-            self.unknown.insert(&m.key);
-        }
-    }
-
-    /// What was left out, by kind, for people; `None` if nothing was.
-    fn left_out(&self) -> Option<String> {
-        if self.left.is_empty() {
-            return None;
-        }
-        let total: u64 = self.left.values().sum();
-        let kinds: Vec<String> = self
-            .left
-            .iter()
-            .map(|(why, n)| {
-                let mut s = format!("{n} {}", why.label());
-                if *why == Left::Unknown {
-                    let named: Vec<&str> = self.unknown.iter().take(5).copied().collect();
-                    let more = self.unknown.len().saturating_sub(named.len());
-                    s += &format!(": {}", named.join(", "));
-                    if more > 0 {
-                        s += &format!(" and {more} more");
-                    }
-                }
-                s
-            })
-            .collect();
-        Some(format!("left out {total} samples: {}", kinds.join("; ")))
-    }
 }
 
 async fn replay(
@@ -417,18 +289,9 @@ type ArmWatch =
 /// The liveliness tokens of the arm drivers alive in `keys`' cell now.
 async fn alive_arm_drivers(session: &zenoh::Session, keys: &Keys) -> anyhow::Result<Vec<String>> {
     let key = keys.alive_service(Service::ArmDriver);
-    let replies = session
-        .liveliness()
-        .get(&key)
-        .timeout(LIVELINESS_TIMEOUT)
+    let alive = hrc_node::session::alive_tokens(session, &key, LIVELINESS_TIMEOUT)
         .await
-        .map_err(|e| anyhow::anyhow!("cannot ask the bus who is alive on {key}: {e}"))?;
-    let mut alive = BTreeSet::new();
-    while let Ok(reply) = replies.recv_async().await {
-        if let Ok(token) = reply.result() {
-            alive.insert(token.key_expr().to_string());
-        }
-    }
+        .with_context(|| format!("cannot ask the bus who is alive on {key}"))?;
     Ok(alive.into_iter().collect())
 }
 
@@ -448,81 +311,13 @@ async fn finish(session: zenoh::Session, rounds: u64, sent: u64) -> anyhow::Resu
 mod tests {
     use super::*;
 
-    fn raw(key: &str) -> RawMessage {
-        RawMessage {
+    fn raw(key: &str) -> hrc_record::read::RawMessage {
+        hrc_record::read::RawMessage {
             key: key.into(),
             encoding: "application/octet-stream".into(),
             log_time: 0,
             data: vec![1],
         }
-    }
-
-    #[test]
-    fn only_the_allowed_keys_move_to_the_target_cell_and_the_rest_is_counted_by_kind() {
-        let (recorded, target) = (
-            Keys::new(&"cell1".parse().unwrap()),
-            Keys::new(&"replay-cell1".parse().unwrap()),
-        );
-        let messages: Vec<RawMessage> = [
-            "hrc/cell1/human/h1/hand",
-            "hrc/cell1/tracker/h1/hand",
-            "hrc/cell1/scene/goals",
-            "hrc/cell1/belief/h1",
-            "hrc/cell1/task/events",
-            "hrc/cell1/sim/truth",
-            "hrc/cell1/robot/wam/state",
-            "hrc/cell1/robot/wam/cmd",
-            "hrc/cell1/clock",
-            "hrc/cell1/robot/wam/estop",
-            "hrc/cell1/robot/wam/estop",
-            "hrc/cell1/task/input",
-            "hrc/cell1/robot/wam/operator",
-            "hrc/cell1/alive/arm-driver/x",
-            "hrc/cell2/human/h1/hand",
-            "hrc/cell1/human/h1/hand/extra",
-        ]
-        .map(raw)
-        .into();
-        let sent = |arm: bool, filters: &[OwnedKeyExpr]| -> (Vec<String>, BTreeMap<Left, u64>) {
-            let plan = Plan::new(&messages, &recorded, &target, filters, arm);
-            (
-                plan.messages.into_iter().map(|m| m.key).collect(),
-                plan.left,
-            )
-        };
-        let (keys, left) = sent(false, &[]);
-        assert_eq!(
-            keys,
-            [
-                "hrc/replay-cell1/human/h1/hand",
-                "hrc/replay-cell1/tracker/h1/hand",
-                "hrc/replay-cell1/scene/goals",
-                "hrc/replay-cell1/belief/h1",
-                "hrc/replay-cell1/task/events",
-                "hrc/replay-cell1/sim/truth",
-            ]
-        );
-        let want_never = [
-            (Left::EStop, 3),
-            (Left::TaskInput, 1),
-            (Left::Alive, 1),
-            (Left::Unknown, 2),
-        ];
-        let mut want: BTreeMap<Left, u64> = want_never.into();
-        want.extend([(Left::RobotState, 1), (Left::RobotCmd, 1), (Left::Clock, 1)]);
-        assert_eq!(left, want);
-        // With --arm and every key selected, the arm's keys go too, and the never-kinds stay out.
-        let all = [OwnedKeyExpr::autocanonize("hrc/**".to_owned()).unwrap()];
-        let (keys, left) = sent(true, &all);
-        assert_eq!(keys.len(), 9);
-        assert!(keys.contains(&"hrc/replay-cell1/robot/wam/cmd".to_owned()));
-        assert!(keys.iter().all(|k| k.starts_with("hrc/replay-cell1/")));
-        assert_eq!(left, want_never.into());
-        // --keys narrows before anything else: the unselected are not counted as left out.
-        let hands = [OwnedKeyExpr::autocanonize("hrc/cell1/human/**".to_owned()).unwrap()];
-        let (keys, left) = sent(true, &hands);
-        assert_eq!(keys, ["hrc/replay-cell1/human/h1/hand"]);
-        assert_eq!(left, [(Left::Unknown, 1)].into());
     }
 
     #[test]
