@@ -168,19 +168,6 @@ impl std::ops::Deref for ClientArgs {
     }
 }
 
-impl ClientArgs {
-    /// A client of the router at `endpoint`, with no file and no credentials.
-    fn at(cell: hrc_msgs::CellId, endpoint: &str) -> Self {
-        Self {
-            cell,
-            bus: BusArgs {
-                connect: vec![endpoint.to_owned()],
-                ..BusArgs::default()
-            },
-        }
-    }
-}
-
 /// A tool's arguments as a service's: a client of the router, and nothing else of the network.
 impl From<&ClientArgs> for hrc_node::CommonArgs {
     fn from(args: &ClientArgs) -> Self {
@@ -203,28 +190,15 @@ async fn bus_client(args: &ClientArgs, timeout_ms: Option<u64>) -> anyhow::Resul
         !args.connect.is_empty() || args.config.is_some(),
         "--connect ENDPOINT: where the bus is (e.g. tcp/127.0.0.1:7447)"
     );
-    let mut common = hrc_node::CommonArgs::from(args);
-    let timeout = timeout_ms.map_or(-1, |ms| i64::try_from(ms).unwrap_or(i64::MAX));
-    common.cfg = vec![format!("connect/timeout_ms:{timeout}")];
-    zenoh::open(hrc_node::session::zenoh_config(&common)?)
+    let common = hrc_node::CommonArgs::from(args);
+    hrc_node::session::open_waiting(&common, timeout_ms)
         .await
         .map_err(|e| {
-            anyhow::anyhow!(
-                "the bus at {} does not answer or refused us: {e}",
+            anyhow::Error::from(e).context(format!(
+                "the bus at {} does not answer or refused us",
                 args.connect.join(", ")
-            )
+            ))
         })
-}
-
-/// A session of this process on a harness's bus, as the observer when it is secure; waits for the
-/// router.
-async fn observer(bus: &hrc_harness::RunBus) -> anyhow::Result<zenoh::Session> {
-    let mut me = ClientArgs::at(bus.cell.clone(), &bus.endpoint);
-    if let Some((user, file)) = bus.credentials("observer") {
-        me.bus.credentials.user = Some(user);
-        me.bus.credentials.password_file = Some(file);
-    }
-    bus_client(&me, None).await
 }
 
 /// Which study: its size and its seed, as `hrc study`, `ablation`, `compare` and `bench study` take

@@ -110,20 +110,20 @@ pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
         true => Some(RunBus::open(&hrc, format!("bench-rec{pid}").parse()?)?),
         false => None,
     };
-    crate::cmd::runtime()?.block_on(async {
-        let session = crate::cmd::observer(&open).await?;
+    crate::runtime()?.block_on(async {
+        let session = crate::observer(&open).await?;
         let raw = raw_phase(&session, &open.endpoint, &args).await?;
         let services = services_phase(&session, &bin_dir, &open, &args, None).await?;
         let secured = match &secure {
             Some(bus) => {
-                let session = crate::cmd::observer(bus).await?;
+                let session = crate::observer(bus).await?;
                 Some(services_phase(&session, &bin_dir, bus, &args, None).await?)
             }
             None => None,
         };
         let with_recorder = match &recorded {
             Some(bus) => {
-                let session = crate::cmd::observer(bus).await?;
+                let session = crate::observer(bus).await?;
                 let file = std::env::temp_dir().join(format!("hrc-bench-{pid}.mcap"));
                 let phase =
                     services_phase(&session, &bin_dir, bus, &args, Some((&hrc, &file))).await;
@@ -472,7 +472,7 @@ impl Probe {
 
 /// `hrc bench relay`: one process of the raw chain.
 pub fn relay(args: RelayArgs) -> anyhow::Result<()> {
-    crate::cmd::runtime()?.block_on(async {
+    crate::runtime()?.block_on(async {
         let session = client(&args.connect).await?;
         let qos = match args.qos.as_str() {
             "stream" => Qos::Stream,
@@ -543,26 +543,14 @@ async fn token(
 
 /// A client session of the router at `endpoint`, waiting for it.
 async fn client(endpoint: &str) -> anyhow::Result<zenoh::Session> {
-    crate::cmd::bus_client(
-        &crate::cmd::ClientArgs::at("bench".parse()?, endpoint),
-        None,
-    )
-    .await
+    crate::client("bench".parse()?, endpoint, hrc_node::Credentials::default()).await
 }
 
 async fn wait_for_tokens(session: &zenoh::Session, key: &str, n: usize) -> anyhow::Result<()> {
     wait_until(READY_WITHIN, || async {
-        let replies = session
-            .liveliness()
-            .get(key.to_owned())
-            .timeout(Duration::from_millis(300))
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
-        let mut count = 0;
-        while let Ok(reply) = replies.recv_async().await {
-            count += usize::from(reply.result().is_ok());
-        }
-        Ok(count >= n)
+        let alive =
+            hrc_node::session::alive_tokens(session, key, Duration::from_millis(300)).await?;
+        Ok(alive.len() >= n)
     })
     .await
 }

@@ -232,13 +232,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scene = dir.join("scene.toml");
     std::fs::write(&scene, grid_scene(args.goals))?;
     let bus = RunBus::secure(&hrc, format!("soak{}", std::process::id()).parse()?)?;
-    crate::cmd::runtime()?.block_on(soak(&args, &bin_dir, &scene, bus))
+    crate::runtime()?.block_on(soak(&args, &bin_dir, &scene, bus))
 }
 
 async fn soak(args: &Args, bin_dir: &Path, scene: &Path, mut bus: RunBus) -> anyhow::Result<()> {
     let keys = Keys::new(&bus.cell);
     let arm: ArmId = "wam".parse()?;
-    let session = crate::cmd::observer(&bus).await?;
+    let session = crate::observer(&bus).await?;
     let record = Arc::new(Mutex::new(Record::default()));
     let _subs = observe(&session, &keys, &arm, &record).await?;
 

@@ -62,6 +62,17 @@ pub struct CommonArgs {
 impl CommonArgs {
     /// Arguments for an in-process session with no network at all (tests, the embedded stack): a
     /// peer that listens nowhere, connects nowhere and does not scout.
+    /// A client of the router at `endpoint`, nothing else of the network, with `credentials`.
+    pub fn client(cell: CellId, endpoint: &str, credentials: Credentials) -> Self {
+        Self {
+            mode: Some("client".into()),
+            connect: vec![endpoint.to_owned()],
+            credentials,
+            cfg: vec![],
+            ..Self::local(cell)
+        }
+    }
+
     pub fn local(cell: CellId) -> Self {
         Self {
             config: None,

@@ -80,6 +80,21 @@ fn hide_secrets(c: &Config) {
     }
 }
 
+/// A client session for `common`, waiting at most `timeout_ms` for its router, or for as long as it
+/// takes with `None` (a long-running tool started before its router): the tools' and the
+/// benches' way onto a cell's bus.
+pub async fn open_waiting(
+    common: &CommonArgs,
+    timeout_ms: Option<u64>,
+) -> Result<zenoh::Session, NodeError> {
+    let mut common = common.clone();
+    let timeout = timeout_ms.map_or(-1, |ms| i64::try_from(ms).unwrap_or(i64::MAX));
+    common.cfg = vec![format!("connect/timeout_ms:{timeout}")];
+    zenoh::open(zenoh_config(&common)?)
+        .await
+        .map_err(NodeError::Open)
+}
+
 /// Where hrc differs from zenoh's defaults (a configuration file replaces these: the shipped ones in
 /// deploy/zenoh/ say the same). Transmit queues of 16 batches for the data priorities instead of 2:
 /// perception puts every person's sample of a tick at once, express, one batch each, and with 2
@@ -302,29 +317,42 @@ impl Bus for Node {
     }
 }
 
+/// The liveliness tokens matching `key` that answer now (waiting at most `timeout`): the one
+/// liveliness query, for health checks, the replay's guard and the benches alike.
+pub async fn alive_tokens(
+    session: &zenoh::Session,
+    key: &str,
+    timeout: std::time::Duration,
+) -> Result<std::collections::BTreeSet<String>, NodeError> {
+    let replies = session
+        .liveliness()
+        .get(key)
+        .timeout(timeout)
+        .await
+        .map_err(NodeError::zenoh("query the liveliness of", key))?;
+    let mut alive = std::collections::BTreeSet::new();
+    while let Ok(reply) = replies.recv_async().await {
+        if let Ok(token) = reply.result() {
+            alive.insert(token.key_expr().as_str().to_owned());
+        }
+    }
+    Ok(alive)
+}
+
 /// The services of the cell whose liveliness token answers now (waiting at most `timeout`).
 pub async fn alive_services(
     session: &zenoh::Session,
     keys: &Keys,
     timeout: std::time::Duration,
 ) -> Result<std::collections::BTreeSet<Service>, NodeError> {
-    let key = keys.alive_all();
-    let replies = session
-        .liveliness()
-        .get(&key)
-        .timeout(timeout)
-        .await
-        .map_err(NodeError::zenoh("query the liveliness of", &key))?;
-    let mut up = std::collections::BTreeSet::new();
-    while let Ok(reply) = replies.recv_async().await {
-        if let Ok(token) = reply.result()
-            && let Some(hrc_msgs::keys::Key::Alive(service, _)) =
-                keys.parse(token.key_expr().as_str())
-        {
-            up.insert(service);
-        }
-    }
-    Ok(up)
+    let tokens = alive_tokens(session, &keys.alive_all(), timeout).await?;
+    Ok(tokens
+        .iter()
+        .filter_map(|t| match keys.parse(t) {
+            Some(hrc_msgs::keys::Key::Alive(service, _)) => Some(service),
+            _ => None,
+        })
+        .collect())
 }
 
 /// How long a health check waits for the router and for the answer.

@@ -3,11 +3,11 @@
 //! - `hrc bench study`: the study's speed, simulated seconds per wall second, on one thread and on
 //!   every core, in the same run (so the speed-up is a ratio of two measurements taken side by side).
 //! - `hrc bench latency`: hand sample to arm command through the services, against raw zenoh
-//!   relays in the same run ([`latency`]).
-//! - `hrc bench soak`: many people and goals through the secure stack for a bounded time ([`soak`]).
+//!   relays in the same run ([`hrc_bench::latency`]).
+//! - `hrc bench soak`: many people and goals through the secure stack for a bounded time
+//!   ([`hrc_bench::soak`]).
 
-pub mod latency;
-pub mod soak;
+use hrc_bench::{latency, soak};
 
 use hrc_experiment::study::run_study;
 use std::time::Instant;

@@ -7,10 +7,8 @@
 //! commitment or a counter from one participant's trial into the next. No key of the bus can
 //! switch a running planner, so the ACL has nothing new to guard.
 
-use crate::cmd::run::{Args as RunArgs, SessionCell};
 use anyhow::Context as _;
 use hrc_msgs::CellId;
-use hrc_node::CommonArgs;
 use hrc_scene::Scene;
 use hrc_session::db::{Db, Start, Study};
 use hrc_session::server::{Cell, Ran, Running, Session};
@@ -113,21 +111,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let runtime = crate::cmd::runtime()?;
     runtime.block_on(async move {
         hrc_node::log::init_with_default("warn");
-        let (session, common) = crate::cmd::run::embedded_bus(&args.cell, &args.bus_listen).await?;
+        let stack = hrc_stack::Embedded::open(&args.cell, &args.bus_listen).await?;
         let _view = match args.view {
             Some(addr) => Some(spawn_view(&args.bus_listen[0], &args.cell, addr)?),
             None => None,
         };
-        let cell = Embedded {
-            session,
-            common,
-            scene,
-            base: SessionCell {
-                seed: args.seed,
-                scene: args.scene.clone(),
-                speed: args.speed,
-                cell: args.cell.clone(),
-            },
+        let cell = EmbeddedCell {
+            stack: Arc::new(stack),
+            scene: Arc::new(scene),
+            scene_name: args.scene.name(),
+            seed: args.seed,
+            speed: args.speed,
         };
         let listener = tokio::net::TcpListener::bind(args.listen)
             .await
@@ -193,35 +187,38 @@ impl Drop for ChildGuard {
 }
 
 /// The embedded cell: simulated people, and the services as `hrc run` starts them.
-struct Embedded {
-    session: zenoh::Session,
-    common: CommonArgs,
-    scene: Scene,
-    base: SessionCell,
+struct EmbeddedCell {
+    stack: Arc<hrc_stack::Embedded>,
+    scene: Arc<Scene>,
+    scene_name: String,
+    seed: u64,
+    speed: f64,
 }
 
-impl Cell for Embedded {
+impl Cell for EmbeddedCell {
     fn run(&self, start: Start, recording: PathBuf, stop: watch::Receiver<bool>) -> Running {
-        let (session, common, scene) = (
-            self.session.clone(),
-            self.common.clone(),
-            self.scene.clone(),
-        );
-        let args =
-            RunArgs::session_trial(&self.base, start.number, recording.clone(), stop.clone());
-        let cell = self.base.cell.clone();
+        let (stack, scene) = (self.stack.clone(), self.scene.clone());
+        let (scene_name, seed, speed) = (self.scene_name.clone(), self.seed, self.speed);
         Box::pin(async move {
-            let (metrics, completed, _wall) =
-                crate::cmd::run::trial(&session, &common, &scene, &args, start.algorithm)
+            let trial = hrc_stack::Trial {
+                scene: &scene,
+                algorithm: start.algorithm,
+                participant: start.number,
+                seed,
+                speed,
+                stop: Some(stop.clone()),
+            };
+            let end =
+                crate::cmd::run::recorded_trial(&stack, &trial, &scene_name, Some(&recording))
                     .await
                     .map_err(|e| format!("{e:#}"))?;
             let tracking = hrc_record::Recording::open(&recording)
-                .map(|rec| hrc_record::quality::tracking(&rec, &cell))
+                .map(|rec| hrc_record::quality::tracking(&rec, &stack.common.cell))
                 .map_err(|e| format!("reading the trial's recording: {e}"))?;
             Ok(Ran {
-                completed,
+                completed: end.completed,
                 stopped: *stop.borrow(),
-                metrics: serde_json::to_value(metrics).ok(),
+                metrics: serde_json::to_value(end.metrics).ok(),
                 tracking: serde_json::to_value(tracking).ok(),
             })
         })

@@ -128,7 +128,7 @@ fn recorded_study(
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let cell = hrc_experiment::trial::cell();
     let keys = hrc_msgs::Keys::new(&cell);
-    let start = crate::cmd::data::record::now_ns();
+    let start = hrc_recorder::now_ns();
     let scene_file = hrc_record::SceneFile {
         name: "scene.toml".into(),
         text: scene.to_toml(),
