@@ -19,7 +19,7 @@ pub use planner::{Planner, PlannerConfig};
 use hrc_core::policy::PolicyKind;
 use hrc_core::task::TaskEvent as TaskStep;
 use hrc_msgs::msg::{GoalSet, TaskEvent};
-use hrc_msgs::{GoalId, IdError};
+use hrc_msgs::{GoalId, GoalIds, IdError};
 use hrc_scene::Scene;
 
 /// A scene's goals as a goal set, nothing done yet.
@@ -58,31 +58,27 @@ pub enum CellError {
 /// predictor's) becomes its id on the wire, and back.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Goals {
-    ids: Vec<GoalId>,
+    ids: GoalIds,
 }
 
 impl Goals {
     pub fn of(scene: &Scene) -> Result<Self, IdError> {
         Ok(Self {
-            ids: scene
-                .goals
-                .iter()
-                .map(|g| g.name.parse())
-                .collect::<Result<_, _>>()?,
+            ids: GoalIds::new(scene.goals.iter().map(|g| g.name.as_str()))?,
         })
     }
 
     pub fn ids(&self) -> &[GoalId] {
-        &self.ids
+        self.ids.ids()
     }
 
     pub fn id(&self, goal: usize) -> &GoalId {
-        &self.ids[goal]
+        self.ids.id(goal)
     }
 
     /// The index of `goal`, if the scene has it.
     pub fn index(&self, goal: &GoalId) -> Option<usize> {
-        self.ids.iter().position(|g| g == goal)
+        self.ids.index(goal)
     }
 
     /// The stamping task's event as it goes on the wire.

@@ -96,7 +96,6 @@ pub struct Planner {
     config: PlannerConfig,
     /// The scene's goal ids, in order, for beliefs in and the task's events out.
     goals: crate::Goals,
-    goal_index: BTreeMap<GoalId, usize>,
     restrictions: RestrictionSet,
     task: StampTask,
     policy: Box<dyn Policy>,
@@ -136,7 +135,6 @@ impl Planner {
             policy: scene.policy(config.algorithm, config.seed),
             restrictions: scene.restriction_set(),
             config,
-            goal_index: goals.ids().iter().cloned().zip(0..).collect(),
             goals,
             people: BTreeMap::new(),
             human_open: vec![true; n],
@@ -215,7 +213,7 @@ impl Planner {
             // Intent lists the goals in the scene's order: look there first, then up the index.
             let i = match self.goals.ids().get(k) {
                 Some(id) if *id == g.goal => Some(k),
-                _ => self.goal_index.get(&g.goal).copied(),
+                _ => self.goals.index(&g.goal),
             }
             .ok_or_else(|| InputReject::UnknownGoal {
                 human: b.human.clone(),
@@ -266,7 +264,7 @@ impl Planner {
     /// was cut off (its `tied` event lost) is closed here. Goals it does not know are ignored.
     pub fn on_goals(&mut self, goals: &GoalSet) {
         for g in goals.goals.iter().filter(|g| g.human_done) {
-            if let Some(&i) = self.goal_index.get(&g.id) {
+            if let Some(i) = self.goals.index(&g.id) {
                 self.human_open[i] = false;
             }
         }
@@ -277,12 +275,12 @@ impl Planner {
     pub fn on_event(&mut self, event: &TaskEvent) {
         match event {
             TaskEvent::Tied { goal, .. } => {
-                if let Some(&i) = self.goal_index.get(goal) {
+                if let Some(i) = self.goals.index(goal) {
                     self.human_open[i] = false;
                 }
             }
             TaskEvent::Stamped { goal } => {
-                if let Some(&i) = self.goal_index.get(goal) {
+                if let Some(i) = self.goals.index(goal) {
                     self.task.mark_achieved(i);
                 }
             }

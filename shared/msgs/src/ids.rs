@@ -176,6 +176,20 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_goal_table_goes_both_ways_and_refuses_a_name_twice_or_a_bad_one() {
+        let goals = GoalIds::new(["box1", "box2", "box3"]).unwrap();
+        for (i, id) in goals.ids().iter().enumerate() {
+            assert_eq!(goals.index(id), Some(i));
+            assert_eq!(goals.id(i), id);
+        }
+        assert_eq!(goals.len(), 3);
+        assert_eq!(goals.index(&"box4".parse().unwrap()), None);
+        let twice = GoalIds::new(["box1", "box2", "box1"]).unwrap_err();
+        assert_eq!(twice.reason, "is named twice");
+        assert!(GoalIds::new(["Box 1"]).is_err());
+    }
+
+    #[test]
     fn ids_reject_anything_that_could_change_a_key() {
         for bad in [
             "",
@@ -209,5 +223,57 @@ mod tests {
         assert!(serde_json::from_str::<ArmId>("\"w/am\"").is_err());
         assert_eq!("arm-driver".parse::<Service>().unwrap(), Service::ArmDriver);
         assert!("driver".parse::<Service>().is_err());
+    }
+}
+
+/// A cell's goals by bus id, in scene order: the one table from a goal's index (the task's, the
+/// predictor's, the simulated people's) to its id on the wire, and back.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct GoalIds {
+    ids: Vec<GoalId>,
+    index: std::collections::BTreeMap<GoalId, usize>,
+}
+
+impl GoalIds {
+    /// The goals named `names`, in their order; a name that is not a bus id, or one given twice,
+    /// is an error.
+    pub fn new<'a>(names: impl IntoIterator<Item = &'a str>) -> Result<Self, IdError> {
+        let ids: Vec<GoalId> = names
+            .into_iter()
+            .map(str::parse)
+            .collect::<Result<_, _>>()?;
+        let mut index = std::collections::BTreeMap::new();
+        for (i, id) in ids.iter().enumerate() {
+            if index.insert(id.clone(), i).is_some() {
+                return Err(IdError {
+                    kind: "goal",
+                    value: id.to_string(),
+                    reason: "is named twice",
+                });
+            }
+        }
+        Ok(Self { ids, index })
+    }
+
+    pub fn ids(&self) -> &[GoalId] {
+        &self.ids
+    }
+
+    /// The id of goal `i`. Panics past the table, as a slice does: indices come from the same scene.
+    pub fn id(&self, i: usize) -> &GoalId {
+        &self.ids[i]
+    }
+
+    /// The index of `goal`, if the table has it.
+    pub fn index(&self, goal: &GoalId) -> Option<usize> {
+        self.index.get(goal).copied()
+    }
+
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
     }
 }

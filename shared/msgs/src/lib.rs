@@ -24,6 +24,6 @@ pub mod sample;
 pub mod tap;
 
 pub use codec::{DecodeError, Envelope, WIRE_VERSION, decode, encode, to_json};
-pub use ids::{ArmId, CellId, GoalId, HumanId, IdError, InstanceId, Service};
+pub use ids::{ArmId, CellId, GoalId, GoalIds, HumanId, IdError, InstanceId, Service};
 pub use keys::Keys;
 pub use sample::{Sample, SampleError};

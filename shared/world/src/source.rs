@@ -8,14 +8,14 @@ use hrc_arm::wam::Joints;
 use hrc_core::Vec3;
 use hrc_core::metrics::TrialMetrics;
 use hrc_msgs::msg::{GoalSet, GoalState, HandSample, RobotState, TaskEvent};
-use hrc_msgs::{GoalId, HumanId};
+use hrc_msgs::{GoalId, GoalIds, HumanId};
 use hrc_scene::Scene;
 
 pub struct SimPeople {
     people: People,
     ids: Vec<HumanId>,
     boxes: Vec<Vec3>,
-    goal_ids: Vec<GoalId>,
+    goal_ids: GoalIds,
     joints: Option<Joints>,
     tool_speed: f64,
     protective_stop: bool,
@@ -55,11 +55,7 @@ impl SimPeople {
             ids: (1..=people.len()).map(HumanId::numbered).collect(),
             people,
             boxes: scene.goal_positions(),
-            goal_ids: scene
-                .goals
-                .iter()
-                .map(|g| g.name.parse())
-                .collect::<Result<_, _>>()?,
+            goal_ids: GoalIds::new(scene.goals.iter().map(|g| g.name.as_str()))?,
             joints: None,
             tool_speed: 0.0,
             protective_stop: false,
@@ -79,7 +75,7 @@ impl SimPeople {
     pub fn on_robot_event(&mut self, goal: Option<&GoalId>, t: f64) {
         match goal {
             Some(g) => {
-                if let Some(i) = self.goal_ids.iter().position(|id| id == g) {
+                if let Some(i) = self.goal_ids.index(g) {
                     self.people.stamped_box(i);
                 }
             }
@@ -92,7 +88,7 @@ impl SimPeople {
         GoalSet {
             goals: (0..self.goal_ids.len())
                 .map(|i| GoalState {
-                    id: self.goal_ids[i].clone(),
+                    id: self.goal_ids.id(i).clone(),
                     position: self.boxes[i].into(),
                     human_done: self.people.tied()[i],
                     robot_done: self.people.stamped()[i],
@@ -158,7 +154,7 @@ impl SimPeople {
                 .iter()
                 .map(|&(human, goal)| TaskEvent::Tied {
                     human: self.ids[human].clone(),
-                    goal: self.goal_ids[goal].clone(),
+                    goal: self.goal_ids.id(goal).clone(),
                 })
                 .collect(),
             violations: self.out.violations.len(),
