@@ -61,11 +61,10 @@ enum SimInput {
 /// mid-trial learns within a second which boxes are done (s, cell time).
 pub const GOAL_SET_EVERY: f64 = 1.0;
 
-/// A tracked person unseen this long (s) has left: forgotten, and their hand's publisher undeclared.
-pub const FORGET_AFTER: f64 = 10.0;
-
-/// The most people an outside tracker may feed at once.
-pub const MAX_TRACKED: usize = 1024;
+/// A tracked person unseen this long (s) has left: forgotten, and their hand's publisher undeclared;
+/// an outside tracker may feed at most this many at once. The cell's one presence rule
+/// ([`hrc_msgs::presence`]).
+pub use hrc_msgs::presence::{FORGET_AFTER, MAX_PEOPLE as MAX_TRACKED};
 
 /// Before the arm reports where it is, the simulated people see it far away, above its base.
 const TOOL_UNKNOWN: [f64; 3] = [0.0, 0.0, 1.0];

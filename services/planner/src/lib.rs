@@ -50,9 +50,10 @@ impl Default for Counters {
     }
 }
 
-/// The most people whose beliefs the planner holds (the soak runs up to 64). A belief of one more
-/// is refused and logged, and the arm holds: someone in the cell would not be seen.
-pub const MAX_PEOPLE: usize = 1024;
+/// The most people whose beliefs the planner holds (the soak runs up to 64): the cell's one bound
+/// ([`hrc_msgs::presence`]). A belief of one more is refused and logged, and the arm holds:
+/// someone in the cell would not be seen.
+pub use hrc_msgs::presence::MAX_PEOPLE;
 
 /// How long the planner's last command, a hold, stays valid as it stops (s, cell time): long
 /// enough that a driver still running holds on it rather than on its watchdog's stop, short enough

@@ -208,8 +208,10 @@ impl<K: Ord + Clone, M: RosMessage> Lazy<K, M> {
     }
 }
 
-/// An arm or person unseen this long is forgotten, topics and all, making room for new ones.
-const FORGET_AFTER: std::time::Duration = std::time::Duration::from_secs(10);
+/// An arm or person unseen this long is forgotten, topics and all, making room for new ones: the
+/// cell's one presence rule ([`hrc_msgs::presence`]).
+const FORGET_AFTER: std::time::Duration =
+    std::time::Duration::from_secs(hrc_msgs::presence::FORGET_AFTER as u64);
 
 /// The most arms and people the bridge makes topics for (a flood of made-up ids must not grow it).
 const MAX_IDS: usize = 256;

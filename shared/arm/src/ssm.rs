@@ -230,7 +230,7 @@ pub struct SsmConfigError {
 
 /// The most people the monitor tracks at once. A newcomer past it is refused, never put in the
 /// place of someone tracked: the arm holds until the operator clears the lost (counted).
-pub const MAX_HANDS: usize = 64;
+pub const MAX_HANDS: usize = hrc_msgs::presence::MAX_MONITORED;
 /// The most samples kept of one person (sources that disagree, each kept for `window`). Past it the
 /// two oldest merge into one sphere that holds both, so no sample is ever dropped for room.
 pub const MAX_SAMPLES: usize = 16;

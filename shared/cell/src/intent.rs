@@ -79,11 +79,9 @@ impl Recorded {
     }
 }
 
-/// The most people intent follows at once; a hand of one more is refused until someone is forgotten.
-pub const MAX_PEOPLE: usize = 1024;
-
-/// A person unseen this long (s of their stamps) has left: forgotten, by default.
-pub const FORGET_AFTER: f64 = 10.0;
+/// The most people intent follows at once, and how long (s of their stamps) a person unseen has
+/// left, by default: the cell's one presence rule ([`hrc_msgs::presence`]).
+pub use hrc_msgs::presence::{FORGET_AFTER, MAX_PEOPLE};
 
 /// Beliefs for every person seen, over the cell's goals.
 pub struct Intent {

@@ -5,6 +5,7 @@
 //! | [`ids`] | validated ids (cell, human, arm, instance) and the service names |
 //! | [`dataflow`] | the one table of which topics each role on the bus takes, puts and answers |
 //! | [`keys`] | every key expression, built here and nowhere else, and parsed back |
+//! | [`presence`] | one rule for a person's presence, with its bounds, for every node |
 //! | [`msg`] | the message types |
 //! | [`codec`] | the one codec: postcard in a versioned envelope; JSON for query replies |
 //! | [`sample`] | the one table from a key to the message its samples carry |
@@ -20,6 +21,7 @@ pub mod dataflow;
 pub mod ids;
 pub mod keys;
 pub mod msg;
+pub mod presence;
 pub mod sample;
 pub mod tap;
 

@@ -22,8 +22,9 @@ use serde::Serialize;
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use thiserror::Error;
 
-/// People the view follows; a belief or hand of one more is refused (and counted).
-pub const MAX_PEOPLE: usize = 64;
+/// People the view follows, as many as the arm's monitor does ([`hrc_msgs::presence`]); a belief
+/// or hand of one more is refused (and counted).
+pub const MAX_PEOPLE: usize = hrc_msgs::presence::MAX_MONITORED;
 /// Streams (keys) the view keeps rates for.
 pub const MAX_STREAMS: usize = 256;
 /// A stream's rate is counted over this window, s.
