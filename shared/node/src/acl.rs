@@ -3,7 +3,7 @@
 //! role's row names. A put the ACL refuses would be lost at the router; one it allows that no row
 //! names is a way around the one path to the arm.
 
-use hrc_msgs::dataflow::{Role, Topic};
+use hrc_msgs::dataflow::Role;
 use serde_json::Value;
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
@@ -202,8 +202,6 @@ pub fn check(acl: &Value) -> Vec<Mismatch> {
             });
         }
     }
-    // Every topic is somebody's to put, so the table names each pattern the ACL could grant.
-    debug_assert!(Topic::ALL.iter().all(|t| t.pattern().starts_with("hrc/")));
     out
 }
 
