@@ -109,11 +109,11 @@ pub async fn run(
     let mut events: Publisher<TaskEventMsg> =
         Publisher::declare(node, keys.task_events(), Qos::Event).await?;
     let _alive = node.announce().await?;
-    let period = 1.0 / planner.config().timing.rate_hz;
+    let period = 1.0 / planner.config().rate_hz;
     // This instance's commands are told apart from a predecessor's by it (the driver obeys a new
     // epoch at once, and refuses an old one).
     let epoch = hrc_node::draw_epoch();
-    tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().timing.rate_hz, epoch = format_args!("{epoch:#x}"), "planner up");
+    tracing::info!(algorithm = %planner.config().algorithm, rate_hz = planner.config().rate_hz, epoch = format_args!("{epoch:#x}"), "planner up");
 
     let mut intents: BTreeSet<String> = BTreeSet::new();
     let mut ticker = Ticker::new(clock.now() + period, period);

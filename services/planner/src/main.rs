@@ -30,7 +30,8 @@ struct Args {
     seed: u64,
     #[arg(long, default_value = "wam")]
     arm: ArmId,
-    /// Control rate, Hz (scene: robot.planner.rate_hz, 100).
+    /// Control rate, Hz (scene: robot.planner.rate_hz; absent there, once a control period,
+    /// 1 / sim.dt: 100 Hz).
     #[arg(long)]
     rate: Option<f64>,
     /// Hold the arm when no belief is newer than this, s (scene: robot.planner.belief_timeout, 0.5).
@@ -56,9 +57,15 @@ async fn main() -> anyhow::Result<()> {
     };
     // The scene's timing, each flag given overriding its value.
     let mut config = PlannerConfig::of(&scene, args.algorithm, args.seed);
+    if let Some(rate) = args.rate {
+        anyhow::ensure!(
+            rate.is_finite() && rate > 0.0,
+            "--rate {rate}: must be a positive number of Hz"
+        );
+        config.rate_hz = rate;
+    }
     let timing = &mut config.timing;
     for (value, field) in [
-        (args.rate, &mut timing.rate_hz),
         (args.belief_timeout, &mut timing.belief_timeout),
         (args.max_belief_age, &mut timing.max_belief_age),
     ] {

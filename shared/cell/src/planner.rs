@@ -30,7 +30,9 @@ pub struct PlannerConfig {
     pub algorithm: PolicyKind,
     /// Seeds the control condition's order.
     pub seed: u64,
-    /// Its rate, and when it holds for want of beliefs: the scene's `[robot.planner]`.
+    /// Control rate, Hz: the scene's ([`Scene::planner_rate`]).
+    pub rate_hz: f64,
+    /// When it holds for want of beliefs: the scene's `[robot.planner]`.
     pub timing: PlannerTiming,
 }
 
@@ -40,6 +42,7 @@ impl PlannerConfig {
         Self {
             algorithm,
             seed,
+            rate_hz: scene.planner_rate(),
             timing: scene.robot.planner.clone(),
         }
     }
@@ -50,6 +53,7 @@ impl Default for PlannerConfig {
         Self {
             algorithm: PolicyKind::Hindsight,
             seed: 1,
+            rate_hz: 100.0,
             timing: PlannerTiming::default(),
         }
     }

@@ -162,7 +162,7 @@ fn run_trial_with<T: Tap>(
     tap: &mut T,
 ) -> Result<TrialOutcome, TrialError> {
     let sim = &scene.sim;
-    let rate = scene.robot.planner.rate_hz;
+    let rate = scene.planner_rate();
     if (rate * sim.dt - 1.0).abs() > 1e-9 {
         return Err(TrialError::PlannerRate { rate, dt: sim.dt });
     }

@@ -13,7 +13,9 @@ use std::fmt;
 pub type Grants = BTreeMap<String, BTreeSet<(String, String)>>;
 
 /// The messages whose grants the table decides. Reading (subscribing, querying, the liveliness
-/// of others) is open to every user the router lets in, and is checked only for being there.
+/// of others) is open to every user the router lets in, and is checked only for being there. A deny
+/// is matched on its exact key expression: a wildcard deny (`hrc/**`) that takes a grant away is
+/// not seen.
 const WRITES: [&str; 5] = [
     "put",
     "delete",
@@ -85,6 +87,16 @@ fn list<'a>(acl: &'a Value, field: &str) -> Result<&'a [Value], Mismatch> {
 /// What the ACL (`access_control`, as JSON) lets each user send into the cell, and whether each
 /// may read: the users that may subscribe to `hrc/**`.
 pub fn grants(acl: &Value) -> Result<(Grants, BTreeSet<String>), Mismatch> {
+    // What this check reads is the whole of the ACL only when it is on and denies by default.
+    if acl.get("enabled") != Some(&Value::Bool(true)) {
+        return Err(Mismatch::Shape("access control is not enabled".into()));
+    }
+    if acl.get("default_permission").and_then(Value::as_str) != Some("deny") {
+        return Err(Mismatch::Shape(
+            "default_permission is not \"deny\": every key the rules leave out would be open"
+                .into(),
+        ));
+    }
     let mut rules = BTreeMap::new();
     for r in list(acl, "rules")? {
         let id = r.get("id").and_then(Value::as_str).unwrap_or_default();
@@ -93,7 +105,14 @@ pub fn grants(acl: &Value) -> Result<(Grants, BTreeSet<String>), Mismatch> {
     let mut subjects = BTreeMap::new();
     for s in list(acl, "subjects")? {
         let id = s.get("id").and_then(Value::as_str).unwrap_or_default();
-        subjects.insert(id.to_owned(), strings(s, "usernames")?);
+        let users = strings(s, "usernames")?;
+        // A subject of interfaces or certificates alone would match every user.
+        if users.is_empty() {
+            return Err(Mismatch::Shape(format!(
+                "subject {id} names no usernames, so it would match every user"
+            )));
+        }
+        subjects.insert(id.to_owned(), users);
     }
     // A deny wins over every allow, whatever the order (zenoh's rule); it is matched here on the
     // exact key expression.
@@ -108,7 +127,9 @@ pub fn grants(acl: &Value) -> Result<(Grants, BTreeSet<String>), Mismatch> {
                     .get(&rule)
                     .ok_or_else(|| Mismatch::Shape(format!("no rule {rule}")))?;
                 let allow = r.get("permission").and_then(Value::as_str) == Some("allow");
-                if !strings(r, "flows")?.iter().any(|f| f == "ingress") {
+                // No flows: both, ingress included.
+                let flows = strings(r, "flows")?;
+                if !flows.is_empty() && !flows.iter().any(|f| f == "ingress") {
                     continue;
                 }
                 let (messages, keys) = (strings(r, "messages")?, strings(r, "key_exprs")?);
@@ -229,8 +250,9 @@ mod tests {
         assert!(mismatches.is_empty(), "{}", text.join("\n"));
     }
 
-    /// The check can fail: an observer let to put hands, the planner refused its commands, and a
-    /// deny that takes the arm driver's state away are each found.
+    /// The check can fail: an observer let to put hands, a console let to put the clock by a rule
+    /// with no flows, the planner refused its commands, and a deny that takes the arm driver's
+    /// state away are each found; an ACL open by default is refused whole.
     #[test]
     fn an_acl_that_strays_from_the_table_is_caught() {
         let mut acl = shipped();
@@ -243,11 +265,17 @@ mod tests {
             "id": "no_state", "permission": "deny", "flows": ["ingress"],
             "messages": ["put"], "key_exprs": ["hrc/*/robot/*/state"],
         }));
+        // A rule without flows is both ingress and egress: its grant is seen.
+        rules.push(serde_json::json!({
+            "id": "no_flows", "permission": "allow",
+            "messages": ["put"], "key_exprs": ["hrc/*/clock"],
+        }));
         let planner = rules.iter_mut().find(|r| r["id"] == "planner").unwrap();
         planner["key_exprs"] = serde_json::json!(["hrc/*/task/events"]);
         let policies = acl["policies"].as_array_mut().unwrap();
         policies.push(serde_json::json!({"rules": ["stray"], "subjects": ["observer"]}));
         policies.push(serde_json::json!({"rules": ["no_state"], "subjects": ["arm_driver"]}));
+        policies.push(serde_json::json!({"rules": ["no_flows"], "subjects": ["console"]}));
         let found = check(&acl);
         let put = |user: &str, key: &str| (user.to_owned(), "put".to_owned(), key.to_owned());
         let mut extra = vec![];
@@ -263,7 +291,18 @@ mod tests {
                 other => panic!("{other}"),
             }
         }
-        assert_eq!(extra, [put("observer", "hrc/*/human/*/hand")]);
+        extra.sort();
+        assert_eq!(
+            extra,
+            [
+                put("console", "hrc/*/clock"),
+                put("observer", "hrc/*/human/*/hand"),
+            ]
+        );
+        // An ACL that is off, or open by default, is refused as a whole.
+        let mut open = shipped();
+        open["default_permission"] = serde_json::json!("allow");
+        assert!(matches!(check(&open).as_slice(), [Mismatch::Shape(_)]));
         missing.sort();
         assert_eq!(
             missing,

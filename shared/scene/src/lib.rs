@@ -93,8 +93,9 @@ pub struct RobotConfig {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerTiming {
-    /// Control rate, Hz.
-    pub rate_hz: f64,
+    /// Control rate, Hz; absent, once a control period (`1 / sim.dt`, [`Scene::planner_rate`]).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rate_hz: Option<f64>,
     /// With no belief newer than this (cell time) for a person, hold, s: the person's track is lost.
     pub belief_timeout: f64,
     /// A belief that is older than this when it arrives (cell time since its hand sample was
@@ -112,7 +113,7 @@ pub struct PlannerTiming {
 impl Default for PlannerTiming {
     fn default() -> Self {
         Self {
-            rate_hz: 100.0,
+            rate_hz: None,
             belief_timeout: 0.5,
             max_belief_age: 0.2,
             command_ttl: 0.1,
@@ -125,7 +126,7 @@ impl PlannerTiming {
     /// Every duration positive and finite.
     pub fn check(&self) -> Result<(), String> {
         for (name, v) in [
-            ("rate_hz", self.rate_hz),
+            ("rate_hz", self.rate_hz.unwrap_or(1.0)),
             ("belief_timeout", self.belief_timeout),
             ("max_belief_age", self.max_belief_age),
             ("command_ttl", self.command_ttl),
@@ -395,6 +396,11 @@ impl Scene {
             }
         }
         Ok(())
+    }
+
+    /// The planner's rate, Hz: `robot.planner.rate_hz`, or once a control period (`1 / sim.dt`).
+    pub fn planner_rate(&self) -> f64 {
+        self.robot.planner.rate_hz.unwrap_or(1.0 / self.sim.dt)
     }
 
     pub fn goal_index(&self, name: &str) -> Option<usize> {
