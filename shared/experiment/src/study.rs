@@ -394,14 +394,13 @@ impl StudyResult {
     pub fn analysis(&self) -> Analysis {
         let metrics = Metric::ALL
             .into_iter()
-            .map(|metric| {
-                let m = metric;
+            .map(|m| {
                 let data: Vec<Vec<f64>> =
                     PolicyKind::ALL.iter().map(|&k| self.values(k, m)).collect();
                 let mean = |k| stats::mean_sd(&self.values(k, m)).mean;
                 MetricTests {
-                    metric,
-                    primary: Primary::of(metric),
+                    metric: m,
+                    primary: Primary::of(m),
                     anova: stats::rm_anova(&data),
                     friedman: rank::friedman(&data),
                     pairwise: PAIRS
@@ -911,26 +910,23 @@ impl Seeds {
     /// The figures, as (file name, SVG): the means across the seeds.
     pub fn figures(&self) -> Vec<(&'static str, String)> {
         let summary = self.summary();
-        let panel = |metric: Metric, title: &'static str, unit: &'static str| {
-            let m = metric;
-            plot::Panel {
-                title,
-                unit,
-                bars: PolicyKind::ALL
-                    .iter()
-                    .map(|&k| plot::Bar {
-                        label: k.name(),
-                        value: {
-                            let a = *summary.algorithms.get(k).get(m);
-                            MeanSd {
-                                mean: a.mean,
-                                sd: a.sd,
-                            }
-                        },
-                        paper: paper_value(k, metric),
-                    })
-                    .collect(),
-            }
+        let panel = |metric: Metric, title: &'static str, unit: &'static str| plot::Panel {
+            title,
+            unit,
+            bars: PolicyKind::ALL
+                .iter()
+                .map(|&k| plot::Bar {
+                    label: k.name(),
+                    value: {
+                        let a = *summary.algorithms.get(k).get(metric);
+                        MeanSd {
+                            mean: a.mean,
+                            sd: a.sd,
+                        }
+                    },
+                    paper: paper_value(k, metric),
+                })
+                .collect(),
         };
         vec![
             (

@@ -9,8 +9,9 @@
 //! Every other node (intent, the planner, perception's outside tracker, the ROS 2 bridge, the view)
 //! forgets a person unseen for [`FORGET_AFTER`], to bound its memory and its publishers, and
 //! follows at most [`MAX_PEOPLE`] (the view [`MAX_MONITORED`], what the monitor can hold), refusing
-//! and counting one more. Their forgetting never lets the arm move: the monitor does not forget,
-//! and the planner holds for a person from its belief timeout on.
+//! and counting one more. Their forgetting never moves the arm into that person: the planner holds
+//! for them from its belief timeout until it forgets them, and after that the monitor, which never
+//! forgets, still holds the arm near where they were last seen, whatever the planner commands.
 
 /// A person unseen this long (s) has left, for every node but the arm's monitor.
 pub const FORGET_AFTER: f64 = 10.0;

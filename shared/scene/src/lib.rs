@@ -123,15 +123,15 @@ impl Default for PlannerTiming {
 }
 
 impl PlannerTiming {
-    /// Every duration positive and finite.
+    /// The rate, if given, and every duration positive and finite.
     pub fn check(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("rate_hz", self.rate_hz.unwrap_or(1.0)),
+        let rate = self.rate_hz.map(|r| ("rate_hz", r));
+        for (name, v) in rate.into_iter().chain([
             ("belief_timeout", self.belief_timeout),
             ("max_belief_age", self.max_belief_age),
             ("command_ttl", self.command_ttl),
             ("forget_after", self.forget_after),
-        ] {
+        ]) {
             if !(v.is_finite() && v > 0.0) {
                 return Err(format!(
                     "robot.planner.{name} = {v}: must be a positive number"
