@@ -10,7 +10,7 @@ use hrc_arm::wam::{Joints, Wam};
 use hrc_arm::{Driver, DriverConfig};
 use hrc_core::Vec3;
 use hrc_msgs::Envelope;
-use hrc_msgs::msg::{ArmAction, ArmCommand};
+use hrc_msgs::msg::{ArmAction, ArmCommand, ArmMode};
 
 fn main() {
     divan::main();
@@ -18,11 +18,21 @@ fn main() {
 
 const HOME: Vec3 = Vec3::new(0.3, 0.0, 0.05);
 
-#[divan::bench]
-fn wam_forward_kinematics(bencher: Bencher) {
+/// Forward kinematics of a pose not asked for just before (two poses in turn), and of the pose
+/// just asked for (what the driver's tick, state and tool ask several times a period).
+#[divan::bench(args = ["computed", "remembered"])]
+fn wam_forward_kinematics(bencher: Bencher, pose: &str) {
     let wam = Wam::new(0.12);
     let q = Joints::from([0.1, 0.6, -0.2, 1.9, 0.3, 0.4, -0.1]);
-    bencher.bench_local(|| black_box(wam.frames(black_box(&q)).tool));
+    let poses = match pose {
+        "computed" => [q, q.add_scalar(1e-3)],
+        _ => [q, q],
+    };
+    let mut i = 0;
+    bencher.bench_local(|| {
+        i ^= 1;
+        black_box(wam.frames(black_box(&poses[i])).tool)
+    });
 }
 
 #[divan::bench]
@@ -37,6 +47,88 @@ fn arm_whole_distance(bencher: Bencher) {
             black_box(&hand),
         ))
     });
+}
+
+/// One 2 ms driver tick in each of its regimes, each sample from a copy of a driver its own ticks
+/// brought there (so every sample is the same tick, and the copy's remembered pose is not the
+/// tick's: its kinematics are computed):
+/// - idle: no command and nobody near, holding;
+/// - tracking: a fresh command and a fresh hand 40 cm from the tool, moving under the monitor;
+/// - stopped: a hand against the tool and commands pushing into it, in a protective stop with no
+///   release (`release_after` never comes);
+/// - releasing: the same stop at `release_after`, the release's first tick: it tries the way back
+///   along the tool's path, straight home and 26 directions of a cube, each through the controller
+///   and four poses (later ticks keep the direction while it still backs away).
+///
+/// The period is 2 ms; the issue asks the worst case within a fifth of it.
+#[divan::bench(args = ["idle", "tracking", "stopped", "releasing"])]
+fn driver_tick_in(bencher: Bencher, regime: &str) {
+    let (driver, t) = brought_to(regime);
+    bencher
+        .with_inputs(|| driver.clone())
+        .bench_local_refs(|d| d.tick(t + 0.002, 0.002));
+}
+
+/// A driver brought to `regime` by 2 ms ticks, and the time of its last tick.
+fn brought_to(regime: &str) -> (Driver<SimWam>, f64) {
+    let arm = ArmConfig::default();
+    let mut config = DriverConfig::default();
+    if regime == "stopped" {
+        config.ssm.release_after = f64::INFINITY;
+    }
+    let mut driver = Driver::new(SimWam::at_home(&arm, HOME).unwrap(), arm, config);
+    let h1 = "h1".parse().unwrap();
+    let against = driver.tool() + Vec3::new(0.0, 0.0, -0.03);
+    let (hand, goal, want) = match regime {
+        "idle" => (None, None, ArmMode::Holding),
+        "tracking" => (
+            Some(Vec3::new(0.62, 0.1, -0.3)),
+            Some(Vec3::new(0.5, 0.2, 0.0)),
+            ArmMode::Moving,
+        ),
+        "stopped" => (Some(against), Some(against), ArmMode::ProtectiveStop),
+        "releasing" => (Some(against), Some(against), ArmMode::Releasing),
+        other => panic!("no regime {other}"),
+    };
+    let mut t = 0.0;
+    for seq in 1..=5000u64 {
+        if let Some(hand) = hand
+            && seq % 15 == 1
+        {
+            driver.hand(&h1, hand, 1.0, t, t).expect("a finite sample");
+        }
+        if let Some(goal) = goal {
+            let v = (goal - driver.tool()).normalize() * driver.config().max_speed;
+            let _ = driver.command(t, command(seq, t, v));
+        }
+        // The release's first tick is the one that searches every direction: the copy is the
+        // driver just before it.
+        let before = (regime == "releasing").then(|| (driver.clone(), t));
+        t += 0.002;
+        driver.tick(t, 0.002);
+        if seq > 100 && driver.mode() == want {
+            return before.unwrap_or((driver, t));
+        }
+    }
+    panic!(
+        "the driver never came to {want:?} ({regime}): {:?}",
+        driver.mode()
+    );
+}
+
+fn command(seq: u64, t: f64, v: Vec3) -> Envelope<ArmCommand> {
+    Envelope {
+        seq,
+        stamp: t,
+        body: ArmCommand {
+            action: ArmAction::Velocity(v.into()),
+            expires: t + 0.1,
+            hand_seq: None,
+            belief_age: None,
+            coalesced: 0,
+            epoch: 0,
+        },
+    }
 }
 
 /// One 2 ms driver tick with a fresh command and one hand: the monitor, the ramp, the Jacobian,

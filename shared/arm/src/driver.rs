@@ -189,6 +189,7 @@ pub enum LatchReject {
 /// How many planner epochs the driver remembers having left.
 const RETIRED_EPOCHS: usize = 16;
 
+#[derive(Clone)]
 pub struct Driver<B> {
     backend: B,
     config: DriverConfig,
@@ -775,6 +776,12 @@ impl<B: ArmBackend> Driver<B> {
     /// may move faster by the link's spin times its radius (4–6 cm), which this does not cap.
     fn whole_arm_scale(&self, frames: &Frames, q: &Joints, qd: &Joints, allowed: f64) -> f64 {
         const STEP: f64 = 1e-3;
+        // When even the joints' speeds times their reach are within `allowed` (with room for the
+        // difference quotient's rounding, 1e-12 m/s), so is every point: the factor is 1, and the
+        // second pose is not needed.
+        if self.wam.speed_bound(qd) * (1.0 + 1e-9) + 1e-9 <= allowed {
+            return 1.0;
+        }
         let next = self.wam.frames(&(q + qd * STEP));
         let radii = self.arm.link_radii;
         let fastest = link_capsules(frames, radii)

@@ -4,6 +4,7 @@
 
 use hrc_core::Vec3;
 use nalgebra::{Matrix3x4, SMatrix, SVector};
+use std::cell::Cell;
 
 pub const DOF: usize = 7;
 pub type Joints = SVector<f64, DOF>;
@@ -73,7 +74,7 @@ pub const JOINT_LIMITS: [(f64, f64); DOF] = [
 pub const VELOCITY_LIMITS: [f64; DOF] = [0.75, 0.75, 2.0, 2.0, 2.5, 2.5, 2.5];
 
 /// Frame origins 0..=7 and z axes 0..=7, plus the tool point, for one joint configuration.
-#[derive(Clone, Debug)]
+#[derive(Clone, Copy, Debug)]
 pub struct Frames {
     pub origins: [Vec3; DOF + 1],
     pub z_axes: [Vec3; DOF + 1],
@@ -82,13 +83,24 @@ pub struct Frames {
 }
 
 /// The arm's kinematic model: the DH chain and a tool offset.
+///
+/// It remembers the last pose it was asked for: the driver asks for the same joints several
+/// times a period (its tick, its state, its tool, the next tick's start), and the seven
+/// `sin_cos` are most of what a pose costs. Joints are compared bit for bit, so a remembered
+/// pose is exactly the one [`Wam::frames`] would compute.
 #[derive(Clone, Debug)]
 pub struct Wam {
-    pub dh: [Dh; DOF],
+    dh: [Dh; DOF],
     /// Precomputed (sin α, cos α) per joint.
     sincos_alpha: [(f64, f64); DOF],
     /// Distance from the tool plate (frame 7) to the marker tip along z7, metres.
-    pub tool_length: f64,
+    tool_length: f64,
+    /// Per joint, the farthest the tool can be from its axis (the chain's link lengths beyond it,
+    /// and the tool's): no point of the arm moves faster than `Σ |q̇ᵢ| · reachᵢ`.
+    reach: [f64; DOF],
+    /// The last pose asked for: its joints' bits and its frames.
+    last_joints: Cell<[u64; DOF]>,
+    last: Cell<Frames>,
 }
 
 impl Wam {
@@ -98,15 +110,50 @@ impl Wam {
             let (s, c) = row.alpha.sin_cos();
             (s.round_if_close(), c.round_if_close())
         });
-        Self {
+        let (mut reach, mut beyond) = ([0.0; DOF], tool_length.abs());
+        for i in (0..DOF).rev() {
+            beyond += WAM_DH[i].a.hypot(WAM_DH[i].d);
+            reach[i] = beyond;
+        }
+        let unset = Joints::repeat(f64::NAN);
+        let wam = Self {
             dh: WAM_DH,
             sincos_alpha,
             tool_length,
-        }
+            reach,
+            last_joints: Cell::new(unset.data.0[0].map(f64::to_bits)),
+            last: Cell::new(Frames {
+                origins: [Vec3::zeros(); DOF + 1],
+                z_axes: [Vec3::z(); DOF + 1],
+                tool: Vec3::zeros(),
+            }),
+        };
+        // Remembered from the start as what it is, so even those joints give their own frames.
+        wam.last.set(wam.chain(&unset));
+        wam
+    }
+
+    /// An upper bound on the speed of any point of the arm (the tool included) at joint
+    /// velocity `qd`, whatever the pose, m/s.
+    pub fn speed_bound(&self, qd: &Joints) -> f64 {
+        qd.iter().zip(self.reach).map(|(w, r)| w.abs() * r).sum()
     }
 
     /// Forward kinematics: every frame origin and z axis.
     pub fn frames(&self, q: &Joints) -> Frames {
+        let key = q.data.0[0].map(f64::to_bits);
+        let last = self.last_joints.get();
+        if key.iter().zip(&last).all(|(a, b)| a == b) {
+            return self.last.get();
+        }
+        let frames = self.chain(q);
+        self.last_joints.set(key);
+        self.last.set(frames);
+        frames
+    }
+
+    /// The DH chain: `[R | p]` times each joint's `A_i` in turn.
+    fn chain(&self, q: &Joints) -> Frames {
         // Rotation + translation kept as a 3×4 matrix: [R | p].
         let mut t = Matrix3x4::new(1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0);
         let mut origins = [Vec3::zeros(); DOF + 1];
@@ -212,6 +259,76 @@ mod tests {
         assert!((f.origins[3] - Vec3::new(0.045, 0.0, 0.55)).norm() < 1e-12);
         assert!((f.origins[5] - Vec3::new(0.0, 0.0, 0.85)).norm() < 1e-12);
         assert!((f.origins[7] - Vec3::new(0.0, 0.0, 0.91)).norm() < 1e-12);
+    }
+
+    /// A remembered pose is the one computed, to the bit, whatever came before it (a zero of the
+    /// other sign, NaN, the pose the cache starts with).
+    #[test]
+    fn a_remembered_pose_is_the_computed_one() {
+        let bits = |f: &Frames| -> Vec<u64> {
+            (f.origins.iter().chain(&f.z_axes).chain([&f.tool]))
+                .flat_map(|x| x.iter().map(|c| c.to_bits()).collect::<Vec<_>>())
+                .collect()
+        };
+        let wam = Wam::new(0.12);
+        let fresh = Wam::new(0.12);
+        let poses = [
+            [0.1, 0.6, -0.2, 1.9, 0.3, 0.4, -0.1],
+            [0.0; 7],
+            [-0.0; 7],
+            [f64::NAN; 7],
+            [0.1, 0.6, -0.2, 1.9, 0.3, 0.4, -0.1],
+        ];
+        for joints in poses {
+            let want = bits(&fresh.chain(&q(joints)));
+            assert_eq!(bits(&wam.frames(&q(joints))), want, "{joints:?}");
+            assert_eq!(bits(&wam.frames(&q(joints))), want, "{joints:?} again");
+        }
+    }
+
+    /// The speed bound is above every point's speed, and not far above the fastest's in a
+    /// stretched pose (else it would spare no work).
+    #[test]
+    fn no_point_of_the_arm_moves_faster_than_the_speed_bound() {
+        let wam = Wam::new(0.12);
+        let mut x = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let mut tightest = f64::INFINITY;
+        for _ in 0..2000 {
+            let q0 = Joints::from_fn(|_, _| 3.0 * next());
+            let qd = Joints::from_fn(|_, _| next());
+            let (a, b) = (wam.frames(&q0), wam.frames(&(q0 + qd * 1e-6)));
+            let fastest = a
+                .origins
+                .iter()
+                .zip(&b.origins)
+                .map(|(p, p2)| (p2 - p).norm())
+                .chain([(b.tool - a.tool).norm()])
+                .fold(0.0, f64::max)
+                / 1e-6;
+            let bound = wam.speed_bound(&qd);
+            assert!(fastest <= bound, "{fastest} > {bound} at {q0:?}, {qd:?}");
+            tightest = tightest.min(bound / fastest);
+        }
+        let mut one = Joints::zeros();
+        one[0] = 1.0;
+        let stretched = q([0.0, FRAC_PI_2, 0.0, -0.9, 0.0, 0.0, 0.0]);
+        let (a, b) = (
+            wam.frames(&stretched),
+            wam.frames(&(stretched + one * 1e-6)),
+        );
+        let tool = (b.tool - a.tool).norm() / 1e-6;
+        assert!(
+            wam.speed_bound(&one) < 1.4 * tool,
+            "{} vs {tool}",
+            wam.speed_bound(&one)
+        );
+        assert!(tightest >= 1.0);
     }
 
     #[test]
