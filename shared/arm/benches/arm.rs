@@ -54,6 +54,7 @@ fn arm_whole_distance(bencher: Bencher) {
 /// tick's: its kinematics are computed):
 /// - idle: no command and nobody near, holding;
 /// - tracking: a fresh command and a fresh hand 40 cm from the tool, moving under the monitor;
+/// - unmonitored: the same with speed and separation monitoring off (what the monitor costs);
 /// - stopped: a hand against the tool and commands pushing into it, in a protective stop with no
 ///   release (`release_after` never comes);
 /// - releasing: the same stop at `release_after`, the release's first tick: it tries the way back
@@ -61,8 +62,8 @@ fn arm_whole_distance(bencher: Bencher) {
 ///   and four poses (later ticks keep the direction while it still backs away).
 ///
 /// The period is 2 ms; the issue asks the worst case within a fifth of it.
-#[divan::bench(args = ["idle", "tracking", "stopped", "releasing"])]
-fn driver_tick_in(bencher: Bencher, regime: &str) {
+#[divan::bench(args = ["idle", "tracking", "unmonitored", "stopped", "releasing"])]
+fn driver_tick(bencher: Bencher, regime: &str) {
     let (driver, t) = brought_to(regime);
     bencher
         .with_inputs(|| driver.clone())
@@ -73,15 +74,17 @@ fn driver_tick_in(bencher: Bencher, regime: &str) {
 fn brought_to(regime: &str) -> (Driver<SimWam>, f64) {
     let arm = ArmConfig::default();
     let mut config = DriverConfig::default();
-    if regime == "stopped" {
-        config.ssm.release_after = f64::INFINITY;
+    match regime {
+        "stopped" => config.ssm.release_after = f64::INFINITY,
+        "unmonitored" => config.ssm.enabled = false,
+        _ => {}
     }
     let mut driver = Driver::new(SimWam::at_home(&arm, HOME).unwrap(), arm, config);
     let h1 = "h1".parse().unwrap();
     let against = driver.tool() + Vec3::new(0.0, 0.0, -0.03);
     let (hand, goal, want) = match regime {
         "idle" => (None, None, ArmMode::Holding),
-        "tracking" => (
+        "tracking" | "unmonitored" => (
             Some(Vec3::new(0.62, 0.1, -0.3)),
             Some(Vec3::new(0.5, 0.2, 0.0)),
             ArmMode::Moving,
@@ -129,39 +132,4 @@ fn command(seq: u64, t: f64, v: Vec3) -> Envelope<ArmCommand> {
             epoch: 0,
         },
     }
-}
-
-/// One 2 ms driver tick with a fresh command and one hand: the monitor, the ramp, the Jacobian,
-/// damped least squares, the limits.
-#[divan::bench(args = [true, false])]
-fn driver_tick(bencher: Bencher, ssm: bool) {
-    let arm = ArmConfig::default();
-    let mut config = DriverConfig::default();
-    config.ssm.enabled = ssm;
-    let mut driver = Driver::new(SimWam::at_home(&arm, HOME).unwrap(), arm, config);
-    let h1 = "h1".parse().unwrap();
-    let (mut t, mut seq) = (0.0, 0u64);
-    bencher.bench_local(|| {
-        seq += 1;
-        t += 0.002;
-        let v = [0.1 * ((seq / 200) % 2) as f64 - 0.05, 0.02, -0.03];
-        driver
-            .hand(&h1, Vec3::new(0.62, 0.1, -0.3), 1.0, t, t)
-            .expect("a finite sample stamped now");
-        let command = Envelope {
-            seq,
-            stamp: t,
-            body: ArmCommand {
-                action: ArmAction::Velocity(v),
-                expires: t + 0.1,
-                hand_seq: None,
-                belief_age: None,
-                coalesced: 0,
-                epoch: 0,
-            },
-        };
-        let _ = driver.command(t, command);
-        driver.tick(t, 0.002);
-        black_box(driver.tool())
-    });
 }
