@@ -7,6 +7,9 @@
 //! | services | `hrc-perception --source synthetic` puts a hand sample | `hrc-intent` puts the belief | `hrc-planner` puts the command |
 //! | raw | a source process puts bytes | a relay forwards them | a relay forwards them |
 //!
+//! In both, the router also fans each hand out to one more process: the arm driver, which takes
+//! the hands for its monitor; in the raw chain a sink that takes them and drops them.
+//!
 //! Every hop goes through the router, with the QoS of the stream it stands for. `hrc-arm-driver` runs
 //! too (the planner holds without robot state) but is not on the measured path. This process is the
 //! probe: it subscribes to the first key (seq → the stamp the sample was published with) and to the
@@ -18,6 +21,7 @@
 //! access control, every process authenticated as its user: what authentication and access
 //! control cost, against the open router of the same run.
 
+use anyhow::Context;
 use hrc_harness::{Proc, READY_WITHIN, RunBus, SERVICES, beside, percentile, wait_until};
 use hrc_msgs::msg::{ArmCommand, HandSample};
 use hrc_msgs::{ArmId, HumanId, Keys, Service};
@@ -60,9 +64,10 @@ pub struct RelayArgs {
     /// Forward what arrives on this key; without it, be the source.
     #[arg(long)]
     from: Option<String>,
-    /// Where to put.
+    /// Where to put; without it (and with `--from`), take and drop, as the arm driver takes the
+    /// hands for its monitor and answers none of them.
     #[arg(long)]
-    to: String,
+    to: Option<String>,
     /// The QoS of the stream this hop stands for.
     #[arg(long, value_parser = ["stream", "latest", "command"])]
     qos: String,
@@ -87,6 +92,10 @@ struct Phase {
     p50_us: f64,
     p99_us: f64,
     max_us: f64,
+    /// Where the time goes, at the median: sample to the middle key (perception → router →
+    /// intent → router; source → relay), and middle key to command (→ planner → router).
+    first_hop_p50_us: f64,
+    second_hop_p50_us: f64,
 }
 
 pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
@@ -153,6 +162,10 @@ struct JsonReport {
     max_us: f64,
     raw_p50_us: f64,
     raw_p99_us: f64,
+    first_hop_p50_us: f64,
+    second_hop_p50_us: f64,
+    raw_first_hop_p50_us: f64,
+    raw_second_hop_p50_us: f64,
     ratio_p50: f64,
     ratio_p99: f64,
     lost: usize,
@@ -202,6 +215,10 @@ fn report(
             max_us: s.max_us,
             raw_p50_us: raw.p50_us,
             raw_p99_us: raw.p99_us,
+            first_hop_p50_us: s.first_hop_p50_us,
+            second_hop_p50_us: s.second_hop_p50_us,
+            raw_first_hop_p50_us: raw.first_hop_p50_us,
+            raw_second_hop_p50_us: raw.second_hop_p50_us,
             ratio_p50: r50,
             ratio_p99: r99,
             lost: s.lost,
@@ -247,6 +264,10 @@ fn report(
             "  {name:<17} {:>6} samples, {} lost: p50 {:>7.1} µs, p99 {:>7.1} µs, max {:>8.1} µs",
             p.samples, p.lost, p.p50_us, p.p99_us, p.max_us
         );
+        println!(
+            "  {:<17} hops at p50: to the belief {:>7.1} µs, belief to command {:>7.1} µs",
+            "", p.first_hop_p50_us, p.second_hop_p50_us
+        );
     }
     println!("  services / raw:   p50 {r50:.2}×, p99 {r99:.2}×");
     if let Some(p) = secure {
@@ -277,18 +298,19 @@ async fn raw_phase(
     let _first = probe
         .subscribe(session, &key("hand"), End::First, raw_decode)
         .await?;
+    let _middle = probe
+        .subscribe(session, &key("belief"), End::Middle, raw_decode)
+        .await?;
     let _last = probe
         .subscribe(session, &key("cmd"), End::Last, raw_decode)
         .await?;
     let hrc = std::env::current_exe()?;
-    let relay = |from: Option<&str>, to: &str, qos: &str, name: &str| {
+    let relay = |from: Option<&str>, to: Option<&str>, qos: &str, name: &str| {
         let mut a = vec![
             "bench".to_owned(),
             "relay".to_owned(),
             "--connect".to_owned(),
             endpoint.to_owned(),
-            "--to".to_owned(),
-            key(to),
             "--qos".to_owned(),
             qos.to_owned(),
             "--rate".to_owned(),
@@ -299,13 +321,18 @@ async fn raw_phase(
         if let Some(from) = from {
             a.extend(["--from".to_owned(), key(from)]);
         }
+        if let Some(to) = to {
+            a.extend(["--to".to_owned(), key(to)]);
+        }
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         Proc::spawn(&hrc, &a)
     };
-    let _b = relay(Some("belief"), "cmd", "command", "b")?;
-    let _a = relay(Some("hand"), "belief", "latest", "a")?;
-    wait_for_tokens(session, &key("alive/*"), 2).await?;
-    let _source = relay(None, "hand", "stream", "source")?;
+    let _b = relay(Some("belief"), Some("cmd"), "command", "b")?;
+    let _a = relay(Some("hand"), Some("belief"), "latest", "a")?;
+    // The router fans each hand out to the arm driver too, in the services' phase: the same here.
+    let _sink = relay(Some("hand"), None, "latest", "sink")?;
+    wait_for_tokens(session, &key("alive/*"), 3).await?;
+    let _source = relay(None, Some("hand"), "stream", "source")?;
     probe.measure(args).await
 }
 
@@ -327,6 +354,12 @@ async fn services_phase(
             hrc_msgs::decode::<HandSample>(bytes)
                 .ok()
                 .map(|e| (e.seq, e.stamp))
+        })
+        .await?;
+    let _middle = probe
+        .subscribe(session, &keys.belief(&human), End::Middle, |bytes| {
+            let env = hrc_msgs::decode::<hrc_msgs::msg::BeliefMsg>(bytes).ok()?;
+            Some((env.body.hand_seq, env.stamp))
         })
         .await?;
     let _last = probe
@@ -375,13 +408,16 @@ fn raw_decode(bytes: &[u8]) -> Option<(u64, f64)> {
 #[derive(Default)]
 struct Record {
     stamps: BTreeMap<u64, f64>,
+    middles: BTreeMap<u64, f64>,
     arrivals: BTreeMap<u64, f64>,
 }
 
-/// Which end of the chain a subscription watches.
+/// Which place in the chain a subscription watches.
 #[derive(Clone, Copy)]
 enum End {
     First,
+    /// After the first two hops: the belief (the first relay's output).
+    Middle,
     Last,
 }
 
@@ -415,6 +451,9 @@ impl Probe {
                 match end {
                     End::First => {
                         r.stamps.insert(seq, stamp);
+                    }
+                    End::Middle => {
+                        r.middles.entry(seq).or_insert(now);
                     }
                     End::Last => {
                         r.arrivals.entry(seq).or_insert(now);
@@ -460,12 +499,27 @@ impl Probe {
             .collect();
         anyhow::ensure!(!us.is_empty(), "no sample went through in the window");
         us.sort_by(f64::total_cmp);
+        // Each hop over the samples the probe saw at both its ends.
+        let hop = |from: &dyn Fn(u64) -> Option<f64>, to: &BTreeMap<u64, f64>| {
+            let mut us: Vec<f64> = window
+                .iter()
+                .filter_map(|&(s, _)| Some((to.get(&s)? - from(s)?) * 1e6))
+                .collect();
+            us.sort_by(f64::total_cmp);
+            if us.is_empty() {
+                f64::NAN
+            } else {
+                percentile(&us, 0.5)
+            }
+        };
         Ok(Phase {
             samples: us.len(),
             lost: window.len() - us.len() + gaps,
             p50_us: percentile(&us, 0.5),
             p99_us: percentile(&us, 0.99),
             max_us: percentile(&us, 1.0),
+            first_hop_p50_us: hop(&|s| r.stamps.get(&s).copied(), &r.middles),
+            second_hop_p50_us: hop(&|s| r.middles.get(&s).copied(), &r.arrivals),
         })
     }
 }
@@ -480,13 +534,18 @@ pub fn relay(args: RelayArgs) -> anyhow::Result<()> {
             _ => Qos::Command,
         };
         let (cc, prio, express) = qos.zenoh();
-        let publisher = session
-            .declare_publisher(args.to.clone())
-            .congestion_control(cc)
-            .priority(prio)
-            .express(express)
-            .await
-            .map_err(|e| anyhow::anyhow!("{e}"))?;
+        let publisher = match &args.to {
+            Some(to) => Some(
+                session
+                    .declare_publisher(to.clone())
+                    .congestion_control(cc)
+                    .priority(prio)
+                    .express(express)
+                    .await
+                    .map_err(|e| anyhow::anyhow!("{e}"))?,
+            ),
+            None => None,
+        };
         let stop = hrc_node::shutdown::signal();
         tokio::pin!(stop);
         match &args.from {
@@ -501,12 +560,15 @@ pub fn relay(args: RelayArgs) -> anyhow::Result<()> {
                         _ = &mut stop => break,
                         sample = sub.recv_async() => {
                             let Ok(sample) = sample else { break };
-                            publisher.put(sample.payload().clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                            if let Some(publisher) = &publisher {
+                                publisher.put(sample.payload().clone()).await.map_err(|e| anyhow::anyhow!("{e}"))?;
+                            }
                         }
                     }
                 }
             }
             None => {
+                let publisher = publisher.context("a source needs --to")?;
                 let _token = token(&session, &args.token).await?;
                 let mut ticker = Ticker::new(unix_now(), 1.0 / args.rate);
                 let mut clock = hrc_node::Clock::wall();
