@@ -189,6 +189,8 @@ pub enum LatchReject {
 /// How many planner epochs the driver remembers having left.
 const RETIRED_EPOCHS: usize = 16;
 
+/// The arm's driver over backend `B`. A copy (where `B` can be copied: the simulated arm, not a
+/// real one) is a second driver of a second arm, for benches that tick the same state again.
 #[derive(Clone)]
 pub struct Driver<B> {
     backend: B,
