@@ -296,14 +296,21 @@ fn bench_latency_measures_both_chains_and_loses_little() {
     // two together make about the whole chain.
     for (first, second, whole) in [
         ("first_hop_p50_us", "second_hop_p50_us", "p50_us"),
-        ("raw_first_hop_p50_us", "raw_second_hop_p50_us", "raw_p50_us"),
+        (
+            "raw_first_hop_p50_us",
+            "raw_second_hop_p50_us",
+            "raw_p50_us",
+        ),
     ] {
         let (a, b, w) = (
             v[first].as_f64().unwrap(),
             v[second].as_f64().unwrap(),
             v[whole].as_f64().unwrap(),
         );
-        assert!(a > 0.0 && b > 0.0 && (0.5 * w..=2.0 * w).contains(&(a + b)), "{v}");
+        assert!(
+            a > 0.0 && b > 0.0 && (0.5 * w..=2.0 * w).contains(&(a + b)),
+            "{v}"
+        );
     }
     // 2 s at 100 Hz: about 200 samples each. Every stream is latest-value (dropped rather than
     // queued), so a machine busy with other tests may lose a few; an idle one loses none.
