@@ -285,20 +285,20 @@ fn bench_latency_measures_both_chains_and_loses_little() {
         "secure_p50_us",
         "secure_p99_us",
         "secure_ratio_p50",
-        "first_hop_p50_us",
-        "second_hop_p50_us",
-        "raw_first_hop_p50_us",
-        "raw_second_hop_p50_us",
+        "to_belief_p50_us",
+        "belief_to_command_p50_us",
+        "raw_to_belief_p50_us",
+        "raw_belief_to_command_p50_us",
     ] {
         assert!(v[key].is_number(), "{key} missing in {v}");
     }
     // Each hop is seen at both its ends (a probe that missed the middle key gives null), and the
     // two together make about the whole chain.
     for (first, second, whole) in [
-        ("first_hop_p50_us", "second_hop_p50_us", "p50_us"),
+        ("to_belief_p50_us", "belief_to_command_p50_us", "p50_us"),
         (
-            "raw_first_hop_p50_us",
-            "raw_second_hop_p50_us",
+            "raw_to_belief_p50_us",
+            "raw_belief_to_command_p50_us",
             "raw_p50_us",
         ),
     ] {

@@ -50,16 +50,17 @@ fn arm_whole_distance(bencher: Bencher) {
 }
 
 /// One 2 ms driver tick in each of its regimes, each sample from a copy of a driver its own ticks
-/// brought there (so every sample is the same tick, and the copy's remembered pose is not the
-/// tick's: its kinematics are computed):
+/// brought there, so every sample is the same tick. The copy remembers whatever pose its last tick
+/// left, as in the study: tracking, unmonitored and stopped compute their start pose; idle (whose
+/// arm does not move) and the release's first tick find it remembered.
 /// - idle: no command and nobody near, holding;
-/// - tracking: a fresh command and a fresh hand 40 cm from the tool, moving under the monitor;
+/// - tracking: a fresh command and a fresh hand about 45 cm from the tool, moving under the monitor;
 /// - unmonitored: the same with speed and separation monitoring off (what the monitor costs);
 /// - stopped: a hand against the tool and commands pushing into it, in a protective stop with no
 ///   release (`release_after` never comes);
 /// - releasing: the same stop at `release_after`, the release's first tick: it tries the way back
 ///   along the tool's path, straight home and 26 directions of a cube, each through the controller
-///   and four poses (later ticks keep the direction while it still backs away).
+///   and up to three new poses (later ticks try only the direction kept, while it backs away).
 ///
 /// The period is 2 ms; the issue asks the worst case within a fifth of it.
 #[divan::bench(args = ["idle", "tracking", "unmonitored", "stopped", "releasing"])]

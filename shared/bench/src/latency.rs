@@ -8,14 +8,17 @@
 //! | raw | a source process puts bytes | a relay forwards them | a relay forwards them |
 //!
 //! In both, the router also fans each hand out to one more process: the arm driver, which takes
-//! the hands for its monitor; in the raw chain a sink that takes them and drops them.
+//! the hands for its monitor; in the raw chain a sink that takes them and drops them. (The driver
+//! also takes the commands, and its 500 Hz state goes to the planner; the raw chain has neither.)
 //!
 //! Every hop goes through the router, with the QoS of the stream it stands for. `hrc-arm-driver` runs
 //! too (the planner holds without robot state) but is not on the measured path. This process is the
-//! probe: it subscribes to the first key (seq → the stamp the sample was published with) and to the
-//! last (the command names the sample's seq), and takes `arrival − stamp` on the system clock that
-//! every process shares. Samples stamped during the first second are a warm-up and not counted; a
-//! sample counted but never named by a command by the end is lost.
+//! probe: it subscribes to the first key (seq → the stamp the sample was published with), to the
+//! belief key (the first relay's output: it carries the sample's seq) and to the last (the command
+//! names the sample's seq), and takes `arrival − stamp` on the system clock that every process
+//! shares. The belief key splits each chain in two at the median: to the belief (the first two
+//! hops) and belief to command (the third). Samples stamped during the first second are a warm-up
+//! and not counted; a sample counted but never named by a command by the end is lost.
 //!
 //! With `--secure`, the services run a second time through a router of their own with the shipped
 //! access control, every process authenticated as its user: what authentication and access
@@ -92,10 +95,10 @@ struct Phase {
     p50_us: f64,
     p99_us: f64,
     max_us: f64,
-    /// Where the time goes, at the median: sample to the middle key (perception → router →
-    /// intent → router; source → relay), and middle key to command (→ planner → router).
-    first_hop_p50_us: f64,
-    second_hop_p50_us: f64,
+    /// Where the time goes, at the median: sample to belief (the first two hops: perception →
+    /// router → intent → router → probe), and belief to command (the third: → planner → router).
+    to_belief_p50_us: f64,
+    belief_to_command_p50_us: f64,
 }
 
 pub fn latency(args: LatencyArgs) -> anyhow::Result<()> {
@@ -162,10 +165,10 @@ struct JsonReport {
     max_us: f64,
     raw_p50_us: f64,
     raw_p99_us: f64,
-    first_hop_p50_us: f64,
-    second_hop_p50_us: f64,
-    raw_first_hop_p50_us: f64,
-    raw_second_hop_p50_us: f64,
+    to_belief_p50_us: f64,
+    belief_to_command_p50_us: f64,
+    raw_to_belief_p50_us: f64,
+    raw_belief_to_command_p50_us: f64,
     ratio_p50: f64,
     ratio_p99: f64,
     lost: usize,
@@ -215,10 +218,10 @@ fn report(
             max_us: s.max_us,
             raw_p50_us: raw.p50_us,
             raw_p99_us: raw.p99_us,
-            first_hop_p50_us: s.first_hop_p50_us,
-            second_hop_p50_us: s.second_hop_p50_us,
-            raw_first_hop_p50_us: raw.first_hop_p50_us,
-            raw_second_hop_p50_us: raw.second_hop_p50_us,
+            to_belief_p50_us: s.to_belief_p50_us,
+            belief_to_command_p50_us: s.belief_to_command_p50_us,
+            raw_to_belief_p50_us: raw.to_belief_p50_us,
+            raw_belief_to_command_p50_us: raw.belief_to_command_p50_us,
             ratio_p50: r50,
             ratio_p99: r99,
             lost: s.lost,
@@ -266,7 +269,7 @@ fn report(
         );
         println!(
             "  {:<17} hops at p50: to the belief {:>7.1} µs, belief to command {:>7.1} µs",
-            "", p.first_hop_p50_us, p.second_hop_p50_us
+            "", p.to_belief_p50_us, p.belief_to_command_p50_us
         );
     }
     println!("  services / raw:   p50 {r50:.2}×, p99 {r99:.2}×");
@@ -403,8 +406,8 @@ fn raw_decode(bytes: &[u8]) -> Option<(u64, f64)> {
     Some((seq, stamp))
 }
 
-/// The probe's record: for each seq, when it was published (from the first key) and when the first
-/// command naming it arrived (on the last key).
+/// The probe's record: for each seq, when it was published (from the first key), when its belief
+/// arrived (on the belief key), and when the first command naming it arrived (on the last key).
 #[derive(Default)]
 struct Record {
     stamps: BTreeMap<u64, f64>,
@@ -518,8 +521,8 @@ impl Probe {
             p50_us: percentile(&us, 0.5),
             p99_us: percentile(&us, 0.99),
             max_us: percentile(&us, 1.0),
-            first_hop_p50_us: hop(&|s| r.stamps.get(&s).copied(), &r.middles),
-            second_hop_p50_us: hop(&|s| r.middles.get(&s).copied(), &r.arrivals),
+            to_belief_p50_us: hop(&|s| r.stamps.get(&s).copied(), &r.middles),
+            belief_to_command_p50_us: hop(&|s| r.middles.get(&s).copied(), &r.arrivals),
         })
     }
 }
