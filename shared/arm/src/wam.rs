@@ -298,7 +298,6 @@ mod tests {
             x ^= x << 17;
             (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
-        let mut tightest = f64::INFINITY;
         for _ in 0..2000 {
             let q0 = Joints::from_fn(|_, _| 3.0 * next());
             let qd = Joints::from_fn(|_, _| next());
@@ -313,7 +312,6 @@ mod tests {
                 / 1e-6;
             let bound = wam.speed_bound(&qd);
             assert!(fastest <= bound, "{fastest} > {bound} at {q0:?}, {qd:?}");
-            tightest = tightest.min(bound / fastest);
         }
         let mut one = Joints::zeros();
         one[0] = 1.0;
@@ -328,7 +326,6 @@ mod tests {
             "{} vs {tool}",
             wam.speed_bound(&one)
         );
-        assert!(tightest >= 1.0);
     }
 
     #[test]
